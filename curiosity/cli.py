@@ -1,0 +1,109 @@
+"""The ``ane`` command line: one console script, one subcommand per job.
+
+Subcommands are modules with an ``add_parser(subparsers)`` function that registers an
+``argparse`` parser whose ``func`` default takes the parsed arguments and returns an exit status.
+``curiosity``'s own commands are built in; other packages (``vqa``) add theirs through the
+``ane.commands`` entry-point group, so ``curiosity`` never imports them. Command modules import
+only ``argparse`` at module level, so ``ane --help`` stays fast; heavy imports (torch, mujoco)
+happen inside the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+from importlib.metadata import entry_points
+
+from curiosity.errors import CommandError
+
+BUILTIN_COMMANDS: dict[str, str] = {
+    "answer": "curiosity.commands.answer",
+    "bench": "curiosity.commands.bench",
+    "demo": "curiosity.commands.demo",
+}
+
+
+def _command_modules() -> dict[str, str]:
+    modules = dict(BUILTIN_COMMANDS)
+    try:
+        for ep in entry_points(group="ane.commands"):
+            modules.setdefault(ep.name, ep.value)
+    except Exception:  # noqa: BLE001 - broken metadata must not break the built-in commands
+        logging.getLogger(__name__).debug("could not read ane.commands entry points")
+    return modules
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="ane",
+        description="Ask & Explore: the CLEVR-Robot world, grounded questions and curiosity.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the full traceback of an error"
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module_name in sorted(_command_modules().items()):
+        module = importlib.import_module(module_name)
+        module.add_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ane`` console script.
+
+    Returns:
+        The exit status: 0 on success, 1 when some input failed (the command says which),
+        2 on bad usage or a user-facing error, 130 when interrupted.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)  # PyOpenGL's import-time chatter
+    sys.unraisablehook = _log_unraisable
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print(f"ane {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (CommandError, ValueError, FileNotFoundError, PermissionError, OSError) as error:
+        if args.debug:
+            raise
+        print(f"ane {args.command}: error: {_one_line(error)}", file=sys.stderr)
+        return 2
+    except Exception as error:  # noqa: BLE001 - never a bare traceback without --debug
+        if args.debug:
+            raise
+        print(
+            f"ane {args.command}: internal error: {type(error).__name__}: {_one_line(error)} "
+            "(rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _log_unraisable(unraisable: sys.UnraisableHookArgs) -> None:
+    """Errors in finalisers (e.g. h5py flushing a file after a failed write) go to the debug
+    log, not to the terminal as tracebacks; the command still reports the real error."""
+    logging.getLogger("ane").debug(
+        "ignored in %r: %s", unraisable.object, unraisable.exc_value, exc_info=False
+    )
+
+
+def _one_line(error: BaseException) -> str:
+    text = str(error) or type(error).__name__
+    return " ".join(text.split())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

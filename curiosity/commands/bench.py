@@ -1,0 +1,48 @@
+"""``ane bench``: measure the environment and the question engine against their floors."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``ane bench``."""
+    parser = subparsers.add_parser(
+        "bench",
+        help="benchmark env steps, resets and question answering (prints JSON)",
+        description=__doc__,
+    )
+    parser.add_argument("--steps", type=_positive, default=500, help="steps timed (default 500)")
+    parser.add_argument("--resets", type=_positive, default=500, help="resets timed")
+    parser.add_argument("--quick", action="store_true", help="a few seconds, rougher figures")
+    parser.add_argument("--seed", type=int, default=0, help="seed of env and scenes")
+    parser.add_argument("--out", help="also write the JSON to this file")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmarks, print them as JSON."""
+    import json
+
+    from curiosity.bench import BenchConfig, run_benchmarks
+    from curiosity.io import atomic_output
+
+    if args.quick:
+        config = BenchConfig(steps=50, resets=50, answer_repeats=20, seed=args.seed)
+    else:
+        config = BenchConfig(steps=args.steps, resets=args.resets, seed=args.seed)
+    result = run_benchmarks(config)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.out:
+        with atomic_output(args.out) as tmp:
+            tmp.write_text(text + "\n", encoding="utf-8")
+    return 0

@@ -1,0 +1,232 @@
+"""The CLEVR-Robot world as a Gymnasium environment."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from curiosity.env import actions
+from curiosity.env.physics import NUM_OBJECTS, ClevrPhysics
+from curiosity.env.placement import sample_positions, validate_positions
+from curiosity.env.render import RENDER_QUALITIES, SceneRenderer
+from curiosity.env.scene_xml import WALL_X, WALL_Y_FAR, WALL_Y_NEAR, SceneOptions
+from curiosity.env.tasks import Task, make_task
+from curiosity.lang.relations import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
+
+OBS_TYPES: tuple[str, ...] = ("pixels", "state")
+MAX_START_ATTEMPTS = 10_000
+
+
+class ClevrRobotEnv(gym.Env):
+    """Five coloured spheres on a table, pushed by a point mass (Jiang et al. 2019).
+
+    ## Description
+    A re-implementation of the CLEVR-Robot environment on ``mujoco`` + ``gymnasium`` that keeps
+    the original's scene, physics and camera (same start positions and same pushes give the
+    same object positions). The model is compiled once; reset writes the state.
+
+    ## Action Space
+    ``action_type="perfect"`` (default, the paper's): ``Discrete(40)``, ``a = 8 * object +
+    direction`` with objects red, blue, green, purple, cyan and directions +x, +y, -x, -y,
+    (+.8,+.8), (-.8,+.8), (+.8,-.8), (-.8,-.8). The agent is teleported 0.15 d behind the object
+    and pushes with force d for 40 substeps of 0.01 s. ``"discrete"`` (800-way grid of start
+    points) and ``"continuous"`` (``Box(-1, 1.1, (4,))``) are the original's other types.
+
+    ## Observation Space
+    ``obs_type="pixels"``: ``Box(0, 255, (resolution, resolution, 3), uint8)`` RGB frames from
+    the original's camera (+x image-right, +y image-up). ``obs_type="state"``: ``float32`` vector
+    ``[x0, y0, ..., x4, y4]`` of the object centres in the fixed order.
+
+    ## Rewards
+    ``task="none"``: 0. ``task="goal"``: ``goal_reward`` (+1) on the step the goal question
+    becomes True. ``task="ordering"``: ``ordering_reward`` (+10) on the step the ordering holds.
+
+    ## Starting State
+    Five spheres at rest at non-overlapping positions inside the walls, sampled from
+    ``np_random``; the agent at the origin. Never a state where the task is already solved.
+    ``reset(options={"object_positions": [[x, y]] * 5})`` places them exactly;
+    ``options={"goal": text}`` sets the goal of a goal task.
+
+    ## Episode End
+    ``terminated`` when the task is solved; ``truncated`` by the ``TimeLimit`` wrapper after
+    ``max_episode_steps`` (default 100) when made with ``gymnasium.make``.
+
+    ## Info
+    ``is_success``, ``object_positions`` ((5, 3) centres), ``agent_position``, ``goal`` (text).
+
+    ## Arguments
+    obs_type: ``"pixels"`` or ``"state"``.
+    resolution: Side of the square pixel observation (default 64, as the paper).
+    task: ``"none"``, ``"goal"`` or ``"ordering"``.
+    goal: Goal text for the goal task (None: sample one per episode from ``goal_family``).
+    goal_family: Family of sampled goals (``"one_hop"``, ``"two_hop"``, ``"three_hop"``).
+    goal_reward, ordering_reward: Rewards on success.
+    ordering_min_cosine, ordering_max_distance: The 'right of' thresholds of the ordering rule.
+    ordering_y_spread: Optional bound on max(y) - min(y) for the ordering rule.
+    action_type: ``"perfect"``, ``"discrete"`` or ``"continuous"``.
+    render_mode: None or ``"rgb_array"``.
+    render_quality: ``"fast"`` (direct, no shadows) or ``"original"`` (300x300, shadows, cubic
+        resize).
+    multisamples: Off-screen anti-aliasing samples.
+    top_down: Render from straight above.
+
+    ## Version History
+    v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        obs_type: str = "pixels",
+        resolution: int = 64,
+        task: str = "none",
+        goal: str | None = None,
+        goal_family: str = "one_hop",
+        goal_reward: float = 1.0,
+        ordering_reward: float = 10.0,
+        ordering_min_cosine: float = RELATION_MIN_COSINE,
+        ordering_max_distance: float = RELATION_MAX_DISTANCE,
+        ordering_y_spread: float | None = None,
+        action_type: str = "perfect",
+        render_mode: str | None = None,
+        render_quality: str = "fast",
+        multisamples: int = 4,
+        top_down: bool = False,
+    ) -> None:
+        if obs_type not in OBS_TYPES:
+            raise ValueError(f"unknown obs_type {obs_type!r}; expected one of {OBS_TYPES}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"unsupported render_mode {render_mode!r}; use None or 'rgb_array'")
+        if render_quality not in RENDER_QUALITIES:
+            raise ValueError(
+                f"unknown render_quality {render_quality!r}; expected one of {RENDER_QUALITIES}"
+            )
+        if int(resolution) < 8 or int(resolution) > 1024:
+            raise ValueError(f"resolution must be between 8 and 1024 pixels, got {resolution}")
+        self.obs_type = obs_type
+        self.resolution = int(resolution)
+        self.action_type = action_type
+        self.render_mode = render_mode
+        self.action_space = actions.make_action_space(action_type)
+        self.task: Task = make_task(
+            task,
+            goal=goal,
+            goal_family=goal_family,
+            goal_reward=goal_reward,
+            ordering_reward=ordering_reward,
+            ordering_min_cosine=ordering_min_cosine,
+            ordering_max_distance=ordering_max_distance,
+            ordering_y_spread=ordering_y_spread,
+        )
+        if obs_type == "pixels":
+            self.observation_space = spaces.Box(
+                0, 255, (self.resolution, self.resolution, 3), dtype=np.uint8
+            )
+        else:
+            low = np.tile(np.array([-WALL_X, WALL_Y_NEAR], np.float32), NUM_OBJECTS)
+            high = np.tile(np.array([WALL_X, WALL_Y_FAR], np.float32), NUM_OBJECTS)
+            self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        offscreen = max(300, self.resolution)
+        shadows = render_quality == "original"
+        self.physics = ClevrPhysics(
+            SceneOptions(shadows=shadows, offscreen_size=offscreen, multisamples=multisamples)
+        )
+        self._renderer = SceneRenderer(
+            self.physics.model, self.resolution, render_quality, top_down=top_down
+        )
+        self._positions: NDArray[np.float64] = np.zeros((NUM_OBJECTS, 3))
+        self._frame: NDArray[np.uint8] | None = None
+
+    # -- gymnasium API -------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[Any], dict[str, Any]]:
+        super().reset(seed=seed)
+        options = options or {}
+        unknown = set(options) - {"object_positions", "goal"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}")
+        if "goal" in options:
+            set_goal = getattr(self.task, "set_goal", None)
+            if set_goal is None:
+                raise ValueError(f"options['goal'] needs task='goal', not {self.task.name!r}")
+            set_goal(options["goal"])
+        if options.get("object_positions") is not None:
+            xy = validate_positions(options["object_positions"])
+            self.physics.reset(xy)
+            if not self.task.start(self.physics.object_positions(), self.np_random):
+                raise ValueError(
+                    "the given object_positions already solve the task "
+                    f"({self.task.description!r}); an episode never starts solved"
+                )
+        else:
+            self._reset_random()
+        self._positions = self.physics.object_positions()
+        self._frame = None
+        return self._observation(), self._info(False)
+
+    def _reset_random(self) -> None:
+        for _ in range(MAX_START_ATTEMPTS):
+            xy = sample_positions(self.np_random)
+            self.physics.reset(xy)
+            if self.task.start(self.physics.object_positions(), self.np_random):
+                return
+        raise RuntimeError(
+            f"no unsolved start state found in {MAX_START_ATTEMPTS} samples for task "
+            f"{self.task.name!r}"
+        )
+
+    def step(self, action: Any) -> tuple[NDArray[Any], float, bool, bool, dict[str, Any]]:
+        if not self.action_space.contains(action):
+            raise ValueError(f"invalid action {action!r} for action space {self.action_space}")
+        actions.execute(self.physics, self.action_type, action)
+        self._positions = self.physics.object_positions()
+        self._frame = None
+        outcome = self.task.evaluate(self._positions)
+        return self._observation(), outcome.reward, outcome.success, False, self._info(
+            outcome.success
+        )
+
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; make the env with "
+                'render_mode="rgb_array"'
+            )
+            return None
+        return self.frame().copy()
+
+    def close(self) -> None:
+        self._renderer.close()
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def frame(self) -> NDArray[np.uint8]:
+        """The current RGB frame at the observation resolution (rendered at most once a step)."""
+        if self._frame is None:
+            self._frame = self._renderer.render(self.physics.data)
+        return self._frame
+
+    @property
+    def object_positions(self) -> NDArray[np.float64]:
+        """(5, 3) object centres after the last reset or step (a copy)."""
+        return self._positions.copy()
+
+    def _observation(self) -> NDArray[Any]:
+        if self.obs_type == "pixels":
+            return self.frame().copy()
+        return self._positions[:, :2].astype(np.float32).reshape(-1)
+
+    def _info(self, success: bool) -> dict[str, Any]:
+        return {
+            "is_success": bool(success),
+            "object_positions": self._positions.copy(),
+            "agent_position": self.physics.agent_position(),
+            "goal": self.task.description,
+        }

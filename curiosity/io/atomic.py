@@ -1,0 +1,77 @@
+"""Write files so that an interrupted command never leaves one that looks complete."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike[str], *, overwrite: bool = True) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; rename it into place only on success.
+
+    The temporary file is named ``.<name>.partial-XXXX`` in the same directory, so the rename is
+    atomic and a crash leaves only an obviously partial file, removed on error.
+
+    Args:
+        path: The final destination.
+        overwrite: If False, refuse (FileExistsError) when ``path`` already exists.
+
+    Raises:
+        FileExistsError: ``path`` exists and ``overwrite`` is False.
+        FileNotFoundError: The parent directory does not exist.
+    """
+    final = Path(path)
+    if not overwrite and final.exists():
+        raise FileExistsError(f"{final} already exists (pass --overwrite to replace it)")
+    parent = final.parent if str(final.parent) else Path(".")
+    if not parent.is_dir():
+        raise FileNotFoundError(f"directory {parent} does not exist")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.partial-", dir=parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.replace(tmp, final)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+SPACE_MARGIN = 16 * 2**20
+"""Bytes kept free beyond what a write needs."""
+
+
+def ensure_room(path: str | os.PathLike[str], needed: int) -> None:
+    """Raise a clear ``OSError`` before a write of about ``needed`` bytes to ``path`` that the
+    disk (or the process's file-size limit) cannot take.
+
+    Libraries such as HDF5 handle a failing write badly (they can crash while closing), so
+    writers check before each large write instead.
+
+    Raises:
+        OSError: ENOSPC when the file system has less than ``needed`` + 16 MiB free; EFBIG when
+            the file would exceed ``RLIMIT_FSIZE``.
+    """
+    import errno
+    import resource
+    import shutil
+
+    target = Path(path)
+    free = shutil.disk_usage(target.parent if str(target.parent) else ".").free
+    if free < needed + SPACE_MARGIN:
+        raise OSError(
+            errno.ENOSPC,
+            f"no space left on the device of {target.name}: {free / 2**20:.0f} MiB free, the "
+            f"next write needs about {needed / 2**20:.0f} MiB",
+        )
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    size = target.stat().st_size if target.exists() else 0
+    if soft != resource.RLIM_INFINITY and size + needed > soft:
+        raise OSError(
+            errno.EFBIG, f"writing {target.name} would pass the file size limit of {soft} bytes"
+        )

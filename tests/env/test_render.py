@@ -1,0 +1,57 @@
+"""Real off-screen rendering (EGL): camera orientation, qualities, lazy context."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import curiosity
+
+# red left, blue right, green far (image top), purple near (image bottom), cyan centre.
+_SCENE = np.array([[-0.4, 0.2], [0.4, 0.2], [0.0, 0.55], [0.0, -0.15], [0.0, 0.2]])
+_MASKS = {
+    "red": lambda f: (f[..., 0] > 150) & (f[..., 1] < 80) & (f[..., 2] < 80),
+    "blue": lambda f: (f[..., 2] > 150) & (f[..., 0] < 100) & (f[..., 1] < 170),
+    "green": lambda f: (f[..., 1] > 150) & (f[..., 0] < 120) & (f[..., 2] < 80),
+    "purple": lambda f: (f[..., 0] > 130) & (f[..., 2] > 150) & (f[..., 1] < 100),
+    "cyan": lambda f: (f[..., 1] > 150) & (f[..., 2] > 150) & (f[..., 0] < 120),
+}
+
+
+def _centroids(frame: np.ndarray) -> dict[str, tuple[float, float]]:
+    out = {}
+    for name, mask_fn in _MASKS.items():
+        rows, cols = np.nonzero(mask_fn(frame.astype(int)))
+        assert rows.size > 5, f"no {name} pixels in the frame"
+        out[name] = (rows.mean(), cols.mean())
+    return out
+
+
+@pytest.mark.parametrize("quality", ["fast", "original"])
+def test_camera_orientation(quality: str) -> None:
+    env = gym.make(curiosity.ENV_ID, render_quality=quality, resolution=64)
+    obs, _ = env.reset(options={"object_positions": _SCENE})
+    c = _centroids(obs)
+    assert c["red"][1] < c["cyan"][1] < c["blue"][1]  # +x is image-right
+    assert c["green"][0] < c["cyan"][0] < c["purple"][0]  # +y ("front") is image-up
+    env.close()
+
+
+def test_resolution_and_frame_changes_after_push() -> None:
+    env = gym.make(curiosity.ENV_ID, resolution=96)
+    obs, _ = env.reset(options={"object_positions": _SCENE})
+    assert obs.shape == (96, 96, 3)
+    obs2, *_ = env.step(8 * 0 + 0)
+    assert np.abs(obs2.astype(int) - obs.astype(int)).sum() > 1000
+    env.close()
+
+
+def test_state_env_creates_no_gl_context_until_rendered() -> None:
+    env = gym.make(curiosity.ENV_ID, obs_type="state", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(0)
+    assert env.unwrapped._renderer._renderer is None
+    frame = env.render()
+    assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8
+    env.close()
