@@ -206,3 +206,14 @@ def _cpus() -> int:
     import os
 
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def suites() -> dict[str, Callable[..., dict[str, Any]]]:
+    """Benchmark suites registered by other packages (entry-point group ``ane.benchmarks``),
+    each a function ``run(quick, frames, seed) -> dict``."""
+    from importlib.metadata import entry_points
+
+    found: dict[str, Callable[..., dict[str, Any]]] = {}
+    for ep in entry_points(group="ane.benchmarks"):
+        found[ep.name] = ep.load()
+    return found

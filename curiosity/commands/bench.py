@@ -16,6 +16,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--resets", type=_positive, default=500, help="resets timed")
     parser.add_argument("--quick", action="store_true", help="a few seconds, rougher figures")
     parser.add_argument("--seed", type=int, default=0, help="seed of env and scenes")
+    parser.add_argument(
+        "--suite", default="env",
+        help="what to measure: env (the world and question engine, default), a registered "
+        "suite such as dataset, or all",
+    )  # fmt: skip
+    parser.add_argument("--frames", type=_positive, help="frames per run of the dataset suite")
     parser.add_argument("--out", help="also write the JSON to this file")
     parser.set_defaults(func=run)
     return parser
@@ -32,14 +38,27 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmarks, print them as JSON."""
     import json
 
-    from curiosity.bench import BenchConfig, run_benchmarks
+    from curiosity.bench import BenchConfig, run_benchmarks, suites
+    from curiosity.errors import CommandError
     from curiosity.io import atomic_output
 
+    available = suites()
+    names = ["env", *available] if args.suite == "all" else [args.suite]
+    unknown = [n for n in names if n != "env" and n not in available]
+    if unknown:
+        raise CommandError(f"unknown suite {unknown[0]!r}; available: env, {', '.join(available)}, all")
     if args.quick:
         config = BenchConfig(steps=50, resets=50, answer_repeats=20, seed=args.seed)
     else:
         config = BenchConfig(steps=args.steps, resets=args.resets, seed=args.seed)
-    result = run_benchmarks(config)
+    result = {}
+    for name in names:
+        if name == "env":
+            result["env"] = run_benchmarks(config)
+        else:
+            result[name] = available[name](quick=args.quick, frames=args.frames, seed=args.seed)
+    if len(result) == 1:
+        result = next(iter(result.values()))
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:

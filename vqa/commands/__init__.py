@@ -1,0 +1,1 @@
+"""Subcommands of ``ane`` that belong to learned perception (registered as entry points)."""
