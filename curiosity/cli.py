@@ -23,6 +23,8 @@ BUILTIN_COMMANDS: dict[str, str] = {
     "answer": "curiosity.commands.answer",
     "bench": "curiosity.commands.bench",
     "demo": "curiosity.commands.demo",
+    "train": "curiosity.commands.train",
+    "evaluate": "curiosity.commands.evaluate",
 }
 
 

@@ -73,6 +73,11 @@ class ClevrRobotEnv(gym.Env):
         resize).
     multisamples: Off-screen anti-aliasing samples.
     top_down: Render from straight above.
+    frame_in_info: Also put the rendered frame in ``info["frame"]`` (for a learned answerer
+        when the policy observes state).
+
+    Environments pickle (for exact resumption of training): the copy continues the episode
+    exactly, with the same random state; the renderer is recreated lazily.
 
     ## Version History
     v0: initial release.
@@ -97,7 +102,11 @@ class ClevrRobotEnv(gym.Env):
         render_quality: str = "fast",
         multisamples: int = 4,
         top_down: bool = False,
+        frame_in_info: bool = False,
     ) -> None:
+        self._init_kwargs = {
+            k: v for k, v in locals().items() if k not in ("self", "__class__")
+        }
         if obs_type not in OBS_TYPES:
             raise ValueError(f"unknown obs_type {obs_type!r}; expected one of {OBS_TYPES}")
         if render_mode not in (None, "rgb_array"):
@@ -109,6 +118,7 @@ class ClevrRobotEnv(gym.Env):
         if int(resolution) < 8 or int(resolution) > 1024:
             raise ValueError(f"resolution must be between 8 and 1024 pixels, got {resolution}")
         self.obs_type = obs_type
+        self.frame_in_info = bool(frame_in_info)
         self.resolution = int(resolution)
         self.action_type = action_type
         self.render_mode = render_mode
@@ -224,9 +234,37 @@ class ClevrRobotEnv(gym.Env):
         return self._positions[:, :2].astype(np.float32).reshape(-1)
 
     def _info(self, success: bool) -> dict[str, Any]:
-        return {
+        info = {
             "is_success": bool(success),
             "object_positions": self._positions.copy(),
             "agent_position": self.physics.agent_position(),
             "goal": self.task.description,
         }
+        if self.frame_in_info:
+            info["frame"] = self.frame().copy()
+        return info
+
+    # -- pickling ------------------------------------------------------------------------------
+
+    def __getstate__(self) -> dict[str, Any]:
+        qpos, qvel = self.physics.get_state()
+        return {
+            "kwargs": self._init_kwargs,
+            "np_random": None if self._np_random is None else self._np_random.bit_generator.state,
+            "np_random_seed": getattr(self, "_np_random_seed", None),
+            "qpos": qpos,
+            "qvel": qvel,
+            "positions": self._positions.copy(),
+            "task": self.task,
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])  # type: ignore[misc]
+        if state["np_random"] is not None:
+            rng = np.random.Generator(np.random.PCG64())
+            rng.bit_generator.state = state["np_random"]
+            self._np_random = rng
+            self._np_random_seed = state["np_random_seed"]
+        self.task = state["task"]
+        self.physics.set_state(state["qpos"], state["qvel"])
+        self._positions = state["positions"]

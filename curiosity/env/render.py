@@ -17,6 +17,7 @@ The GL context is created lazily, in the process that renders, on the first fram
 from __future__ import annotations
 
 import os
+import sys
 
 import mujoco
 import numpy as np
@@ -57,6 +58,23 @@ def _gl_help(error: BaseException) -> str:
     )
 
 
+def _load_triton_first() -> None:
+    """Import ``triton`` (when installed) before the first GL context.
+
+    Mesa's software renderer (llvmpipe, behind EGL on a CPU-only machine) and ``triton``
+    (imported by torch the first time an optimiser is created) each carry their own LLVM; when
+    triton is loaded second, the process crashes with a segmentation fault. Loading triton first
+    is safe in both orders of use, so it is done here, once, before any context exists.
+    """
+    import importlib.util
+
+    if "triton" not in sys.modules and importlib.util.find_spec("triton") is not None:
+        try:
+            import triton  # noqa: F401
+        except Exception:  # noqa: BLE001 - a broken triton is torch's problem, not ours
+            pass
+
+
 class SceneRenderer:
     """Renders RGB frames of a :class:`~curiosity.env.physics.ClevrPhysics` state.
 
@@ -85,6 +103,7 @@ class SceneRenderer:
 
     def _ensure(self) -> mujoco.Renderer:
         if self._renderer is None:
+            _load_triton_first()
             try:
                 self._renderer = mujoco.Renderer(self.model, self._size, self._size)
             except Exception as error:  # noqa: BLE001 - any GL failure becomes one clear error

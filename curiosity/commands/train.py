@@ -1,0 +1,92 @@
+"""``ane train``: PPO with Ask & Explore (ground-truth or learned answers), ICM, RND or no bonus.
+
+Every run directory holds the resolved config, metrics (CSV + TensorBoard), the policy, the
+curiosity module and question schedule, and a checkpoint that ``--resume`` continues exactly.
+Ctrl-C saves the policy and exits; the run resumes from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``ane train``."""
+    p = subparsers.add_parser("train", help="train an agent (PPO + AnE / ICM / RND)",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("--task", choices=("goal", "ordering", "none"), default="goal")
+    p.add_argument("--goal", help="goal text of the goal task (default: the paper's)")
+    p.add_argument("--goal-family", help="sample a goal per episode from this family instead")
+    p.add_argument("--method", choices=("ppo", "ane", "ane-icm", "icm", "rnd"), default="ane")
+    p.add_argument("--answers", default="oracle", help="oracle (default) or vqa")
+    p.add_argument("--vqa", dest="vqa_checkpoint", help="VQA checkpoint for --answers vqa")
+    p.add_argument("--hops", type=int, choices=(1, 2, 3), default=1, help="question hops")
+    p.add_argument("--questions-per-step", type=_positive, default=1, help="n (default 1)")
+    p.add_argument("--pool-size", type=_positive, default=256, help="M (default 256)")
+    p.add_argument("--alpha", type=float, default=0.9, help="retirement threshold (0.9)")
+    p.add_argument("--retire-rate", choices=("rollouts", "asked"), default="rollouts")
+    p.add_argument("--bonus", type=float, help="reward per flip (ane 1, ane-icm 10)")
+    p.add_argument("--int-coef", type=float, default=1.0, help="intrinsic weight (1)")
+    p.add_argument("--no-int-norm", action="store_true", help="do not normalise intrinsic reward")
+    p.add_argument("--intrinsic-only", action="store_true", help="pure exploration")
+    p.add_argument("--obs", choices=("pixels", "state"), default="pixels")
+    p.add_argument("--max-episode-steps", type=_positive, default=100)
+    p.add_argument("--steps", type=_positive, default=100_000, help="environment steps")
+    p.add_argument("--envs", type=_positive, default=8, help="parallel envs (8)")
+    p.add_argument("--vec-env", choices=("dummy", "subproc"), default="dummy")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-steps", type=_positive, default=128, help="rollout length (128)")
+    p.add_argument("--n-epochs", type=_positive, help="PPO epochs (3; RND 4)")
+    p.add_argument("--batch-size", type=_positive, help="minibatch (n_steps*envs/8)")
+    p.add_argument("--lr", type=float, default=1e-4, help="learning rate (1e-4)")
+    p.add_argument("--hidden", type=_positive, default=512, help="policy/value head width")
+    p.add_argument("--threads", type=_positive, help="torch threads (all cores)")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument("--checkpoint-every", type=_positive, default=10, help="rollouts (10)")
+    p.add_argument("--run-dir", required=True, help="e.g. data/runs/NAME")
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --run-dir")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def config_from_args(args: argparse.Namespace) -> object:
+    """The TrainConfig the arguments describe."""
+    from curiosity.training.config import PAPER_GOAL, TrainConfig
+
+    goal = args.goal if args.goal is not None else (None if args.goal_family else PAPER_GOAL)
+    return TrainConfig(
+        task=args.task, goal=goal if args.task == "goal" else None,
+        goal_family=args.goal_family or "one_hop", method=args.method, answers=args.answers,
+        vqa_checkpoint=args.vqa_checkpoint, hops=args.hops,
+        questions_per_step=args.questions_per_step, pool_size=args.pool_size,
+        alpha=args.alpha, retire_rate=args.retire_rate, bonus=args.bonus,
+        int_coef=args.int_coef, normalize_intrinsic=not args.no_int_norm,
+        intrinsic_only=args.intrinsic_only, obs=args.obs,
+        max_episode_steps=args.max_episode_steps, steps=args.steps, envs=args.envs,
+        vec_env=args.vec_env, seed=args.seed, n_steps=args.n_steps, n_epochs=args.n_epochs,
+        batch_size=args.batch_size, learning_rate=args.lr, hidden=args.hidden,
+        threads=args.threads, device=args.device, checkpoint_every=args.checkpoint_every,
+    )  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train and report where the run is."""
+    import logging
+
+    from curiosity.training.run import train
+
+    status = train(config_from_args(args), args.run_dir, resume=args.resume, force=args.force,
+                   progress=not args.no_progress)  # fmt: skip
+    logging.getLogger("ane.train").info("run %s: %s at %d steps (%.0f s)", args.run_dir,
+                                        status["state"], status["timesteps"], status["wall_s"])
+    return 0

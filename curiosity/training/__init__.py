@@ -1,0 +1,1 @@
+"""PPO training with Ask & Explore, ICM, RND or no bonus (stable-baselines3, extended)."""

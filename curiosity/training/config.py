@@ -1,0 +1,141 @@
+"""The one configuration of ``ane train``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
+PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front of it?"
+"""The dense goal of the paper's figure 2."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A training run. Defaults follow the paper (appendix B/C, table 1) and the authors' PPO.
+
+    Attributes:
+        task: ``goal`` (dense), ``ordering`` (sparse) or ``none``.
+        goal: Goal text of the goal task; None samples one per episode from ``goal_family``.
+        goal_family: Family of sampled goals (``one_hop`` ...), used when ``goal`` is None.
+        method: ``ppo`` (no bonus), ``ane`` (paper eq. 1), ``ane-icm`` (the released code:
+            ICM plus 10 per flip, one question per step), ``icm`` or ``rnd``.
+        answers: ``oracle`` (the ground-truth labelling function) or a registered learned
+            answerer such as ``vqa`` (needs ``vqa_checkpoint``).
+        vqa_checkpoint: Checkpoint of the learned answerer.
+        hops: Hops of the Ask & Explore questions (1, 2 or 3).
+        questions_per_step: ``n`` of Algorithm 1.
+        pool_size: ``M``, questions in the pool S.
+        alpha: Retirement threshold of a question's flip rate.
+        retire_rate: ``rollouts`` (Algorithm 1: flips / (rollouts * envs)) or ``asked``.
+        bonus: Intrinsic reward per answer flip (``ane-icm``: 10, as the released code).
+        int_coef: Weight of the normalised intrinsic reward added to the extrinsic one.
+        normalize_intrinsic: Divide intrinsic rewards by the running std of their discounted
+            sums (RND / ICM reference code); extrinsic rewards are never normalised.
+        intrinsic_only: Train on the intrinsic reward alone (pure exploration, appendix C.3);
+            extrinsic return and success are still logged.
+        obs: ``pixels`` (64x64 RGB, no grey-scaling) or ``state`` (object centres).
+        resolution: Pixel observation size.
+        max_episode_steps: Time limit of an episode.
+        steps: Total environment steps (over all envs).
+        envs: Parallel environments.
+        vec_env: ``dummy`` (one process) or ``subproc``.
+        seed: The one seed: envs, policy, schedule, curiosity modules.
+        n_steps: Rollout length per env (the paper's 128; also K of Algorithm 1).
+        n_epochs: PPO epochs per rollout; None = 3 (AnE, ICM, PPO) or 4 (RND), as the paper.
+        batch_size: PPO minibatch; None = n_steps * envs / 8 (the authors' 8 minibatches).
+        learning_rate: Adam learning rate (authors: 1e-4).
+        gamma: Discount.
+        gae_lambda: GAE lambda.
+        clip_range: PPO clip.
+        ent_coef: Entropy bonus.
+        vf_coef: Value-loss weight.
+        max_grad_norm: Gradient clipping (SB3 default; the authors had none).
+        hidden: Width of the policy and value heads after the NatureCNN / MLP features.
+        threads: Torch threads (None: all cores).
+        device: ``cpu``, ``cuda`` or ``auto``.
+        checkpoint_every: Save a resumable checkpoint every this many rollouts.
+    """
+
+    task: str = "goal"
+    goal: str | None = PAPER_GOAL
+    goal_family: str = "one_hop"
+    method: str = "ane"
+    answers: str = "oracle"
+    vqa_checkpoint: str | None = None
+    hops: int = 1
+    questions_per_step: int = 1
+    pool_size: int = 256
+    alpha: float = 0.9
+    retire_rate: str = "rollouts"
+    bonus: float | None = None
+    int_coef: float = 1.0
+    normalize_intrinsic: bool = True
+    intrinsic_only: bool = False
+    obs: str = "pixels"
+    resolution: int = 64
+    max_episode_steps: int = 100
+    steps: int = 100_000
+    envs: int = 8
+    vec_env: str = "dummy"
+    seed: int = 0
+    n_steps: int = 128
+    n_epochs: int | None = None
+    batch_size: int | None = None
+    learning_rate: float = 1e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.1
+    ent_coef: float = 0.001
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    hidden: int = 512
+    threads: int | None = None
+    device: str = "cpu"
+    checkpoint_every: int = 10
+
+    def __post_init__(self) -> None:
+        checks = [
+            (self.task in ("goal", "ordering", "none"), f"unknown task {self.task!r}"),
+            (self.method in METHODS, f"unknown method {self.method!r}; expected one of {METHODS}"),
+            (self.obs in ("pixels", "state"), f"unknown observation type {self.obs!r}"),
+            (self.hops in (1, 2, 3), f"hops must be 1, 2 or 3, got {self.hops}"),
+            (self.vec_env in ("dummy", "subproc"), f"unknown vec env {self.vec_env!r}"),
+            (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
+            (self.questions_per_step >= 1, "questions per step must be >= 1"),
+            (0.0 < self.alpha <= 1.0, f"alpha must be in (0, 1], got {self.alpha}"),
+            (self.answers == "oracle" or self.vqa_checkpoint is not None,
+             f"answers={self.answers!r} needs a checkpoint (--vqa)"),
+            (self.answers == "oracle" or self.method in ("ane", "ane-icm"),
+             "learned answers are only used by the ane methods"),
+        ]  # fmt: skip
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(message)
+        if self.task != "goal" and self.goal is not None and self.goal != PAPER_GOAL:
+            raise ValueError(f"a goal was given but the task is {self.task!r}")
+
+    @property
+    def uses_questions(self) -> bool:
+        """Whether the method asks questions (Ask & Explore)."""
+        return self.method in ("ane", "ane-icm")
+
+    def resolved(self) -> TrainConfig:
+        """The config with every None default filled in (what the run actually uses)."""
+        n_epochs = self.n_epochs or (4 if self.method == "rnd" else 3)
+        batch = self.batch_size or max(1, self.n_steps * self.envs // 8)
+        bonus = self.bonus if self.bonus is not None else (10.0 if self.method == "ane-icm" else 1.0)
+        goal = self.goal if self.task == "goal" else None
+        return replace(self, n_epochs=n_epochs, batch_size=batch, bonus=bonus, goal=goal)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        names = {f.name for f in fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ValueError(f"unknown training config fields {sorted(unknown)}")
+        return cls(**data)

@@ -1,0 +1,64 @@
+"""Evaluating a trained policy on fresh seeds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from curiosity.training import rundir
+from curiosity.training.config import TrainConfig
+
+
+def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
+             deterministic: bool = False) -> dict[str, Any]:  # fmt: skip
+    """Success rate and return of the run's saved policy on ``episodes`` fresh episodes.
+
+    Args:
+        run_dir: A run directory with ``config.json`` and ``policy.zip``.
+        episodes: Episodes to play.
+        seed: Seed of the evaluation envs (default: the run's seed + 10_000, never a training
+            seed).
+        deterministic: Take the most likely action instead of sampling.
+
+    Raises:
+        FileNotFoundError: Not a run directory or no saved policy.
+    """
+    from stable_baselines3 import PPO
+
+    from curiosity.training.envs import make_vec_env
+
+    run_dir = Path(run_dir)
+    config = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
+    policy_path = run_dir / rundir.POLICY
+    if not policy_path.is_file():
+        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
+    seed = config.seed + 10_000 if seed is None else seed
+    venv = make_vec_env(TrainConfig.from_dict({**config.__dict__, "envs": 1,
+                                               "vec_env": "dummy"}), seed=seed)  # fmt: skip
+    model = PPO.load(policy_path, device="cpu")
+    returns, lengths, successes = [], [], []
+    obs = venv.reset()
+    ep_return, ep_length = 0.0, 0
+    while len(returns) < episodes:
+        action, _ = model.predict(obs, deterministic=deterministic)
+        obs, reward, done, info = venv.step(action)
+        ep_return += float(reward[0])
+        ep_length += 1
+        if done[0]:
+            returns.append(ep_return)
+            lengths.append(ep_length)
+            successes.append(float(info[0].get("is_success", False)))
+            ep_return, ep_length = 0.0, 0
+    venv.close()
+    result = {
+        "run_dir": str(run_dir), "episodes": episodes, "seed": seed,
+        "deterministic": deterministic,
+        "success_rate": float(np.mean(successes)), "return_mean": float(np.mean(returns)),
+        "return_std": float(np.std(returns)), "length_mean": float(np.mean(lengths)),
+        "trained_steps": rundir.read_json(run_dir / rundir.STATUS).get("timesteps")
+        if (run_dir / rundir.STATUS).exists() else None,
+    }  # fmt: skip
+    rundir.write_json(run_dir / "eval.json", result)
+    return result

@@ -1,0 +1,260 @@
+"""``train()``: one PPO run with Ask & Explore, ICM, RND or no bonus, into a run directory.
+
+The run directory holds the resolved ``config.json``, ``metadata.json`` (versions, seed, git
+commit), ``metrics.csv`` (one row per rollout) and TensorBoard events (``tb/``), the latest
+``policy.zip``, the curiosity module (``curiosity.pt``) and question schedule
+(``questions.json``), and ``checkpoint/`` (policy + optimiser, env snapshots, every RNG state)
+from which ``resume=True`` continues exactly: the resumed curve equals the uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import random
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from curiosity.training import rundir
+from curiosity.training.config import TrainConfig
+
+log = logging.getLogger(__name__)
+
+
+class _Parts:
+    """What a run is made of (built fresh, then possibly restored from a checkpoint)."""
+
+    def __init__(self, config: TrainConfig, run_dir: Path) -> None:
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.logger import configure
+
+        from curiosity.lang.answerer import GroundTruthAnswerer
+        from curiosity.rewards.flips import AnswerFlipVecEnv
+        from curiosity.rewards.normalize import IntrinsicNormalizer
+        from curiosity.rewards.questions import QuestionSchedule, ScheduleConfig
+        from curiosity.training.answerers import make_answerer
+        from curiosity.training.envs import VecZeroReward, make_vec_env
+
+        self.config = config
+        self.schedule = None
+        self.flip_env = None
+        answerer = None
+        if config.uses_questions:
+            family = ("one_hop", "two_hop", "three_hop")[config.hops - 1]
+            self.schedule = QuestionSchedule(
+                ScheduleConfig(family=family, questions_per_step=config.questions_per_step,
+                               rollout_length=config.n_steps, pool_size=config.pool_size,
+                               alpha=config.alpha, rate=config.retire_rate),
+                n_envs=config.envs, seed=config.seed,
+            )  # fmt: skip
+            answerer = make_answerer(config.answers, config.vqa_checkpoint,
+                                     cache_size=2 * config.n_steps)  # fmt: skip
+            check = getattr(answerer, "check_questions", None)
+            if check is not None:  # e.g. a VQA vocabulary that cannot encode a question
+                check(self.schedule.all_questions())
+        needs_frames = answerer is not None and "frames" in answerer.requires
+        venv = make_vec_env(config, frame_in_info=needs_frames and config.obs == "state")
+        if answerer is not None:
+            reference = None if config.answers == "oracle" else GroundTruthAnswerer(
+                cache_size=2 * config.n_steps)  # fmt: skip
+            venv = self.flip_env = AnswerFlipVecEnv(venv, self.schedule, answerer, reference)
+        if config.intrinsic_only:
+            venv = VecZeroReward(venv)
+        self.venv = venv
+        self.model = PPO(
+            "CnnPolicy" if config.obs == "pixels" else "MlpPolicy", venv,
+            n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
+            learning_rate=config.learning_rate, gamma=config.gamma,
+            gae_lambda=config.gae_lambda, clip_range=config.clip_range,
+            ent_coef=config.ent_coef, vf_coef=config.vf_coef,
+            max_grad_norm=config.max_grad_norm,
+            policy_kwargs={"net_arch": {"pi": [config.hidden], "vf": [config.hidden]}},
+            seed=config.seed, device=config.device, verbose=0,
+        )  # fmt: skip
+        self.model.set_logger(configure(str(run_dir / "tb"), ["tensorboard"]))
+        self.module = _curiosity_module(config, self.model)
+        self.normalizer = (
+            IntrinsicNormalizer(config.envs, config.gamma) if config.normalize_intrinsic else None
+        )
+
+
+def _curiosity_module(config: TrainConfig, model: Any) -> Any:
+    shape = tuple(model.observation_space.shape)
+    if config.method in ("icm", "ane-icm"):
+        from curiosity.rewards.icm import ICM
+
+        torch.manual_seed(config.seed + 1)
+        return ICM(shape, int(model.action_space.n))
+    if config.method == "rnd":
+        from curiosity.rewards.rnd import RND
+
+        torch.manual_seed(config.seed + 1)
+        return RND(shape)
+    return None
+
+
+def _save_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
+    """Everything needed to continue exactly, written to ``checkpoint/`` atomically."""
+    from curiosity.training.envs import snapshot_envs
+
+    tmp = run_dir / f".{rundir.CHECKPOINT}.partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    parts.model.save(tmp / "policy.zip")
+    flip_state = {"before": parts.flip_env._before} if parts.flip_env is not None else None
+    state = {
+        "timesteps": parts.model.num_timesteps,
+        "callback": callback.state_dict(),
+        "module": None if parts.module is None else parts.module.state_dict(),
+        "module_extra": None if parts.module is None else parts.module.extra_state(),
+        "normalizer": None if parts.normalizer is None else parts.normalizer.state_dict(),
+        "schedule": None if parts.schedule is None else parts.schedule.state_dict(),
+        "flip_env": flip_state,
+        "envs": snapshot_envs(parts.venv),
+        "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
+                "python": random.getstate()},
+    }  # fmt: skip
+    with (tmp / "state.pkl").open("wb") as f:
+        pickle.dump(state, f)
+    (tmp / "state.pt").touch()  # marks a complete checkpoint
+    final = run_dir / rundir.CHECKPOINT
+    old = run_dir / f".{rundir.CHECKPOINT}.old"
+    shutil.rmtree(old, ignore_errors=True)
+    if final.exists():
+        final.rename(old)
+    tmp.rename(final)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _restore_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
+    from stable_baselines3 import PPO
+
+    from curiosity.rewards.questions import QuestionSchedule
+    from curiosity.training.envs import restore_envs
+
+    folder = run_dir / rundir.CHECKPOINT
+    with (folder / "state.pkl").open("rb") as f:
+        state = pickle.load(f)  # our own file, written by _save_checkpoint
+    logger = parts.model.logger
+    parts.model = PPO.load(folder / "policy.zip", env=parts.venv, device=parts.config.device,
+                           force_reset=False)  # keep the saved last observation: no reset
+    parts.model.set_logger(logger)
+    restore_envs(parts.venv, state["envs"])
+    if parts.module is not None:
+        parts.module.load_state_dict(state["module"])
+        parts.module.load_extra_state(state["module_extra"])
+    if parts.normalizer is not None:
+        parts.normalizer.load_state_dict(state["normalizer"])
+    if parts.schedule is not None:
+        parts.schedule = QuestionSchedule.from_state_dict(state["schedule"])
+        parts.flip_env.schedule = parts.schedule
+        parts.flip_env._before = state["flip_env"]["before"]
+    callback.load_state_dict(state["callback"])
+    torch.set_rng_state(state["rng"]["torch"])
+    np.random.set_state(state["rng"]["numpy"])
+    random.setstate(state["rng"]["python"])
+
+
+def _save_outputs(parts: _Parts, run_dir: Path) -> None:
+    parts.model.save(run_dir / rundir.POLICY)
+    if parts.module is not None:
+        torch.save(parts.module.state_dict(), run_dir / "curiosity.pt")
+    if parts.schedule is not None:
+        rundir.write_json(run_dir / "questions.json", parts.schedule.state_dict())
+
+
+def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
+          force: bool = False, progress: bool = True) -> dict[str, Any]:  # fmt: skip
+    """Train (or continue) a run; returns its final status.
+
+    Args:
+        config: The run's configuration (with ``resume``, the stored one is used; only
+            ``steps`` may be raised to train longer).
+        run_dir: The run directory.
+        resume: Continue from the directory's checkpoint.
+        force: Overwrite an existing directory (new runs only).
+        progress: Show a progress bar.
+
+    Raises:
+        FileExistsError, FileNotFoundError, ValueError: With one-line messages.
+    """
+    from tqdm import tqdm
+
+    from curiosity.provenance import provenance
+    from curiosity.training.callback import CuriosityCallback
+
+    run_dir = Path(run_dir)
+    rundir.prepare(run_dir, resume=resume, force=force)
+    if resume:
+        stored = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
+        config = TrainConfig.from_dict({**stored.__dict__, "steps": max(stored.steps, config.steps)})
+    config = config.resolved()
+    torch.set_num_threads(config.threads or os.cpu_count() or 1)
+    torch.set_flush_denormal(True)  # tiny Adam moments otherwise slow CPU training 10x
+    random.seed(config.seed)
+    np.random.seed(config.seed)
+    torch.manual_seed(config.seed)
+    try:  # everything that can refuse the run (e.g. a VQA vocabulary) before anything is saved
+        parts = _Parts(config, run_dir)
+    except BaseException:
+        if not resume:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+    rundir.write_json(run_dir / rundir.CONFIG, json_config(config))
+    if not resume:
+        rundir.write_json(run_dir / rundir.METADATA, provenance(seed=config.seed))
+    bar = tqdm(total=config.steps, unit="step", disable=not progress, dynamic_ncols=True,
+               desc=f"{config.method} {config.task}")  # fmt: skip
+    callback = CuriosityCallback(
+        parts.module, config.bonus if config.uses_questions else 0.0, config.int_coef,
+        parts.normalizer, config.n_epochs, config.batch_size, metrics=None,
+        flip_env=parts.flip_env, progress=bar,
+    )  # fmt: skip
+    start_steps = 0
+    if resume:
+        _restore_checkpoint(parts, callback, run_dir)
+        start_steps = parts.model.num_timesteps
+        bar.update(start_steps)
+    callback.metrics = rundir.MetricsWriter(run_dir / rundir.METRICS,
+                                            truncate_after=start_steps if resume else None)
+
+    def checkpoint() -> None:
+        if callback.rollouts and callback.rollouts % config.checkpoint_every == 0:
+            _save_checkpoint(parts, callback, run_dir)
+
+    callback.on_checkpoint = checkpoint
+    status: dict[str, Any] = {"state": "running"}
+    try:
+        remaining = config.steps - parts.model.num_timesteps
+        if remaining > 0:
+            parts.model.learn(total_timesteps=remaining, callback=callback,
+                              reset_num_timesteps=not resume)  # fmt: skip
+        _save_checkpoint(parts, callback, run_dir)
+        status = {"state": "finished"}
+    except KeyboardInterrupt:
+        status = {"state": "interrupted",
+                  "note": "resume with --resume from the last checkpoint"}  # fmt: skip
+        raise
+    except Exception as error:
+        status = {"state": "failed", "error": f"{type(error).__name__}: {error}"}
+        raise
+    finally:
+        bar.close()
+        _save_outputs(parts, run_dir)
+        status.update(timesteps=int(parts.model.num_timesteps),
+                      rollouts=callback.rollouts, wall_s=round(callback.wall, 2))  # fmt: skip
+        rundir.write_json(run_dir / rundir.STATUS, status)
+        parts.venv.close()
+    return status
+
+
+def json_config(config: TrainConfig) -> dict[str, Any]:
+    """The config as a JSON-ready dict."""
+    import json
+
+    return json.loads(config.to_json())

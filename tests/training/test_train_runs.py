@@ -1,0 +1,129 @@
+"""Short real training runs: every method and observation type, determinism, resume, errors."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+import torch
+
+from curiosity.training.config import TrainConfig
+from curiosity.training.evaluate import evaluate
+from curiosity.training.run import train
+
+TINY = {"envs": 2, "n_steps": 16, "steps": 64, "max_episode_steps": 20, "hidden": 16,
+        "checkpoint_every": 1, "pool_size": 32}  # fmt: skip
+CONTENT_FIELDS = ("timesteps", "episodes", "ext_return_mean", "success_rate",
+                  "int_reward_raw_mean", "int_reward_mean", "flips_per_step",
+                  "questions_retired", "module_loss")  # fmt: skip
+
+
+def _rows(run: Path) -> list[dict[str, str]]:
+    with (run / "metrics.csv").open() as f:
+        return [{k: r[k] for k in CONTENT_FIELDS} for r in csv.DictReader(f)]
+
+
+def _params(run: Path) -> dict[str, torch.Tensor]:
+    with zipfile.ZipFile(run / "policy.zip") as z:
+        return torch.load(io.BytesIO(z.read("policy.pth")), weights_only=True)
+
+
+@pytest.mark.parametrize("obs", ["state", "pixels"])
+@pytest.mark.parametrize("method", ["ppo", "ane", "ane-icm", "icm", "rnd"])
+def test_every_method_trains(method: str, obs: str, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    extra = {"questions_per_step": 8} if method.startswith("ane") else {}
+    status = train(TrainConfig(method=method, obs=obs, **TINY, **extra), run, progress=False)
+    assert status["state"] == "finished" and status["timesteps"] == 64
+    config = json.loads((run / "config.json").read_text())
+    assert config["method"] == method and config["n_epochs"] == (4 if method == "rnd" else 3)
+    assert {"git_commit", "versions"} <= set(json.loads((run / "metadata.json").read_text()))
+    rows = _rows(run)
+    assert len(rows) == 2
+    if method == "ppo":
+        assert float(rows[-1]["int_reward_raw_mean"]) == 0.0
+    else:
+        assert float(rows[-1]["int_reward_raw_mean"]) > 0.0
+    if method in ("icm", "rnd", "ane-icm"):
+        assert (run / "curiosity.pt").is_file() and rows[-1]["module_loss"] != ""
+    if method.startswith("ane"):
+        schedule = json.loads((run / "questions.json").read_text())
+        assert len(schedule["questions"]) == 32
+    assert list((run / "tb").rglob("events.out.tfevents.*"))
+    result = evaluate(run, episodes=2)
+    assert 0.0 <= result["success_rate"] <= 1.0 and (run / "eval.json").is_file()
+
+
+def test_pure_exploration_hides_extrinsic_reward(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train(TrainConfig(method="ane", obs="state", intrinsic_only=True, **TINY), run, progress=False)
+    assert json.loads((run / "config.json").read_text())["intrinsic_only"] is True
+    assert len(_rows(run)) == 2
+
+
+def test_same_seed_same_run(tmp_path: Path) -> None:
+    config = TrainConfig(method="ane-icm", obs="state", seed=5, **TINY)
+    train(config, tmp_path / "a", progress=False)
+    train(config, tmp_path / "b", progress=False)
+    assert _rows(tmp_path / "a") == _rows(tmp_path / "b")
+    pa, pb = _params(tmp_path / "a"), _params(tmp_path / "b")
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+    train(TrainConfig(method="ane-icm", obs="state", seed=6, **TINY), tmp_path / "c",
+          progress=False)  # fmt: skip
+    pc = _params(tmp_path / "c")
+    assert not all(torch.equal(pa[k], pc[k]) for k in pa)
+
+
+@pytest.mark.parametrize("method", ["ane", "rnd"])
+def test_resume_continues_the_same_curve(method: str, tmp_path: Path) -> None:
+    long = {**TINY, "steps": 128}
+    train(TrainConfig(method=method, obs="state", **long), tmp_path / "whole", progress=False)
+    train(TrainConfig(method=method, obs="state", **TINY), tmp_path / "half", progress=False)
+    train(TrainConfig(method=method, obs="state", **long), tmp_path / "half", resume=True,
+          progress=False)  # fmt: skip
+    assert _rows(tmp_path / "whole") == _rows(tmp_path / "half")
+    pa, pb = _params(tmp_path / "whole"), _params(tmp_path / "half")
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+def test_run_dir_is_never_overwritten_without_force(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train(TrainConfig(method="ppo", obs="state", **TINY), run, progress=False)
+    with pytest.raises(FileExistsError, match="--force"):
+        train(TrainConfig(method="ppo", obs="state", **TINY), run, progress=False)
+    train(TrainConfig(method="ppo", obs="state", **TINY), run, force=True, progress=False)
+    with pytest.raises(FileNotFoundError, match="cannot resume"):
+        train(TrainConfig(method="ppo", obs="state", **TINY), tmp_path / "new", resume=True,
+              progress=False)  # fmt: skip
+
+
+def _ane(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "curiosity.cli", *args], capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+
+
+def test_cli_train_and_evaluate(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    result = _ane("train", "--method", "ane", "--obs", "state", "--steps", "64", "--envs", "2",
+                  "--n-steps", "16", "--run-dir", str(run), "--no-progress")  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    again = _ane("train", "--steps", "64", "--run-dir", str(run))
+    assert again.returncode == 2 and "--force" in again.stderr and "Traceback" not in again.stderr
+    evaluated = _ane("evaluate", str(run), "--episodes", "2")
+    assert evaluated.returncode == 0, evaluated.stderr
+    assert json.loads(evaluated.stdout)["episodes"] == 2
+    missing = _ane("evaluate", str(tmp_path / "nothing"))
+    assert missing.returncode == 2 and "Traceback" not in missing.stderr
+
+
+def test_learned_answers_need_a_checkpoint() -> None:
+    with pytest.raises(ValueError, match="checkpoint"):
+        TrainConfig(method="ane", answers="vqa")
+    with pytest.raises(ValueError, match="ane methods"):
+        TrainConfig(method="icm", answers="vqa", vqa_checkpoint="x.pt")
