@@ -43,7 +43,7 @@ class ICM(nn.Module):
                                      nn.Linear(512, n_actions))  # fmt: skip
         self.forward_model = nn.Sequential(nn.Linear(features + n_actions, 512), nn.LeakyReLU(),
                                            nn.Linear(512, features))  # fmt: skip
-        self.optimizer = torch.optim.Adam(self.parameters(), lr=lr)
+        self.optimizer = torch.optim.Adam(self.parameters(), lr=lr, fused=True)
 
     def _losses(self, obs: torch.Tensor, next_obs: torch.Tensor,
                 actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # fmt: skip

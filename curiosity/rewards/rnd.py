@@ -51,7 +51,7 @@ class RND(nn.Module):
         for p in self.target.parameters():
             p.requires_grad_(False)
         self.obs_rms = RunningMeanStd(shape=tuple(obs_shape))
-        self.optimizer = torch.optim.Adam(self.predictor.parameters(), lr=lr)
+        self.optimizer = torch.optim.Adam(self.predictor.parameters(), lr=lr, fused=True)
 
     def observe(self, next_obs: torch.Tensor) -> None:
         """Fold a rollout's next observations into the whitening statistics."""

@@ -73,7 +73,8 @@ class _Parts:
             gae_lambda=config.gae_lambda, clip_range=config.clip_range,
             ent_coef=config.ent_coef, vf_coef=config.vf_coef,
             max_grad_norm=config.max_grad_norm,
-            policy_kwargs={"net_arch": {"pi": [config.hidden], "vf": [config.hidden]}},
+            policy_kwargs={"net_arch": {"pi": [config.hidden], "vf": [config.hidden]},
+                           "optimizer_kwargs": {"fused": True}},  # fused Adam: much faster on CPU
             seed=config.seed, device=config.device, verbose=0,
         )  # fmt: skip
         self.model.set_logger(configure(str(run_dir / "tb"), ["tensorboard"]))
