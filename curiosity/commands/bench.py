@@ -22,6 +22,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "suite such as dataset, or all",
     )  # fmt: skip
     parser.add_argument("--frames", type=_positive, help="frames per run of the dataset suite")
+    parser.add_argument("--vqa", help="a VQA checkpoint, for suites that measure learned answers")
     parser.add_argument("--out", help="also write the JSON to this file")
     parser.set_defaults(func=run)
     return parser
@@ -56,7 +57,9 @@ def run(args: argparse.Namespace) -> int:
         if name == "env":
             result["env"] = run_benchmarks(config)
         else:
-            result[name] = available[name](quick=args.quick, frames=args.frames, seed=args.seed)
+            options = {"vqa": args.vqa} if args.vqa else {}
+            result[name] = available[name](quick=args.quick, frames=args.frames, seed=args.seed,
+                                           **options)  # fmt: skip
     if len(result) == 1:
         result = next(iter(result.values()))
     text = json.dumps(result, indent=2)

@@ -17,14 +17,16 @@ def registered() -> dict[str, Callable[..., Answerer]]:
     return {ep.name: ep.load() for ep in entry_points(group="ane.answerers")}
 
 
-def make_answerer(name: str, checkpoint: str | None = None, **options: Any) -> Answerer:
-    """Build the answer source ``name``.
+def make_answerer(name: str, checkpoint: str | None = None, *, cache_size: int = 256,
+                  **options: Any) -> Answerer:  # fmt: skip
+    """Build the answer source ``name`` (``cache_size`` is the oracle's compile cache;
+    ``options`` go to a plugin).
 
     Raises:
         ValueError: Unknown name, or a learned source without a checkpoint.
     """
     if name == "oracle":
-        return GroundTruthAnswerer(cache_size=int(options.get("cache_size", 256)))
+        return GroundTruthAnswerer(cache_size=int(cache_size))
     plugins = registered()
     if name not in plugins:
         raise ValueError(f"unknown answer source {name!r}; available: oracle, {', '.join(plugins)}")

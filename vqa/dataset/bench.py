@@ -47,7 +47,7 @@ class _PeakMemory:
         self._thread.join()
 
 
-def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[str, Any]:
+def run(quick: bool = False, frames: int | None = None, seed: int = 0, **_: Any) -> dict[str, Any]:
     """Generate one-hop datasets with 1 and 2 workers and report the rates.
 
     Args:
