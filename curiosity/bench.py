@@ -75,9 +75,10 @@ def measure_floors(config: BenchConfig) -> dict[str, float]:
     """Milliseconds of 40 raw ``mj_step`` calls, and of those plus one bare frame."""
     import mujoco
 
-    from curiosity.env.render import make_camera
+    from curiosity.env.render import load_triton_first, make_camera
     from curiosity.env.scene_xml import SceneOptions, scene_xml
 
+    load_triton_first()  # before this process's first GL context (see curiosity.env.render)
     model = mujoco.MjModel.from_xml_string(scene_xml(SceneOptions()))
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from curiosity.commands.args import positive_int
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane bench``."""
@@ -12,8 +14,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="benchmark env steps, resets and question answering (prints JSON)",
         description=__doc__,
     )
-    parser.add_argument("--steps", type=_positive, default=500, help="steps timed (default 500)")
-    parser.add_argument("--resets", type=_positive, default=500, help="resets timed")
+    parser.add_argument("--steps", type=positive_int, default=500, help="steps timed (default 500)")
+    parser.add_argument("--resets", type=positive_int, default=500, help="resets timed")
     parser.add_argument("--quick", action="store_true", help="a few seconds, rougher figures")
     parser.add_argument("--seed", type=int, default=0, help="seed of env and scenes")
     parser.add_argument(
@@ -21,18 +23,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="what to measure: env (the world and question engine, default), a registered "
         "suite such as dataset, or all",
     )  # fmt: skip
-    parser.add_argument("--frames", type=_positive, help="frames per run of the dataset suite")
+    parser.add_argument("--frames", type=positive_int, help="frames per run of the dataset suite")
     parser.add_argument("--vqa", help="a VQA checkpoint, for suites that measure learned answers")
     parser.add_argument("--out", help="also write the JSON to this file")
     parser.set_defaults(func=run)
     return parser
 
-
-def _positive(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:

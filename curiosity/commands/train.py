@@ -9,12 +9,8 @@ from __future__ import annotations
 
 import argparse
 
+from curiosity.commands.args import positive_int
 
-def _positive(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -29,8 +25,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--answers", default="oracle", help="oracle (default) or vqa")
     p.add_argument("--vqa", dest="vqa_checkpoint", help="VQA checkpoint for --answers vqa")
     p.add_argument("--hops", type=int, choices=(1, 2, 3), default=1, help="question hops")
-    p.add_argument("--questions-per-step", type=_positive, default=1, help="n (default 1)")
-    p.add_argument("--pool-size", type=_positive, default=256, help="M (default 256)")
+    p.add_argument("--questions-per-step", type=positive_int, default=1, help="n (default 1)")
+    p.add_argument("--pool-size", type=positive_int, default=256, help="M (default 256)")
     p.add_argument("--alpha", type=float, default=0.9, help="retirement threshold (0.9)")
     p.add_argument("--retire-rate", choices=("rollouts", "asked"), default="rollouts")
     p.add_argument("--bonus", type=float, help="reward per flip (ane 1, ane-icm 10)")
@@ -38,19 +34,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--no-int-norm", action="store_true", help="do not normalise intrinsic reward")
     p.add_argument("--intrinsic-only", action="store_true", help="pure exploration")
     p.add_argument("--obs", choices=("pixels", "state"), default="pixels")
-    p.add_argument("--max-episode-steps", type=_positive, default=100)
-    p.add_argument("--steps", type=_positive, default=100_000, help="environment steps")
-    p.add_argument("--envs", type=_positive, default=8, help="parallel envs (8)")
+    p.add_argument("--max-episode-steps", type=positive_int, default=100)
+    p.add_argument("--steps", type=positive_int, default=100_000, help="environment steps")
+    p.add_argument("--envs", type=positive_int, default=8, help="parallel envs (8)")
     p.add_argument("--vec-env", choices=("dummy", "subproc"), default="dummy")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--n-steps", type=_positive, default=128, help="rollout length (128)")
-    p.add_argument("--n-epochs", type=_positive, help="PPO epochs (3; RND 4)")
-    p.add_argument("--batch-size", type=_positive, help="minibatch (n_steps*envs/8)")
+    p.add_argument("--n-steps", type=positive_int, default=128, help="rollout length (128)")
+    p.add_argument("--n-epochs", type=positive_int, help="PPO epochs (3; RND 4)")
+    p.add_argument("--batch-size", type=positive_int, help="minibatch (n_steps*envs/8)")
     p.add_argument("--lr", type=float, default=1e-4, help="learning rate (1e-4)")
-    p.add_argument("--hidden", type=_positive, default=512, help="policy/value head width")
-    p.add_argument("--threads", type=_positive, help="torch threads (all cores)")
+    p.add_argument("--hidden", type=positive_int, default=512, help="policy/value head width")
+    p.add_argument("--threads", type=positive_int, help="torch threads (all cores)")
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
-    p.add_argument("--checkpoint-every", type=_positive, default=10, help="rollouts (10)")
+    p.add_argument("--checkpoint-every", type=positive_int, default=10, help="rollouts (10)")
     p.add_argument("--run-dir", required=True, help="e.g. data/runs/NAME")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
     p.add_argument("--force", action="store_true", help="overwrite an existing --run-dir")

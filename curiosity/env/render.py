@@ -58,7 +58,7 @@ def _gl_help(error: BaseException) -> str:
     )
 
 
-def _load_triton_first() -> None:
+def load_triton_first() -> None:
     """Import ``triton`` (when installed) before the first GL context.
 
     Mesa's software renderer (llvmpipe, behind EGL on a CPU-only machine) and ``triton``
@@ -103,7 +103,7 @@ class SceneRenderer:
 
     def _ensure(self) -> mujoco.Renderer:
         if self._renderer is None:
-            _load_triton_first()
+            load_triton_first()
             try:
                 self._renderer = mujoco.Renderer(self.model, self._size, self._size)
             except Exception as error:  # noqa: BLE001 - any GL failure becomes one clear error

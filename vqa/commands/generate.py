@@ -9,6 +9,8 @@ job can be split with ``--shard i/n`` on several machines and combined with ``an
 from __future__ import annotations
 
 import argparse
+
+from curiosity.commands.args import positive_int
 import os
 
 FAMILY_ALIASES = {"0": "zero_hop", "1": "one_hop", "2": "two_hop", "3": "three_hop"}
@@ -42,12 +44,6 @@ def _shard(text: str) -> tuple[int, int]:
     return index, count
 
 
-def _positive(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane generate``."""
@@ -56,14 +52,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
     )  # fmt: skip
     p.add_argument("--out", required=True, help="output file, e.g. data/datasets/NAME.h5")
-    p.add_argument("--frames", type=_positive, default=1000, help="frames (default 1000)")
-    p.add_argument("--questions-per-frame", type=_positive, default=10,
+    p.add_argument("--frames", type=positive_int, default=1000, help="frames (default 1000)")
+    p.add_argument("--questions-per-frame", type=positive_int, default=10,
                    help="question/answer rows per frame (default 10)")
     p.add_argument("--families", type=parse_families, default=("one_hop",),
                    help="question families by hops (0-3) or name, comma-separated (default 1)")
-    p.add_argument("--resolution", type=_positive, default=64, help="frame size (default 64)")
+    p.add_argument("--resolution", type=positive_int, default=64, help="frame size (default 64)")
     p.add_argument("--seed", type=int, default=0, help="the one seed (default 0)")
-    p.add_argument("--workers", type=_positive, default=min(2, os.cpu_count() or 1),
+    p.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1),
                    help="worker processes (default: min(2, CPUs)); contents do not depend on it")
     p.add_argument("--min-pushes", type=int, default=4, help="fewest pushes per episode (4)")
     p.add_argument("--max-pushes", type=int, default=16, help="most pushes per episode (16)")
