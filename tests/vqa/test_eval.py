@@ -1,0 +1,180 @@
+"""Evaluation: metric helpers on hand-checked cases, the report against a brute-force
+recomputation, the command line and its errors."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from curiosity.lang import parse_question, relation_holds
+from curiosity.lang.scene import COLORS
+from tests.vqa.test_model_fixtures import TINY_MODEL, trained_run
+from vqa.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
+from vqa.dataset.config import GenerateConfig
+from vqa.dataset.generate import generate
+from vqa.eval_metrics import precision_recall_f1, program_triples, sector_margin
+from vqa.evaluate import evaluate, write_report
+from vqa.model import CnnLstm
+from vqa.vocab import VocabularyError, build_vocabulary, language_vocabulary
+
+
+@pytest.fixture(scope="module")
+def run_dir(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return trained_run(small_dataset, tmp_path_factory.getbasetemp())
+
+
+def _key(text: str) -> str:
+    return parse_question(text).program.key
+
+
+def test_program_triples() -> None:
+    assert program_triples(_key("There is a purple sphere; are there any red spheres behind it?")
+                           ) == [("purple", "behind", "red")]
+    assert program_triples(_key(
+        "There is a cyan rubber sphere behind the blue sphere, are there any green matte "
+        "spheres in front of the purple ball?")) == [("blue", "behind", "cyan"),
+                                                     ("purple", "front", "green")]
+    assert program_triples(_key(
+        "Are there any red rubber spheres that are left of the green rubber sphere that is to "
+        "the left of the purple sphere?")) == [("purple", "left", "green"), ("green", "left", "red")]
+
+
+def test_answers_are_the_and_of_the_triples(small_dataset: Path) -> None:
+    """What the boundary analysis relies on: one object per colour, answer = AND of triples."""
+    with h5py.File(small_dataset, "r") as f:
+        programs = [p.decode() if isinstance(p, bytes) else p for p in f["programs"][()]]
+        rows = range(0, f["qa/frame"].shape[0], 7)
+        for r in rows:
+            frame, q = int(f["qa/frame"][r]), int(f["qa/question"][r])
+            positions = f["positions"][frame].astype(np.float64)
+            triples = program_triples(programs[f["questions/program"][q]])
+            assert triples
+            expected = all(relation_holds(positions[COLORS.index(a)], positions[COLORS.index(t)],
+                                          rel) for a, rel, t in triples)  # fmt: skip
+            assert expected == bool(f["qa/answer"][r])
+
+
+def test_sector_margin_hand_cases() -> None:
+    axis = np.array([[1.0, 0.0]] * 4)
+    points = np.array([[0.5, 0.0], [0.0, 0.5], [0.9, 0.0], [0.68, 0.0]])
+    # inside: 0.2 to the arc (the edge ray is 0.5 sin 53.13 = 0.4 away); (0, 0.5) is 0.3 from
+    # the ray at 53.13 degrees; (0.9, 0) is 0.2 beyond the arc; (0.68, 0) 0.02 inside it
+    np.testing.assert_allclose(sector_margin(points, axis), [0.2, 0.3, 0.2, 0.02], atol=1e-9)
+    rotated = sector_margin(np.array([[0.0, -0.5]]), np.array([[0.0, -1.0]]))  # "behind"
+    assert rotated[0] == pytest.approx(0.2)
+    far_side = sector_margin(np.array([[-1.0, 0.0]]), np.array([[1.0, 0.0]]))
+    assert far_side[0] == pytest.approx(1.0)  # nearest boundary point: the sector's apex
+
+
+def test_precision_recall_f1_hand_case() -> None:
+    out = precision_recall_f1(np.array([1, 1, 0, 0, 1, 0], bool), np.array([1, 0, 1, 0, 1, 0], bool))
+    assert (out["tp"], out["fp"], out["fn"], out["tn"]) == (2, 1, 1, 2)
+    assert out["precision"] == pytest.approx(2 / 3, abs=1e-5)
+    assert out["recall"] == pytest.approx(2 / 3, abs=1e-5) and out["f1"] == pytest.approx(2 / 3, abs=1e-5)
+    none = precision_recall_f1(np.zeros(3, bool), np.zeros(3, bool))
+    assert none["precision"] is None and none["recall"] is None and none["f1"] is None
+    wrong = precision_recall_f1(np.array([1, 0], bool), np.array([0, 1], bool))
+    assert wrong["f1"] == 0.0
+
+
+def test_report_matches_a_brute_force_recount(run_dir: Path, small_dataset: Path,
+                                              tmp_path: Path) -> None:
+    report = evaluate(run_dir / "best.pt", small_dataset, split="test", batch_frames=7)
+    data = load_checkpoint(run_dir / "best.pt")
+    model = model_from_checkpoint(data)
+    with h5py.File(small_dataset, "r") as f:
+        split, frame_rows = f["split"][()], f["frame_rows"][()]
+        test_frames = np.flatnonzero(split == 2)
+        rows = np.concatenate([np.arange(frame_rows[i], frame_rows[i + 1]) for i in test_frames])
+        q = f["qa/question"][()][rows]
+        frames = f["qa/frame"][()][rows]
+        answer = f["qa/answer"][()][rows].astype(bool)
+        answer_next = f["qa/answer_next"][()][rows]
+        tokens = torch.from_numpy(f["questions/tokens"][()][q].astype(np.int64))
+        images = torch.from_numpy(f["images"][()]).permute(0, 3, 1, 2)
+        family = f["questions/family"][()][q]
+        train_rows = np.concatenate([np.arange(frame_rows[i], frame_rows[i + 1])
+                                     for i in np.flatnonzero(split == 0)])  # fmt: skip
+        train_family = f["questions/family"][()][f["qa/question"][()][train_rows]]
+        train_answer = f["qa/answer"][()][train_rows]
+    with torch.no_grad():
+        pred = model(images[frames], tokens).argmax(1).numpy().astype(bool)
+        has = answer_next >= 0
+        pred_next = model(images[frames[has] + 1], tokens[has]).argmax(1).numpy().astype(bool)
+    assert report["rows"] == len(rows) and report["frames"] == len(test_frames)
+    assert report["accuracy"]["overall"]["acc"] == pytest.approx((pred == answer).mean(), abs=1e-5)
+    majority = {k: train_answer[train_family == k].mean() >= 0.5 for k in range(3)}
+    baseline = np.mean([answer[i] == majority[family[i]] for i in range(len(rows))])
+    assert report["accuracy"]["majority_baseline"] == pytest.approx(baseline, abs=1e-5)
+    flips = precision_recall_f1(pred[has] != pred_next, answer[has] != (answer_next[has] == 1))
+    assert report["flip"]["overall"] == flips
+    assert report["transitions"] == int(has.sum())
+    c = report["confusion"]["overall"]
+    assert (c["tp"], c["fn"]) == (int((pred & answer).sum()), int((~pred & answer).sum()))
+    assert sum(v["n"] for v in report["accuracy"]["per_family"].values()) == len(rows)
+    one = report["accuracy"]["per_colour_pair"]["one_hop"]
+    assert sum(v["n"] for v in one.values()) == report["accuracy"]["per_family"]["one_hop"]["n"]
+    assert all("/" in k and k.split("/")[0] != k.split("/")[1] for k in one)
+    bins = report["boundary"]["per_family"]["two_hop"]["margin_bins"]
+    assert sum(b["n"] for b in bins) == report["accuracy"]["per_family"]["two_hop"]["n"]
+    paths = write_report(report, tmp_path / "eval")
+    assert [p.name for p in paths] == ["eval.json", "eval.txt", "eval.png"]
+    assert json.loads(paths[0].read_text())["rows"] == len(rows)
+    assert "flip detection" in paths[1].read_text() and paths[2].stat().st_size > 10_000
+    assert math.isfinite(report["timing"]["answers_per_s"])
+
+
+def test_vocabulary_mismatch_names_the_words(small_dataset: Path, tmp_path: Path) -> None:
+    words = [t for t in language_vocabulary().token_to_idx if t not in ("purple", "cyan")
+             and "<" not in t]  # fmt: skip
+    vocab = build_vocabulary(words)
+    model = CnnLstm(len(vocab), **TINY_MODEL)
+    path = tmp_path / "small-vocab.pt"
+    save_checkpoint(path, {"model_kwargs": model.kwargs, "state_dict": model.state_dict(),
+                           "vocab": json.loads(vocab.to_json())})  # fmt: skip
+    with pytest.raises(VocabularyError, match="'purple', 'cyan'|'cyan', 'purple'"):
+        evaluate(path, small_dataset)
+
+
+def _ane(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "curiosity.cli", *args], capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+
+
+def test_command_line(run_dir: Path, small_dataset: Path, tmp_path: Path,
+                      capsys: pytest.CaptureFixture[str]) -> None:
+    from curiosity.cli import main
+
+    result = _ane("eval-vqa", str(run_dir), "--data", str(small_dataset), "--families", "1,2",
+                  "--out", str(tmp_path / "report"), "--no-progress", "--threads", "1")
+    assert result.returncode == 0, result.stderr
+    assert "flip detection" in result.stdout and "per colour pair (one_hop" in result.stdout
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["families"] == ["one_hop", "two_hop"]
+    small = tmp_path / "small32.h5"
+    generate(GenerateConfig(frames=12, questions_per_frame=2, resolution=32, seed=1), small,
+             workers=1, show_progress=False)  # fmt: skip
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"\0" * 100)
+    cases = [
+        ((str(tmp_path / "nothing.pt"), "--data", str(small_dataset)), "no such checkpoint"),
+        ((str(junk), "--data", str(small_dataset)), "not a readable VQA checkpoint"),
+        ((str(run_dir), "--data", str(small)), "trained on 64x64"),
+        ((str(run_dir), "--data", str(small_dataset), "--families", "0"), "no rows of"),
+        ((str(run_dir), "--data", str(tmp_path / "missing.h5")), "no such dataset"),
+    ]
+    for args, message in cases:  # in-process: the same one-line error path, without a start-up
+        assert main(["eval-vqa", *args, "--no-progress"]) == 2, args
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err, err
+    assert main(["train-vqa", "--data", str(small_dataset), "--out", str(run_dir),
+                 "--no-progress"]) == 2
+    assert "--force" in capsys.readouterr().err

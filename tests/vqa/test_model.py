@@ -1,0 +1,116 @@
+"""The CNN+LSTM model: shapes, the exactness of its speed-ups, errors, and overfitting."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from torch import nn
+
+from tests.vqa.test_model_fixtures import TINY_MODEL
+from vqa.dataset.torch_data import FrameQADataset, collate_frames
+from vqa.model import CnnLstm, count_parameters
+from vqa.vocab import language_vocabulary
+
+
+def _tokens(rows: int, length: int = 12, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    tokens = torch.zeros((rows, length), dtype=torch.long)
+    for r in range(rows):
+        n = int(torch.randint(3, length + 1, (1,), generator=g))
+        tokens[r, 0], tokens[r, n - 1] = 1, 2
+        tokens[r, 1 : n - 1] = torch.randint(4, 30, (n - 2,), generator=g)
+    return tokens
+
+
+def test_defaults_are_the_clevr_iep_baseline() -> None:
+    model = CnnLstm(len(language_vocabulary()))
+    assert model.question.embed.embedding_dim == 300
+    assert (model.question.rnn.hidden_size, model.question.rnn.num_layers) == (256, 2)
+    assert model.image_dim == 512 * 4 * 4
+    assert model.classifier.q_proj.out_features == 1024
+    assert model.kwargs["num_answers"] == 2 and model.kwargs["fusion"] == "concat"
+    assert all(isinstance(v, (int, float, bool, str, list)) for v in model.kwargs.values())
+    assert count_parameters(model) > 10_000_000  # the first FC layer alone is 8.6M
+
+
+@pytest.mark.parametrize("variant", [{}, {"coords": True}, {"fusion": "film"},
+                                     {"fusion": "film", "film_layers": 2, "coords": True}])
+def test_forward_shapes(variant: dict) -> None:
+    torch.manual_seed(0)
+    model = CnnLstm(30, image_size=32, cnn_layers=3, **{**TINY_MODEL, **variant})
+    images = torch.randint(0, 256, (3, 3, 32, 32), dtype=torch.uint8)
+    tokens = _tokens(7)
+    row_image = torch.tensor([0, 0, 1, 1, 1, 2, 2])
+    logits = model(images, tokens, row_image)
+    assert logits.shape == (7, 2) and logits.dtype == torch.float32
+    logits.sum().backward()  # trainable end to end
+    assert model.question.embed.weight.grad is not None
+
+
+def test_question_state_is_the_last_non_null_token() -> None:
+    torch.manual_seed(1)
+    model = CnnLstm(30, image_size=16, cnn_layers=2, **TINY_MODEL).eval()
+    tokens = _tokens(9, length=14, seed=2)
+    tokens[3] = tokens[4]  # a repeated row (encoded once)
+    batched = model.encode_questions(tokens)
+    for r in range(len(tokens)):
+        n = int((tokens[r] != 0).sum())
+        out, _ = model.question.rnn(model.question.embed(tokens[r : r + 1, :n]))
+        torch.testing.assert_close(batched[r], out[0, -1], rtol=1e-5, atol=1e-6)
+
+
+def test_split_first_layer_equals_linear_on_the_concatenation() -> None:
+    torch.manual_seed(2)
+    model = CnnLstm(30, image_size=16, cnn_layers=2, **TINY_MODEL).eval()
+    images = torch.randint(0, 256, (2, 3, 16, 16), dtype=torch.uint8)
+    tokens, row_image = _tokens(5), torch.tensor([1, 0, 1, 1, 0])
+    q = model.encode_questions(tokens)
+    image = model.encode_images(images)
+    c = model.classifier
+    linear = nn.Linear(q.shape[1] + image.shape[1], c.q_proj.out_features)
+    with torch.no_grad():
+        linear.weight.copy_(torch.cat([c.q_proj.weight, c.image_proj.weight], dim=1))
+        linear.bias.copy_(c.q_proj.bias)
+    expected = c.rest(linear(torch.cat([q, image[row_image]], dim=1)))
+    torch.testing.assert_close(model(images, tokens, row_image), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_bad_inputs_give_clear_errors() -> None:
+    model = CnnLstm(30, image_size=32, cnn_layers=3, **TINY_MODEL)
+    with pytest.raises(ValueError, match="trained on 32x32 images, got 64x64"):
+        model(torch.zeros((1, 3, 64, 64), dtype=torch.uint8), _tokens(1))
+    with pytest.raises(ValueError, match=r"\(batch, 3, H, W\)"):
+        model(torch.zeros((1, 32, 32, 3), dtype=torch.uint8), _tokens(1))
+    with pytest.raises(ValueError, match="unknown fusion"):
+        CnnLstm(30, fusion="sum")
+    with pytest.raises(ValueError, match="not divisible"):
+        CnnLstm(30, image_size=40)
+
+
+def test_overfits_a_few_hundred_rows(small_dataset: Path) -> None:
+    torch.manual_seed(0)
+    torch.set_num_threads(1)
+    data = FrameQADataset(small_dataset, split="train")
+    batch = collate_frames([data[i] for i in range(40)])
+    assert 200 <= len(batch["answer"]) <= 400
+    model = CnnLstm(len(language_vocabulary()), cnn_channels=8, cnn_proj_dim=16,
+                    wordvec_dim=32, rnn_dim=32, fc_dims=(128,))  # fmt: skip
+    optimizer = torch.optim.Adam(model.parameters(), lr=5e-3)
+    accuracy = 0.0
+    for step in range(300):
+        model.train()
+        logits = model(batch["image"], batch["tokens"], batch["row_image"])
+        loss = nn.functional.cross_entropy(logits, batch["answer"])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        if step % 20 == 19:
+            model.eval()
+            with torch.no_grad():
+                pred = model(batch["image"], batch["tokens"], batch["row_image"]).argmax(1)
+            accuracy = float((pred == batch["answer"]).float().mean())
+            if accuracy == 1.0:
+                break
+    assert accuracy >= 0.99, accuracy

@@ -1,0 +1,36 @@
+"""Shared helpers of the VQA model tests (no tests here): tiny configs and a cached tiny run.
+
+The tiny run is trained once per session on the ``small_dataset`` fixture (150 frames, one- to
+three-hop questions) and shared by the model, train, eval and answerer tests.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import Any
+
+from vqa.train import TrainConfig
+
+TINY_MODEL: dict[str, Any] = {"cnn_channels": 8, "cnn_proj_dim": 16, "wordvec_dim": 16,
+                              "rnn_dim": 16, "fc_dims": (32,)}
+"""A model small enough to train in seconds on two cores."""
+
+
+def tiny_config(data: Path, out: Path, **overrides: Any) -> TrainConfig:
+    """A fast TrainConfig (one thread, no workers, no progress bar)."""
+    values: dict[str, Any] = {"data": str(data), "out": str(out), "epochs": 2,
+                              "batch_frames": 16, "threads": 1, "workers": 0, "seed": 3,
+                              **TINY_MODEL}  # fmt: skip
+    values.update(overrides)
+    return TrainConfig(**values)
+
+
+@functools.cache
+def trained_run(data: Path, root: Path) -> Path:
+    """Train the tiny model once (cached per dataset path) and return its run folder."""
+    from vqa.train import train
+
+    out = root / "tiny-run"
+    train(tiny_config(data, out, lr=2e-3), show_progress=False)
+    return out

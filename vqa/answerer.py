@@ -1,0 +1,223 @@
+"""The learned answerer: a trained CNN+LSTM behind the same interface as the ground truth.
+
+:class:`VQAAnswerer` implements :class:`curiosity.lang.answerer.Answerer`: ``answer(questions,
+SceneBatch(frames=(B, H, W, 3) uint8)) -> (B, Q) bool``, so a caller can swap it for
+:class:`~curiosity.lang.answerer.GroundTruthAnswerer` (which reads ``positions`` instead; a
+caller that fills both fields of the SceneBatch serves either).
+
+Speed: question features do not depend on the frame, so each question's LSTM state -- and its
+half of the first classifier layer -- is computed once and kept in an LRU cache keyed by the
+question's text (what the model reads). Each call encodes each frame once, with BatchNorm folded
+into the convolutions and channels-last memory (the same function up to float rounding), under
+``torch.inference_mode``; the B x Q answers are then one broadcast add and a small matrix
+product. ``dtype="bfloat16"`` runs the image branch in bf16 (faster on CPUs with AMX/AVX-512
+bf16, answers may differ on rows at the decision boundary).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import OrderedDict
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import nn
+
+from curiosity.lang.answerer import CacheInfo, SceneBatch
+from curiosity.lang.question import Question
+from vqa.model import CnnLstm
+from vqa.vocab import Vocabulary, VocabularyError
+
+DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
+
+
+def fold_batchnorm(block: nn.Sequential) -> nn.Sequential:
+    """``conv -> BatchNorm (eval) -> ReLU`` as ``conv' -> ReLU`` (the same function)."""
+    conv, norm, relu = block[0], block[1], block[2]
+    assert isinstance(conv, nn.Conv2d) and isinstance(norm, nn.BatchNorm2d)
+    scale = norm.weight / torch.sqrt(norm.running_var + norm.eps)
+    fused = nn.Conv2d(conv.in_channels, conv.out_channels, conv.kernel_size, conv.stride,
+                      conv.padding, bias=True)  # fmt: skip
+    with torch.no_grad():
+        fused.weight.copy_(conv.weight * scale[:, None, None, None])
+        bias = conv.bias if conv.bias is not None else torch.zeros_like(norm.running_mean)
+        fused.bias.copy_((bias - norm.running_mean) * scale + norm.bias)
+    return nn.Sequential(fused, relu)
+
+
+def _question_text(question: Question | str) -> str:
+    return question if isinstance(question, str) else question.text
+
+
+class VQAAnswerer:
+    """Answers yes/no questions about frames with a trained :class:`~vqa.model.CnnLstm`.
+
+    Args:
+        model: The trained model (put in eval mode; not modified).
+        vocab: Its question vocabulary.
+        device: Where to run.
+        dtype: ``"float32"`` (default) or ``"bfloat16"`` for the image branch.
+        cache_size: How many question encodings to keep (least recently used first out).
+    """
+
+    requires: frozenset[str] = frozenset({"frames"})
+
+    def __init__(self, model: CnnLstm, vocab: Vocabulary, *, device: str | torch.device = "cpu",
+                 dtype: str = "float32", cache_size: int = 4096) -> None:
+        if dtype not in DTYPES:
+            raise ValueError(f"dtype must be one of {tuple(DTYPES)}, got {dtype!r}")
+        if cache_size < 1:
+            raise ValueError(f"cache_size must be at least 1, got {cache_size}")
+        if len(vocab) != model.kwargs["vocab_size"]:
+            raise ValueError(f"the vocabulary has {len(vocab)} tokens; the model expects "
+                             f"{model.kwargs['vocab_size']}")  # fmt: skip
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.vocab = vocab
+        self.dtype = DTYPES[dtype]
+        self.image_size = model.image_size
+        self.film = model.fusion == "film"
+        stem = copy.deepcopy(model.stem).eval()
+        stem = nn.Sequential(*(fold_batchnorm(b) for b in stem))
+        tail = copy.deepcopy(model.proj).eval()
+        self._stem = stem.to(self.device, self.dtype).to(memory_format=torch.channels_last)
+        self._proj = tail.to(self.device, self.dtype).to(memory_format=torch.channels_last)
+        self._image_proj = copy.deepcopy(model.classifier.image_proj).to(self.device, self.dtype)
+        self._rest = model.classifier.rest
+        self.checkpoint: dict[str, Any] | None = None
+        """The loaded checkpoint dict (set by :meth:`from_checkpoint`)."""
+        self._maxsize = int(cache_size)
+        self._cache: OrderedDict[str, tuple[torch.Tensor, torch.Tensor]] = OrderedDict()
+        self._hits = 0
+        self._misses = 0
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, device: str = "cpu", threads: int | None = None,
+                        *, dtype: str = "float32", cache_size: int = 4096) -> VQAAnswerer:
+        """Load ``best.pt`` (or a run folder holding one).
+
+        Args:
+            path: The checkpoint file or run folder.
+            device: Where to run.
+            threads: If given, ``torch.set_num_threads(threads)`` (process-wide; 1 for RL
+                workers that answer one frame at a time).
+            dtype: See the class.
+            cache_size: See the class.
+
+        Raises:
+            CheckpointError: Missing path, not a checkpoint, other format version.
+        """
+        from vqa.checkpoint import load_checkpoint, model_from_checkpoint
+
+        if threads is not None:
+            torch.set_num_threads(int(threads))
+        data = load_checkpoint(path)
+        model = model_from_checkpoint(data, device)
+        answerer = cls(model, Vocabulary.from_json(data["vocab"]), device=device, dtype=dtype,
+                       cache_size=cache_size)  # fmt: skip
+        answerer.checkpoint = data
+        return answerer
+
+    def check_questions(self, questions: Iterable[Question | str]) -> None:
+        """Raise :class:`~vqa.vocab.VocabularyError` naming every word of ``questions`` the
+        model's vocabulary cannot encode (call before training starts)."""
+        missing: dict[str, list[str]] = {}
+        for question in questions:
+            text = _question_text(question)
+            for word in self.vocab.unknown_words(text):
+                missing.setdefault(word, []).append(text)
+        if missing:
+            words = ", ".join(repr(w) for w in missing)
+            example = next(iter(missing.values()))[0]
+            raise VocabularyError(
+                f"the VQA model's vocabulary cannot encode {words} (e.g. in {example!r}); "
+                "train it on a dataset of this question language or ask other questions"
+            )
+
+    def _encode(self, texts: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(Q, rnn_dim)`` LSTM states and ``(Q, hidden)`` question halves of the first
+        classifier layer, from the cache where possible."""
+        missing = [t for t in dict.fromkeys(texts) if t not in self._cache]
+        if missing:
+            self.check_questions(missing)
+            tokens = torch.from_numpy(self.vocab.encode_many(missing).astype(np.int64))
+            with torch.inference_mode():
+                states = self.model.encode_questions(tokens.to(self.device))
+                first = self.model.classifier.q_proj(states)
+            for i, text in enumerate(missing):
+                self._cache[text] = (states[i].clone(), first[i].clone())
+        self._misses += len(missing)
+        self._hits += len(texts) - len(missing)
+        pairs = [self._cache[t] for t in texts]
+        for text in texts:
+            self._cache.move_to_end(text)
+        while len(self._cache) > self._maxsize:
+            self._cache.popitem(last=False)
+        return torch.stack([p[0] for p in pairs]), torch.stack([p[1] for p in pairs])
+
+    def _frames(self, scenes: SceneBatch) -> torch.Tensor:
+        frames = scenes.frames
+        if frames is None:
+            raise ValueError("VQAAnswerer needs scenes.frames ((B, H, W, 3) uint8 images); got a "
+                             "SceneBatch without frames")  # fmt: skip
+        array = np.asarray(frames)
+        if array.ndim == 3:
+            array = array[None]
+        if array.dtype != np.uint8:
+            raise ValueError(f"frames must be uint8 RGB images, got dtype {array.dtype}")
+        if array.ndim != 4 or array.shape[3] != 3:
+            raise ValueError(f"frames must be (B, H, W, 3), got shape {array.shape}")
+        if array.shape[1:3] != (self.image_size, self.image_size):
+            raise ValueError(
+                f"the VQA model was trained on {self.image_size}x{self.image_size} frames, got "
+                f"{array.shape[1]}x{array.shape[2]}"
+            )
+        return torch.from_numpy(np.ascontiguousarray(array)).to(self.device)
+
+    def logits(self, questions: Sequence[Question | str], scenes: SceneBatch) -> torch.Tensor:
+        """``(B, Q, num_answers)`` float32 logits (0 = no, 1 = yes)."""
+        frames = self._frames(scenes)
+        b, q = frames.shape[0], len(questions)
+        if q == 0:
+            return torch.zeros((b, 0, self.model.kwargs["num_answers"]))
+        states, first = self._encode([_question_text(x) for x in questions])
+        with torch.inference_mode():
+            x = frames.permute(0, 3, 1, 2).to(self.dtype).div_(255.0)
+            if self.model.coords:
+                x = self.model.prepare_images(x.float()).to(self.dtype)
+            x = self._stem(x.contiguous(memory_format=torch.channels_last))
+            if self.film:
+                rows = torch.arange(b, device=self.device).repeat_interleave(q)
+                out = self.model.classify(x.float().contiguous(), states.repeat(b, 1), rows)
+                return out.view(b, q, -1).float()
+            image = self._image_proj(self._proj(x).flatten(1)).float()
+            hidden = image[:, None, :] + first[None, :, :]
+            return self._rest(hidden).float()
+
+    def probabilities(self, questions: Sequence[Question | str],
+                      scenes: SceneBatch) -> NDArray[np.float32]:
+        """``(B, Q)`` probability of "yes"."""
+        return self.logits(questions, scenes).softmax(-1)[..., 1].cpu().numpy()
+
+    def answer(self, questions: Sequence[Question | str], scenes: SceneBatch) -> NDArray[np.bool_]:
+        """``(B, Q)`` answers; a ``(H, W, 3)`` frame counts as ``B = 1``.
+
+        Raises:
+            ValueError: No frames, frames not uint8 ``(B, H, W, 3)`` or of another size than
+                the model's.
+            VocabularyError: A question has words the model cannot encode.
+        """
+        logits = self.logits(questions, scenes)
+        return (logits[..., 1] > logits[..., 0]).cpu().numpy()
+
+    def cache_info(self) -> CacheInfo:
+        """Hits, misses and size of the question cache (per question, not per call)."""
+        return CacheInfo(self._hits, self._misses, len(self._cache), self._maxsize)
+
+    def clear_cache(self) -> None:
+        """Forget the cached question encodings."""
+        self._cache.clear()

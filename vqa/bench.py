@@ -1,0 +1,138 @@
+"""Benchmark of the VQA model (``ane bench --suite vqa``): answerer latency on one thread and
+training throughput.
+
+Latency: :class:`~vqa.answerer.VQAAnswerer` answering n = 1..8 cached one-hop questions on B = 1
+and B = 8 new frames, one torch thread, fp32 and bf16, median of repeated calls (weights do not
+change the cost, so an untrained model of each architecture is measured). Training: rows/s and
+frames/s of the training step (64 frames x 10 one-hop questions, Adam) with every core.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+from typing import Any
+
+ARCHITECTURES: dict[str, dict[str, Any]] = {
+    "default": {},
+    "coords": {"coords": True},
+    "film": {"fusion": "film"},
+    "small (64 ch, proj 128)": {"cnn_channels": 64, "cnn_proj_dim": 128},
+}
+"""Architectures measured (CnnLstm keyword arguments)."""
+
+TARGET_MS = 2.0
+
+
+def _median_ms(fn: Any, repeats: int) -> float:
+    for _ in range(max(3, repeats // 10)):
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return 1000 * statistics.median(times)
+
+
+def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "float32",
+            batches: tuple[int, ...] = (1, 8), seed: int = 0) -> dict[str, Any]:
+    """Milliseconds per call and per frame of ``answer`` for n = 1..8 questions (one thread)."""
+    import numpy as np
+    import torch
+
+    from curiosity.lang import SceneBatch, enumerate_questions
+
+    from vqa.answerer import VQAAnswerer
+    from vqa.model import CnnLstm
+    from vqa.vocab import language_vocabulary
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        torch.manual_seed(seed)
+        vocab = language_vocabulary()
+        answerer = VQAAnswerer(CnnLstm(len(vocab), **model_kwargs).eval(), vocab, dtype=dtype)
+        questions = enumerate_questions("one_hop")[:8]
+        rng = np.random.default_rng(seed)
+        out: dict[str, Any] = {}
+        for b in batches:
+            frames = rng.integers(0, 256, (b, 64, 64, 3), dtype=np.uint8)
+            for n in (1, 2, 4, 8):
+                answerer.answer(questions[:n], SceneBatch(frames=frames))  # fill the cache
+                ms = _median_ms(lambda: answerer.answer(questions[:n], SceneBatch(frames=frames)),
+                                repeats)  # fmt: skip
+                out[f"B{b}_n{n}_ms"] = round(ms, 3)
+                out[f"B{b}_n{n}_ms_per_frame"] = round(ms / b, 3)
+        return out
+    finally:
+        torch.set_num_threads(threads)
+
+
+def training_throughput(model_kwargs: dict[str, Any], *, steps: int = 8, amp: str = "none",
+                        seed: int = 0) -> dict[str, float]:
+    """Rows/s and frames/s of the training step, every core, 64 frames x 10 questions."""
+    import numpy as np
+    import torch
+    import torch.nn.functional as F
+
+    from curiosity.lang import enumerate_questions
+
+    from vqa.model import CnnLstm
+    from vqa.vocab import language_vocabulary
+
+    torch.manual_seed(seed)
+    vocab = language_vocabulary()
+    model = CnnLstm(len(vocab), **model_kwargs)
+    optimizer = torch.optim.Adam(model.parameters(), lr=5e-4)
+    questions = enumerate_questions("one_hop")
+    rng = np.random.default_rng(seed)
+    texts = [questions[i].text for i in rng.integers(0, len(questions), 640)]
+    tokens = torch.from_numpy(vocab.encode_many(texts).astype(np.int64))
+    images = torch.from_numpy(rng.integers(0, 256, (64, 3, 64, 64), dtype=np.uint8))
+    row_image = torch.arange(64).repeat_interleave(10)
+    answers = torch.from_numpy(rng.integers(0, 2, 640))
+
+    def step() -> None:
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=amp == "bf16"):
+            logits = model(images, tokens, row_image)
+        loss = F.cross_entropy(logits.float(), answers)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    step()
+    start = time.perf_counter()
+    for _ in range(steps):
+        step()
+    seconds = (time.perf_counter() - start) / steps
+    return {"s_per_step": round(seconds, 3), "rows_per_s": round(640 / seconds, 1),
+            "frames_per_s": round(64 / seconds, 1)}  # fmt: skip
+
+
+def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[str, Any]:
+    """Latency of every architecture (fp32 and bf16) and training throughput of the default.
+
+    Args:
+        quick: Fewer repeats and steps (rougher figures).
+        frames: Unused (the suite makes its own inputs).
+        seed: Seed of weights and inputs.
+    """
+    import torch
+
+    repeats = 20 if quick else 200
+    out: dict[str, Any] = {"cpu_cores": os.cpu_count(), "target_ms_per_frame": TARGET_MS,
+                           "latency_1_thread": {}, "training": {}}  # fmt: skip
+    for name, kwargs in ARCHITECTURES.items():
+        for dtype in ("float32", "bfloat16"):
+            figures = latency(kwargs, repeats=repeats, dtype=dtype, seed=seed)
+            figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
+            figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
+            out["latency_1_thread"][f"{name} {dtype}"] = figures
+    torch.set_num_threads(os.cpu_count() or 1)
+    for amp in ("none", "bf16"):
+        out["training"][f"default amp={amp}"] = training_throughput(
+            {}, steps=2 if quick else 8, amp=amp, seed=seed)
+    out["training"]["threads"] = torch.get_num_threads()
+    return out

@@ -1,0 +1,59 @@
+"""``ane eval-vqa``: evaluate a VQA checkpoint on one split of a dataset file.
+
+Reports accuracy overall and per family / hops / relation / colour pair against the
+majority-answer baseline, the yes/no confusion table, flip detection (precision, recall and F1
+of "the answer changed" on the file's consecutive-frame transitions) and how many errors sit
+near the relation thresholds. Writes PREFIX.json, PREFIX.txt (the table, also printed) and
+PREFIX.png; PREFIX defaults to eval-<dataset>-<split> beside the checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``ane eval-vqa``."""
+    from vqa.commands.generate import parse_families
+
+    p = subparsers.add_parser(
+        "eval-vqa", help="evaluate a VQA checkpoint on a dataset split",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )  # fmt: skip
+    p.add_argument("checkpoint", help="best.pt (or its run folder)")
+    p.add_argument("--data", required=True, help="the dataset file (.h5)")
+    p.add_argument("--split", default="test", choices=("train", "val", "test", "all"),
+                   help="which split (default test)")
+    p.add_argument("--families", type=parse_families, help="only these families (e.g. 1,2)")
+    p.add_argument("--out", metavar="PREFIX", help="output prefix (default: beside the checkpoint)")
+    p.add_argument("--batch-frames", type=int, default=256, help="frames per batch (256)")
+    p.add_argument("--threads", type=int, help="torch threads (default: all cores)")
+    p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
+    p.add_argument("--json", action="store_true", help="print the JSON report, not the table")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Evaluate, write the report files, print the table."""
+    import json
+    import sys
+    from pathlib import Path
+
+    from vqa.eval_report import format_report
+    from vqa.evaluate import evaluate, write_report
+
+    report = evaluate(args.checkpoint, args.data, split=args.split, families=args.families,
+                      batch_frames=args.batch_frames, device=args.device, threads=args.threads,
+                      show_progress=not args.no_progress)  # fmt: skip
+    if args.out:
+        prefix = Path(args.out)
+    else:
+        ckpt = Path(args.checkpoint)
+        folder = ckpt if ckpt.is_dir() else ckpt.parent
+        prefix = folder / f"eval-{Path(args.data).stem}-{args.split}"
+    paths = write_report(report, prefix)
+    print(json.dumps(report, indent=2) if args.json else format_report(report), end="")
+    print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    return 0

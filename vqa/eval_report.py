@@ -1,0 +1,141 @@
+"""The readable table and the plot of an ``ane eval-vqa`` report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+
+def _f(x: Any, digits: int = 4) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The report as a plain-text table."""
+    from curiosity.lang.scene import COLORS
+
+    acc = report["accuracy"]
+    lines = [
+        f"{report['checkpoint']} on {report['data']} ({report['split']} split): "
+        f"{report['frames']} frames, {report['rows']} rows, {report['transitions']} transitions",
+        "",
+        f"{'accuracy':<22}{'acc':>8}{'n':>9}{'majority':>10}",
+        f"{'overall':<22}{_f(acc['overall']['acc']):>8}{acc['overall']['n']:>9}"
+        f"{_f(acc['majority_baseline']):>10}",
+    ]
+    for name, row in acc["per_family"].items():
+        lines.append(f"{name:<22}{_f(row['acc']):>8}{row['n']:>9}{_f(row['majority_acc']):>10}")
+    for name, row in acc.get("heldout", {}).items():
+        lines.append(f"{name + ' triples':<22}{_f(row['acc']):>8}{row['n']:>9}")
+    lines += ["", f"{'flip detection':<22}{'prec':>8}{'recall':>8}{'F1':>8}{'tp':>7}{'fp':>7}"
+              f"{'fn':>7}{'tn':>8}{'true-rate':>10}"]  # fmt: skip
+    flips = {"overall": report["flip"]["overall"], **report["flip"]["per_family"]}
+    for name, row in flips.items():
+        lines.append(f"{name:<22}{_f(row['precision']):>8}{_f(row['recall']):>8}"
+                     f"{_f(row['f1']):>8}{row['tp']:>7}{row['fp']:>7}{row['fn']:>7}{row['tn']:>8}"
+                     f"{_f(row['true_rate'], 3):>10}")  # fmt: skip
+    lines.append(f"false flips per transition: {_f(report['flip']['false_flips_per_transition'])}"
+                 f"; flip errors with a pair near a threshold (t or t+1): "
+                 f"{_f(report['flip']['errors_near_any'], 3)} "
+                 f"(all transitions: {_f(report['flip']['transitions_near_any'], 3)})")  # fmt: skip
+    lines += ["", f"{'confusion (yes = +)':<22}{'tp':>8}{'fp':>8}{'fn':>8}{'tn':>8}"]
+    confusions = {"overall": report["confusion"]["overall"], **report["confusion"]["per_family"]}
+    for name, c in confusions.items():
+        lines.append(f"{name:<22}{c['tp']:>8}{c['fp']:>8}{c['fn']:>8}{c['tn']:>8}")
+    for family, rels in acc["per_relation"].items():
+        lines += ["", f"per relation ({family}): "
+                  + ", ".join(f"{k} {_f(v['acc'])} ({v['n']})" for k, v in rels.items())]
+    for family, pairs in acc["per_colour_pair"].items():
+        lines += ["", f"per colour pair ({family}; rows: anchor, columns: target)",
+                  f"{'':<8}" + "".join(f"{c:>8}" for c in COLORS)]  # fmt: skip
+        for a in COLORS:
+            cells = [pairs.get(f"{a}/{t}", {}).get("acc") for t in COLORS]
+            lines.append(f"{a:<8}" + "".join(f"{_f(x, 3):>8}" for x in cells))
+    near = report["boundary"]
+    lines += ["", f"errors near a threshold (|dist-0.7| < {near['near_distance']} or "
+              f"|cos-0.6| < {near['near_cosine']}; margin = distance to the relation region's "
+              "edge, metres)",
+              f"{'family':<12}{'errors':>7}{'near-d':>8}{'near-a':>8}{'near':>7}{'rows-near':>10}"
+              f"{'acc-near':>9}{'acc-far':>9}{'err m<.02':>10}{'rows m<.02':>11}"]  # fmt: skip
+    for family, b in near["per_family"].items():
+        lines.append(f"{family:<12}{b['errors']:>7}{_f(b['errors_near_distance'], 3):>8}"
+                     f"{_f(b['errors_near_angle'], 3):>8}{_f(b['errors_near_any'], 3):>7}"
+                     f"{_f(b['rows_near_any'], 3):>10}{_f(b['acc_near']):>9}{_f(b['acc_far']):>9}"
+                     f"{_f(b['errors_margin_below_0.02'], 3):>10}"
+                     f"{_f(b['rows_margin_below_0.02'], 3):>11}")  # fmt: skip
+    lines += ["", "accuracy by margin (metres): "
+              + "  ".join(f"[{b['lo']},{b['hi'] if b['hi'] is not None else 'inf'})"
+                          for b in next(iter(near["per_family"].values()))["margin_bins"])]
+    for family, b in near["per_family"].items():
+        lines.append(f"{family:<12}" + "  ".join(f"{_f(x['acc'], 3)} ({x['n']})"
+                                                  for x in b["margin_bins"]))
+    t = report["timing"]
+    lines += ["", f"{t['questions_answered']} answers in {t['seconds']} s "
+              f"({t['answers_per_s']:.0f}/s, {t['threads']} threads)"]
+    return "\n".join(lines) + "\n"
+
+
+def plot_report(report: dict[str, Any], path: str | Path) -> None:
+    """PNG: one-hop accuracy per colour pair, accuracy per relation, accuracy by margin."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from curiosity.lang.scene import COLORS
+
+    acc = report["accuracy"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    pairs = acc["per_colour_pair"].get("one_hop")
+    ax = axes[0]
+    if pairs:
+        grid = np.full((len(COLORS), len(COLORS)), np.nan)
+        for i, a in enumerate(COLORS):
+            for j, t in enumerate(COLORS):
+                cell = pairs.get(f"{a}/{t}")
+                if cell and cell["acc"] is not None:
+                    grid[i, j] = cell["acc"]
+        image = ax.imshow(grid, vmin=np.nanmin(grid) if np.isfinite(grid).any() else 0, vmax=1,
+                          cmap="viridis")  # fmt: skip
+        for i in range(len(COLORS)):
+            for j in range(len(COLORS)):
+                if np.isfinite(grid[i, j]):
+                    ax.text(j, i, f"{grid[i, j]:.3f}", ha="center", va="center", fontsize=8,
+                            color="white")  # fmt: skip
+        ax.set_xticks(range(len(COLORS)), COLORS)
+        ax.set_yticks(range(len(COLORS)), COLORS)
+        ax.set_xlabel("target colour")
+        ax.set_ylabel("anchor colour")
+        fig.colorbar(image, ax=ax, fraction=0.046)
+    ax.set_title("one-hop accuracy per colour pair")
+    ax = axes[1]
+    labels, values = [], []
+    for family, rels in acc["per_relation"].items():
+        for rel, row in rels.items():
+            labels.append(f"{family.split('_')[0]}:{rel}")
+            values.append(row["acc"] or 0.0)
+    ax.barh(range(len(values)), values, color="tab:blue")
+    ax.set_yticks(range(len(values)), labels, fontsize=7)
+    ax.set_xlim(max(0.0, min(values, default=0.5) - 0.05), 1.0)
+    ax.invert_yaxis()
+    ax.set_title("accuracy per relation set")
+    ax = axes[2]
+    for family, b in report["boundary"]["per_family"].items():
+        bins = b["margin_bins"]
+        ax.plot(range(len(bins)), [x["acc"] if x["acc"] is not None else np.nan for x in bins],
+                marker="o", label=family)  # fmt: skip
+        ax.set_xticks(range(len(bins)), [f"<{x['hi']}" if x["hi"] is not None else
+                                         f">={x['lo']}" for x in bins])  # fmt: skip
+    ax.set_xlabel("margin: distance to the relation region's edge (m)")
+    ax.set_ylabel("accuracy")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    ax.set_title("accuracy vs distance to the threshold")
+    overall = acc["overall"]["acc"]
+    fig.suptitle(f"{Path(report['checkpoint']).parent.name or report['checkpoint']} on "
+                 f"{Path(report['data']).name} ({report['split']}): accuracy {overall:.4f}, "
+                 f"flip F1 {report['flip']['overall']['f1']}")  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(path, dpi=100, format="png")
+    plt.close(fig)
