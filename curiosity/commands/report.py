@@ -1,0 +1,51 @@
+"""``ane report``: learning curves and summary tables of a sweep directory (``ane sweep``).
+
+Groups the runs by configuration (every field but the seed), plots success rate and extrinsic
+return against steps (mean over seeds with a bootstrap 95% band) and tabulates the final success
+rate, the area under the success curve, the steps to the first success and the final return:
+interquartile mean over seeds with a bootstrap 95% interval. Sweeps with learned answers also
+get answer accuracy, flip precision/recall and their intrinsic reward against oracle answers.
+Missing, unfinished or corrupt runs are listed and left out.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``ane report``."""
+    p = subparsers.add_parser("report", help="curves and IQM tables of a sweep directory",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("sweep_dir", metavar="DIR", help="a sweep directory written by ane sweep")
+    p.add_argument("--out", help="report directory (default DIR/report)")
+    p.add_argument("--last", type=_positive, default=10,
+                   help="rollouts averaged into the final scores (10)")
+    p.add_argument("--resamples", type=_positive, default=2000, help="bootstrap resamples (2000)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (0)")
+    p.add_argument("--include-unfinished", action="store_true",
+                   help="also use runs that have not finished (partial curves)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the report; print its summary (Markdown) and list left-out runs on stderr."""
+    import sys
+
+    from curiosity.experiments.report import make_report
+
+    result = make_report(args.sweep_dir, args.out, last=args.last, resamples=args.resamples,
+                         seed=args.seed, include_unfinished=args.include_unfinished)  # fmt: skip
+    print(result["markdown"])
+    for problem in result["problems"]:
+        print(f"ane report: warning: {problem['run']}: {problem['problem']}", file=sys.stderr)
+    return 0

@@ -1,0 +1,72 @@
+"""``ane sweep``: train a study (a paper preset or a JSON grid) over seeds, resumably.
+
+Presets: sparsity (task x ppo/icm/rnd/ane), complexity (task x 1/2/3 hops), density (task x
+1/2/4/8 questions per step), vqa (task x oracle/learned answers; needs --vqa), exploration
+(intrinsic reward only: task x icm/rnd/ane). A grid file is {"base": {...}, "grid": {field:
+[values]}} over the fields of ane train's configuration.
+
+Runs go to OUT/FIELD=VALUE,.../seed=S. Rerunning the same command skips finished runs, resumes
+interrupted ones from their checkpoint and retrains broken ones; OUT/sweep.json records the
+state of every run. Runs execute in fresh local processes (--jobs) or as Ray tasks (--ray).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``ane sweep``."""
+    p = subparsers.add_parser("sweep", help="train a study over seeds (local processes or Ray)",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("study", metavar="PRESET|GRID.json",
+                   help="sparsity, complexity, density, vqa, exploration, or a grid file")
+    p.add_argument("--seeds", default="3", help="a count (3: seeds 0-2), a list (0,1,2) or a "
+                   "range (0-4); default 3")  # fmt: skip
+    p.add_argument("--steps", type=_positive, help="environment steps of every run (default: "
+                   "the grid's base, else ane train's 100000)")  # fmt: skip
+    p.add_argument("--out", required=True, help="the sweep directory, e.g. data/sweeps/sparsity")
+    p.add_argument("--jobs", type=_positive, help="runs in parallel (local: default 1; with "
+                   "--ray local: the local Ray's CPUs, default all)")  # fmt: skip
+    p.add_argument("--ray", metavar="auto|ADDRESS|local",
+                   help="run as Ray tasks: auto (this node's cluster), HOST:6379 / "
+                   "ray://HOST:10001, or local (start one here)")
+    p.add_argument("--obs", choices=("state", "pixels"), help="observations (default pixels)")
+    p.add_argument("--envs", type=_positive, help="parallel envs per run (default 8)")
+    p.add_argument("--vqa", metavar="CKPT", help="VQA checkpoint for runs with learned answers")
+    p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan and run the sweep; exit 1 when a run did not finish."""
+    from curiosity.experiments.presets import resolve_study
+    from curiosity.experiments.sweep import parse_seeds, run_sweep
+
+    study = resolve_study(args.study)
+    summary = run_sweep(study, parse_seeds(args.seeds), args.out, steps=args.steps, obs=args.obs,
+                        envs=args.envs, vqa=args.vqa, jobs=args.jobs, ray=args.ray,
+                        dry_run=args.dry_run, progress=not args.no_progress)  # fmt: skip
+    if args.dry_run:
+        width = max(len(a) for a in summary["plan"].values())
+        for name, action in summary["plan"].items():
+            print(f"{action:<{width}}  {name}")
+        return 0
+    counts = summary["counts"]
+    print(f"{summary['out']}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    failed = {n: r for n, r in summary["results"].items() if r["state"] != "finished"}
+    for name, result in failed.items():
+        print(f"  {result['state']}: {name}: {result.get('error') or ''}")
+    if failed:
+        print("rerun the same command to resume or retry them")
+    return 1 if failed else 0

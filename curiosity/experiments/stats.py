@@ -1,0 +1,112 @@
+"""Statistics over seeds, after Agarwal et al. 2021 ("Deep RL at the edge of the statistical
+precipice", the rliable library): the interquartile mean and stratified bootstrap intervals.
+
+* **IQM**: the mean of the middle 50% of the scores. With ``n`` sorted scores each holding mass
+  ``1/n`` of the empirical distribution, it is the mean of the distribution's values between its
+  25% and 75% quantiles, so a score straddling a quartile counts with the fraction inside: for
+  ``n`` divisible by 4 it is the 25%-trimmed mean, for 3 seeds ``(x1 + 4 x2 + x3) / 6``, for 1 or 2
+  seeds the plain mean.
+* **Stratified bootstrap**: runs are resampled with replacement within each stratum (a task),
+  each stratum keeping its size, and the statistic is computed on the union; the 95% interval is
+  the 2.5% and 97.5% percentiles of the resampled statistics (seeded: the same numbers give the
+  same interval). With one stratum it is the ordinary bootstrap over seeds.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+RESAMPLES = 2000
+"""Bootstrap resamples of the report."""
+
+
+def iqm(scores: ArrayLike, axis: int = -1) -> NDArray[np.float64] | float:
+    """Interquartile mean along ``axis`` (fractional weights at the quartiles; NaN if empty)."""
+    x = np.sort(np.asarray(scores, dtype=float), axis=axis)
+    n = x.shape[axis]
+    if n == 0:
+        return float("nan")
+    edges = np.arange(n + 1) / n
+    weights = np.clip(np.minimum(edges[1:], 0.75) - np.maximum(edges[:-1], 0.25), 0.0, None)
+    shape = [1] * x.ndim
+    shape[axis] = n
+    value = (x * weights.reshape(shape)).sum(axis=axis) / 0.5
+    return float(value) if np.ndim(value) == 0 else value
+
+
+def mean(scores: ArrayLike, axis: int = -1) -> NDArray[np.float64] | float:
+    """Plain mean (same signature as :func:`iqm`)."""
+    value = np.asarray(scores, dtype=float).mean(axis=axis)
+    return float(value) if np.ndim(value) == 0 else value
+
+
+Statistic = Callable[..., "NDArray[np.float64] | float"]
+
+
+def stratified_bootstrap_ci(strata: Sequence[ArrayLike], statistic: Statistic = iqm, *,
+                            resamples: int = RESAMPLES, confidence: float = 0.95,
+                            seed: int = 0) -> tuple[float, float]:  # fmt: skip
+    """Percentile bootstrap interval of ``statistic`` over the union of ``strata``.
+
+    Args:
+        strata: One 1-D array of per-run scores per stratum (e.g. per task); NaNs are dropped.
+        statistic: A function of an array and ``axis`` (``iqm``, ``mean``).
+        resamples: Bootstrap resamples.
+        confidence: Coverage of the interval.
+        seed: Seed of the resampling.
+
+    Returns:
+        (low, high); (nan, nan) when there is no score.
+    """
+    groups = [g[~np.isnan(g)] for g in (np.asarray(s, dtype=float).ravel() for s in strata)]
+    groups = [g for g in groups if g.size]
+    if not groups:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    samples = np.concatenate([g[rng.integers(0, g.size, size=(resamples, g.size))]
+                              for g in groups], axis=1)  # fmt: skip
+    values = np.asarray(statistic(samples, axis=1), dtype=float)
+    alpha = (1.0 - confidence) / 2
+    low, high = np.percentile(values, [100 * alpha, 100 * (1 - alpha)])
+    return float(low), float(high)
+
+
+def bootstrap_ci(scores: ArrayLike, statistic: Statistic = iqm, *, resamples: int = RESAMPLES,
+                 confidence: float = 0.95, seed: int = 0) -> tuple[float, float]:  # fmt: skip
+    """Bootstrap interval over one set of seeds (a single stratum)."""
+    return stratified_bootstrap_ci([scores], statistic, resamples=resamples,
+                                   confidence=confidence, seed=seed)  # fmt: skip
+
+
+def curve_band(curves: ArrayLike, *, resamples: int = RESAMPLES, confidence: float = 0.95,
+               seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                       NDArray[np.float64]]:  # fmt: skip
+    """Mean over seeds of ``curves`` (seeds x points) and a bootstrap band of that mean.
+
+    Seeds are resampled as a whole (one draw per resample for every point), NaNs ignored.
+
+    Returns:
+        (mean, low, high), each of length ``points``.
+    """
+    y = np.asarray(curves, dtype=float)
+    if y.ndim != 2 or y.shape[0] == 0:
+        raise ValueError("curves must be a non-empty (seeds, points) array")
+    n, points = y.shape
+    rng = np.random.default_rng(seed)
+    index = rng.integers(0, n, size=(resamples, n))
+    alpha = (1.0 - confidence) / 2
+    low = np.empty(points)
+    high = np.empty(points)
+    chunk = max(1, 4_000_000 // max(1, resamples * n))  # bound the (resamples, n, chunk) array
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns
+        centre = np.nanmean(y, axis=0)
+        for start in range(0, points, chunk):
+            boot = np.nanmean(y[:, start:start + chunk][index], axis=1)
+            low[start:start + chunk], high[start:start + chunk] = np.nanpercentile(
+                boot, [100 * alpha, 100 * (1 - alpha)], axis=0)  # fmt: skip
+    return centre, low, high

@@ -1,0 +1,95 @@
+"""Presets, grid files and the expansion of a study into named runs (no training)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from curiosity.errors import CommandError
+from curiosity.experiments.presets import PRESETS, load_grid, resolve_study
+from curiosity.experiments.sweep import expand, format_value, parse_seeds
+
+
+def test_the_five_studies() -> None:
+    assert set(PRESETS) == {"sparsity", "complexity", "density", "vqa", "exploration"}
+    runs = expand(PRESETS["sparsity"], [0, 1, 2], steps=1000, obs="state")
+    assert len(runs) == 2 * 4 * 3
+    assert runs[0].name == "task=goal,method=ppo/seed=0"
+    assert "task=ordering,method=ane/seed=2" in {r.name for r in runs}
+    assert all(r.config["threads"] == 1 and r.config["obs"] == "state" for r in runs)
+    assert {r.config["steps"] for r in runs} == {1000}
+    complexity = expand(PRESETS["complexity"], [0], envs=2)
+    assert [r.name for r in complexity][:3] == [f"task=goal,hops={h}/seed=0" for h in (1, 2, 3)]
+    assert all(r.config["method"] == "ane" and r.config["envs"] == 2 for r in complexity)
+    density = expand(PRESETS["density"], [0])
+    assert sorted({r.config["questions_per_step"] for r in density}) == [1, 2, 4, 8]
+    exploration = expand(PRESETS["exploration"], [0])
+    assert len(exploration) == 6 and all(r.config["intrinsic_only"] for r in exploration)
+
+
+def test_vqa_study_needs_a_checkpoint(tmp_path: Path) -> None:
+    with pytest.raises(CommandError, match="needs --vqa"):
+        expand(PRESETS["vqa"], [0])
+    with pytest.raises(CommandError, match="no VQA checkpoint"):
+        expand(PRESETS["vqa"], [0], vqa=tmp_path / "missing.pt")
+    ckpt = tmp_path / "best.pt"
+    ckpt.write_bytes(b"x")
+    runs = {r.name: r.config for r in expand(PRESETS["vqa"], [0], vqa=ckpt)}
+    assert runs["task=goal,answers=vqa/seed=0"]["vqa_checkpoint"] == str(ckpt.resolve())
+    assert runs["task=goal,answers=oracle/seed=0"]["vqa_checkpoint"] is None
+
+
+def test_grid_file(tmp_path: Path) -> None:
+    path = tmp_path / "g.json"
+    grid = {"alpha": [0.5, 0.9], "intrinsic_only": [True]}
+    path.write_text(json.dumps({"base": {"obs": "state"}, "grid": grid}))
+    study = resolve_study(str(path))
+    assert study.name == "grid:g.json"
+    names = [r.name for r in expand(study, [3, 4])]
+    assert names == ["alpha=0.5,intrinsic_only=true/seed=3", "alpha=0.5,intrinsic_only=true/seed=4",
+                     "alpha=0.9,intrinsic_only=true/seed=3", "alpha=0.9,intrinsic_only=true/seed=4"]
+    with pytest.raises(CommandError, match="--envs sets envs"):
+        path.write_text(json.dumps({"grid": {"envs": [1, 2]}}))
+        expand(load_grid(path), [0], envs=4)
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (None, "does not exist"),
+    ("{not json", "not valid JSON"),
+    ("[1, 2]", "expected an object"),
+    ('{"grid": {"lr": [1]}}', "unknown TrainConfig fields in grid: \\['lr'\\]"),
+    ('{"grid": {"method": "ane"}}', "must be a non-empty list"),
+    ('{"grid": {"seed": [1, 2]}}', "--seeds"),
+    ('{"grids": {}}', "unknown keys"),
+    ('{"base": {"method": "ane"}, "grid": {"method": ["ppo"]}}', "in both base and grid"),
+])  # fmt: skip
+def test_bad_grid_files(tmp_path: Path, content: str | None, message: str) -> None:
+    path = tmp_path / "grid.json"
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(CommandError, match=message):
+        load_grid(path)
+
+
+def test_invalid_configs_and_names(tmp_path: Path) -> None:
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({"grid": {"method": ["ane", "nope"]}}))
+    with pytest.raises(CommandError, match="run method=nope/seed=0: unknown method"):
+        expand(load_grid(path), [0])
+    with pytest.raises(CommandError, match="unknown preset 'sparse'"):
+        resolve_study("sparse")
+    goal = "There is a green sphere; are there any rubber cyan balls in front of it?"
+    assert format_value(goal) == format_value(goal)  # stable
+    assert "/" not in format_value("a/b") and format_value("a/b") != format_value("a_b")
+    assert format_value(1e-4) == "0.0001" and format_value(None) == "null"
+
+
+def test_parse_seeds() -> None:
+    assert parse_seeds("3") == [0, 1, 2]
+    assert parse_seeds("0,4,7") == [0, 4, 7]
+    assert parse_seeds("5-7") == [5, 6, 7]
+    for bad in ("x", "0", "1,1", "-2"):
+        with pytest.raises(CommandError):
+            parse_seeds(bad)

@@ -1,0 +1,125 @@
+"""The report on hand-made sweep directories: known numbers, broken runs, learned answers."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from curiosity.errors import CommandError
+from curiosity.experiments.report import make_report
+from tests.experiments.conftest import fake_run, fake_sweep
+
+NAN = math.nan
+GROUPS = {f"task={t},method={m}": {"task": t, "method": m}
+          for t in ("goal", "ordering") for m in ("ppo", "ane")}  # fmt: skip
+CURVES = {
+    "task=goal,method=ppo": [[0, 0.5, 1, 1], [0, 0, 0.5, 1], [NAN, 0, 0, 0]],
+    "task=goal,method=ane": [[0, 0, 0, 0.5], [0, 0, 0, 0.5], [0, 0, 0, 0.5]],
+    "task=ordering,method=ppo": [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]],
+    "task=ordering,method=ane": [[0, 0, 0, 1], [0, 0, 1, 1], [0, 0, 0, 0]],
+}
+GRID = {"task": ["goal", "ordering"], "method": ["ppo", "ane"]}
+
+
+def test_scores_on_known_curves(tmp_path: Path) -> None:
+    sweep = fake_sweep(tmp_path / "s", GROUPS, CURVES, grid=GRID)
+    result = make_report(sweep, last=2, resamples=500)
+    groups = {g["label"]: g for g in result["groups"]}
+    assert list(groups) == list(GROUPS)  # in the grid's order
+    ppo = groups["task=goal,method=ppo"]
+    final = ppo["scores"]["final_success"]
+    assert final["values"] == [1.0, 0.75, 0.0]
+    assert final["iqm"] == pytest.approx((0 + 4 * 0.75 + 1) / 6)  # three seeds, interpolated
+    assert final["ci"][0] <= final["iqm"] <= final["ci"][1]
+    # step-weighted mean success; the leading NaN rollout (no episode ended) counts as 0
+    assert ppo["scores"]["auc_success"]["values"] == [0.625, 0.375, 0.0]
+    assert ppo["scores"]["steps_to_success"]["values"] == [64, 96, 128]  # never: the budget
+    assert ppo["succeeded"] == 2
+    assert groups["task=goal,method=ane"]["scores"]["final_success"]["ci"] == [0.25, 0.25]
+    aggregate = {a["label"]: a for a in result["aggregate"]}
+    assert set(aggregate) == {"method=ppo", "method=ane"}
+    assert aggregate["method=ane"]["tasks"] == ["goal", "ordering"]
+    assert aggregate["method=ane"]["runs"] == 6
+    # same numbers, same bootstrap: the report is deterministic
+    assert make_report(sweep, last=2, resamples=500)["groups"] == result["groups"]
+    out = sweep / "report"
+    with (out / "summary.csv").open() as f:
+        table = {r["configuration"]: r for r in csv.DictReader(f)}
+    assert float(table["task=goal,method=ppo"]["steps_to_success_iqm"]) == pytest.approx(
+        (64 + 4 * 96 + 128) / 6)  # fmt: skip
+    assert table["task=goal,method=ppo"]["task"] == "goal"
+    assert (out / "aggregate.csv").is_file() and not (out / "vqa.csv").exists()
+    md = (out / "summary.md").read_text()
+    assert "(2/3 succeeded)" in md and "Across tasks" in md
+    saved = json.loads((out / "report.json").read_text())
+    assert saved["groups"][0]["label"] == "task=goal,method=ppo"
+
+
+def test_missing_and_corrupt_runs_are_reported_not_fatal(tmp_path: Path) -> None:
+    sweep = fake_sweep(tmp_path / "s", GROUPS, CURVES, grid=GRID)
+    manifest = json.loads((sweep / "sweep.json").read_text())
+    manifest["runs"]["task=goal,method=ppo/seed=7"] = {"state": "pending"}  # never made
+    (sweep / "sweep.json").write_text(json.dumps(manifest))
+    (sweep / "task=goal,method=ane/seed=0/metrics.csv").write_text("timesteps,success_rate\n1,x")
+    (sweep / "task=goal,method=ane/seed=1/config.json").write_text("{broken")
+    fake_run(sweep / "task=goal,method=ane/seed=2b", [{"timesteps": 32}], state="failed",
+             task="goal", method="ane", seed=2)  # fmt: skip
+    stray = fake_run(sweep / "extra/seed=0", [{"timesteps": 32, "success_rate": 1,
+                                               "ext_return_mean": 1}],
+                     task="goal", method="rnd")  # fmt: skip
+    truncated = sweep / "task=ordering,method=ppo/seed=0/metrics.csv"
+    truncated.write_text(truncated.read_text().rstrip("\n").rsplit(",", 5)[0] + "\n")
+    result = make_report(sweep, resamples=100)
+    problems = {p["run"]: p["problem"] for p in result["problems"]}
+    assert problems["task=goal,method=ppo/seed=7"].startswith("missing")
+    assert "corrupt metrics.csv" in problems["task=goal,method=ane/seed=0"]
+    assert "not valid JSON" in problems["task=goal,method=ane/seed=1"]
+    assert problems["task=goal,method=ane/seed=2b"] == "not finished (failed)"
+    assert "corrupt metrics.csv" in problems["task=ordering,method=ppo/seed=0"]
+    assert len(problems) == 5
+    groups = {g["label"]: g for g in result["groups"]}
+    assert groups["task=goal,method=ane"]["runs"] == ["task=goal,method=ane/seed=2"]
+    assert "task=goal,method=rnd" in groups and stray.is_dir()  # a run found outside the manifest
+    md = (sweep / "report" / "summary.md").read_text()
+    assert "Left out or incomplete (5)" in md and "`task=goal,method=ane/seed=1`" in md
+    unfinished = make_report(sweep, resamples=100, include_unfinished=True)
+    assert len({g["label"]: g for g in unfinished["groups"]}["task=goal,method=ane"]["runs"]) == 2
+
+
+def test_a_sweep_without_usable_runs_or_manifest(tmp_path: Path) -> None:
+    with pytest.raises(CommandError, match="not a sweep directory"):
+        make_report(tmp_path)
+    (tmp_path / "sweep.json").write_text("{oops")
+    with pytest.raises(CommandError, match="not valid JSON"):
+        make_report(tmp_path)
+    manifest = {"kind": "ane-sweep", "runs": {"a/seed=0": {}}}
+    (tmp_path / "sweep.json").write_text(json.dumps(manifest))
+    with pytest.raises(CommandError, match="no usable run"):
+        make_report(tmp_path)
+
+
+def test_learned_answers_are_compared_with_the_oracle(tmp_path: Path) -> None:
+    learned = {"method": "ane", "answers": "vqa", "vqa_checkpoint": "/m/best.pt"}
+    groups = {"answers=oracle": {"method": "ane"}, "answers=vqa": learned}
+    curves = {g: [[0, 0.5], [0, 1]] for g in groups}
+    extra = {"answers=oracle": {"flips_per_step": 0.2, "int_reward_raw_mean": 0.2},
+             "answers=vqa": {"flips_per_step": 0.3, "int_reward_raw_mean": 0.3,
+                             "answer_accuracy": 0.9, "flip_precision": 0.5,
+                             "flip_recall": 0.75}}
+    sweep = fake_sweep(tmp_path / "s", groups, curves, grid={"answers": ["oracle", "vqa"]},
+                       extra=extra)  # fmt: skip
+    result = make_report(sweep, resamples=100)
+    (vqa,) = result["vqa"]
+    assert vqa["label"] == "answers=vqa" and vqa["oracle"] == "answers=oracle"
+    assert vqa["scores"]["answer_accuracy"]["iqm"] == pytest.approx(0.9)
+    assert vqa["scores"]["flip_recall"]["ci"] == [0.75, 0.75]
+    assert vqa["flips_per_step"]["ratio"] == pytest.approx(1.5)
+    assert vqa["int_reward_raw_mean"]["oracle"] == pytest.approx(0.2)
+    with (sweep / "report" / "vqa.csv").open() as f:
+        (row,) = list(csv.DictReader(f))
+    assert float(row["flip_precision_iqm"]) == pytest.approx(0.5)
+    assert "## Learned answers" in (sweep / "report" / "summary.md").read_text()

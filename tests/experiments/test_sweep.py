@@ -1,0 +1,136 @@
+"""Real tiny sweeps: end to end through the report, resumption, refusals, failures."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from curiosity.errors import CommandError
+from curiosity.experiments.presets import load_grid
+from curiosity.experiments.report import make_report
+from curiosity.experiments.sweep import run_sweep
+from curiosity.training.config import TrainConfig
+from curiosity.training.run import train
+from tests.experiments.conftest import SEEDS, STEPS, write_grid
+
+CONTENT = ("timesteps", "episodes", "ext_return_mean", "success_rate", "int_reward_raw_mean",
+           "flips_per_step", "questions_retired")  # fmt: skip
+NAMES = [f"method={m}/seed={s}" for m in ("ppo", "ane") for s in SEEDS]
+
+
+def rows(run: Path) -> list[dict[str, str]]:
+    with (run / "metrics.csv").open() as f:
+        return [{k: r[k] for k in CONTENT} for r in csv.DictReader(f)]
+
+
+def _mtimes(run: Path) -> list[int]:
+    return [(run / f).stat().st_mtime_ns for f in ("status.json", "policy.zip", "metrics.csv")]
+
+
+def sweep(root: Path, out: Path, **kwargs: object) -> dict:
+    study = load_grid(write_grid(root / "grid.json"))
+    return run_sweep(study, SEEDS, out, steps=STEPS, jobs=2, progress=False, log=lambda _: None,
+                     **kwargs)  # fmt: skip
+
+
+def test_tiny_sweep_end_to_end(tiny_sweep: Path) -> None:
+    manifest = json.loads((tiny_sweep / "sweep.json").read_text())
+    assert manifest["kind"] == "ane-sweep" and manifest["preset"] == "grid:grid.json"
+    assert manifest["seeds"] == SEEDS and manifest["steps"] == STEPS
+    assert manifest["study"]["grid"] == {"method": ["ppo", "ane"]}
+    assert sorted(manifest["runs"]) == sorted(NAMES)
+    for name, entry in manifest["runs"].items():
+        assert entry["state"] == "finished" and entry["timesteps"] == STEPS, name
+        config = json.loads((tiny_sweep / name / "config.json").read_text())
+        assert config["threads"] == 1 and config["obs"] == "state" and config["envs"] == 2
+        assert config["seed"] == entry["seed"] and config["method"] == entry["params"]["method"]
+        assert len(rows(tiny_sweep / name)) == 2
+
+    result = make_report(tiny_sweep, resamples=200)
+    out = tiny_sweep / "report"
+    assert [g["label"] for g in result["groups"]] == ["method=ppo", "method=ane"]
+    assert all(g["seeds"] == SEEDS for g in result["groups"]) and not result["problems"]
+    for name in ("summary.md", "summary.csv", "report.json", "curves_success_rate.png",
+                 "curves_ext_return.png"):  # fmt: skip
+        assert (out / name).stat().st_size > 0, name
+    assert (out / "curves_success_rate.png").read_bytes()[:4] == b"\x89PNG"
+    with (out / "summary.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert [r["configuration"] for r in table] == ["method=ppo", "method=ane"]
+    assert {r["n_seeds"] for r in table} == {"2"}
+    assert all(0 <= float(r["final_success_iqm"]) <= 1 for r in table)
+    assert "| `method=ane` | 2 |" in (out / "summary.md").read_text()
+
+
+def test_a_sweep_run_is_the_run_ane_train_makes(tiny_sweep: Path, tmp_path: Path) -> None:
+    name = "method=ane/seed=1"
+    config = json.loads((tiny_sweep / name / "config.json").read_text())
+    train(TrainConfig.from_dict(config), tmp_path / "direct", progress=False)
+    assert rows(tmp_path / "direct") == rows(tiny_sweep / name)
+
+
+def test_rerun_skips_finished_runs_and_repairs_broken_ones(tiny_sweep: Path,
+                                                           tmp_path: Path) -> None:  # fmt: skip
+    out = tmp_path / "out"
+    shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
+    before = {n: rows(out / n) for n in NAMES}
+    killed, interrupted = out / "method=ppo/seed=0", out / "method=ane/seed=1"
+    (killed / "status.json").unlink()  # killed before its first checkpoint: no status, no ckpt
+    shutil.rmtree(killed / "checkpoint")
+    (interrupted / "status.json").write_text('{"state": "running"}')
+    (interrupted / "policy.zip").unlink()
+    untouched = [n for n in NAMES if out / n not in (killed, interrupted)]
+    mtimes = {n: _mtimes(out / n) for n in untouched}
+    messages: list[str] = []
+    summary = sweep(tmp_path, out, dry_run=True)
+    assert summary["plan"] == {"method=ppo/seed=0": "rerun", "method=ppo/seed=1": "skip",
+                               "method=ane/seed=0": "skip", "method=ane/seed=1": "resume"}
+    summary = run_sweep(load_grid(tmp_path / "grid.json"), SEEDS, out, steps=STEPS, jobs=2,
+                        progress=False, log=messages.append)  # fmt: skip
+    assert any("method=ppo/seed=0: no status.json" in m for m in messages), messages
+    assert any("method=ane/seed=1: status running; resume" in m for m in messages), messages
+    assert sorted(summary["results"]) == ["method=ane/seed=1", "method=ppo/seed=0"]
+    assert summary["counts"] == {"finished": 4}
+    for name in untouched:  # finished runs were not touched
+        assert _mtimes(out / name) == mtimes[name]
+    assert (interrupted / "policy.zip").is_file()
+    assert {n: rows(out / n) for n in NAMES} == before  # rerun and resume give the same curves
+    manifest = json.loads((out / "sweep.json").read_text())
+    assert manifest["runs"]["method=ppo/seed=0"]["action"] == "rerun"
+    assert manifest["runs"]["method=ane/seed=1"]["action"] == "resume"
+    # more steps continue the finished runs from their checkpoints; a new seed starts
+    plan = run_sweep(load_grid(tmp_path / "grid.json"), [0, 1, 2], out, steps=96,
+                     dry_run=True, log=lambda _: None)["plan"]  # fmt: skip
+    assert plan["method=ane/seed=0"] == "extend" and plan["method=ane/seed=2"] == "new"
+
+
+def test_a_run_of_another_configuration_is_refused(tiny_sweep: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
+    study = load_grid(write_grid(tmp_path / "grid.json", hidden=32))
+    with pytest.raises(CommandError, match=r"another configuration \(hidden 16 -> 32\)"):
+        run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, log=lambda _: None)
+    with pytest.raises(CommandError, match="another configuration"):  # fewer steps
+        run_sweep(load_grid(write_grid(tmp_path / "grid.json")), SEEDS, out, steps=32,
+                  dry_run=True, log=lambda _: None)  # fmt: skip
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    with pytest.raises(CommandError, match="not a sweep directory"):
+        sweep(tmp_path, other, dry_run=True)
+
+
+def test_a_failing_run_is_reported_not_fatal(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.pt"
+    bad.write_text("not a checkpoint")
+    grid = write_grid(tmp_path / "grid.json", {"answers": ["vqa"]}, method="ane")
+    summary = run_sweep(load_grid(grid), [0], tmp_path / "out", steps=32, vqa=bad,
+                        progress=False, log=lambda _: None)  # fmt: skip
+    result = summary["results"]["answers=vqa/seed=0"]
+    assert result["state"] == "failed" and "not a readable VQA checkpoint" in result["error"]
+    manifest = json.loads((tmp_path / "out" / "sweep.json").read_text())
+    assert manifest["runs"]["answers=vqa/seed=0"]["state"] == "failed"
