@@ -19,7 +19,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 demo: $(STAMP)
-	$(VENV)/bin/ane demo
+	$(VENV)/bin/ane demo --force
 
 bench: $(STAMP)
 	$(VENV)/bin/ane bench

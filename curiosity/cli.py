@@ -22,9 +22,10 @@ from curiosity.errors import CommandError
 BUILTIN_COMMANDS: dict[str, str] = {
     "answer": "curiosity.commands.answer",
     "bench": "curiosity.commands.bench",
-    "demo": "curiosity.commands.demo",
     "train": "curiosity.commands.train",
     "evaluate": "curiosity.commands.evaluate",
+    "sweep": "curiosity.commands.sweep",
+    "report": "curiosity.commands.report",
 }
 
 

@@ -28,7 +28,7 @@ def test_help_is_fast_and_lists_commands() -> None:
     result = ane("--help")
     elapsed = time.perf_counter() - start
     assert result.returncode == 0
-    for command in ("answer", "bench", "demo"):
+    for command in ("answer", "bench", "demo", "generate", "train", "train-vqa", "evaluate"):
         assert command in result.stdout
     assert elapsed < 5  # a loose bound: the real check is that torch/mujoco are not imported
 
@@ -109,8 +109,16 @@ def test_bench_quick_prints_json(tmp_path: Path) -> None:
     assert set(report["targets_met"]) >= {"pixel_step_within_1.3x_floor", "answer_batch_50x"}
 
 
-def test_demo_quick(tmp_path: Path) -> None:
-    result = ane("demo", "--quick", "--out", str(tmp_path / "demo"))
+def test_demo_quick_runs_every_stage(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    result = ane("demo", "--quick", "--out", str(out))
     assert result.returncode == 0, result.stderr
-    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
-    assert summary["goal"] and (tmp_path / "demo" / "episode.png").stat().st_size > 1000
+    assert f"report: {out / 'report.md'}" in result.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["agents"]) == {"ane-oracle", "ane-vqa", "ppo"}
+    assert summary["dataset"]["frames"] == 240
+    assert 0.0 <= summary["vqa"]["accuracy"]["overall"]["acc"] <= 1.0
+    for name in ("ane-oracle", "ane-vqa", "ppo"):
+        assert (out / "runs" / name / "policy.zip").is_file()
+    assert (out / "curves.png").stat().st_size > 5000 and (out / "vqa_eval.png").is_file()
+    assert "| ane-vqa |" in (out / "report.md").read_text()

@@ -1,0 +1,190 @@
+"""The end-to-end demo (``ane demo``, ``make demo``): every stage of the pipeline, for real.
+
+1. generate a small one-hop VQA dataset from environment episodes;
+2. train the CNN-LSTM VQA model on it briefly and evaluate it (accuracy, flip detection);
+3. train PPO on the dense goal task with Ask & Explore on ground-truth answers, Ask & Explore on
+   the learned model's answers, and plain PPO, for a short budget;
+4. evaluate the three policies on fresh seeds;
+5. write a report: learning curves (PNG), a table (Markdown) and the VQA metrics.
+
+The default takes about 10-15 minutes on a 2-core CPU; ``quick=True`` runs every stage at a
+toy size in well under a minute (what CI runs).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger("ane.demo")
+
+RUNS = (("ane-oracle", "ane", "oracle"), ("ane-vqa", "ane", "vqa"), ("ppo", "ppo", "oracle"))
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Sizes of the demo.
+
+    Attributes:
+        out: Output folder (everything the demo writes goes here).
+        frames: Frames of the VQA dataset.
+        vqa_time_limit_s: Wall-time budget of VQA training.
+        vqa_epochs: Epoch budget of VQA training.
+        rl_steps: Environment steps of each of the three agents.
+        envs: Parallel environments of each agent.
+        n_steps: PPO rollout length.
+        eval_episodes: Evaluation episodes per agent.
+        seed: The one seed.
+        tiny_models: Use toy-sized networks (the quick demo).
+    """
+
+    out: str = "data/demo"
+    frames: int = 4000
+    vqa_time_limit_s: float = 240.0
+    vqa_epochs: int = 30
+    rl_steps: int = 12_288
+    envs: int = 8
+    n_steps: int = 128
+    eval_episodes: int = 20
+    seed: int = 0
+    tiny_models: bool = False
+
+
+QUICK = DemoConfig(frames=240, vqa_time_limit_s=60.0, vqa_epochs=1, rl_steps=64, envs=2,
+                   n_steps=16, eval_episodes=2, tiny_models=True)  # fmt: skip
+
+
+def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
+    """Run every stage; return the path of the report."""
+    from curiosity.training.config import TrainConfig
+    from curiosity.training.evaluate import evaluate as evaluate_policy
+    from curiosity.training.run import train as train_agent
+
+    from vqa.dataset.config import GenerateConfig
+    from vqa.dataset.generate import generate
+    from vqa.dataset.inspect import summarize
+    from vqa.evaluate import evaluate as evaluate_vqa
+    from vqa.evaluate import write_report
+    from vqa.train import TrainConfig as VQATrainConfig
+    from vqa.train import train as train_vqa
+
+    out = Path(config.out)
+    if out.exists() and any(out.iterdir()) and not force:
+        raise FileExistsError(f"{out} already exists; pass --force to replace it")
+    out.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+
+    def stage(name: str) -> Any:
+        log.info("stage: %s", name)
+        timings[name] = time.perf_counter()
+        return name
+
+    stage("dataset")
+    data = out / "dataset.h5"
+    generate(GenerateConfig(frames=config.frames, questions_per_frame=10, seed=config.seed,
+                            families=("one_hop",)), data, workers=2, overwrite=True)  # fmt: skip
+    dataset = summarize(data)
+    timings["dataset"] = time.perf_counter() - timings["dataset"]
+
+    stage("vqa")
+    tiny = {"cnn_channels": 16, "cnn_proj_dim": 32, "wordvec_dim": 32, "rnn_dim": 32,
+            "fc_dims": (64,)} if config.tiny_models else {}  # fmt: skip
+    vqa_dir = out / "vqa"
+    train_vqa(VQATrainConfig(data=str(data), out=str(vqa_dir), epochs=config.vqa_epochs,
+                             time_limit_s=config.vqa_time_limit_s, seed=config.seed,
+                             workers=0 if config.tiny_models else 1, **tiny),
+              force=True)  # fmt: skip
+    vqa_report = evaluate_vqa(vqa_dir / "best.pt", data, split="test")
+    write_report(vqa_report, out / "vqa_eval")
+    timings["vqa"] = time.perf_counter() - timings["vqa"]
+
+    stage("agents")
+    results: dict[str, Any] = {}
+    for name, method, answers in RUNS:
+        run_dir = out / "runs" / name
+        train_agent(TrainConfig(
+            task="goal", method=method, answers=answers,
+            vqa_checkpoint=str(vqa_dir / "best.pt") if answers == "vqa" else None,
+            obs="pixels", steps=config.rl_steps, envs=config.envs, n_steps=config.n_steps,
+            seed=config.seed, hidden=16 if config.tiny_models else 512,
+        ), run_dir, force=True)  # fmt: skip
+        results[name] = evaluate_policy(run_dir, episodes=config.eval_episodes)
+    timings["agents"] = time.perf_counter() - timings["agents"]
+
+    return _write_report(out, config, dataset, vqa_report, results, timings)
+
+
+def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
+                  vqa_report: dict[str, Any], results: dict[str, Any],
+                  timings: dict[str, float]) -> Path:  # fmt: skip
+    from curiosity.io import atomic_output
+    from curiosity.provenance import provenance
+    from curiosity.training.rundir import read_metrics
+
+    curves = {name: read_metrics(out / "runs" / name / "metrics.csv") for name, _, _ in RUNS}
+    png = _plot(curves, out / "curves.png")
+    accuracy = vqa_report["accuracy"]
+    flip = vqa_report["flip"]["overall"]
+    lines = [
+        "# Ask & Explore demo", "",
+        f"Every stage ran for real (seed {config.seed}); sizes: {json.dumps(asdict(config))}.", "",
+        "## VQA dataset", "",
+        f"{dataset['frames']} frames, {dataset['rows']} one-hop questions, true fraction "
+        f"{dataset['families']['one_hop']['true_fraction']}, flip rate "
+        f"{dataset['families']['one_hop']['flip_rate']} ({timings['dataset']:.0f} s).", "",
+        "## CNN-LSTM VQA model (test split)", "",
+        f"accuracy {accuracy['overall']['acc']:.3f} (majority baseline "
+        f"{accuracy['majority_baseline']:.3f}); flip detection precision {flip['precision']:.3f}, "
+        f"recall {flip['recall']:.3f}, F1 {flip['f1']:.3f} ({timings['vqa']:.0f} s). Details: "
+        "`vqa_eval.txt`, `vqa_eval.png`.", "",
+        "## Agents on the dense goal task", "",
+        f"![learning curves]({png.name})", "",
+        "| agent | train steps | eval success | eval return | learned-answer accuracy | flip precision | flip recall |",
+        "|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    for name, _, _ in RUNS:
+        last = curves[name][-1] if curves[name] else {}
+        fmt = lambda key: "-" if key not in last or last[key] != last[key] else f"{last[key]:.3f}"  # noqa: E731
+        lines.append(
+            f"| {name} | {results[name]['trained_steps']} | {results[name]['success_rate']:.2f} | "
+            f"{results[name]['return_mean']:.2f} | {fmt('answer_accuracy')} | "
+            f"{fmt('flip_precision')} | {fmt('flip_recall')} |"
+        )
+    lines += ["", f"Agents: {timings['agents']:.0f} s. A short budget: the numbers show the "
+              "pipeline works, not which method is better (see docs/results.md).", ""]
+    report = out / "report.md"
+    with atomic_output(report) as tmp:
+        tmp.write_text("\n".join(lines))
+    with atomic_output(out / "summary.json") as tmp:
+        tmp.write_text(json.dumps({"config": asdict(config), "timings_s": timings,
+                                   "dataset": dataset, "vqa": {"accuracy": accuracy, "flip": flip},
+                                   "agents": results, "provenance": provenance()},
+                                  indent=2, default=str) + "\n")  # fmt: skip
+    return report
+
+
+def _plot(curves: dict[str, list[dict[str, float]]], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from curiosity.io import atomic_output
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    for name, rows in curves.items():
+        steps = [r["timesteps"] for r in rows]
+        axes[0].plot(steps, [r["success_rate"] for r in rows], label=name, marker=".")
+        axes[1].plot(steps, [r["int_reward_raw_mean"] for r in rows], label=name, marker=".")
+    axes[0].set(xlabel="environment steps", ylabel="success rate (episodes of the rollout)")
+    axes[1].set(xlabel="environment steps", ylabel="raw intrinsic reward per step")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return path
