@@ -42,12 +42,20 @@ class QuestionEncoder(nn.Module):
     """clevr-iep's ``LstmEncoder``: embedding -> LSTM, state at the last non-NULL token."""
 
     def __init__(self, vocab_size: int, wordvec_dim: int = 300, rnn_dim: int = 256,
-                 rnn_layers: int = 2, rnn_dropout: float = 0.0, null_idx: int = NULL) -> None:
+                 rnn_layers: int = 2, rnn_dropout: float = 0.0, null_idx: int = NULL,
+                 forget_bias: float = 0.0) -> None:
         super().__init__()
         self.null_idx = null_idx
         self.embed = nn.Embedding(vocab_size, wordvec_dim)
         self.rnn = nn.LSTM(wordvec_dim, rnn_dim, rnn_layers, dropout=rnn_dropout,
                            batch_first=True)
+        if forget_bias:
+            # PyTorch orders the gates (input, forget, cell, output); the gate sees the sum of
+            # bias_ih and bias_hh, so each gets half.
+            for name, bias in self.rnn.named_parameters():
+                if name.startswith("bias"):
+                    with torch.no_grad():
+                        bias[rnn_dim : 2 * rnn_dim] = forget_bias / 2
         self.out_dim = rnn_dim
 
     def forward(self, tokens: Tensor) -> Tensor:
@@ -101,6 +109,7 @@ class CnnLstm(nn.Module):
         rnn_dim: LSTM hidden size (256).
         rnn_layers: LSTM layers (2).
         rnn_dropout: Dropout between LSTM layers (0).
+        rnn_forget_bias: Initial forget-gate bias of the LSTM (0: PyTorch's default init).
         cnn_layers: Stride-2 conv blocks (4: 64 -> 4 pixels).
         cnn_channels: Channels of each conv block (128).
         cnn_proj_dim: Channels of the 1x1 projection (512); 0 skips it.
@@ -115,7 +124,8 @@ class CnnLstm(nn.Module):
 
     def __init__(self, vocab_size: int, image_size: int = 64, wordvec_dim: int = 300,
                  rnn_dim: int = 256, rnn_layers: int = 2, rnn_dropout: float = 0.0,
-                 cnn_layers: int = 4, cnn_channels: int = 128, cnn_proj_dim: int = 512,
+                 rnn_forget_bias: float = 0.0, cnn_layers: int = 4, cnn_channels: int = 128,
+                 cnn_proj_dim: int = 512,
                  coords: bool = False, fusion: str = "concat", film_layers: int = 1,
                  fc_dims: Sequence[int] = (1024,), classifier_dropout: float = 0.0,
                  num_answers: int = 2) -> None:
@@ -130,6 +140,7 @@ class CnnLstm(nn.Module):
             "vocab_size": int(vocab_size), "image_size": int(image_size),
             "wordvec_dim": int(wordvec_dim), "rnn_dim": int(rnn_dim),
             "rnn_layers": int(rnn_layers), "rnn_dropout": float(rnn_dropout),
+            "rnn_forget_bias": float(rnn_forget_bias),
             "cnn_layers": int(cnn_layers), "cnn_channels": int(cnn_channels),
             "cnn_proj_dim": int(cnn_proj_dim), "coords": bool(coords), "fusion": fusion,
             "film_layers": int(film_layers), "fc_dims": [int(d) for d in fc_dims],
@@ -138,7 +149,8 @@ class CnnLstm(nn.Module):
         self.image_size = image_size
         self.coords = coords
         self.fusion = fusion
-        self.question = QuestionEncoder(vocab_size, wordvec_dim, rnn_dim, rnn_layers, rnn_dropout)
+        self.question = QuestionEncoder(vocab_size, wordvec_dim, rnn_dim, rnn_layers, rnn_dropout,
+                                        forget_bias=rnn_forget_bias)
         n_film = film_layers if fusion == "film" else 0
         in_ch = 3 + (2 if coords else 0)
         shared = []

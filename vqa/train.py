@@ -111,6 +111,8 @@ class TrainConfig:
     """Model: LSTM hidden size."""
     rnn_layers: int = 2
     """Model: LSTM layers."""
+    rnn_forget_bias: float = 0.0
+    """Model: initial LSTM forget-gate bias (0: PyTorch's default initialisation)."""
     fc_dims: tuple[int, ...] = (1024,)
     """Model: hidden sizes of the classifier MLP."""
     classifier_dropout: float = 0.0
@@ -160,7 +162,8 @@ class TrainConfig:
         """The :class:`CnnLstm` constructor arguments."""
         return {
             "vocab_size": vocab_size, "image_size": image_size, "wordvec_dim": self.wordvec_dim,
-            "rnn_dim": self.rnn_dim, "rnn_layers": self.rnn_layers, "cnn_layers": self.cnn_layers,
+            "rnn_dim": self.rnn_dim, "rnn_layers": self.rnn_layers,
+            "rnn_forget_bias": self.rnn_forget_bias, "cnn_layers": self.cnn_layers,
             "cnn_channels": self.cnn_channels, "cnn_proj_dim": self.cnn_proj_dim,
             "coords": self.coords, "fusion": self.fusion, "film_layers": self.film_layers,
             "fc_dims": list(self.fc_dims), "classifier_dropout": self.classifier_dropout,

@@ -114,3 +114,12 @@ def test_overfits_a_few_hundred_rows(small_dataset: Path) -> None:
             if accuracy == 1.0:
                 break
     assert accuracy >= 0.99, accuracy
+
+
+def test_forget_gate_bias_initialisation() -> None:
+    model = CnnLstm(30, image_size=16, cnn_layers=2, rnn_forget_bias=2.0, **TINY_MODEL)
+    h = TINY_MODEL["rnn_dim"]
+    for name, bias in model.question.rnn.named_parameters():
+        if name.startswith("bias"):
+            assert torch.all(bias[h : 2 * h] == 1.0)  # the gate sees bias_ih + bias_hh = 2
+            assert not torch.all(bias[:h] == 1.0)

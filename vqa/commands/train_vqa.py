@@ -67,6 +67,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     model.add_argument("--cnn-channels", type=_positive_int, help="conv channels (default 128)")
     model.add_argument("--cnn-proj-dim", type=int, help="1x1 projection channels (default 512)")
     model.add_argument("--rnn-dim", type=_positive_int, help="LSTM size (default 256)")
+    model.add_argument("--rnn-forget-bias", type=float,
+                       help="initial LSTM forget-gate bias (default 0: PyTorch's init)")
     model.add_argument("--fc-dims", type=_dims, help="classifier hidden sizes (default 1024)")
     model.add_argument("--dropout", type=float, dest="classifier_dropout",
                        help="classifier dropout (default 0)")
@@ -80,7 +82,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 CONFIG_OPTIONS = ("data", "out", "families", "epochs", "batch_frames", "lr", "weight_decay",
                   "patience", "eval_every", "val_frames", "amp", "seed", "threads", "workers",
                   "device", "coords", "fusion", "film_layers", "cnn_layers", "cnn_channels",
-                  "cnn_proj_dim", "rnn_dim", "fc_dims", "classifier_dropout")  # fmt: skip
+                  "cnn_proj_dim", "rnn_dim", "rnn_forget_bias", "fc_dims", "classifier_dropout")  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
