@@ -12,12 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-
-def _positive(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
+from curiosity.commands.args import positive_int
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -27,9 +22,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                               formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("sweep_dir", metavar="DIR", help="a sweep directory written by ane sweep")
     p.add_argument("--out", help="report directory (default DIR/report)")
-    p.add_argument("--last", type=_positive, default=10,
+    p.add_argument("--last", type=positive_int, default=10,
                    help="rollouts averaged into the final scores (10)")
-    p.add_argument("--resamples", type=_positive, default=2000, help="bootstrap resamples (2000)")
+    p.add_argument("--resamples", type=positive_int, default=2000, help="bootstrap resamples (2000)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (0)")
     p.add_argument("--include-unfinished", action="store_true",
                    help="also use runs that have not finished (partial curves)")

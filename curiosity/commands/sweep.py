@@ -14,12 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-
-def _positive(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
+from curiosity.commands.args import positive_int
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -31,16 +26,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="sparsity, complexity, density, vqa, exploration, or a grid file")
     p.add_argument("--seeds", default="3", help="a count (3: seeds 0-2), a list (0,1,2) or a "
                    "range (0-4); default 3")  # fmt: skip
-    p.add_argument("--steps", type=_positive, help="environment steps of every run (default: "
+    p.add_argument("--steps", type=positive_int, help="environment steps of every run (default: "
                    "the grid's base, else ane train's 100000)")  # fmt: skip
     p.add_argument("--out", required=True, help="the sweep directory, e.g. data/sweeps/sparsity")
-    p.add_argument("--jobs", type=_positive, help="runs in parallel (local: default 1; with "
+    p.add_argument("--jobs", type=positive_int, help="runs in parallel (local: default 1; with "
                    "--ray local: the local Ray's CPUs, default all)")  # fmt: skip
     p.add_argument("--ray", metavar="auto|ADDRESS|local",
                    help="run as Ray tasks: auto (this node's cluster), HOST:6379 / "
                    "ray://HOST:10001, or local (start one here)")
     p.add_argument("--obs", choices=("state", "pixels"), help="observations (default pixels)")
-    p.add_argument("--envs", type=_positive, help="parallel envs per run (default 8)")
+    p.add_argument("--envs", type=positive_int, help="parallel envs per run (default 8)")
     p.add_argument("--vqa", metavar="CKPT", help="VQA checkpoint for runs with learned answers")
     p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

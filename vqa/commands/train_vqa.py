@@ -12,12 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
+from curiosity.commands.args import positive_int
 
 
 def _dims(text: str) -> tuple[int, ...]:
@@ -38,10 +33,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--data", help="the dataset file (.h5)")
     p.add_argument("--out", required=True, help="the run folder, e.g. data/checkpoints/NAME")
     p.add_argument("--families", type=parse_families, help="train on these families only (1,2,3)")
-    p.add_argument("--epochs", type=_positive_int, help="most epochs (default 30)")
+    p.add_argument("--epochs", type=positive_int, help="most epochs (default 30)")
     p.add_argument("--time-limit", type=float, metavar="MINUTES",
                    help="stop (evaluate, save) after this many minutes")
-    p.add_argument("--batch-frames", type=_positive_int,
+    p.add_argument("--batch-frames", type=positive_int,
                    help="frames per batch, all their rows (default 64)")
     p.add_argument("--lr", type=float, help="Adam learning rate (default 5e-4)")
     p.add_argument("--weight-decay", type=float, help="Adam weight decay (default 0)")
@@ -49,11 +44,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="evaluations without improvement before stopping (default 5; 0 never)")
     p.add_argument("--eval-every", type=int, metavar="STEPS",
                    help="validate every this many steps (default 0: once per epoch)")
-    p.add_argument("--val-frames", type=_positive_int, help="validate on this many frames only")
+    p.add_argument("--val-frames", type=positive_int, help="validate on this many frames only")
     p.add_argument("--amp", choices=("none", "bf16"),
                    help="bf16 autocast for the training forward pass (default none)")
     p.add_argument("--seed", type=int, help="the one seed (default 0)")
-    p.add_argument("--threads", type=_positive_int, help="torch threads (default: all cores)")
+    p.add_argument("--threads", type=positive_int, help="torch threads (default: all cores)")
     p.add_argument("--workers", type=int, help="DataLoader worker processes (default 1)")
     p.add_argument("--device", help="cpu (default) or cuda")
     model = p.add_argument_group("model (defaults: the clevr-iep CNN+LSTM baseline)")
@@ -61,12 +56,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                        help="append x/y coordinate channels to the image")
     model.add_argument("--fusion", choices=("concat", "film"),
                        help="concat (default) or film: the question modulates conv blocks")
-    model.add_argument("--film-layers", type=_positive_int,
+    model.add_argument("--film-layers", type=positive_int,
                        help="with --fusion film: modulated conv blocks (default 1)")
-    model.add_argument("--cnn-layers", type=_positive_int, help="conv blocks (default 4)")
-    model.add_argument("--cnn-channels", type=_positive_int, help="conv channels (default 128)")
+    model.add_argument("--cnn-layers", type=positive_int, help="conv blocks (default 4)")
+    model.add_argument("--cnn-channels", type=positive_int, help="conv channels (default 128)")
     model.add_argument("--cnn-proj-dim", type=int, help="1x1 projection channels (default 512)")
-    model.add_argument("--rnn-dim", type=_positive_int, help="LSTM size (default 256)")
+    model.add_argument("--rnn-dim", type=positive_int, help="LSTM size (default 256)")
     model.add_argument("--rnn-forget-bias", type=float,
                        help="initial LSTM forget-gate bias (default 0: PyTorch's init)")
     model.add_argument("--fc-dims", type=_dims, help="classifier hidden sizes (default 1024)")
