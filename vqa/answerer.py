@@ -9,8 +9,8 @@ Speed: question features do not depend on the frame, so each question's LSTM sta
 half of the first classifier layer -- is computed once and kept in an LRU cache keyed by the
 question's text (what the model reads). Each call encodes each frame once, with BatchNorm folded
 into the convolutions and channels-last memory (the same function up to float rounding), under
-``torch.inference_mode``; the B x Q answers are then one broadcast add and a small matrix
-product. ``dtype="bfloat16"`` runs the image branch in bf16 (faster on CPUs with AMX/AVX-512
+``torch.inference_mode``; the B x Q answers are then one broadcast add (a product with
+``fusion="product"``) and a small matrix product. ``dtype="bfloat16"`` runs the image branch in bf16 (faster on CPUs with AMX/AVX-512
 bf16, answers may differ on rows at the decision boundary).
 """
 
@@ -29,7 +29,7 @@ from torch import nn
 
 from curiosity.lang.answerer import CacheInfo, SceneBatch
 from curiosity.lang.question import Question
-from vqa.model import CnnLstm
+from vqa.model import CnnLstm, KeypointEncoder
 from vqa.vocab import Vocabulary, VocabularyError
 
 DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
@@ -47,6 +47,17 @@ def fold_batchnorm(block: nn.Sequential) -> nn.Sequential:
         bias = conv.bias if conv.bias is not None else torch.zeros_like(norm.running_mean)
         fused.bias.copy_((bias - norm.running_mean) * scale + norm.bias)
     return nn.Sequential(fused, relu)
+
+
+def fold_stem(stem: nn.Module) -> nn.Module:
+    """A copy of the model's conv stem (eval mode) with every BatchNorm folded into its conv."""
+    stem = copy.deepcopy(stem).eval()
+    if isinstance(stem, KeypointEncoder):
+        convs = list(stem.convs)
+        stem.convs = nn.Sequential(*(fold_batchnorm(nn.Sequential(*convs[i : i + 3]))
+                                     for i in range(0, len(convs), 3)))  # fmt: skip
+        return stem
+    return nn.Sequential(*(fold_batchnorm(b) for b in stem))
 
 
 def _question_text(question: Question | str) -> str:
@@ -81,8 +92,8 @@ class VQAAnswerer:
         self.dtype = DTYPES[dtype]
         self.image_size = model.image_size
         self.film = model.fusion == "film"
-        stem = copy.deepcopy(model.stem).eval()
-        stem = nn.Sequential(*(fold_batchnorm(b) for b in stem))
+        self.product = model.fusion == "product"
+        stem = fold_stem(model.stem)
         tail = copy.deepcopy(model.proj).eval()
         self._stem = stem.to(self.device, self.dtype).to(memory_format=torch.channels_last)
         self._proj = tail.to(self.device, self.dtype).to(memory_format=torch.channels_last)
@@ -195,7 +206,10 @@ class VQAAnswerer:
                 out = self.model.classify(x.float().contiguous(), states.repeat(b, 1), rows)
                 return out.view(b, q, -1).float()
             image = self._image_proj(self._proj(x).flatten(1)).float()
-            hidden = image[:, None, :] + first[None, :, :]
+            if self.product:
+                hidden = image[:, None, :] * first[None, :, :]
+            else:
+                hidden = image[:, None, :] + first[None, :, :]
             return self._rest(hidden).float()
 
     def probabilities(self, questions: Sequence[Question | str],

@@ -14,11 +14,19 @@ import statistics
 import time
 from typing import Any
 
+KEYPOINTS: dict[str, Any] = {
+    "coords": True, "image_head": "keypoints", "cnn_layers": 2, "cnn_channels": 32,
+    "keypoints": 16, "fusion": "product", "wordvec_dim": 64, "rnn_dim": 64, "fc_dims": [256, 256],
+    "position_outputs": 10,
+}  # fmt: skip
+"""The model of ``ane train-vqa --recipe keypoints`` (tests check it matches the recipe)."""
+
 ARCHITECTURES: dict[str, dict[str, Any]] = {
     "default": {},
     "coords": {"coords": True},
     "film": {"fusion": "film"},
     "small (64 ch, proj 128)": {"cnn_channels": 64, "cnn_proj_dim": 128},
+    "keypoints recipe": KEYPOINTS,
 }
 """Architectures measured (CnnLstm keyword arguments)."""
 
@@ -85,7 +93,7 @@ def training_throughput(model_kwargs: dict[str, Any], *, steps: int = 8, amp: st
     torch.manual_seed(seed)
     vocab = language_vocabulary()
     model = CnnLstm(len(vocab), **model_kwargs)
-    optimizer = torch.optim.Adam(model.parameters(), lr=5e-4)
+    optimizer = torch.optim.Adam(model.parameters(), lr=5e-4, fused=True)
     questions = enumerate_questions("one_hop")
     rng = np.random.default_rng(seed)
     texts = [questions[i].text for i in rng.integers(0, len(questions), 640)]
@@ -112,7 +120,8 @@ def training_throughput(model_kwargs: dict[str, Any], *, steps: int = 8, amp: st
 
 
 def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[str, Any]:
-    """Latency of every architecture (fp32 and bf16) and training throughput of the default.
+    """Latency of every architecture (fp32 and bf16) and training throughput of the default
+    and the keypoint recipe.
 
     Args:
         quick: Fewer repeats and steps (rougher figures).
@@ -132,7 +141,8 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[s
             out["latency_1_thread"][f"{name} {dtype}"] = figures
     torch.set_num_threads(os.cpu_count() or 1)
     for amp in ("none", "bf16"):
-        out["training"][f"default amp={amp}"] = training_throughput(
-            {}, steps=2 if quick else 8, amp=amp, seed=seed)
+        for name, kwargs in (("default", {}), ("keypoints recipe", KEYPOINTS)):
+            out["training"][f"{name} amp={amp}"] = training_throughput(
+                kwargs, steps=2 if quick else 8, amp=amp, seed=seed)
     out["training"]["threads"] = torch.get_num_threads()
     return out

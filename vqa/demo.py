@@ -1,7 +1,8 @@
 """The end-to-end demo (``ane demo``, ``make demo``): every stage of the pipeline, for real.
 
 1. generate a small one-hop VQA dataset from environment episodes;
-2. train the CNN-LSTM VQA model on it briefly and evaluate it (accuracy, flip detection);
+2. train the VQA model (``--recipe keypoints``, docs/vqa_model.md) on it briefly and evaluate
+   it (accuracy, flip detection);
 3. train PPO on the dense goal task with Ask & Explore on ground-truth answers, Ask & Explore on
    the learned model's answers, and plain PPO, for a short budget;
 4. evaluate the three policies on fresh seeds;
@@ -43,8 +44,8 @@ class DemoConfig:
     """
 
     out: str = "data/demo"
-    frames: int = 4000
-    vqa_time_limit_s: float = 240.0
+    frames: int = 12_000
+    vqa_time_limit_s: float = 300.0
     vqa_epochs: int = 30
     rl_steps: int = 12_288
     envs: int = 8
@@ -69,6 +70,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     from vqa.dataset.inspect import summarize
     from vqa.evaluate import evaluate as evaluate_vqa
     from vqa.evaluate import write_report
+    from vqa.train import RECIPES
     from vqa.train import TrainConfig as VQATrainConfig
     from vqa.train import train as train_vqa
 
@@ -91,12 +93,13 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     timings["dataset"] = time.perf_counter() - timings["dataset"]
 
     stage("vqa")
-    tiny = {"cnn_channels": 16, "cnn_proj_dim": 32, "wordvec_dim": 32, "rnn_dim": 32,
-            "fc_dims": (64,)} if config.tiny_models else {}  # fmt: skip
+    recipe = dict(RECIPES["keypoints"])  # the recipe of docs/vqa_model.md
+    if config.tiny_models:
+        recipe.update(cnn_channels=8, keypoints=6, wordvec_dim=16, rnn_dim=16, fc_dims=(32,))
     vqa_dir = out / "vqa"
     train_vqa(VQATrainConfig(data=str(data), out=str(vqa_dir), epochs=config.vqa_epochs,
                              time_limit_s=config.vqa_time_limit_s, seed=config.seed,
-                             workers=0 if config.tiny_models else 1, **tiny),
+                             workers=0 if config.tiny_models else 1, **recipe),
               force=True)  # fmt: skip
     vqa_report = evaluate_vqa(vqa_dir / "best.pt", data, split="test")
     write_report(vqa_report, out / "vqa_eval")
@@ -136,7 +139,7 @@ def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
         f"{dataset['frames']} frames, {dataset['rows']} one-hop questions, true fraction "
         f"{dataset['families']['one_hop']['true_fraction']}, flip rate "
         f"{dataset['families']['one_hop']['flip_rate']} ({timings['dataset']:.0f} s).", "",
-        "## CNN-LSTM VQA model (test split)", "",
+        "## VQA model (keypoint recipe, test split)", "",
         f"accuracy {accuracy['overall']['acc']:.3f} (majority baseline "
         f"{accuracy['majority_baseline']:.3f}); flip detection precision {flip['precision']:.3f}, "
         f"recall {flip['recall']:.3f}, F1 {flip['f1']:.3f} ({timings['vqa']:.0f} s). Details: "

@@ -15,7 +15,16 @@ which only 2 are ever targets); the checkpoint keeps the answer vocabulary anywa
 Variants are constructor flags: ``coords`` appends two coordinate channels (x, y in [-1, 1]) to
 the image input; ``fusion="film"`` lets the question modulate the last ``film_layers`` conv
 blocks (FiLM: per-channel scale and shift after BatchNorm) -- the earlier blocks stay shared by
-all questions of a frame.
+all questions of a frame; ``fusion="product"`` replaces the first classifier layer's sum
+``W_q q + W_img image`` by the Hadamard product ``(W_q q + b_q) * (W_img image + b_img)``
+(low-rank bilinear pooling, Kim et al. 2017), so the question can select image features
+multiplicatively; ``image_head="keypoints"`` replaces the flattened feature map by a spatial
+soft-argmax (Levine, Finn et al. 2016): ``cnn_layers`` 3x3 conv blocks (the first of stride 2,
+the others stride 1) -> a 1x1 conv to ``keypoints`` heat maps -> per map, the softmax-weighted
+mean (x, y) and the map's maximum, a ``3 * keypoints`` vector per frame. ``position_outputs``
+adds a linear head on the per-frame image features predicting the objects' table positions,
+for the auxiliary loss of ``ane train-vqa --aux-positions`` (training only; answering never
+uses it).
 
 Exactness-preserving speed-ups (results equal the plain computation up to float rounding):
 each image is encoded once for all the questions asked about it (``row_image``); identical
@@ -35,7 +44,9 @@ from torch import Tensor, nn
 
 from vqa.vocab import NULL
 
-FUSIONS: tuple[str, ...] = ("concat", "film")
+FUSIONS: tuple[str, ...] = ("concat", "film", "product")
+IMAGE_HEADS: tuple[str, ...] = ("flatten", "keypoints")
+QUESTION_POOLS: tuple[str, ...] = ("last", "max")
 
 
 class QuestionEncoder(nn.Module):
@@ -43,9 +54,12 @@ class QuestionEncoder(nn.Module):
 
     def __init__(self, vocab_size: int, wordvec_dim: int = 300, rnn_dim: int = 256,
                  rnn_layers: int = 2, rnn_dropout: float = 0.0, null_idx: int = NULL,
-                 forget_bias: float = 0.0) -> None:
+                 forget_bias: float = 0.0, pool: str = "last") -> None:
         super().__init__()
+        if pool not in QUESTION_POOLS:
+            raise ValueError(f"unknown question pooling {pool!r}; expected one of {QUESTION_POOLS}")
         self.null_idx = null_idx
+        self.pool = pool
         self.embed = nn.Embedding(vocab_size, wordvec_dim)
         self.rnn = nn.LSTM(wordvec_dim, rnn_dim, rnn_layers, dropout=rnn_dropout,
                            batch_first=True)
@@ -70,7 +84,11 @@ class QuestionEncoder(nn.Module):
         last = torch.where(unique != self.null_idx, positions, 0).amax(dim=1)
         width = int(last.max()) + 1
         hidden, _ = self.rnn(self.embed(unique[:, :width]))
-        states = hidden[torch.arange(unique.shape[0], device=unique.device), last]
+        if self.pool == "last":
+            states = hidden[torch.arange(unique.shape[0], device=unique.device), last]
+        else:  # max over the outputs of the question's tokens (<START> .. <END>)
+            valid = positions[:width] <= last[:, None]
+            states = hidden.masked_fill(~valid[:, :, None], float("-inf")).amax(dim=1)
         return states[inverse]
 
 
@@ -99,6 +117,35 @@ def _coordinate_channels(batch: int, size: int, like: Tensor) -> Tensor:
     return torch.stack([xs, ys]).expand(batch, 2, size, size)
 
 
+class KeypointEncoder(nn.Module):
+    """Conv stack -> heat maps -> spatial soft-argmax: ``(B, C, H, W)`` -> ``(B, 3 * K)``.
+
+    The features of map k are its softmax-weighted mean x and y (in [-1, 1], on the maps' grid)
+    and its maximum; the softmax temperature is learned (initially 10).
+    """
+
+    def __init__(self, in_ch: int, channels: int, layers: int, keypoints: int) -> None:
+        super().__init__()
+        blocks: list[nn.Module] = []
+        for i in range(layers):
+            blocks += [nn.Conv2d(in_ch if i == 0 else channels, channels, 3,
+                                 stride=2 if i == 0 else 1, padding=1),
+                       nn.BatchNorm2d(channels), nn.ReLU(inplace=True)]  # fmt: skip
+        self.convs = nn.Sequential(*blocks)
+        self.heat = nn.Conv2d(channels, keypoints, 1)
+        self.temperature = nn.Parameter(torch.tensor(10.0))
+        self.out_dim = 3 * keypoints
+
+    def forward(self, x: Tensor) -> Tensor:
+        maps = self.heat(self.convs(x))  # (B, K, h, w)
+        size = maps.shape[-1]
+        flat = maps.flatten(2)
+        weights = (flat * self.temperature).softmax(dim=-1)
+        grid = _coordinate_channels(1, size, flat)[0].flatten(1)  # (2, h*w): x, y
+        points = torch.einsum("bkp,cp->bkc", weights, grid).flatten(1)  # x0, y0, x1, y1, ...
+        return torch.cat([points, flat.amax(dim=-1)], dim=1)
+
+
 class CnnLstm(nn.Module):
     """CNN+LSTM yes/no VQA model.
 
@@ -110,7 +157,13 @@ class CnnLstm(nn.Module):
         rnn_layers: LSTM layers (2).
         rnn_dropout: Dropout between LSTM layers (0).
         rnn_forget_bias: Initial forget-gate bias of the LSTM (0: PyTorch's default init).
-        cnn_layers: Stride-2 conv blocks (4: 64 -> 4 pixels).
+        question_pool: ``"last"``: the top LSTM layer's output at the last non-NULL token
+            (clevr-iep); ``"max"``: the element-wise max of its outputs over the question.
+        image_head: ``"flatten"`` (the baseline: conv blocks, projection, flattened) or
+            ``"keypoints"`` (spatial soft-argmax, see the module docstring).
+        keypoints: Heat maps of the keypoint head (16).
+        position_outputs: Outputs of the auxiliary position head (0: none; ``2 * objects``).
+        cnn_layers: Conv blocks (4: 64 -> 4 pixels with the flatten head).
         cnn_channels: Channels of each conv block (128).
         cnn_proj_dim: Channels of the 1x1 projection (512); 0 skips it.
         coords: Append x/y coordinate channels to the image input.
@@ -124,25 +177,36 @@ class CnnLstm(nn.Module):
 
     def __init__(self, vocab_size: int, image_size: int = 64, wordvec_dim: int = 300,
                  rnn_dim: int = 256, rnn_layers: int = 2, rnn_dropout: float = 0.0,
-                 rnn_forget_bias: float = 0.0, cnn_layers: int = 4, cnn_channels: int = 128,
-                 cnn_proj_dim: int = 512,
+                 rnn_forget_bias: float = 0.0, question_pool: str = "last", cnn_layers: int = 4,
+                 cnn_channels: int = 128,
+                 cnn_proj_dim: int = 512, image_head: str = "flatten", keypoints: int = 16,
+                 position_outputs: int = 0,
                  coords: bool = False, fusion: str = "concat", film_layers: int = 1,
                  fc_dims: Sequence[int] = (1024,), classifier_dropout: float = 0.0,
                  num_answers: int = 2) -> None:
         super().__init__()
         if fusion not in FUSIONS:
             raise ValueError(f"unknown fusion {fusion!r}; expected one of {FUSIONS}")
-        if image_size % (2**cnn_layers) or image_size < 2**cnn_layers:
+        if image_head not in IMAGE_HEADS:
+            raise ValueError(f"unknown image head {image_head!r}; expected one of {IMAGE_HEADS}")
+        if image_head == "flatten" and (image_size % (2**cnn_layers) or image_size < 2**cnn_layers):
             raise ValueError(f"image size {image_size} is not divisible by 2**{cnn_layers}")
+        if image_head == "keypoints" and (fusion == "film" or image_size % 2 or keypoints < 1):
+            raise ValueError("the keypoint head needs an even image size, keypoints >= 1 and "
+                             "concat or product fusion")  # fmt: skip
         if fusion == "film" and not 1 <= film_layers <= cnn_layers:
             raise ValueError(f"film_layers must be in 1..{cnn_layers}, got {film_layers}")
+        if position_outputs and fusion == "film":
+            raise ValueError("the position head needs per-frame image features (not FiLM fusion)")
         self.kwargs: dict[str, Any] = {
             "vocab_size": int(vocab_size), "image_size": int(image_size),
             "wordvec_dim": int(wordvec_dim), "rnn_dim": int(rnn_dim),
             "rnn_layers": int(rnn_layers), "rnn_dropout": float(rnn_dropout),
-            "rnn_forget_bias": float(rnn_forget_bias),
+            "rnn_forget_bias": float(rnn_forget_bias), "question_pool": question_pool,
             "cnn_layers": int(cnn_layers), "cnn_channels": int(cnn_channels),
-            "cnn_proj_dim": int(cnn_proj_dim), "coords": bool(coords), "fusion": fusion,
+            "cnn_proj_dim": int(cnn_proj_dim), "image_head": image_head,
+            "keypoints": int(keypoints), "position_outputs": int(position_outputs),
+            "coords": bool(coords), "fusion": fusion,
             "film_layers": int(film_layers), "fc_dims": [int(d) for d in fc_dims],
             "classifier_dropout": float(classifier_dropout), "num_answers": int(num_answers),
         }  # fmt: skip
@@ -150,13 +214,9 @@ class CnnLstm(nn.Module):
         self.coords = coords
         self.fusion = fusion
         self.question = QuestionEncoder(vocab_size, wordvec_dim, rnn_dim, rnn_layers, rnn_dropout,
-                                        forget_bias=rnn_forget_bias)
+                                        forget_bias=rnn_forget_bias, pool=question_pool)
         n_film = film_layers if fusion == "film" else 0
         in_ch = 3 + (2 if coords else 0)
-        shared = []
-        for i in range(cnn_layers - n_film):
-            shared.append(conv_block(in_ch if i == 0 else cnn_channels, cnn_channels))
-        self.stem = nn.Sequential(*shared)
         self.film_blocks = nn.ModuleList(
             FiLMBlock(in_ch if cnn_layers - n_film + i == 0 else cnn_channels, cnn_channels)
             for i in range(n_film)
@@ -165,12 +225,23 @@ class CnnLstm(nn.Module):
         if self.film is not None:
             nn.init.zeros_(self.film.weight)  # start as the plain conv stack
             nn.init.zeros_(self.film.bias)
-        self.proj = (nn.Sequential(nn.Conv2d(cnn_channels, cnn_proj_dim, 1), nn.ReLU(inplace=True))
-                     if cnn_proj_dim else nn.Identity())
-        spatial = image_size // 2**cnn_layers
-        self.image_dim = (cnn_proj_dim or cnn_channels) * spatial * spatial
+        if image_head == "keypoints":
+            keypoint_encoder = KeypointEncoder(in_ch, cnn_channels, cnn_layers, keypoints)
+            self.stem: nn.Module = keypoint_encoder
+            self.proj: nn.Module = nn.Identity()
+            self.image_dim = keypoint_encoder.out_dim
+        else:
+            self.stem = nn.Sequential(*(conv_block(in_ch if i == 0 else cnn_channels, cnn_channels)
+                                        for i in range(cnn_layers - n_film)))  # fmt: skip
+            self.proj = (nn.Sequential(nn.Conv2d(cnn_channels, cnn_proj_dim, 1),
+                                       nn.ReLU(inplace=True))
+                         if cnn_proj_dim else nn.Identity())  # fmt: skip
+            spatial = image_size // 2**cnn_layers
+            self.image_dim = (cnn_proj_dim or cnn_channels) * spatial * spatial
         self.classifier = FusionMLP(rnn_dim, self.image_dim, fc_dims, num_answers,
-                                    classifier_dropout)
+                                    classifier_dropout, product=fusion == "product")
+        self.position_head = (nn.Linear(self.image_dim, position_outputs)
+                              if position_outputs else None)  # fmt: skip
 
     def prepare_images(self, images: Tensor) -> Tensor:
         """``(B, 3, H, W)`` uint8 (or float in [0, 1]) -> float input, with coordinates."""
@@ -192,6 +263,12 @@ class CnnLstm(nn.Module):
         if self.fusion == "film":
             return x
         return self.proj(x).flatten(1)
+
+    def predict_positions(self, image_features: Tensor) -> Tensor:
+        """The auxiliary head: per-frame image features -> ``(B, position_outputs)``."""
+        if self.position_head is None:
+            raise ValueError("this model has no position head (position_outputs=0)")
+        return self.position_head(image_features)
 
     def encode_questions(self, tokens: Tensor) -> Tensor:
         """``(R, L)`` tokens -> ``(R, rnn_dim)`` question features (frame independent)."""
@@ -222,19 +299,23 @@ class FusionMLP(nn.Module):
     """``MLP([q; image])`` with the first layer split: ``W_q q + (W_img image)[row_image] + b``.
 
     Mathematically the Linear on the concatenation (initialised with its fan-in), but the image
-    half is computed once per frame instead of once per row.
+    half is computed once per frame instead of once per row. With ``product`` the first layer is
+    ``(W_q q + b_q) * (W_img image + b_img)[row_image]`` instead (each Linear with PyTorch's
+    default init).
     """
 
     def __init__(self, q_dim: int, image_dim: int, fc_dims: Sequence[int], num_answers: int,
-                 dropout: float = 0.0) -> None:
+                 dropout: float = 0.0, product: bool = False) -> None:
         super().__init__()
         dims = list(fc_dims)
         first = dims[0] if dims else num_answers
+        self.product = product
         self.q_proj = nn.Linear(q_dim, first)
-        self.image_proj = nn.Linear(image_dim, first, bias=False)
-        bound = 1.0 / (q_dim + image_dim) ** 0.5  # nn.Linear's init for fan-in q_dim + image_dim
-        for weight in (self.q_proj.weight, self.q_proj.bias, self.image_proj.weight):
-            nn.init.uniform_(weight, -bound, bound)
+        self.image_proj = nn.Linear(image_dim, first, bias=product)
+        if not product:
+            bound = 1.0 / (q_dim + image_dim) ** 0.5  # nn.Linear's init, fan-in q_dim + image_dim
+            for weight in (self.q_proj.weight, self.q_proj.bias, self.image_proj.weight):
+                nn.init.uniform_(weight, -bound, bound)
         self.dropout = nn.Dropout(dropout) if dropout > 0 else nn.Identity()
         layers: list[nn.Module] = []
         for a, b in zip(dims, dims[1:] + [num_answers]):
@@ -242,7 +323,9 @@ class FusionMLP(nn.Module):
         self.rest = nn.Sequential(*layers)
 
     def forward(self, q: Tensor, image: Tensor, row_image: Tensor) -> Tensor:
-        h = self.q_proj(self.dropout(q)) + self.image_proj(self.dropout(image))[row_image]
+        q_part = self.q_proj(self.dropout(q))
+        image_part = self.image_proj(self.dropout(image))[row_image]
+        h = q_part * image_part if self.product else q_part + image_part
         return self.rest(h)
 
 

@@ -23,6 +23,7 @@ import csv
 import io
 import json
 import logging
+import math
 import os
 import shutil
 import time
@@ -49,9 +50,23 @@ log = logging.getLogger("vqa.train")
 
 RUN_FILES = ("best.pt", "last.pt", "config.json", "metrics.csv", "metadata.json")
 RESUME_MAY_CHANGE = frozenset(
-    {"epochs", "time_limit_s", "patience", "threads", "workers", "device", "log_every", "out"}
+    {"epochs", "time_limit_s", "patience", "threads", "workers", "preload", "device", "log_every",
+     "out"}
 )
 """Config fields a resumed run may change; the others must equal the stored run's."""
+
+RECIPES: dict[str, dict[str, Any]] = {
+    "baseline": {},
+    "keypoints": {
+        "coords": True, "image_head": "keypoints", "cnn_layers": 2, "cnn_channels": 32,
+        "keypoints": 16, "fusion": "product", "wordvec_dim": 64, "rnn_dim": 64,
+        "fc_dims": (256, 256), "aux_positions": 10.0, "batch_frames": 32, "lr": 1e-3,
+        "lr_schedule": "cosine", "epochs": 11, "preload": True, "workers": 0,
+    },
+}  # fmt: skip
+"""Named training defaults (``ane train-vqa --recipe``): ``baseline`` is clevr-iep's CNN+LSTM
+(the :class:`TrainConfig` defaults); ``keypoints`` is the variant that reaches the accuracy
+target on this project's CPU budget (docs/vqa_model.md)."""
 
 
 @dataclass(frozen=True)
@@ -74,6 +89,9 @@ class TrainConfig:
     """Adam learning rate (clevr-iep: 5e-4)."""
     weight_decay: float = 0.0
     """Adam weight decay (clevr-iep: 0)."""
+    lr_schedule: str = "constant"
+    """``constant`` (clevr-iep) or ``cosine``: ``lr * (1 + cos(pi * step / total)) / 2`` with
+    ``total = epochs * batches per epoch`` (by steps, so a run stays reproducible)."""
     patience: int = 5
     """Stop after this many evaluations without a better validation accuracy (0: never)."""
     eval_every: int = 0
@@ -89,6 +107,9 @@ class TrainConfig:
     """torch intra-op threads (None: every CPU core)."""
     workers: int = 1
     """DataLoader worker processes reading frames (0: read in the training process)."""
+    preload: bool = False
+    """Read the training and validation frames into memory at the start (H*W*3 bytes per
+    frame); reading per item from the file (with ``workers``) is the default."""
     device: str = "cpu"
     """``cpu`` or ``cuda`` (``cuda:N``)."""
     log_every: int = 50
@@ -105,6 +126,13 @@ class TrainConfig:
     """Model: channels of each conv block."""
     cnn_proj_dim: int = 512
     """Model: channels of the 1x1 projection after the conv blocks (0: none)."""
+    image_head: str = "flatten"
+    """Model: ``flatten`` (the baseline) or ``keypoints`` (spatial soft-argmax)."""
+    keypoints: int = 16
+    """Model: heat maps of the keypoint head."""
+    aux_positions: float = 0.0
+    """Weight of the auxiliary loss: mean squared error of the objects' table (x, y) predicted
+    from the per-frame image features (0: off; answers alone, as the baseline)."""
     wordvec_dim: int = 300
     """Model: word embedding size."""
     rnn_dim: int = 256
@@ -113,6 +141,9 @@ class TrainConfig:
     """Model: LSTM layers."""
     rnn_forget_bias: float = 0.0
     """Model: initial LSTM forget-gate bias (0: PyTorch's default initialisation)."""
+    question_pool: str = "last"
+    """Model: ``last`` (the LSTM output at the last token, clevr-iep) or ``max`` (max over the
+    question's outputs)."""
     fc_dims: tuple[int, ...] = (1024,)
     """Model: hidden sizes of the classifier MLP."""
     classifier_dropout: float = 0.0
@@ -123,8 +154,12 @@ class TrainConfig:
                      "wordvec_dim", "rnn_dim", "rnn_layers"):  # fmt: skip
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.aux_positions < 0:
+            raise ValueError(f"aux_positions must not be negative, got {self.aux_positions}")
         if self.lr <= 0:
             raise ValueError(f"lr must be positive, got {self.lr}")
+        if self.lr_schedule not in ("constant", "cosine"):
+            raise ValueError(f"lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
         if self.amp not in ("none", "bf16"):
             raise ValueError(f"amp must be 'none' or 'bf16', got {self.amp!r}")
         if self.workers < 0 or self.patience < 0 or self.eval_every < 0:
@@ -158,12 +193,15 @@ class TrainConfig:
             values["fc_dims"] = tuple(values["fc_dims"])
         return cls(**values)
 
-    def model_kwargs(self, vocab_size: int, image_size: int) -> dict[str, Any]:
-        """The :class:`CnnLstm` constructor arguments."""
+    def model_kwargs(self, vocab_size: int, image_size: int, objects: int = 0) -> dict[str, Any]:
+        """The :class:`CnnLstm` constructor arguments (``objects``: for the position head)."""
         return {
+            "image_head": self.image_head, "keypoints": self.keypoints,
+            "position_outputs": 2 * objects if self.aux_positions else 0,
             "vocab_size": vocab_size, "image_size": image_size, "wordvec_dim": self.wordvec_dim,
             "rnn_dim": self.rnn_dim, "rnn_layers": self.rnn_layers,
-            "rnn_forget_bias": self.rnn_forget_bias, "cnn_layers": self.cnn_layers,
+            "rnn_forget_bias": self.rnn_forget_bias, "question_pool": self.question_pool,
+            "cnn_layers": self.cnn_layers,
             "cnn_channels": self.cnn_channels, "cnn_proj_dim": self.cnn_proj_dim,
             "coords": self.coords, "fusion": self.fusion, "film_layers": self.film_layers,
             "fc_dims": list(self.fc_dims), "classifier_dropout": self.classifier_dropout,
@@ -283,8 +321,10 @@ def train(config: TrainConfig, *, resume: bool = False, force: bool = False,
     if stored is not None:
         _check_resume(config, stored)
 
-    train_set = FrameQADataset(config.data, split="train", families=config.families)
-    val_set = FrameQADataset(config.data, split="val", families=config.families)
+    train_set = FrameQADataset(config.data, split="train", families=config.families,
+                               preload=config.preload)
+    val_set = FrameQADataset(config.data, split="val", families=config.families,
+                             preload=config.preload)
     for name, subset in (("train", train_set), ("validation", val_set)):
         if len(subset) == 0:
             raise ValueError(f"{config.data} has no {name} frames with rows of "
@@ -298,13 +338,15 @@ def train(config: TrainConfig, *, resume: bool = False, force: bool = False,
         val_rows = torch.utils.data.Subset(val_set, range(config.val_frames))  # type: ignore[assignment]
 
     torch.manual_seed(config.seed)
-    kwargs = config.model_kwargs(len(vocab), train_set.resolution)
+    kwargs = config.model_kwargs(len(vocab), train_set.resolution, train_set.objects)
     if stored is not None:
         model = model_from_checkpoint(stored, device)
         kwargs = dict(stored["model_kwargs"])
     else:
         model = CnnLstm(**kwargs).to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    # fused: PyTorch's default (foreach) Adam is many times slower on CPU here
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay,
+                                 fused=True)
     state = {"epoch": 0, "batch": 0, "step": 0, "best_val_acc": -1.0, "best_step": -1,
              "best_epoch": -1, "evals_since_best": 0, "train_time_s": 0.0, "rows_seen": 0,
              "frames_seen": 0, "history": []}  # fmt: skip
@@ -358,6 +400,15 @@ class _Loop:
         self.train_set, self.val_set, self.state, self.board = train_set, val_set, state, board
         self.common, self.out, self.show_progress, self.on_eval = common, out, show_progress, on_eval
         self.running = {"loss": 0.0, "correct": 0, "rows": 0}
+        batches = (len(train_set) + config.batch_frames - 1) // config.batch_frames
+        self.total_steps = config.epochs * batches
+
+    def learning_rate(self, step: int) -> float:
+        """The learning rate of training step ``step`` (0-based)."""
+        c = self.config
+        if c.lr_schedule == "constant":
+            return c.lr
+        return c.lr * 0.5 * (1.0 + math.cos(math.pi * min(step / self.total_steps, 1.0)))
 
     def run(self, start: float) -> str:
         from tqdm import tqdm
@@ -409,8 +460,16 @@ class _Loop:
         tokens = batch["tokens"].to(device, non_blocking=True)
         answers = batch["answer"].to(device, non_blocking=True)
         with _autocast(self.config, device):
-            logits = model(images, tokens, batch["row_image"].to(device))
+            features = model.encode_images(images)
+            logits = model.classify(features, model.encode_questions(tokens),
+                                    batch["row_image"].to(device))
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.learning_rate(self.state["step"])
         loss = F.cross_entropy(logits.float(), answers)
+        if self.config.aux_positions:
+            predicted = model.predict_positions(features.float())
+            target = batch["positions"].to(device).flatten(1)
+            loss = loss + self.config.aux_positions * F.mse_loss(predicted.float(), target)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()
@@ -439,6 +498,7 @@ class _Loop:
             "rows_seen": s["rows_seen"], "train_time_s": round(s["train_time_s"], 2),
             "train_loss": round(self._avg("loss"), 5), "train_acc": round(self._avg("correct"), 5),
             "val_loss": round(result["loss"], 5), "val_acc": round(val_acc, 5),
+            "lr": self.learning_rate(max(s["step"] - 1, 0)),
             "train_rows_per_s": round(s["rows_seen"] / max(s["train_time_s"], 1e-9), 1),
             "eval_time_s": round(time.perf_counter() - t0, 2),
         }  # fmt: skip

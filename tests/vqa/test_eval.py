@@ -178,3 +178,22 @@ def test_command_line(run_dir: Path, small_dataset: Path, tmp_path: Path,
     assert main(["train-vqa", "--data", str(small_dataset), "--out", str(run_dir),
                  "--no-progress"]) == 2
     assert "--force" in capsys.readouterr().err
+
+
+def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
+    small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from curiosity.cli import main
+
+    out = tmp_path / "recipe"
+    args = ["train-vqa", "--data", str(small_dataset), "--out", str(out), "--recipe", "keypoints",
+            "--cnn-channels", "8", "--keypoints", "4", "--rnn-dim", "16", "--wordvec-dim", "16",
+            "--fc-dims", "16", "--epochs", "1", "--threads", "1", "--workers", "0", "--no-progress"]
+    assert main(args) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["image_head"] == "keypoints" and config["fusion"] == "product"
+    assert config["aux_positions"] == 10.0 and config["coords"] is True
+    assert config["cnn_channels"] == 8 and config["keypoints"] == 4  # explicit beats the recipe
+    assert main(["train-vqa", "--out", str(out), "--resume", "--recipe", "keypoints",
+                 "--no-progress"]) == 2
+    assert "--recipe applies to a new run" in capsys.readouterr().err

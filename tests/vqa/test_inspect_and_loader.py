@@ -95,3 +95,19 @@ def test_dataset_filters(small_dataset: Path) -> None:
     batch = collate_frames([one_hop[0], one_hop[1]])
     assert batch["image"].shape[0] == 2
     assert batch["row_image"].tolist() == [0] * len(one_hop[0]["answer"]) + [1] * len(one_hop[1]["answer"])
+
+
+def test_preloaded_items_equal_items_read_from_the_file(small_dataset: Path) -> None:
+    from vqa.dataset.torch_data import _read_frames
+
+    for split in ("train", "val"):
+        lazy = FrameQADataset(small_dataset, split=split)
+        eager = FrameQADataset(small_dataset, split=split, preload=True)
+        assert len(lazy) == len(eager) > 0
+        for i in range(len(lazy)):
+            a, b = lazy[i], eager[i]
+            assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), (split, i)
+    with h5py.File(small_dataset) as f:  # blocks smaller than the file, and an empty selection
+        frames = np.array([0, 2, 3, 7, 8, len(f["images"]) - 1])
+        assert np.array_equal(_read_frames(f["images"], frames, block=3), f["images"][()][frames])
+        assert _read_frames(f["positions"], np.array([], dtype=np.int64)).shape == (0, 5, 3)

@@ -36,7 +36,12 @@ def test_defaults_are_the_clevr_iep_baseline() -> None:
 
 
 @pytest.mark.parametrize("variant", [{}, {"coords": True}, {"fusion": "film"},
-                                     {"fusion": "film", "film_layers": 2, "coords": True}])
+                                     {"fusion": "film", "film_layers": 2, "coords": True},
+                                     {"fusion": "product"},
+                                     {"image_head": "keypoints", "keypoints": 5},
+                                     {"image_head": "keypoints", "fusion": "product",
+                                      "coords": True, "position_outputs": 10},
+                                     {"question_pool": "max"}])
 def test_forward_shapes(variant: dict) -> None:
     torch.manual_seed(0)
     model = CnnLstm(30, image_size=32, cnn_layers=3, **{**TINY_MODEL, **variant})
@@ -87,6 +92,44 @@ def test_bad_inputs_give_clear_errors() -> None:
         CnnLstm(30, fusion="sum")
     with pytest.raises(ValueError, match="not divisible"):
         CnnLstm(30, image_size=40)
+    with pytest.raises(ValueError, match="unknown image head"):
+        CnnLstm(30, image_head="slots")
+    with pytest.raises(ValueError, match="keypoint head needs"):
+        CnnLstm(30, image_head="keypoints", fusion="film")
+    with pytest.raises(ValueError, match="position head needs"):
+        CnnLstm(30, fusion="film", position_outputs=10)
+    with pytest.raises(ValueError, match="no position head"):
+        model.predict_positions(torch.zeros((1, model.image_dim)))
+
+
+def test_keypoints_are_the_soft_argmax_of_the_heat_maps() -> None:
+    torch.manual_seed(3)
+    model = CnnLstm(30, image_size=16, cnn_layers=1, image_head="keypoints", keypoints=3,
+                    **{**TINY_MODEL, "cnn_proj_dim": 0}).eval()  # fmt: skip
+    stem = model.stem
+    images = torch.randint(0, 256, (2, 3, 16, 16), dtype=torch.uint8)
+    features = model.encode_images(images)
+    assert features.shape == (2, 9)
+    maps = stem.heat(stem.convs(model.prepare_images(images)))  # (2, 3, 8, 8)
+    ramp = torch.linspace(-1.0, 1.0, 8)
+    for b in range(2):
+        for k in range(3):
+            w = (maps[b, k] * stem.temperature).flatten().softmax(0).view(8, 8)
+            x, y = (w.sum(0) * ramp).sum(), (w.sum(1) * ramp).sum()  # columns are x, rows y
+            torch.testing.assert_close(features[b, 2 * k], x, rtol=1e-5, atol=1e-6)
+            torch.testing.assert_close(features[b, 2 * k + 1], y, rtol=1e-5, atol=1e-6)
+            torch.testing.assert_close(features[b, 6 + k], maps[b, k].max())
+
+
+def test_product_fusion_multiplies_the_projections() -> None:
+    torch.manual_seed(4)
+    model = CnnLstm(30, image_size=16, cnn_layers=2, fusion="product", **TINY_MODEL).eval()
+    images = torch.randint(0, 256, (2, 3, 16, 16), dtype=torch.uint8)
+    tokens, row_image = _tokens(4), torch.tensor([1, 0, 0, 1])
+    q, image = model.encode_questions(tokens), model.encode_images(images)
+    c = model.classifier
+    expected = c.rest(c.q_proj(q) * c.image_proj(image)[row_image])
+    torch.testing.assert_close(model(images, tokens, row_image), expected, rtol=1e-5, atol=1e-6)
 
 
 def test_overfits_a_few_hundred_rows(small_dataset: Path) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import json
 from pathlib import Path
 
@@ -118,3 +119,57 @@ def test_refusals_and_clear_errors(run_dir: Path, small_dataset: Path, tmp_path:
     again = train(tiny_config(small_dataset, tmp_path / "forced", epochs=1), force=True,
                   show_progress=False)  # fmt: skip
     assert forced["best_val_acc"] == again["best_val_acc"]
+
+
+def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
+    small_dataset: Path, tmp_path: Path
+) -> None:
+    from vqa.dataset.torch_data import collate_frames
+    from vqa.model import CnnLstm
+    from vqa.train import RECIPES
+
+    recipe = {**RECIPES["keypoints"], "cnn_channels": 8, "keypoints": 5, "wordvec_dim": 16,
+              "rnn_dim": 16, "fc_dims": (32,)}  # fmt: skip
+    config = tiny_config(small_dataset, tmp_path / "kp", **{**recipe, "epochs": 10, "lr": 1e-2})
+    summary = train(config, show_progress=False)
+    stored = load_checkpoint(tmp_path / "kp" / "last.pt")
+    kwargs = stored["model_kwargs"]
+    assert kwargs["image_head"] == "keypoints" and kwargs["fusion"] == "product"
+    assert kwargs["position_outputs"] == 10 and summary["model_kwargs"] == kwargs
+    trained = model_from_checkpoint(stored).eval()
+    torch.manual_seed(config.seed)
+    initial = CnnLstm(**kwargs).eval()
+    data = FrameQADataset(small_dataset, split="train")
+    batch = collate_frames([data[i] for i in range(len(data))])
+    target = batch["positions"].flatten(1)
+    assert target.shape == (len(data), 10) and float(target.abs().max()) < 1.0
+
+    def mse(model: torch.nn.Module) -> float:
+        with torch.no_grad():
+            features = model.encode_images(batch["image"])
+            return float(torch.nn.functional.mse_loss(model.predict_positions(features), target))
+
+    assert mse(trained) < 0.6 * mse(initial)  # an untrained head would stay where it started
+    with pytest.raises(ValueError, match="aux_positions"):
+        TrainConfig(data="x", out="y", aux_positions=-1)
+
+
+def test_the_benchmark_measures_the_keypoint_recipe_model() -> None:
+    from vqa.bench import KEYPOINTS
+    from vqa.train import RECIPES
+
+    kwargs = TrainConfig(data="x", out="y", **RECIPES["keypoints"]).model_kwargs(47, 64, 5)
+    assert {k: kwargs[k] for k in KEYPOINTS} == KEYPOINTS
+
+
+def test_cosine_schedule_follows_the_planned_steps(small_dataset: Path, tmp_path: Path) -> None:
+    config = tiny_config(small_dataset, tmp_path / "cos", epochs=3, lr=1e-2, lr_schedule="cosine")
+    summary = train(config, show_progress=False)
+    history = load_checkpoint(tmp_path / "cos" / "last.pt")["metrics"]["history"]
+    total = summary["steps"]  # every planned step ran (no early stop in 3 epochs)
+    assert total == 3 * -(-summary["train_frames"] // config.batch_frames)
+    lrs = [h["lr"] for h in history]
+    assert lrs == sorted(lrs, reverse=True) and lrs[0] < 1e-2
+    assert lrs[-1] == pytest.approx(1e-2 * 0.5 * (1 + math.cos(math.pi * (total - 1) / total)))
+    with pytest.raises(ValueError, match="lr_schedule"):
+        TrainConfig(data="x", out="y", lr_schedule="step")

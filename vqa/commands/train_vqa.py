@@ -50,20 +50,39 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--seed", type=int, help="the one seed (default 0)")
     p.add_argument("--threads", type=positive_int, help="torch threads (default: all cores)")
     p.add_argument("--workers", type=int, help="DataLoader worker processes (default 1)")
+    p.add_argument("--preload", action="store_true", default=None,
+                   help="read the training and validation frames into memory first")
     p.add_argument("--device", help="cpu (default) or cuda")
+    p.add_argument("--recipe", choices=("baseline", "keypoints"),
+                   help="a named set of defaults: baseline (the clevr-iep CNN+LSTM, default) or "
+                   "keypoints (coordinates, keypoint head, product fusion, auxiliary position "
+                   "loss: the recipe of docs/vqa_model.md); explicit options override it")
+    p.add_argument("--aux-positions", type=float, metavar="WEIGHT",
+                   help="auxiliary loss weight: predict the objects' table x, y from the image "
+                   "features (default 0: answers alone)")
     model = p.add_argument_group("model (defaults: the clevr-iep CNN+LSTM baseline)")
     model.add_argument("--coords", action="store_true", default=None,
                        help="append x/y coordinate channels to the image")
-    model.add_argument("--fusion", choices=("concat", "film"),
-                       help="concat (default) or film: the question modulates conv blocks")
+    model.add_argument("--fusion", choices=("concat", "film", "product"),
+                       help="concat (default), film (the question modulates conv blocks) or "
+                       "product (Hadamard product of question and image projections)")
+    model.add_argument("--image-head", choices=("flatten", "keypoints"),
+                       help="flatten (default: the flattened feature map) or keypoints "
+                       "(spatial soft-argmax of heat maps)")
+    model.add_argument("--keypoints", type=positive_int,
+                       help="with --image-head keypoints: heat maps (default 16)")
     model.add_argument("--film-layers", type=positive_int,
                        help="with --fusion film: modulated conv blocks (default 1)")
     model.add_argument("--cnn-layers", type=positive_int, help="conv blocks (default 4)")
     model.add_argument("--cnn-channels", type=positive_int, help="conv channels (default 128)")
     model.add_argument("--cnn-proj-dim", type=int, help="1x1 projection channels (default 512)")
+    model.add_argument("--wordvec-dim", type=positive_int, help="word embedding size (default 300)")
     model.add_argument("--rnn-dim", type=positive_int, help="LSTM size (default 256)")
     model.add_argument("--rnn-forget-bias", type=float,
                        help="initial LSTM forget-gate bias (default 0: PyTorch's init)")
+    model.add_argument("--question-pool", choices=("last", "max"),
+                       help="question feature: the LSTM output at the last token (default) or "
+                       "the max over all its outputs")
     model.add_argument("--fc-dims", type=_dims, help="classifier hidden sizes (default 1024)")
     model.add_argument("--dropout", type=float, dest="classifier_dropout",
                        help="classifier dropout (default 0)")
@@ -76,8 +95,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 CONFIG_OPTIONS = ("data", "out", "families", "epochs", "batch_frames", "lr", "weight_decay",
                   "patience", "eval_every", "val_frames", "amp", "seed", "threads", "workers",
+                  "preload",
                   "device", "coords", "fusion", "film_layers", "cnn_layers", "cnn_channels",
-                  "cnn_proj_dim", "rnn_dim", "rnn_forget_bias", "fc_dims", "classifier_dropout")  # fmt: skip
+                  "cnn_proj_dim", "image_head", "keypoints", "aux_positions", "wordvec_dim",
+                  "rnn_dim", "rnn_forget_bias", "question_pool", "fc_dims",
+                  "classifier_dropout")  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -88,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.errors import CommandError
 
-    from vqa.train import TrainConfig, train
+    from vqa.train import RECIPES, TrainConfig, train
 
     given = {k: getattr(args, k) for k in CONFIG_OPTIONS if getattr(args, k) is not None}
     if args.time_limit is not None:
@@ -96,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and args.force:
         raise CommandError("--resume and --force exclude each other")
     if args.resume:
+        if args.recipe is not None:
+            raise CommandError("--recipe applies to a new run, not to --resume")
         stored_path = Path(args.out) / "config.json"
         if not stored_path.exists():
             raise CommandError(f"cannot resume: {stored_path} does not exist")
@@ -105,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         if "data" not in given:
             raise CommandError("--data is required (except with --resume)")
-        config = TrainConfig.from_dict(given)
+        config = TrainConfig.from_dict({**RECIPES[args.recipe or "baseline"], **given})
     summary = train(config, resume=args.resume, force=args.force,
                     show_progress=not args.no_progress)  # fmt: skip
     logging.getLogger("ane.train-vqa").info(

@@ -32,6 +32,9 @@ class FrameQADataset(Dataset):
         families: Keep only rows of these families (default: all).
         heldout: None for all rows, True for rows with a held-out triple only, False for the
             others only.
+        preload: Read the split's images (and positions) into memory now, so that items cost
+            no file reads (``H * W * 3`` bytes per frame; then DataLoader workers are not
+            needed).
     """
 
     def __init__(
@@ -40,6 +43,7 @@ class FrameQADataset(Dataset):
         split: str = "train",
         families: Sequence[str] | None = None,
         heldout: bool | None = None,
+        preload: bool = False,
     ) -> None:
         if split != "all" and split not in SPLIT_CODES:
             raise ValueError(f"unknown split {split!r}; expected one of {(*SPLIT_CODES, 'all')}")
@@ -49,6 +53,7 @@ class FrameQADataset(Dataset):
             self.vocab_json = str(f.attrs["vocab"])
             self.resolution = int(f["images"].shape[1])
             frame_split = f["split"][()]
+            self.objects = int(f["positions"].shape[1])
             frame_rows = f["frame_rows"][()]
             row_question = f["qa/question"][()]
             row_answer = f["qa/answer"][()]
@@ -77,6 +82,11 @@ class FrameQADataset(Dataset):
         self.row_answer = row_answer[row_ids].astype(np.int64)
         self.row_answer_next = row_next[row_ids].astype(np.int64)
         self._file: Any = None
+        self._preloaded: tuple[np.ndarray, np.ndarray] | None = None
+        if preload and self.frames.size:
+            with open_dataset(path) as f:
+                self._preloaded = (_read_frames(f["images"], self.frames),
+                                   _read_frames(f["positions"], self.frames)[:, :, :2].copy())
 
     def __len__(self) -> int:
         return int(self.frames.size)
@@ -93,11 +103,20 @@ class FrameQADataset(Dataset):
             self._file = h5py.File(self.path, "r")
         return self._file["images"]
 
+    def _positions(self, frame: int) -> torch.Tensor:
+        self._images()  # opens the file
+        return torch.from_numpy(np.ascontiguousarray(self._file["positions"][frame, :, :2]))
+
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         frame = int(self.frames[index])
         a, b = int(self.row_offsets[index]), int(self.row_offsets[index + 1])
         questions = self.row_question[a:b]
-        image = torch.from_numpy(np.ascontiguousarray(self._images()[frame]))
+        if self._preloaded is not None:
+            image = torch.from_numpy(self._preloaded[0][index])
+            positions = torch.from_numpy(self._preloaded[1][index])
+        else:
+            image = torch.from_numpy(np.ascontiguousarray(self._images()[frame]))
+            positions = self._positions(frame)
         return {
             "image": image.permute(2, 0, 1).contiguous(),  # (3, H, W) uint8
             "frame": torch.tensor(frame),
@@ -106,6 +125,7 @@ class FrameQADataset(Dataset):
             "family": torch.from_numpy(self.question_family[questions].astype(np.int64)),
             "answer": torch.from_numpy(self.row_answer[a:b]),
             "answer_next": torch.from_numpy(self.row_answer_next[a:b]),
+            "positions": positions,  # (objects, 2) table x, y
         }
 
     def __getstate__(self) -> dict[str, Any]:
@@ -120,6 +140,16 @@ class FrameQADataset(Dataset):
             self._file = None
 
 
+def _read_frames(dataset: Any, frames: np.ndarray, block: int = 4096) -> np.ndarray:
+    """``dataset[frames]`` for sorted ``frames``, read block by block (fast, bounded memory)."""
+    out = np.empty((frames.size, *dataset.shape[1:]), dtype=dataset.dtype)
+    for start in range(0, int(dataset.shape[0]), block):
+        a, b = np.searchsorted(frames, [start, start + block])
+        if b > a:
+            out[a:b] = dataset[start : start + block][frames[a:b] - start]
+    return out
+
+
 def collate_frames(items: Sequence[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
     """Stack images; concatenate rows; ``row_image[r]`` is the batch index of row r's image."""
     counts = torch.tensor([len(item["answer"]) for item in items])
@@ -132,4 +162,5 @@ def collate_frames(items: Sequence[dict[str, torch.Tensor]]) -> dict[str, torch.
         "family": torch.cat([item["family"] for item in items]),
         "answer": torch.cat([item["answer"] for item in items]),
         "answer_next": torch.cat([item["answer_next"] for item in items]),
+        "positions": torch.stack([item["positions"] for item in items]),
     }
