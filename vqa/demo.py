@@ -45,8 +45,8 @@ class DemoConfig:
 
     out: str = "data/demo"
     frames: int = 12_000
-    vqa_time_limit_s: float = 300.0
-    vqa_epochs: int = 30
+    vqa_time_limit_s: float = 360.0
+    vqa_epochs: int = 12
     rl_steps: int = 12_288
     envs: int = 8
     n_steps: int = 128
@@ -96,11 +96,10 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     recipe = dict(RECIPES["keypoints"])  # the recipe of docs/vqa_model.md
     if config.tiny_models:
         recipe.update(cnn_channels=8, keypoints=6, wordvec_dim=16, rnn_dim=16, fc_dims=(32,))
+    recipe.update(epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s,
+                  seed=config.seed)
     vqa_dir = out / "vqa"
-    train_vqa(VQATrainConfig(data=str(data), out=str(vqa_dir), epochs=config.vqa_epochs,
-                             time_limit_s=config.vqa_time_limit_s, seed=config.seed,
-                             workers=0 if config.tiny_models else 1, **recipe),
-              force=True)  # fmt: skip
+    train_vqa(VQATrainConfig(data=str(data), out=str(vqa_dir), **recipe), force=True)
     vqa_report = evaluate_vqa(vqa_dir / "best.pt", data, split="test")
     write_report(vqa_report, out / "vqa_eval")
     timings["vqa"] = time.perf_counter() - timings["vqa"]
@@ -119,6 +118,11 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     timings["agents"] = time.perf_counter() - timings["agents"]
 
     return _write_report(out, config, dataset, vqa_report, results, timings)
+
+
+def _num(value: float | None) -> str:
+    """A metric to three decimals; "n/a" where it is undefined (e.g. precision with no flips)."""
+    return "n/a" if value is None or value != value else f"{value:.3f}"
 
 
 def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
@@ -140,9 +144,10 @@ def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
         f"{dataset['families']['one_hop']['true_fraction']}, flip rate "
         f"{dataset['families']['one_hop']['flip_rate']} ({timings['dataset']:.0f} s).", "",
         "## VQA model (keypoint recipe, test split)", "",
-        f"accuracy {accuracy['overall']['acc']:.3f} (majority baseline "
-        f"{accuracy['majority_baseline']:.3f}); flip detection precision {flip['precision']:.3f}, "
-        f"recall {flip['recall']:.3f}, F1 {flip['f1']:.3f} ({timings['vqa']:.0f} s). Details: "
+        f"accuracy {_num(accuracy['overall']['acc'])} (majority baseline "
+        f"{_num(accuracy['majority_baseline'])}); flip detection precision "
+        f"{_num(flip['precision'])}, recall {_num(flip['recall'])}, F1 {_num(flip['f1'])} "
+        f"({timings['vqa']:.0f} s). Details: "
         "`vqa_eval.txt`, `vqa_eval.png`.", "",
         "## Agents on the dense goal task", "",
         f"![learning curves]({png.name})", "",
