@@ -42,6 +42,25 @@ def atomic_output(path: str | os.PathLike[str], *, overwrite: bool = True) -> It
         raise
 
 
+def make_parent(path: str | os.PathLike[str]) -> None:
+    """Create the directory that will hold ``path`` (and its parents) if it is missing.
+
+    Commands call this before writing an output such as ``data/datasets/NAME.h5``, so the
+    documented default locations work in a fresh clone.
+
+    Raises:
+        NotADirectoryError: Something on the way is a file, or the directory cannot be created
+            (the message names the path and the reason, in one line).
+    """
+    parent = Path(path).parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise NotADirectoryError(f"cannot create directory {parent}: a file is in the way") from None
+    except OSError as error:
+        raise NotADirectoryError(f"cannot create directory {parent}: {error.strerror}") from None
+
+
 SPACE_MARGIN = 16 * 2**20
 """Bytes kept free beyond what a write needs."""
 

@@ -193,3 +193,20 @@ def test_bad_arguments(tmp_path: Path, args: list[str], message: str) -> None:
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and message in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_output_directories_are_created(tmp_path: Path) -> None:
+    out = tmp_path / "data" / "datasets" / "tiny.h5"  # the documented layout, in a fresh clone
+    proc = _ane(*_generate_args(out, frames=20))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    with open_dataset(out) as handle:
+        assert handle["images"].shape[0] == 20
+
+
+def test_a_file_in_the_way_of_the_output_directory_is_a_clear_error(tmp_path: Path) -> None:
+    (tmp_path / "blocker").write_text("not a directory")
+    proc = _ane(*_generate_args(tmp_path / "blocker" / "x.h5", frames=20))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "a file is in the way" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -84,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     from curiosity.errors import CommandError
+    from curiosity.io import make_parent
 
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import GenerationError, generate
@@ -95,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         split_fractions=args.split, holdout_fraction=args.holdout,
         render_quality=args.render_quality, compression_level=args.compression,
     )  # fmt: skip
+    make_parent(args.out)
     start = time.perf_counter()
     try:
         path = generate(config, args.out, workers=args.workers, shard=args.shard,

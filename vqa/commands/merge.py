@@ -20,10 +20,11 @@ def run(args: argparse.Namespace) -> int:
     """Merge, atomically."""
     import logging
 
-    from curiosity.io import atomic_output
+    from curiosity.io import atomic_output, make_parent
 
     from vqa.dataset.merge import merge_files
 
+    make_parent(args.out)
     with atomic_output(args.out, overwrite=args.overwrite) as tmp:
         merge_files(args.shards, tmp)
     logging.getLogger("ane.merge").info("merged %d shards into %s", len(args.shards), args.out)
