@@ -33,6 +33,7 @@ def atomic_output(path: str | os.PathLike[str], *, overwrite: bool = True) -> It
     fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.partial-", dir=parent)
     os.close(fd)
     tmp = Path(tmp_name)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600; outputs get the usual mode
     try:
         yield tmp
         os.replace(tmp, final)
@@ -59,6 +60,12 @@ def make_parent(path: str | os.PathLike[str]) -> None:
         raise NotADirectoryError(f"cannot create directory {parent}: a file is in the way") from None
     except OSError as error:
         raise NotADirectoryError(f"cannot create directory {parent}: {error.strerror}") from None
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 SPACE_MARGIN = 16 * 2**20
