@@ -43,6 +43,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--n-epochs", type=positive_int, help="PPO epochs (3; RND 4)")
     p.add_argument("--batch-size", type=positive_int, help="minibatch (n_steps*envs/8)")
     p.add_argument("--lr", type=float, default=1e-4, help="learning rate (1e-4)")
+    p.add_argument("--gae", choices=("episodic", "non-episodic"), default="episodic",
+                   help="episodic (default: returns stop at episode ends) or non-episodic "
+                        "(the authors' code: dones ignored)")
     p.add_argument("--hidden", type=positive_int, default=512, help="policy/value head width")
     p.add_argument("--threads", type=positive_int, help="torch threads (all cores)")
     p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
@@ -70,7 +73,7 @@ def config_from_args(args: argparse.Namespace) -> object:
         intrinsic_only=args.intrinsic_only, obs=args.obs,
         max_episode_steps=args.max_episode_steps, steps=args.steps, envs=args.envs,
         vec_env=args.vec_env, seed=args.seed, n_steps=args.n_steps, n_epochs=args.n_epochs,
-        batch_size=args.batch_size, learning_rate=args.lr, hidden=args.hidden,
+        batch_size=args.batch_size, learning_rate=args.lr, gae=args.gae, hidden=args.hidden,
         threads=args.threads, device=args.device, checkpoint_every=args.checkpoint_every,
     )  # fmt: skip
 

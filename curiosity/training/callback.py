@@ -7,7 +7,10 @@ At the end of each rollout (SB3 has then filled the buffer and computed GAE):
    (s, a, s') with the module as it was during the rollout, plus ``bonus`` x answer flips
    (Ask & Explore). ``s'`` of the last step of an episode is its terminal observation;
 2. it is normalised (``IntrinsicNormalizer``), scaled by ``int_coef`` and added to the
-   buffer's rewards (extrinsic, unnormalised), and returns/advantages are recomputed;
+   buffer's rewards (extrinsic, unnormalised), and returns/advantages are recomputed:
+   episodic by default, or with every done ignored (``episodic=False``, the authors' code;
+   SB3's bootstrap of truncated episodes is then taken back out of the rewards, since the
+   return runs on into the next episode);
 3. the ICM/RND module is trained on the rollout for ``n_epochs`` x minibatches.
 """
 
@@ -44,13 +47,15 @@ class CuriosityCallback(BaseCallback):
         flip_env: The ``AnswerFlipVecEnv`` (for schedule statistics), or None.
         progress: A tqdm bar over timesteps, or None.
         start_wall: Wall time already spent (when resuming).
+        episodic: Whether GAE stops at episode ends (False: non-episodic, as the authors).
     """
 
     def __init__(self, module: Any, bonus: float, int_coef: float,
                  normalizer: IntrinsicNormalizer | None, n_epochs: int, batch_size: int,
                  metrics: Any, flip_env: Any = None, progress: Any = None,
-                 start_wall: float = 0.0) -> None:  # fmt: skip
+                 start_wall: float = 0.0, episodic: bool = True) -> None:  # fmt: skip
         super().__init__()
+        self.episodic = bool(episodic)
         self.module = module
         self.bonus = float(bonus)
         self.int_coef = float(int_coef)
@@ -79,6 +84,7 @@ class CuriosityCallback(BaseCallback):
         self._t = 0
         self._flips = np.zeros((n, e))
         self._terminal: dict[tuple[int, int], np.ndarray] = {}
+        self._bootstrap: dict[tuple[int, int], float] = {}
         self._agree = np.zeros(5, np.int64)
         self._ep_returns: list[float] = []
         self._ep_success: list[float] = []
@@ -94,6 +100,8 @@ class CuriosityCallback(BaseCallback):
             if dones[e]:
                 if self.module is not None:
                     self._terminal[(self._t, e)] = info["terminal_observation"]
+                if not self.episodic and info.get("TimeLimit.truncated", False):
+                    self._bootstrap[(self._t, e)] = self._timeout_bootstrap(info)
                 episode = info.get("episode")
                 if episode is not None:
                     self._ep_returns.append(float(episode["r"]))
@@ -115,13 +123,21 @@ class CuriosityCallback(BaseCallback):
         if self.adds_reward:
             scaled = self.normalizer(raw) if self.normalizer is not None else raw
             buffer.rewards += (self.int_coef * scaled).astype(np.float32)
-            buffer.compute_returns_and_advantage(
-                last_values=self.locals["values"], dones=self.locals["dones"]
-            )
+        if self.adds_reward or not self.episodic:
+            recompute_returns(buffer, self.locals["values"], self.locals["dones"],
+                              episodic=self.episodic, bootstrap=self._bootstrap)  # fmt: skip
         if self.module is not None:
             module_loss = self._train_module(obs, next_obs, actions)
         self.rollouts += 1
         self._log(raw, scaled, module_loss)
+
+    def _timeout_bootstrap(self, info: dict[str, Any]) -> float:
+        """What SB3 adds to the reward of a truncated step: gamma * V(terminal observation)."""
+        policy = self.model.policy
+        terminal = policy.obs_to_tensor(info["terminal_observation"])[0]
+        with torch.no_grad():
+            value = policy.predict_values(terminal)[0]
+        return float(self.model.gamma * value.item())
 
     # -- curiosity modules --------------------------------------------------------------------
 
@@ -213,3 +229,30 @@ class CuriosityCallback(BaseCallback):
 
 def _mean(values: list[float] | list[int]) -> float:
     return float(np.mean(values)) if values else float("nan")
+
+
+def recompute_returns(buffer: Any, last_values: torch.Tensor, dones: np.ndarray, *,
+                      episodic: bool = True,
+                      bootstrap: dict[tuple[int, int], float] | None = None) -> None:  # fmt: skip
+    """Recompute the buffer's GAE returns and advantages after its rewards changed.
+
+    Args:
+        buffer: SB3's ``RolloutBuffer`` (rewards, values, episode_starts filled in).
+        last_values: Values of the observations after the rollout's last step.
+        dones: Dones of the rollout's last step.
+        episodic: Stop at episode ends (SB3). False: ignore every done, as the authors' code;
+            ``bootstrap`` (``(t, env) -> gamma * V(terminal obs)`` that SB3 added to truncated
+            steps) is then subtracted from the rewards, because the return continues into the
+            next episode instead.
+        bootstrap: See ``episodic``.
+    """
+    if episodic:
+        buffer.compute_returns_and_advantage(last_values=last_values, dones=dones)
+        return
+    for (t, e), value in (bootstrap or {}).items():
+        buffer.rewards[t, e] -= value
+    starts = buffer.episode_starts.copy()
+    buffer.episode_starts[:] = 0.0
+    buffer.compute_returns_and_advantage(last_values=last_values, dones=np.zeros_like(dones))
+    buffer.episode_starts[:] = starts
+

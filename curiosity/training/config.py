@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
+GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic")
 PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front of it?"
 """The dense goal of the paper's figure 2."""
 
@@ -52,6 +53,10 @@ class TrainConfig:
         ent_coef: Entropy bonus.
         vf_coef: Value-loss weight.
         max_grad_norm: Gradient clipping (SB3 default; the authors had none).
+        gae: ``episodic`` (returns and advantages stop at true episode ends, truncation
+            bootstrapped; this project's default) or ``non-episodic`` (the authors' code: every
+            done ignored, so the return runs on into the next episode and ending an episode
+            by success does not end the intrinsic return; docs/training.md).
         hidden: Width of the policy and value heads after the NatureCNN / MLP features.
         threads: Torch threads (None: all cores).
         device: ``cpu``, ``cuda`` or ``auto``.
@@ -90,6 +95,7 @@ class TrainConfig:
     ent_coef: float = 0.001
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    gae: str = "episodic"
     hidden: int = 512
     threads: int | None = None
     device: str = "cpu"
@@ -102,6 +108,7 @@ class TrainConfig:
             (self.obs in ("pixels", "state"), f"unknown observation type {self.obs!r}"),
             (self.hops in (1, 2, 3), f"hops must be 1, 2 or 3, got {self.hops}"),
             (self.vec_env in ("dummy", "subproc"), f"unknown vec env {self.vec_env!r}"),
+            (self.gae in GAE_MODES, f"unknown gae {self.gae!r}; expected one of {GAE_MODES}"),
             (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
             (self.questions_per_step >= 1, "questions per step must be >= 1"),
             (0.0 < self.alpha <= 1.0, f"alpha must be in (0, 1], got {self.alpha}"),

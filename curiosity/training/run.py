@@ -214,7 +214,7 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
     callback = CuriosityCallback(
         parts.module, config.bonus if config.uses_questions else 0.0, config.int_coef,
         parts.normalizer, config.n_epochs, config.batch_size, metrics=None,
-        flip_env=parts.flip_env, progress=bar,
+        flip_env=parts.flip_env, progress=bar, episodic=config.gae == "episodic",
     )  # fmt: skip
     start_steps = 0
     if resume:
