@@ -93,3 +93,11 @@ def test_parse_seeds() -> None:
     for bad in ("x", "0", "1,1", "-2"):
         with pytest.raises(CommandError):
             parse_seeds(bad)
+
+
+@pytest.mark.parametrize("path", sorted(Path(__file__).parents[2].glob("scripts/grids/*.json")),
+                         ids=lambda p: p.name)
+def test_the_grids_of_the_results_page_load(path: Path) -> None:
+    runs = expand(load_grid(path), [0, 1, 2], steps=100_000, obs="state")
+    assert len(runs) == 6 and {r.config["task"] for r in runs} == {"goal"}
+    assert {r.params["method"] for r in runs} == {"icm", "ane"}
