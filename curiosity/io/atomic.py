@@ -57,7 +57,8 @@ def make_parent(path: str | os.PathLike[str]) -> None:
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
-        raise NotADirectoryError(f"cannot create directory {parent}: a file is in the way") from None
+        message = f"cannot create directory {parent}: a file is in the way"
+        raise NotADirectoryError(message) from None
     except OSError as error:
         raise NotADirectoryError(f"cannot create directory {parent}: {error.strerror}") from None
 

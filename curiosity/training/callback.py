@@ -255,4 +255,3 @@ def recompute_returns(buffer: Any, last_values: torch.Tensor, dones: np.ndarray,
     buffer.episode_starts[:] = 0.0
     buffer.compute_returns_and_advantage(last_values=last_values, dones=np.zeros_like(dones))
     buffer.episode_starts[:] = starts
-
