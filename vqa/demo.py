@@ -8,7 +8,7 @@
 4. evaluate the three policies on fresh seeds;
 5. write a report: learning curves (PNG), a table (Markdown) and the VQA metrics.
 
-The default takes about 10-15 minutes on a 2-core CPU; ``quick=True`` runs every stage at a
+The default takes about 12 minutes on a 2-core CPU; ``quick=True`` runs every stage at a
 toy size in well under a minute (what CI runs).
 """
 
@@ -33,8 +33,9 @@ class DemoConfig:
     Attributes:
         out: Output folder (everything the demo writes goes here).
         frames: Frames of the VQA dataset.
-        vqa_time_limit_s: Wall-time budget of VQA training.
-        vqa_epochs: Epoch budget of VQA training.
+        vqa_time_limit_s: Wall-time guard of VQA training (a slower machine stops here; on
+            the 2-core development VM the epochs end first, so the run is reproducible).
+        vqa_epochs: Epoch budget of VQA training (about 330 s on the 2-core VM).
         rl_steps: Environment steps of each of the three agents.
         envs: Parallel environments of each agent.
         n_steps: PPO rollout length.
@@ -45,8 +46,8 @@ class DemoConfig:
 
     out: str = "data/demo"
     frames: int = 12_000
-    vqa_time_limit_s: float = 360.0
-    vqa_epochs: int = 12
+    vqa_time_limit_s: float = 420.0
+    vqa_epochs: int = 9
     rl_steps: int = 12_288
     envs: int = 8
     n_steps: int = 128
