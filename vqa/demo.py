@@ -33,9 +33,12 @@ class DemoConfig:
     Attributes:
         out: Output folder (everything the demo writes goes here).
         frames: Frames of the VQA dataset.
-        vqa_time_limit_s: Wall-time guard of VQA training (a slower machine stops here; on
-            the 2-core development VM the epochs end first, so the run is reproducible).
-        vqa_epochs: Epoch budget of VQA training (about 330 s on the 2-core VM).
+        vqa_time_limit_s: Wall-time budget of VQA training. On the 2-core development VM it
+            ends the run at about step 2 850 of the 12 epochs' 3 612 (test accuracy 0.945);
+            because it is a wall-clock budget, the VQA model, and so the learned-answer agent,
+            can differ slightly between two demo runs. Everything else is fixed by the seed.
+            (Ending by epochs instead, 9 epochs in the same time, reached only 0.873.)
+        vqa_epochs: Epoch budget of VQA training (the cosine schedule's length).
         rl_steps: Environment steps of each of the three agents.
         envs: Parallel environments of each agent.
         n_steps: PPO rollout length.
@@ -46,8 +49,8 @@ class DemoConfig:
 
     out: str = "data/demo"
     frames: int = 12_000
-    vqa_time_limit_s: float = 420.0
-    vqa_epochs: int = 9
+    vqa_time_limit_s: float = 360.0
+    vqa_epochs: int = 12
     rl_steps: int = 12_288
     envs: int = 8
     n_steps: int = 128
