@@ -124,9 +124,10 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     return _write_report(out, config, dataset, vqa_report, results, timings)
 
 
-def _num(value: float | None) -> str:
-    """A metric to three decimals; "n/a" where it is undefined (e.g. precision with no flips)."""
-    return "n/a" if value is None or value != value else f"{value:.3f}"
+def _num(value: float | None, missing: str = "n/a") -> str:
+    """A metric to three decimals; ``missing`` where it is undefined (None or NaN, e.g. the
+    precision of a model that never predicts a flip, or a metric a run does not log)."""
+    return missing if value is None or value != value else f"{value:.3f}"
 
 
 def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
@@ -160,11 +161,11 @@ def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
     ]  # fmt: skip
     for name, _, _ in RUNS:
         last = curves[name][-1] if curves[name] else {}
-        fmt = lambda key: "-" if key not in last or last[key] != last[key] else f"{last[key]:.3f}"  # noqa: E731
+        learned = [_num(last.get(key), "-")
+                   for key in ("answer_accuracy", "flip_precision", "flip_recall")]
         lines.append(
             f"| {name} | {results[name]['trained_steps']} | {results[name]['success_rate']:.2f} | "
-            f"{results[name]['return_mean']:.2f} | {fmt('answer_accuracy')} | "
-            f"{fmt('flip_precision')} | {fmt('flip_recall')} |"
+            f"{results[name]['return_mean']:.2f} | {' | '.join(learned)} |"
         )
     lines += ["", f"Agents: {timings['agents']:.0f} s. A short budget: the numbers show the "
               "pipeline works, not which method is better (see docs/results.md).", ""]
