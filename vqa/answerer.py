@@ -98,6 +98,9 @@ class VQAAnswerer:
         self._stem = stem.to(self.device, self.dtype).to(memory_format=torch.channels_last)
         self._proj = tail.to(self.device, self.dtype).to(memory_format=torch.channels_last)
         self._image_proj = copy.deepcopy(model.classifier.image_proj).to(self.device, self.dtype)
+        self._position_head = (copy.deepcopy(model.position_head).to(self.device, self.dtype)
+                               if model.position_head is not None else None)  # fmt: skip
+        self._position_features = model.position_features
         self._rest = model.classifier.rest
         self.checkpoint: dict[str, Any] | None = None
         """The loaded checkpoint dict (set by :meth:`from_checkpoint`)."""
@@ -197,20 +200,42 @@ class VQAAnswerer:
             return torch.zeros((b, 0, self.model.kwargs["num_answers"]))
         states, first = self._encode([_question_text(x) for x in questions])
         with torch.inference_mode():
-            x = frames.permute(0, 3, 1, 2).to(self.dtype).div_(255.0)
-            if self.model.coords:
-                x = self.model.prepare_images(x.float()).to(self.dtype)
-            x = self._stem(x.contiguous(memory_format=torch.channels_last))
+            x = self._stem_features(frames)
             if self.film:
                 rows = torch.arange(b, device=self.device).repeat_interleave(q)
                 out = self.model.classify(x.float().contiguous(), states.repeat(b, 1), rows)
                 return out.view(b, q, -1).float()
-            image = self._image_proj(self._proj(x).flatten(1)).float()
+            image = self._proj(x).flatten(1)
+            if self._position_features:  # append the predicted positions
+                image = torch.cat([image, self._position_head(image)], dim=1)
+            image = self._image_proj(image).float()
             if self.product:
                 hidden = image[:, None, :] * first[None, :, :]
             else:
                 hidden = image[:, None, :] + first[None, :, :]
             return self._rest(hidden).float()
+
+    def _stem_features(self, frames: torch.Tensor) -> torch.Tensor:
+        x = frames.permute(0, 3, 1, 2).to(self.dtype).div_(255.0)
+        if self.model.coords:
+            x = self.model.prepare_images(x.float()).to(self.dtype)
+        return self._stem(x.contiguous(memory_format=torch.channels_last))
+
+    def positions(self, scenes: SceneBatch) -> NDArray[np.float64]:
+        """``(B, N, 2)`` table (x, y) of the objects, predicted by the position head.
+
+        Raises:
+            ValueError: The model has no position head (trained without ``--aux-positions``),
+                or bad frames.
+        """
+        if self._position_head is None:
+            raise ValueError("this VQA model has no position head (it was trained without "
+                             "--aux-positions)")  # fmt: skip
+        frames = self._frames(scenes)
+        with torch.inference_mode():
+            features = self._proj(self._stem_features(frames)).flatten(1)
+            out = self._position_head(features).double()
+        return out.view(frames.shape[0], -1, 2).cpu().numpy()
 
     def probabilities(self, questions: Sequence[Question | str],
                       scenes: SceneBatch) -> NDArray[np.float32]:
@@ -235,3 +260,47 @@ class VQAAnswerer:
     def clear_cache(self) -> None:
         """Forget the cached question encodings."""
         self._cache.clear()
+
+
+class PositionAnswerer:
+    """Learned perception, exact reasoning: the question executor on predicted positions.
+
+    The frames go through a trained model's image branch and position head (the auxiliary head
+    of ``ane train-vqa --aux-positions``); the questions are answered by
+    :class:`~curiosity.lang.answerer.GroundTruthAnswerer` on those positions, so only the
+    perception is learned (as in neuro-symbolic VQA). Same interface as the other answerers:
+    ``requires = {"frames"}``, ``answer(questions, SceneBatch(frames=...)) -> (B, Q) bool``.
+
+    Args:
+        answerer: A :class:`VQAAnswerer` whose model has a position head.
+
+    Raises:
+        ValueError: The model has no position head.
+    """
+
+    requires: frozenset[str] = frozenset({"frames"})
+
+    def __init__(self, answerer: VQAAnswerer) -> None:
+        from curiosity.lang.answerer import GroundTruthAnswerer
+
+        if answerer.model.position_head is None:
+            raise ValueError("this VQA model has no position head (it was trained without "
+                             "--aux-positions)")  # fmt: skip
+        self.vqa = answerer
+        self.executor = GroundTruthAnswerer()
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, device: str = "cpu",
+                        threads: int | None = None) -> PositionAnswerer:
+        """Load ``best.pt`` (or its run folder); see :meth:`VQAAnswerer.from_checkpoint`."""
+        return cls(VQAAnswerer.from_checkpoint(path, device, threads))
+
+    def answer(self, questions: Sequence[Question | str], scenes: SceneBatch) -> NDArray[np.bool_]:
+        """``(B, Q)`` answers on the predicted positions (texts are parsed first)."""
+        from curiosity.lang.parser import parse_question
+
+        parsed = [q if isinstance(q, Question) else parse_question(q) for q in questions]
+        positions = self.vqa.positions(scenes)
+        if not parsed:
+            return np.zeros((positions.shape[0], 0), dtype=bool)
+        return self.executor.answer(parsed, SceneBatch(positions=positions))

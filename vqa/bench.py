@@ -21,12 +21,17 @@ KEYPOINTS: dict[str, Any] = {
 }  # fmt: skip
 """The model of ``ane train-vqa --recipe keypoints`` (tests check it matches the recipe)."""
 
+POSITIONS: dict[str, Any] = {**KEYPOINTS, "position_hidden": [256, 256], "position_features": True,
+                             "position_detach": True}
+"""The model of ``ane train-vqa --recipe positions`` (tests check it matches the recipe)."""
+
 ARCHITECTURES: dict[str, dict[str, Any]] = {
     "default": {},
     "coords": {"coords": True},
     "film": {"fusion": "film"},
     "small (64 ch, proj 128)": {"cnn_channels": 64, "cnn_proj_dim": 128},
     "keypoints recipe": KEYPOINTS,
+    "positions recipe": POSITIONS,
 }
 """Architectures measured (CnnLstm keyword arguments)."""
 
@@ -121,7 +126,7 @@ def training_throughput(model_kwargs: dict[str, Any], *, steps: int = 8, amp: st
 
 def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[str, Any]:
     """Latency of every architecture (fp32 and bf16) and training throughput of the default
-    and the keypoint recipe.
+    and the two recipes.
 
     Args:
         quick: Fewer repeats and steps (rougher figures).
@@ -141,7 +146,8 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[s
             out["latency_1_thread"][f"{name} {dtype}"] = figures
     torch.set_num_threads(os.cpu_count() or 1)
     for amp in ("none", "bf16"):
-        for name, kwargs in (("default", {}), ("keypoints recipe", KEYPOINTS)):
+        for name, kwargs in (("default", {}), ("keypoints recipe", KEYPOINTS),
+                             ("positions recipe", POSITIONS)):
             out["training"][f"{name} amp={amp}"] = training_throughput(
                 kwargs, steps=2 if quick else 8, amp=amp, seed=seed)
     out["training"]["threads"] = torch.get_num_threads()

@@ -17,7 +17,9 @@ def format_report(report: dict[str, Any]) -> str:
     acc = report["accuracy"]
     lines = [
         f"{report['checkpoint']} on {report['data']} ({report['split']} split): "
-        f"{report['frames']} frames, {report['rows']} rows, {report['transitions']} transitions",
+        f"{report['frames']} frames, {report['rows']} rows, {report['transitions']} transitions"
+        + (", answers from the predicted positions (question executor)"
+           if report.get("executor") == "positions" else ""),
         "",
         f"{'accuracy':<22}{'acc':>8}{'n':>9}{'majority':>10}",
         f"{'overall':<22}{_f(acc['overall']['acc']):>8}{acc['overall']['n']:>9}"

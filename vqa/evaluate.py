@@ -107,6 +107,58 @@ def predict_pairs(model: Any, images: Any, frames: np.ndarray, questions: np.nda
     return out
 
 
+EXECUTORS: tuple[str, ...] = ("model", "positions")
+"""How ``evaluate`` answers: ``model`` (the network's answer head) or ``positions`` (the exact
+question executor on the positions its position head predicts, as
+:class:`vqa.answerer.PositionAnswerer`)."""
+
+
+def predict_pairs_from_positions(model: Any, images: Any, frames: np.ndarray,
+                                 questions: np.ndarray, texts: Sequence[str], *,
+                                 batch_frames: int = 256, device: torch.device | str = "cpu",
+                                 progress: bool = False) -> np.ndarray:
+    """Answers ``(n,)`` (1 = yes) of question ``questions[i]`` (an index into ``texts``) on
+    frame ``frames[i]``, by the exact executor on the positions the model predicts.
+
+    Raises:
+        ValueError: The model has no position head.
+    """
+    from tqdm import tqdm
+
+    from curiosity.lang.compiled import compile_questions
+    from curiosity.lang.parser import parse_question
+
+    if model.position_head is None:
+        raise ValueError("this VQA model has no position head (it was trained without "
+                         "--aux-positions), so it cannot answer with --executor positions")
+    device = torch.device(device)
+    model.eval()
+    out = np.zeros(len(frames), dtype=np.int64)
+    if not len(frames):
+        return out
+    needed, pos = np.unique(frames, return_inverse=True)
+    predicted = np.zeros((len(needed), model.kwargs["position_outputs"]), dtype=np.float64)
+    chunks = range(0, len(needed), batch_frames)
+    with torch.inference_mode():
+        for start in tqdm(chunks, disable=not progress, unit="chunk", leave=False):
+            block = np.asarray(images[needed[start : start + batch_frames]])
+            image = torch.from_numpy(block).permute(0, 3, 1, 2).to(device)
+            features = model.encode_images(image)
+            predicted[start : start + len(block)] = model.predict_positions(features).cpu().numpy()
+    predicted = predicted.reshape(len(needed), -1, 2)
+    q_ids, q_index = np.unique(questions, return_inverse=True)
+    order = np.argsort(q_index, kind="stable")
+    step = 2048
+    bounds = np.searchsorted(q_index[order], np.arange(0, len(q_ids) + step, step))
+    for k, start in enumerate(range(0, len(q_ids), step)):
+        compiled = compile_questions([parse_question(texts[q]) for q in q_ids[start : start + step]])
+        sel = order[bounds[k] : bounds[k + 1]]
+        used, inverse = np.unique(pos[sel], return_inverse=True)
+        answers = compiled.answer(predicted[used])  # (frames used, questions of the chunk)
+        out[sel] = answers[inverse, q_index[sel] - start]
+    return out
+
+
 def _read_file(path: str | Path) -> dict[str, Any]:
     from vqa.dataset.format import open_dataset, read_json_attr
 
@@ -193,23 +245,32 @@ def _boundary_report(correct: np.ndarray, geo: dict[str, np.ndarray]) -> dict[st
 def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
              families: Sequence[str] | None = None, batch_frames: int = 256,
              device: str = "cpu", threads: int | None = None,
-             show_progress: bool = False) -> dict[str, Any]:
+             show_progress: bool = False, executor: str = "model") -> dict[str, Any]:
     """Evaluate a checkpoint on one split of a dataset file; returns the JSON-ready report.
+
+    ``executor`` is one of :data:`EXECUTORS`.
 
     Raises:
         CheckpointError: Bad checkpoint path or file.
         VocabularyError: The model's vocabulary cannot encode the file's questions (names the
             words).
-        ValueError: No rows of the split/families, or frames of another size than the model's.
+        ValueError: No rows of the split/families, frames of another size than the model's,
+            an unknown executor, or ``executor="positions"`` with a model without a position
+            head.
     """
     from vqa.checkpoint import load_checkpoint, model_from_checkpoint, token_map
     from vqa.vocab import UNK, Vocabulary
 
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; expected one of {EXECUTORS}")
     if threads is not None:
         torch.set_num_threads(threads)
     start = time.perf_counter()
     ckpt = load_checkpoint(checkpoint)
     model = model_from_checkpoint(ckpt, device)
+    if executor == "positions" and model.position_head is None:
+        raise ValueError(f"{checkpoint} has no position head (trained without --aux-positions), "
+                         "so it cannot answer with --executor positions")
     vocab = Vocabulary.from_json(ckpt["vocab"])
     ds = FrameQADataset(data, split=split, families=families)
     if ds.resolution != model.image_size:
@@ -220,7 +281,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
     info = _read_file(data)
     tokens = ds.tokens
     data_vocab = Vocabulary.from_json(ds.vocab_json)
-    if dict(data_vocab.token_to_idx) != dict(vocab.token_to_idx):
+    if executor == "model" and dict(data_vocab.token_to_idx) != dict(vocab.token_to_idx):
         used = np.unique(ds.row_question)
         mapping = token_map(data_vocab, vocab, [info["texts"][q] for q in used])
         tokens = torch.from_numpy(np.where(mapping[tokens] < 0, UNK, mapping[tokens]))
@@ -237,10 +298,14 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
     import h5py
 
     with h5py.File(data, "r") as f:
-        logits = predict_pairs(model, f["images"], jobs_frame, jobs_q, tokens,
-                               batch_frames=batch_frames, device=device,
-                               progress=show_progress)  # fmt: skip
-    pred_all = logits.argmax(1)
+        if executor == "positions":
+            pred_all = predict_pairs_from_positions(
+                model, f["images"], jobs_frame, jobs_q, info["texts"], batch_frames=batch_frames,
+                device=device, progress=show_progress)
+        else:
+            pred_all = predict_pairs(model, f["images"], jobs_frame, jobs_q, tokens,
+                                     batch_frames=batch_frames, device=device,
+                                     progress=show_progress).argmax(1)  # fmt: skip
     m = ds.num_rows
     pred, pred_next = pred_all[:m], pred_all[m:]
     answer = ds.row_answer
@@ -257,7 +322,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
     pair = np.array(pairs)[prog]
     geo = _boundary(info, row_frame, table[prog])
     report: dict[str, Any] = {
-        "checkpoint": str(checkpoint), "data": str(data), "split": split,
+        "checkpoint": str(checkpoint), "data": str(data), "split": split, "executor": executor,
         "families": sorted(set(fam_names.tolist()), key=info["families"].index),
         "frames": len(ds), "rows": int(m), "transitions": int(has_next.sum()),
         "model_kwargs": ckpt["model_kwargs"],

@@ -22,9 +22,12 @@ multiplicatively; ``image_head="keypoints"`` replaces the flattened feature map 
 soft-argmax (Levine, Finn et al. 2016): ``cnn_layers`` 3x3 conv blocks (the first of stride 2,
 the others stride 1) -> a 1x1 conv to ``keypoints`` heat maps -> per map, the softmax-weighted
 mean (x, y) and the map's maximum, a ``3 * keypoints`` vector per frame. ``position_outputs``
-adds a linear head on the per-frame image features predicting the objects' table positions,
-for the auxiliary loss of ``ane train-vqa --aux-positions`` (training only; answering never
-uses it).
+adds a head on the per-frame image features predicting the objects' table positions, for
+the auxiliary loss of ``ane train-vqa --aux-positions``: linear by default, an MLP with
+``position_hidden`` hidden sizes. By default answering never uses it; with
+``position_features`` the predicted positions are appended to the image features the
+classifier sees (a supervised bottleneck: the answer still comes from pixels and the question
+alone, end to end, but the network is told which intermediate quantity to compute).
 
 Exactness-preserving speed-ups (results equal the plain computation up to float rounding):
 each image is encoded once for all the questions asked about it (``row_image``); identical
@@ -163,6 +166,9 @@ class CnnLstm(nn.Module):
             ``"keypoints"`` (spatial soft-argmax, see the module docstring).
         keypoints: Heat maps of the keypoint head (16).
         position_outputs: Outputs of the auxiliary position head (0: none; ``2 * objects``).
+        position_hidden: Hidden sizes of the position head (empty: one Linear layer).
+        position_features: Append the position head's outputs to the image features the
+            classifier sees (needs ``position_outputs``).
         cnn_layers: Conv blocks (4: 64 -> 4 pixels with the flatten head).
         cnn_channels: Channels of each conv block (128).
         cnn_proj_dim: Channels of the 1x1 projection (512); 0 skips it.
@@ -180,7 +186,8 @@ class CnnLstm(nn.Module):
                  rnn_forget_bias: float = 0.0, question_pool: str = "last", cnn_layers: int = 4,
                  cnn_channels: int = 128,
                  cnn_proj_dim: int = 512, image_head: str = "flatten", keypoints: int = 16,
-                 position_outputs: int = 0,
+                 position_outputs: int = 0, position_hidden: Sequence[int] = (),
+                 position_features: bool = False, position_detach: bool = False,
                  coords: bool = False, fusion: str = "concat", film_layers: int = 1,
                  fc_dims: Sequence[int] = (1024,), classifier_dropout: float = 0.0,
                  num_answers: int = 2) -> None:
@@ -198,6 +205,8 @@ class CnnLstm(nn.Module):
             raise ValueError(f"film_layers must be in 1..{cnn_layers}, got {film_layers}")
         if position_outputs and fusion == "film":
             raise ValueError("the position head needs per-frame image features (not FiLM fusion)")
+        if position_features and not position_outputs:
+            raise ValueError("position_features needs a position head (position_outputs > 0)")
         self.kwargs: dict[str, Any] = {
             "vocab_size": int(vocab_size), "image_size": int(image_size),
             "wordvec_dim": int(wordvec_dim), "rnn_dim": int(rnn_dim),
@@ -206,6 +215,9 @@ class CnnLstm(nn.Module):
             "cnn_layers": int(cnn_layers), "cnn_channels": int(cnn_channels),
             "cnn_proj_dim": int(cnn_proj_dim), "image_head": image_head,
             "keypoints": int(keypoints), "position_outputs": int(position_outputs),
+            "position_hidden": [int(d) for d in position_hidden],
+            "position_features": bool(position_features),
+            "position_detach": bool(position_detach),
             "coords": bool(coords), "fusion": fusion,
             "film_layers": int(film_layers), "fc_dims": [int(d) for d in fc_dims],
             "classifier_dropout": float(classifier_dropout), "num_answers": int(num_answers),
@@ -238,10 +250,14 @@ class CnnLstm(nn.Module):
                          if cnn_proj_dim else nn.Identity())  # fmt: skip
             spatial = image_size // 2**cnn_layers
             self.image_dim = (cnn_proj_dim or cnn_channels) * spatial * spatial
+        self.position_head = (position_head(self.image_dim, position_hidden, position_outputs)
+                              if position_outputs else None)  # fmt: skip
+        self.position_features = bool(position_features)
+        self.position_detach = bool(position_detach)
+        if position_features:
+            self.image_dim += position_outputs
         self.classifier = FusionMLP(rnn_dim, self.image_dim, fc_dims, num_answers,
                                     classifier_dropout, product=fusion == "product")
-        self.position_head = (nn.Linear(self.image_dim, position_outputs)
-                              if position_outputs else None)  # fmt: skip
 
     def prepare_images(self, images: Tensor) -> Tensor:
         """``(B, 3, H, W)`` uint8 (or float in [0, 1]) -> float input, with coordinates."""
@@ -262,12 +278,26 @@ class CnnLstm(nn.Module):
         x = self.stem(self.prepare_images(images))
         if self.fusion == "film":
             return x
-        return self.proj(x).flatten(1)
+        return self.readout(self.proj(x).flatten(1))
+
+    def readout(self, features: Tensor) -> Tensor:
+        """Flattened stem features -> the classifier's image features (with ``position_features``:
+        the predicted positions appended; otherwise unchanged)."""
+        if not self.position_features:
+            return features
+        assert self.position_head is not None
+        positions = self.position_head(features)
+        return torch.cat([features, positions.detach() if self.position_detach else positions], 1)
 
     def predict_positions(self, image_features: Tensor) -> Tensor:
         """The auxiliary head: per-frame image features -> ``(B, position_outputs)``."""
         if self.position_head is None:
             raise ValueError("this model has no position head (position_outputs=0)")
+        if self.position_features:
+            n = self.kwargs["position_outputs"]
+            if self.position_detach:  # the readout's copy carries no gradient: recompute
+                return self.position_head(image_features[:, :-n])
+            return image_features[:, -n:]  # already computed by the readout
         return self.position_head(image_features)
 
     def encode_questions(self, tokens: Tensor) -> Tensor:
@@ -293,6 +323,17 @@ class CnnLstm(nn.Module):
         if row_image is None:
             row_image = torch.arange(images.shape[0], device=images.device)
         return self.classify(self.encode_images(images), self.encode_questions(tokens), row_image)
+
+
+def position_head(in_dim: int, hidden: Sequence[int], outputs: int) -> nn.Module:
+    """``Linear(in_dim, outputs)`` without hidden sizes, else an MLP with ReLU between layers."""
+    if not hidden:
+        return nn.Linear(in_dim, outputs)
+    dims = [in_dim, *hidden]
+    layers: list[nn.Module] = []
+    for a, b in zip(dims, dims[1:]):
+        layers += [nn.Linear(a, b), nn.ReLU()]
+    return nn.Sequential(*layers, nn.Linear(dims[-1], outputs))
 
 
 class FusionMLP(nn.Module):

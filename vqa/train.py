@@ -64,9 +64,12 @@ RECIPES: dict[str, dict[str, Any]] = {
         "lr_schedule": "cosine", "epochs": 11, "preload": True, "workers": 0,
     },
 }  # fmt: skip
+RECIPES["positions"] = {**RECIPES["keypoints"], "aux_hidden": (256, 256),
+                        "position_features": True, "position_detach": True, "epochs": 7}
 """Named training defaults (``ane train-vqa --recipe``): ``baseline`` is clevr-iep's CNN+LSTM
-(the :class:`TrainConfig` defaults); ``keypoints`` is the variant that reaches the accuracy
-target on this project's CPU budget (docs/vqa_model.md)."""
+(the :class:`TrainConfig` defaults); ``keypoints`` is the variant that learns on this project's
+CPU budget; ``positions`` adds an MLP position head whose (detached) output the classifier also
+sees, and reaches the accuracy target in under 30 minutes on 2 cores (docs/vqa_model.md)."""
 
 
 @dataclass(frozen=True)
@@ -133,6 +136,15 @@ class TrainConfig:
     aux_positions: float = 0.0
     """Weight of the auxiliary loss: mean squared error of the objects' table (x, y) predicted
     from the per-frame image features (0: off; answers alone, as the baseline)."""
+    aux_hidden: tuple[int, ...] = ()
+    """Model: hidden sizes of the position head (empty: one Linear layer on the image
+    features)."""
+    position_features: bool = False
+    """Model: the classifier also sees the position head's predicted positions (needs
+    ``aux_positions`` > 0)."""
+    position_detach: bool = False
+    """Model: with ``position_features``, the classifier's copy of the predicted positions
+    carries no gradient, so only the auxiliary loss trains the position head."""
     wordvec_dim: int = 300
     """Model: word embedding size."""
     rnn_dim: int = 256
@@ -156,6 +168,11 @@ class TrainConfig:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.aux_positions < 0:
             raise ValueError(f"aux_positions must not be negative, got {self.aux_positions}")
+        if (self.position_features or self.aux_hidden) and not self.aux_positions:
+            raise ValueError("position_features and aux_hidden need the auxiliary position loss "
+                             "(aux_positions > 0)")  # fmt: skip
+        if any(int(d) < 1 for d in self.aux_hidden):
+            raise ValueError(f"aux_hidden sizes must be at least 1, got {list(self.aux_hidden)}")
         if self.lr <= 0:
             raise ValueError(f"lr must be positive, got {self.lr}")
         if self.lr_schedule not in ("constant", "cosine"):
@@ -171,12 +188,14 @@ class TrainConfig:
         if self.families is not None:
             object.__setattr__(self, "families", tuple(self.families))
         object.__setattr__(self, "fc_dims", tuple(int(d) for d in self.fc_dims))
+        object.__setattr__(self, "aux_hidden", tuple(int(d) for d in self.aux_hidden))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready types (tuples become lists)."""
         out = asdict(self)
         out["families"] = list(self.families) if self.families is not None else None
         out["fc_dims"] = list(self.fc_dims)
+        out["aux_hidden"] = list(self.aux_hidden)
         return out
 
     @classmethod
@@ -189,8 +208,9 @@ class TrainConfig:
         values = dict(data)
         if values.get("families") is not None:
             values["families"] = tuple(values["families"])
-        if "fc_dims" in values:
-            values["fc_dims"] = tuple(values["fc_dims"])
+        for name in ("fc_dims", "aux_hidden"):
+            if name in values:
+                values[name] = tuple(values[name])
         return cls(**values)
 
     def model_kwargs(self, vocab_size: int, image_size: int, objects: int = 0) -> dict[str, Any]:
@@ -198,6 +218,8 @@ class TrainConfig:
         return {
             "image_head": self.image_head, "keypoints": self.keypoints,
             "position_outputs": 2 * objects if self.aux_positions else 0,
+            "position_hidden": list(self.aux_hidden), "position_features": self.position_features,
+            "position_detach": self.position_detach,
             "vocab_size": vocab_size, "image_size": image_size, "wordvec_dim": self.wordvec_dim,
             "rnn_dim": self.rnn_dim, "rnn_layers": self.rnn_layers,
             "rnn_forget_bias": self.rnn_forget_bias, "question_pool": self.question_pool,

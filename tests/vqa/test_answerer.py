@@ -68,7 +68,10 @@ def test_agrees_with_the_model(run_dir: Path, scenes: dict) -> None:
                                      {"fusion": "film", "film_layers": 4, "coords": True},
                                      {"fusion": "product"},
                                      {"image_head": "keypoints", "cnn_layers": 2, "coords": True,
-                                      "fusion": "product", "position_outputs": 10}])
+                                      "fusion": "product", "position_outputs": 10},
+                                     {"image_head": "keypoints", "cnn_layers": 2, "coords": True,
+                                      "fusion": "product", "position_outputs": 10,
+                                      "position_hidden": [16], "position_features": True}])
 def test_variants_and_folded_batchnorm_agree(variant: dict, scenes: dict) -> None:
     torch.manual_seed(0)
     vocab = language_vocabulary()

@@ -197,3 +197,78 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
     assert main(["train-vqa", "--out", str(out), "--resume", "--recipe", "keypoints",
                  "--no-progress"]) == 2
     assert "--recipe applies to a new run" in capsys.readouterr().err
+    bad = ["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "bad"),
+           "--recipe", "positions", "--aux-positions", "0", "--no-progress"]  # fmt: skip
+    assert main(bad) == 2
+    err = capsys.readouterr().err
+    assert "need the auxiliary position loss" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "bad" / "config.json").exists()
+
+
+def _constant_position_model(positions: np.ndarray, hidden: list[int]) -> CnnLstm:
+    """A keypoint model whose position head outputs ``positions`` ((N, 2)) for every frame."""
+    torch.manual_seed(0)
+    model = CnnLstm(len(language_vocabulary()), **{**TINY_MODEL, "image_head": "keypoints",
+                    "cnn_layers": 2, "keypoints": 4, "position_outputs": positions.size,
+                    "position_hidden": hidden})  # fmt: skip
+    last = [m for m in model.position_head.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.from_numpy(positions.reshape(-1)))
+    return model.eval()
+
+
+def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
+    small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from curiosity.cli import main
+    from curiosity.lang import GroundTruthAnswerer, SceneBatch
+    from vqa.answerer import PositionAnswerer, VQAAnswerer
+
+    with h5py.File(small_dataset, "r") as f:
+        fixed = f["positions"][7][:, :2].astype(np.float64)  # frame 7's true table (x, y)
+        frames = f["images"][:5]
+        texts = [t.decode() for t in f["questions/text"][()]]
+    model = _constant_position_model(fixed, [8])
+    vocab = language_vocabulary()
+    answerer = PositionAnswerer(VQAAnswerer(model, vocab))
+    assert answerer.requires == frozenset({"frames"})
+    np.testing.assert_allclose(answerer.vqa.positions(SceneBatch(frames=frames)),
+                               np.broadcast_to(fixed, (5, 5, 2)), atol=1e-6)  # fmt: skip
+    questions = [parse_question(t) for t in texts[:40]]
+    truth = GroundTruthAnswerer().answer(questions, SceneBatch(positions=fixed))
+    out = answerer.answer([q.text for q in questions], SceneBatch(frames=frames))
+    assert out.shape == (5, 40) and out.dtype == np.bool_
+    assert (out == truth).all() and answerer.answer([], SceneBatch(frames=frames)).shape == (5, 0)
+
+    path = tmp_path / "constant.pt"
+    save_checkpoint(path, {"model_kwargs": model.kwargs, "state_dict": model.state_dict(),
+                           "vocab": json.loads(vocab.to_json())})  # fmt: skip
+    report = evaluate(path, small_dataset, split="all", executor="positions")
+    with h5py.File(small_dataset, "r") as f:
+        row_q, row_a = f["qa/question"][()], f["qa/answer"][()]
+    expected = GroundTruthAnswerer().answer([parse_question(texts[q]) for q in np.unique(row_q)],
+                                            SceneBatch(positions=fixed))[0]  # fmt: skip
+    predicted = expected[np.searchsorted(np.unique(row_q), row_q)]
+    assert report["executor"] == "positions" and report["rows"] == len(row_q)
+    assert report["accuracy"]["overall"]["acc"] == round((predicted == row_a).mean(), 5)
+    yes = row_a == 1
+    assert report["confusion"]["overall"] == {"tp": int((predicted & yes).sum()),
+                                              "fp": int((predicted & ~yes).sum()),
+                                              "fn": int((~predicted & yes).sum()),
+                                              "tn": int((~predicted & ~yes).sum())}  # fmt: skip
+    flips = report["flip"]["overall"]
+    assert flips["tp"] == flips["fp"] == 0  # the same positions on every frame: never a flip
+
+    plain = CnnLstm(len(vocab), **TINY_MODEL)
+    bare = tmp_path / "bare.pt"
+    save_checkpoint(bare, {"model_kwargs": plain.kwargs, "state_dict": plain.state_dict(),
+                           "vocab": json.loads(vocab.to_json())})  # fmt: skip
+    assert main(["eval-vqa", str(bare), "--data", str(small_dataset), "--executor", "positions",
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "has no position head" in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(ValueError, match="no position head"):
+        PositionAnswerer(VQAAnswerer(plain, vocab))
+    with pytest.raises(ValueError, match="unknown executor"):
+        evaluate(path, small_dataset, executor="oracle")

@@ -41,6 +41,9 @@ def test_defaults_are_the_clevr_iep_baseline() -> None:
                                      {"image_head": "keypoints", "keypoints": 5},
                                      {"image_head": "keypoints", "fusion": "product",
                                       "coords": True, "position_outputs": 10},
+                                     {"image_head": "keypoints", "fusion": "product",
+                                      "position_outputs": 10, "position_hidden": [16, 16],
+                                      "position_features": True},
                                      {"question_pool": "max"}])
 def test_forward_shapes(variant: dict) -> None:
     torch.manual_seed(0)
@@ -100,6 +103,47 @@ def test_bad_inputs_give_clear_errors() -> None:
         CnnLstm(30, fusion="film", position_outputs=10)
     with pytest.raises(ValueError, match="no position head"):
         model.predict_positions(torch.zeros((1, model.image_dim)))
+    with pytest.raises(ValueError, match="position_features needs a position head"):
+        CnnLstm(30, image_head="keypoints", position_features=True)
+
+
+def test_position_features_append_the_position_heads_output() -> None:
+    torch.manual_seed(5)
+    kwargs = {**TINY_MODEL, "image_head": "keypoints", "keypoints": 4, "fusion": "product",
+              "cnn_layers": 2, "position_outputs": 10, "position_hidden": [16]}  # fmt: skip
+    plain = CnnLstm(30, image_size=16, **kwargs).eval()
+    model = CnnLstm(30, image_size=16, **kwargs, position_features=True).eval()
+    assert isinstance(model.position_head, nn.Sequential)  # Linear, ReLU, Linear
+    assert [m.out_features for m in model.position_head if isinstance(m, nn.Linear)] == [16, 10]
+    assert model.image_dim == plain.image_dim + 10 == 3 * 4 + 10
+    assert model.classifier.image_proj.in_features == model.image_dim
+    images = torch.randint(0, 256, (3, 3, 16, 16), dtype=torch.uint8)
+    with torch.no_grad():
+        stem = model.stem(model.prepare_images(images))  # the keypoint vector, (3, 12)
+        features = model.encode_images(images)
+        torch.testing.assert_close(features[:, :12], stem)
+        torch.testing.assert_close(features[:, 12:], model.position_head(stem))
+        torch.testing.assert_close(model.predict_positions(features), model.position_head(stem))
+
+
+@pytest.mark.parametrize("detach", [False, True])
+def test_position_detach_keeps_the_answer_loss_out_of_the_position_head(detach: bool) -> None:
+    torch.manual_seed(6)
+    model = CnnLstm(30, image_size=16, **{**TINY_MODEL, "image_head": "keypoints", "keypoints": 4,
+                                         "fusion": "product", "cnn_layers": 2,
+                                         "position_outputs": 10, "position_hidden": [16],
+                                         "position_features": True, "position_detach": detach})
+    images = torch.randint(0, 256, (3, 3, 16, 16), dtype=torch.uint8)
+    head = list(model.position_head.parameters())
+    model(images, _tokens(3)).sum().backward()  # the answer loss alone
+    reached = [p.grad is not None and bool(p.grad.abs().sum() > 0) for p in head]
+    assert all(reached) != detach
+    assert model.stem.heat.weight.grad.abs().sum() > 0  # the stem still learns from answers
+    model.zero_grad()
+    features = model.encode_images(images)
+    model.predict_positions(features).square().sum().backward()  # the auxiliary loss alone
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in head)
+    torch.testing.assert_close(model.predict_positions(features), features[:, -10:])
 
 
 def test_keypoints_are_the_soft_argmax_of_the_heat_maps() -> None:

@@ -121,21 +121,28 @@ def test_refusals_and_clear_errors(run_dir: Path, small_dataset: Path, tmp_path:
     assert forced["best_val_acc"] == again["best_val_acc"]
 
 
+@pytest.mark.parametrize("name", ["keypoints", "positions"])
 def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
-    small_dataset: Path, tmp_path: Path
+    name: str, small_dataset: Path, tmp_path: Path
 ) -> None:
     from vqa.dataset.torch_data import collate_frames
     from vqa.model import CnnLstm
     from vqa.train import RECIPES
 
-    recipe = {**RECIPES["keypoints"], "cnn_channels": 8, "keypoints": 5, "wordvec_dim": 16,
+    recipe = {**RECIPES[name], "cnn_channels": 8, "keypoints": 5, "wordvec_dim": 16,
               "rnn_dim": 16, "fc_dims": (32,)}  # fmt: skip
+    if name == "positions":
+        assert RECIPES[name]["aux_hidden"] == (256, 256) and RECIPES[name]["position_features"]
+        assert RECIPES[name]["position_detach"]
+        recipe["aux_hidden"] = (16,)
     config = tiny_config(small_dataset, tmp_path / "kp", **{**recipe, "epochs": 10, "lr": 1e-2})
     summary = train(config, show_progress=False)
     stored = load_checkpoint(tmp_path / "kp" / "last.pt")
     kwargs = stored["model_kwargs"]
     assert kwargs["image_head"] == "keypoints" and kwargs["fusion"] == "product"
     assert kwargs["position_outputs"] == 10 and summary["model_kwargs"] == kwargs
+    assert kwargs["position_features"] == (name == "positions")
+    assert kwargs["position_hidden"] == ([16] if name == "positions" else [])
     trained = model_from_checkpoint(stored).eval()
     torch.manual_seed(config.seed)
     initial = CnnLstm(**kwargs).eval()
@@ -152,14 +159,22 @@ def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
     assert mse(trained) < 0.6 * mse(initial)  # an untrained head would stay where it started
     with pytest.raises(ValueError, match="aux_positions"):
         TrainConfig(data="x", out="y", aux_positions=-1)
+    with pytest.raises(ValueError, match="need the auxiliary position loss"):
+        TrainConfig(data="x", out="y", position_features=True)
+    with pytest.raises(ValueError, match="aux_hidden sizes"):
+        TrainConfig(data="x", out="y", aux_positions=1.0, aux_hidden=(0,))
 
 
-def test_the_benchmark_measures_the_keypoint_recipe_model() -> None:
-    from vqa.bench import KEYPOINTS
+@pytest.mark.parametrize("name", ["keypoints", "positions"])
+def test_the_benchmark_measures_the_recipe_models(name: str) -> None:
+    from vqa.bench import KEYPOINTS, POSITIONS
     from vqa.train import RECIPES
 
-    kwargs = TrainConfig(data="x", out="y", **RECIPES["keypoints"]).model_kwargs(47, 64, 5)
-    assert {k: kwargs[k] for k in KEYPOINTS} == KEYPOINTS
+    expected = {"keypoints": KEYPOINTS, "positions": POSITIONS}[name]
+    kwargs = TrainConfig(data="x", out="y", **RECIPES[name]).model_kwargs(47, 64, 5)
+    assert {k: kwargs[k] for k in expected} == expected
+    defaults = TrainConfig(data="x", out="y").model_kwargs(47, 64, 5)
+    assert {k: defaults[k] for k in expected} != expected  # the recipe changes the baseline
 
 
 def test_cosine_schedule_follows_the_planned_steps(small_dataset: Path, tmp_path: Path) -> None:

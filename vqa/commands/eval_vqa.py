@@ -4,7 +4,8 @@ Reports accuracy overall and per family / hops / relation / colour pair against 
 majority-answer baseline, the yes/no confusion table, flip detection (precision, recall and F1
 of "the answer changed" on the file's consecutive-frame transitions) and how many errors sit
 near the relation thresholds. Writes PREFIX.json, PREFIX.txt (the table, also printed) and
-PREFIX.png; PREFIX defaults to eval-<dataset>-<split> beside the checkpoint.
+PREFIX.png; PREFIX defaults to eval-<dataset>-<split> beside the checkpoint (with
+-positions appended for --executor positions).
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--split", default="test", choices=("train", "val", "test", "all"),
                    help="which split (default test)")
     p.add_argument("--families", type=parse_families, help="only these families (e.g. 1,2)")
+    p.add_argument("--executor", choices=("model", "positions"), default="model",
+                   help="model (default: the network answers) or positions (the exact question "
+                   "executor on the positions the model's position head predicts)")
     p.add_argument("--out", metavar="PREFIX", help="output prefix (default: beside the checkpoint)")
     p.add_argument("--batch-frames", type=int, default=256, help="frames per batch (256)")
     p.add_argument("--threads", type=int, help="torch threads (default: all cores)")
@@ -46,13 +50,14 @@ def run(args: argparse.Namespace) -> int:
 
     report = evaluate(args.checkpoint, args.data, split=args.split, families=args.families,
                       batch_frames=args.batch_frames, device=args.device, threads=args.threads,
-                      show_progress=not args.no_progress)  # fmt: skip
+                      show_progress=not args.no_progress, executor=args.executor)  # fmt: skip
     if args.out:
         prefix = Path(args.out)
     else:
         ckpt = Path(args.checkpoint)
         folder = ckpt if ckpt.is_dir() else ckpt.parent
-        prefix = folder / f"eval-{Path(args.data).stem}-{args.split}"
+        suffix = "" if args.executor == "model" else f"-{args.executor}"
+        prefix = folder / f"eval-{Path(args.data).stem}-{args.split}{suffix}"
     paths = write_report(report, prefix)
     print(json.dumps(report, indent=2) if args.json else format_report(report), end="")
     print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)

@@ -53,13 +53,22 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--preload", action="store_true", default=None,
                    help="read the training and validation frames into memory first")
     p.add_argument("--device", help="cpu (default) or cuda")
-    p.add_argument("--recipe", choices=("baseline", "keypoints"),
+    p.add_argument("--recipe", choices=("baseline", "keypoints", "positions"),
                    help="a named set of defaults: baseline (the clevr-iep CNN+LSTM, default) or "
                    "keypoints (coordinates, keypoint head, product fusion, auxiliary position "
-                   "loss: the recipe of docs/vqa_model.md); explicit options override it")
+                   "loss: the recipe of docs/vqa_model.md) or positions (keypoints with an "
+                   "MLP position head whose detached output the classifier also sees); explicit "
+                   "options override it")
     p.add_argument("--aux-positions", type=float, metavar="WEIGHT",
                    help="auxiliary loss weight: predict the objects' table x, y from the image "
                    "features (default 0: answers alone)")
+    p.add_argument("--aux-hidden", type=_dims, metavar="SIZES",
+                   help="hidden sizes of the position head, e.g. 256,256 (default: linear)")
+    p.add_argument("--position-features", action="store_true", default=None,
+                   help="the classifier also sees the predicted positions (needs --aux-positions)")
+    p.add_argument("--position-detach", action="store_true", default=None,
+                   help="with --position-features: only the auxiliary loss trains the position "
+                   "head (the answer loss does not reach it)")
     model = p.add_argument_group("model (defaults: the clevr-iep CNN+LSTM baseline)")
     model.add_argument("--coords", action="store_true", default=None,
                        help="append x/y coordinate channels to the image")
@@ -97,7 +106,8 @@ CONFIG_OPTIONS = ("data", "out", "families", "epochs", "batch_frames", "lr", "we
                   "patience", "eval_every", "val_frames", "amp", "seed", "threads", "workers",
                   "preload",
                   "device", "coords", "fusion", "film_layers", "cnn_layers", "cnn_channels",
-                  "cnn_proj_dim", "image_head", "keypoints", "aux_positions", "wordvec_dim",
+                  "cnn_proj_dim", "image_head", "keypoints", "aux_positions", "aux_hidden",
+                  "position_features", "position_detach", "wordvec_dim",
                   "rnn_dim", "rnn_forget_bias", "question_pool", "fc_dims",
                   "classifier_dropout")  # fmt: skip
 
