@@ -50,14 +50,16 @@ def _median_ms(fn: Any, repeats: int) -> float:
 
 
 def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "float32",
-            batches: tuple[int, ...] = (1, 8), seed: int = 0) -> dict[str, Any]:
-    """Milliseconds per call and per frame of ``answer`` for n = 1..8 questions (one thread)."""
+            batches: tuple[int, ...] = (1, 8), seed: int = 0,
+            executor: str = "model") -> dict[str, Any]:
+    """Milliseconds per call and per frame of ``answer`` for n = 1..8 questions (one thread);
+    ``executor="positions"`` times :class:`~vqa.answerer.PositionAnswerer` instead."""
     import numpy as np
     import torch
 
     from curiosity.lang import SceneBatch, enumerate_questions
 
-    from vqa.answerer import VQAAnswerer
+    from vqa.answerer import PositionAnswerer, VQAAnswerer
     from vqa.model import CnnLstm
     from vqa.vocab import language_vocabulary
 
@@ -66,7 +68,9 @@ def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "f
     try:
         torch.manual_seed(seed)
         vocab = language_vocabulary()
-        answerer = VQAAnswerer(CnnLstm(len(vocab), **model_kwargs).eval(), vocab, dtype=dtype)
+        answerer: Any = VQAAnswerer(CnnLstm(len(vocab), **model_kwargs).eval(), vocab, dtype=dtype)
+        if executor == "positions":
+            answerer = PositionAnswerer(answerer)
         questions = enumerate_questions("one_hop")[:8]
         rng = np.random.default_rng(seed)
         out: dict[str, Any] = {}
@@ -144,6 +148,10 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[s
             figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
             figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
             out["latency_1_thread"][f"{name} {dtype}"] = figures
+    figures = latency(POSITIONS, repeats=repeats, seed=seed, executor="positions")
+    figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
+    figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
+    out["latency_1_thread"]["positions recipe, executor float32"] = figures
     torch.set_num_threads(os.cpu_count() or 1)
     for amp in ("none", "bf16"):
         for name, kwargs in (("default", {}), ("keypoints recipe", KEYPOINTS),

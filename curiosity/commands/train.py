@@ -22,8 +22,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--goal", help="goal text of the goal task (default: the paper's)")
     p.add_argument("--goal-family", help="sample a goal per episode from this family instead")
     p.add_argument("--method", choices=("ppo", "ane", "ane-icm", "icm", "rnd"), default="ane")
-    p.add_argument("--answers", default="oracle", help="oracle (default) or vqa")
-    p.add_argument("--vqa", dest="vqa_checkpoint", help="VQA checkpoint for --answers vqa")
+    p.add_argument("--answers", default="oracle",
+                   help="oracle (default), vqa (the VQA model answers) or vqa-positions (the "
+                   "exact executor on the VQA model's predicted positions)")
+    p.add_argument("--vqa", dest="vqa_checkpoint",
+                   help="VQA checkpoint for --answers vqa or vqa-positions")
     p.add_argument("--hops", type=int, choices=(1, 2, 3), default=1, help="question hops")
     p.add_argument("--questions-per-step", type=positive_int, default=1, help="n (default 1)")
     p.add_argument("--pool-size", type=positive_int, default=256, help="M (default 256)")

@@ -272,3 +272,9 @@ def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
         PositionAnswerer(VQAAnswerer(plain, vocab))
     with pytest.raises(ValueError, match="unknown executor"):
         evaluate(path, small_dataset, executor="oracle")
+
+    from curiosity.training.answerers import make_answerer
+
+    plugin = make_answerer("vqa-positions", str(path), threads=1)  # what `ane train` builds
+    assert isinstance(plugin, PositionAnswerer)
+    assert (plugin.answer(questions, SceneBatch(frames=frames)) == truth).all()
