@@ -169,6 +169,8 @@ class CnnLstm(nn.Module):
         position_hidden: Hidden sizes of the position head (empty: one Linear layer).
         position_features: Append the position head's outputs to the image features the
             classifier sees (needs ``position_outputs``).
+        position_detach: With ``position_features``, append them without gradient, so only the
+            auxiliary loss trains the position head.
         cnn_layers: Conv blocks (4: 64 -> 4 pixels with the flatten head).
         cnn_channels: Channels of each conv block (128).
         cnn_proj_dim: Channels of the 1x1 projection (512); 0 skips it.
@@ -250,14 +252,20 @@ class CnnLstm(nn.Module):
                          if cnn_proj_dim else nn.Identity())  # fmt: skip
             spatial = image_size // 2**cnn_layers
             self.image_dim = (cnn_proj_dim or cnn_channels) * spatial * spatial
-        self.position_head = (position_head(self.image_dim, position_hidden, position_outputs)
-                              if position_outputs else None)  # fmt: skip
         self.position_features = bool(position_features)
         self.position_detach = bool(position_detach)
+        # Modules are initialised in the order that the measured runs used (same seed, same
+        # weights): with position features the head first, otherwise the classifier first.
+        head = lambda: (position_head(features_dim, position_hidden, position_outputs)  # noqa: E731
+                        if position_outputs else None)  # fmt: skip
+        features_dim = self.image_dim
         if position_features:
+            self.position_head = head()
             self.image_dim += position_outputs
         self.classifier = FusionMLP(rnn_dim, self.image_dim, fc_dims, num_answers,
                                     classifier_dropout, product=fusion == "product")
+        if not position_features:
+            self.position_head = head()
 
     def prepare_images(self, images: Tensor) -> Tensor:
         """``(B, 3, H, W)`` uint8 (or float in [0, 1]) -> float input, with coordinates."""

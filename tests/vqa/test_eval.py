@@ -197,6 +197,14 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
     assert main(["train-vqa", "--out", str(out), "--resume", "--recipe", "keypoints",
                  "--no-progress"]) == 2
     assert "--recipe applies to a new run" in capsys.readouterr().err
+    ablation = ["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "ablation"),
+                "--recipe", "positions", "--no-position-detach", "--aux-hidden", "8",
+                "--cnn-channels", "8", "--keypoints", "4", "--rnn-dim", "16", "--wordvec-dim", "16",
+                "--fc-dims", "16", "--epochs", "1", "--threads", "1", "--no-progress"]  # fmt: skip
+    assert main(ablation) == 0
+    config = json.loads((tmp_path / "ablation" / "config.json").read_text())
+    assert config["position_features"] and not config["position_detach"]
+    assert config["aux_hidden"] == [8] and config["epochs"] == 1
     bad = ["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "bad"),
            "--recipe", "positions", "--aux-positions", "0", "--no-progress"]  # fmt: skip
     assert main(bad) == 2

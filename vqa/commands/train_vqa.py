@@ -64,9 +64,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    "features (default 0: answers alone)")
     p.add_argument("--aux-hidden", type=_dims, metavar="SIZES",
                    help="hidden sizes of the position head, e.g. 256,256 (default: linear)")
-    p.add_argument("--position-features", action="store_true", default=None,
+    p.add_argument("--position-features", action=argparse.BooleanOptionalAction, default=None,
                    help="the classifier also sees the predicted positions (needs --aux-positions)")
-    p.add_argument("--position-detach", action="store_true", default=None,
+    p.add_argument("--position-detach", action=argparse.BooleanOptionalAction, default=None,
                    help="with --position-features: only the auxiliary loss trains the position "
                    "head (the answer loss does not reach it)")
     model = p.add_argument_group("model (defaults: the clevr-iep CNN+LSTM baseline)")
