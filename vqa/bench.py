@@ -142,16 +142,14 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[s
     repeats = 20 if quick else 200
     out: dict[str, Any] = {"cpu_cores": os.cpu_count(), "target_ms_per_frame": TARGET_MS,
                            "latency_1_thread": {}, "training": {}}  # fmt: skip
-    for name, kwargs in ARCHITECTURES.items():
-        for dtype in ("float32", "bfloat16"):
-            figures = latency(kwargs, repeats=repeats, dtype=dtype, seed=seed)
-            figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
-            figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
-            out["latency_1_thread"][f"{name} {dtype}"] = figures
-    figures = latency(POSITIONS, repeats=repeats, seed=seed, executor="positions")
-    figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
-    figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
-    out["latency_1_thread"]["positions recipe, executor float32"] = figures
+    jobs = [(f"{name} {dtype}", kwargs, dtype, "model") for name, kwargs in ARCHITECTURES.items()
+            for dtype in ("float32", "bfloat16")]  # fmt: skip
+    jobs.append(("positions recipe, executor float32", POSITIONS, "float32", "positions"))
+    for key, kwargs, dtype, executor in jobs:
+        figures = latency(kwargs, repeats=repeats, dtype=dtype, seed=seed, executor=executor)
+        figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
+        figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
+        out["latency_1_thread"][key] = figures
     torch.set_num_threads(os.cpu_count() or 1)
     for amp in ("none", "bf16"):
         for name, kwargs in (("default", {}), ("keypoints recipe", KEYPOINTS),

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +72,18 @@ def predict_rows(model: Any, dataset: Any, *, batch_frames: int = 256,
             "answer": np.concatenate(answers), "loss": loss_sum / n}  # fmt: skip
 
 
+def _encoded_frames(model: Any, images: Any, needed: np.ndarray, batch_frames: int,
+                    device: torch.device, progress: bool) -> Iterator[tuple[int, torch.Tensor]]:
+    """``(start, model.encode_images(frames needed[start : start + batch_frames]))`` per chunk
+    of the sorted frame ids ``needed``, read from ``images`` (call under inference mode)."""
+    from tqdm import tqdm
+
+    chunks = range(0, len(needed), batch_frames)
+    for start in tqdm(chunks, disable=not progress, unit="chunk", leave=False):
+        block = np.asarray(images[needed[start : start + batch_frames]])
+        yield start, model.encode_images(torch.from_numpy(block).permute(0, 3, 1, 2).to(device))
+
+
 def predict_pairs(model: Any, images: Any, frames: np.ndarray, questions: np.ndarray,
                   tokens: torch.Tensor, *, batch_frames: int = 256,
                   device: torch.device | str = "cpu", progress: bool = False) -> np.ndarray:
@@ -80,8 +92,6 @@ def predict_pairs(model: Any, images: Any, frames: np.ndarray, questions: np.nda
     Each distinct question is encoded once, each distinct frame once (in chunks of
     ``batch_frames`` frames read from ``images``, an ``(N, H, W, 3)`` array or h5py dataset).
     """
-    from tqdm import tqdm
-
     device = torch.device(device)
     model.eval()
     out = np.zeros((len(frames), model.kwargs["num_answers"]), dtype=np.float32)
@@ -95,11 +105,8 @@ def predict_pairs(model: Any, images: Any, frames: np.ndarray, questions: np.nda
         q_tokens = tokens[torch.from_numpy(q_ids)].to(device)
         q_feat = torch.cat([model.encode_questions(q_tokens[i : i + 4096])
                             for i in range(0, len(q_ids), 4096)])  # fmt: skip
-        chunks = range(0, len(needed), batch_frames)
-        for k, start in enumerate(tqdm(chunks, disable=not progress, unit="chunk", leave=False)):
-            block = np.asarray(images[needed[start : start + batch_frames]])
-            image = torch.from_numpy(block).permute(0, 3, 1, 2).to(device)
-            feat = model.encode_images(image)
+        chunks = _encoded_frames(model, images, needed, batch_frames, device, progress)
+        for k, (start, feat) in enumerate(chunks):
             sel = order[bounds[k] : bounds[k + 1]]
             logits = model.classify(feat, q_feat[torch.from_numpy(q_index[sel]).to(device)],
                                     torch.from_numpy(pos[sel] - start).to(device))  # fmt: skip
@@ -121,30 +128,21 @@ def predict_pairs_from_positions(model: Any, images: Any, frames: np.ndarray,
     frame ``frames[i]``, by the exact executor on the positions the model predicts.
 
     Raises:
-        ValueError: The model has no position head.
+        ValueError: The model has no position head (from ``predict_positions``).
     """
-    from tqdm import tqdm
-
     from curiosity.lang.compiled import compile_questions
     from curiosity.lang.parser import parse_question
 
-    if model.position_head is None:
-        raise ValueError("this VQA model has no position head (it was trained without "
-                         "--aux-positions), so it cannot answer with --executor positions")
     device = torch.device(device)
     model.eval()
     out = np.zeros(len(frames), dtype=np.int64)
     if not len(frames):
         return out
     needed, pos = np.unique(frames, return_inverse=True)
-    predicted = np.zeros((len(needed), model.kwargs["position_outputs"]), dtype=np.float64)
-    chunks = range(0, len(needed), batch_frames)
     with torch.inference_mode():
-        for start in tqdm(chunks, disable=not progress, unit="chunk", leave=False):
-            block = np.asarray(images[needed[start : start + batch_frames]])
-            image = torch.from_numpy(block).permute(0, 3, 1, 2).to(device)
-            features = model.encode_images(image)
-            predicted[start : start + len(block)] = model.predict_positions(features).cpu().numpy()
+        chunks = _encoded_frames(model, images, needed, batch_frames, device, progress)
+        predicted = np.concatenate([model.predict_positions(features).double().cpu().numpy()
+                                    for _, features in chunks])  # fmt: skip
     predicted = predicted.reshape(len(needed), -1, 2)
     q_ids, q_index = np.unique(questions, return_inverse=True)
     order = np.argsort(q_index, kind="stable")
