@@ -40,7 +40,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--max-episode-steps", type=positive_int, default=100)
     p.add_argument("--steps", type=positive_int, default=100_000, help="environment steps")
     p.add_argument("--envs", type=positive_int, default=8, help="parallel envs (8)")
-    p.add_argument("--vec-env", choices=("dummy", "subproc"), default="dummy")
+    p.add_argument("--vec-env", choices=("batched", "dummy", "subproc"), default="batched",
+                   help="batched (default: all envs stepped together by one worker process per "
+                   "core), or SB3's DummyVecEnv / SubprocVecEnv reference paths (same results)")
+    p.add_argument("--workers", type=int,
+                   help="worker processes of the batched vec env (default: one per core; 0: in "
+                   "the training process)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-steps", type=positive_int, default=128, help="rollout length (128)")
     p.add_argument("--n-epochs", type=positive_int, help="PPO epochs (3; RND 4)")
@@ -75,7 +80,7 @@ def config_from_args(args: argparse.Namespace) -> object:
         int_coef=args.int_coef, normalize_intrinsic=not args.no_int_norm,
         intrinsic_only=args.intrinsic_only, obs=args.obs,
         max_episode_steps=args.max_episode_steps, steps=args.steps, envs=args.envs,
-        vec_env=args.vec_env, seed=args.seed, n_steps=args.n_steps, n_epochs=args.n_epochs,
+        vec_env=args.vec_env, workers=args.workers, seed=args.seed, n_steps=args.n_steps, n_epochs=args.n_epochs,
         batch_size=args.batch_size, learning_rate=args.lr, gae=args.gae, hidden=args.hidden,
         threads=args.threads, device=args.device, checkpoint_every=args.checkpoint_every,
     )  # fmt: skip

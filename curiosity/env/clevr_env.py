@@ -176,12 +176,18 @@ class ClevrRobotEnv(gym.Env):
                     f"({self.task.description!r}); an episode never starts solved"
                 )
         else:
-            self._reset_random()
+            self.sample_start()
         self._positions = self.physics.object_positions()
         self._frame = None
         return self._observation(), self._info(False)
 
-    def _reset_random(self) -> None:
+    def sample_start(self) -> None:
+        """Put the world in a random start state drawn from ``np_random``, never one that
+        solves the task (what :meth:`reset` does without options; the task starts its episode).
+
+        Raises:
+            RuntimeError: If no unsolved start state is found.
+        """
         for _ in range(MAX_START_ATTEMPTS):
             xy = sample_positions(self.np_random)
             self.physics.reset(xy)

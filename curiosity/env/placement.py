@@ -30,7 +30,8 @@ def sample_positions(
     """Sample five non-overlapping object centres inside the walls.
 
     The original's procedure (10 tries per object, then start the whole scene again) with its
-    distance and margin rules, but drawing x and y from the wall-free area instead of the
+    distance and margin rules (candidates are drawn in blocks and tested as bit masks, with the
+    same draws and the same generator state afterwards as one draw per candidate), but drawing x and y from the wall-free area instead of the
     original's larger box (a project decision: the original put a sphere through a wall in 92.5%
     of resets).
 
@@ -47,34 +48,52 @@ def sample_positions(
     min_centre_dist = min_gap + 2 * OBJECT_RADIUS
     low = np.array([x_range[0], y_range[0]])
     high = np.array([x_range[1], y_range[1]])
-    while True:
-        placed: list[NDArray[np.float64]] = []
+    start = rng.bit_generator.state
+    candidates = rng.uniform(low, high, size=(_BLOCK, 2))
+    compatible = _compatibility(candidates, min_centre_dist, min_margin)
+    i = 0
+    while True:  # one pass = one attempt at a whole scene
+        placed: list[int] = []
+        mask = 0  # bit j set: candidate j is placed in this attempt
         for _ in range(NUM_OBJECTS):
             for _ in range(TRIES_PER_OBJECT):
-                candidate = rng.uniform(low, high)
-                if _acceptable(candidate, placed, min_centre_dist, min_margin):
-                    placed.append(candidate)
+                if i == len(compatible):  # rare: draw more candidates from where the block ended
+                    candidates = np.concatenate([candidates, rng.uniform(low, high, size=(_BLOCK, 2))])
+                    compatible = _compatibility(candidates, min_centre_dist, min_margin)
+                ok = compatible[i] & mask == mask
+                i += 1
+                if ok:
+                    placed.append(i - 1)
+                    mask |= 1 << (i - 1)
                     break
             else:
                 break  # this object failed ten times: start the scene again
         if len(placed) == NUM_OBJECTS:
-            return np.stack(placed)
+            # Leave the generator exactly where one draw per candidate would have left it.
+            rng.bit_generator.state = start
+            rng.uniform(low, high, size=(i, 2))
+            return candidates[placed]
 
 
-def _acceptable(
-    candidate: NDArray[np.float64],
-    placed: list[NDArray[np.float64]],
-    min_centre_dist: float,
-    min_margin: float,
-) -> bool:
-    for other in placed:
-        dx = candidate[0] - other[0]
-        dy = candidate[1] - other[1]
-        if dx * dx + dy * dy < min_centre_dist * min_centre_dist:
-            return False
-        if 0.0 < abs(dx) < min_margin or 0.0 < abs(dy) < min_margin:
-            return False
-    return True
+_BLOCK = 96
+"""Candidates drawn at once (a reset takes about 75 on average)."""
+
+
+def _compatibility(candidates: NDArray[np.float64], min_centre_dist: float,
+                   min_margin: float) -> list[int]:  # fmt: skip
+    """Row i as a bit mask: bit j set if candidates i and j may both be placed.
+
+    The same floating-point tests as the one-candidate-at-a-time rule: the squared centre
+    distance must not be below ``min_centre_dist ** 2``, and neither |dx| nor |dy| may lie strictly
+    between 0 and ``min_margin``.
+    """
+    dx = candidates[:, None, 0] - candidates[None, :, 0]
+    dy = candidates[:, None, 1] - candidates[None, :, 1]
+    too_close = dx * dx + dy * dy < min_centre_dist * min_centre_dist
+    adx, ady = np.abs(dx), np.abs(dy)
+    ambiguous = ((adx > 0.0) & (adx < min_margin)) | ((ady > 0.0) & (ady < min_margin))
+    rows = np.packbits(~(too_close | ambiguous), axis=1, bitorder="little")
+    return [int.from_bytes(row.tobytes(), "little") for row in rows]
 
 
 def validate_positions(positions: object) -> NDArray[np.float64]:

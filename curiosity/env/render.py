@@ -110,18 +110,27 @@ class SceneRenderer:
                 raise RenderError(_gl_help(error)) from error
         return self._renderer
 
-    def render(self, data: mujoco.MjData) -> NDArray[np.uint8]:
-        """Render the current state as a fresh (H, W, 3) uint8 array."""
+    def render(self, data: mujoco.MjData, out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
+        """Render the current state as an (H, W, 3) uint8 array.
+
+        Args:
+            data: The state (of this renderer's model, or of any model compiled from the same
+                scene).
+            out: Where to write the frame (C-contiguous, uint8); None: a fresh array.
+        """
         renderer = self._ensure()
         renderer.update_scene(data, camera=self.camera)
-        frame = renderer.render()
-        if self._size != self.resolution:
-            import cv2
+        if self._size == self.resolution:
+            return renderer.render(out=out)
+        import cv2
 
-            frame = cv2.resize(
-                frame, (self.resolution, self.resolution), interpolation=cv2.INTER_CUBIC
-            )
-        return frame
+        frame = cv2.resize(
+            renderer.render(), (self.resolution, self.resolution), interpolation=cv2.INTER_CUBIC
+        )
+        if out is None:
+            return frame
+        out[...] = frame
+        return out
 
     def close(self) -> None:
         """Release the GL context."""

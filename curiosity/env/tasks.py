@@ -11,10 +11,13 @@
   vertical band. Reward ``+10`` and ``terminated`` on success.
 
 Each task also decides whether a sampled start state is acceptable: no task starts solved.
+:class:`TaskBatch` evaluates the tasks of many worlds at once (one relation computation for all
+of them), with the same results as each task's own :meth:`Task.evaluate`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +25,7 @@ from numpy.typing import NDArray
 
 from curiosity.env.scene_xml import OBJECT_COLORS
 from curiosity.lang import (
+    CompiledQuestions,
     Question,
     compile_questions,
     enumerate_questions,
@@ -86,13 +90,28 @@ class GoalTask(Task):
             compile_questions(self._candidates) if self._candidates else None
         )
         self.question: Question | None = self._fixed
+        self.candidate: int | None = None
+        """Index of the current goal among the sampled candidates (None for a fixed goal)."""
         self._compiled = compile_questions([self._fixed]) if self._fixed is not None else None
 
     def set_goal(self, goal: str | Question) -> None:
         """Fix the goal (for the next and later episodes)."""
         self._fixed = parse_question(goal) if isinstance(goal, str) else goal
         self.question = self._fixed
+        self.candidate = None
         self._compiled = compile_questions([self._fixed])
+
+    def set_candidate(self, index: int) -> None:
+        """Make sampled candidate ``index`` this episode's goal (restoring a saved episode).
+
+        Raises:
+            ValueError: For a fixed goal, or an index out of range.
+        """
+        if self._fixed is not None or not 0 <= index < len(self._candidates):
+            raise ValueError(f"no sampled goal candidate {index}")
+        self.candidate = int(index)
+        self.question = self._candidates[self.candidate]
+        self._compiled = compile_questions([self.question])
 
     def start(self, positions: NDArray[np.float64], rng: np.random.Generator) -> bool:
         if self._fixed is not None:
@@ -102,7 +121,8 @@ class GoalTask(Task):
         false_ones = np.flatnonzero(~self._compiled_candidates.answer(positions))
         if false_ones.size == 0:
             return False
-        self.question = self._candidates[int(rng.choice(false_ones))]
+        self.candidate = int(rng.choice(false_ones))
+        self.question = self._candidates[self.candidate]
         self._compiled = compile_questions([self.question])
         return True
 
@@ -146,15 +166,22 @@ class OrderingTask(Task):
 
     def solved(self, positions: NDArray[np.float64]) -> bool:
         """Whether the ordering rule holds for (5, 2|3) centres."""
-        rel = relation_tensor(
-            np.asarray(positions), min_cosine=self.min_cosine, max_distance=self.max_distance
-        )
-        if not bool(np.all(rel[self._relation, self._left, self._right])):
-            return False
+        return bool(self.solved_many(np.asarray(positions)[None])[0])
+
+    def solved_many(self, positions: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether the ordering rule holds, for (B, 5, 2|3) centres at once."""
+        positions = np.asarray(positions)
+        rel = relation_tensor(positions, min_cosine=self.min_cosine, max_distance=self.max_distance)
+        solved = np.all(rel[:, self._relation, self._left, self._right], axis=1)
         if self.y_spread_max is not None:
-            y = np.asarray(positions)[:, 1]
-            return bool(y.max() - y.min() <= self.y_spread_max)
-        return True
+            y = positions[:, :, 1]
+            solved &= y.max(axis=1) - y.min(axis=1) <= self.y_spread_max
+        return solved
+
+    @property
+    def rule(self) -> tuple[float, float, float | None]:
+        """The thresholds that define the rule (tasks with equal rules evaluate together)."""
+        return (self.min_cosine, self.max_distance, self.y_spread_max)
 
     def start(self, positions: NDArray[np.float64], rng: np.random.Generator) -> bool:
         return not self.solved(positions)
@@ -166,6 +193,68 @@ class OrderingTask(Task):
     @property
     def description(self) -> str:
         return "order the objects " + ", ".join(ORDERING) + " from left to right"
+
+
+class TaskBatch:
+    """The tasks of many worlds, evaluated together.
+
+    The worlds' tasks must be of one kind (and, for ordering, one rule); goal tasks may each
+    have their own goal. Each call computes the relation tensor of all worlds once.
+
+    Args:
+        tasks: One task per world, in world order (kept by reference: goals sampled by
+            :meth:`Task.start` are seen by the next :meth:`evaluate`).
+    """
+
+    def __init__(self, tasks: Sequence[Task]) -> None:
+        self.tasks = list(tasks)
+        kinds = {type(t) for t in self.tasks}
+        if len(kinds) != 1:
+            raise ValueError(f"a task batch needs tasks of one kind, got {sorted(k.__name__ for k in kinds)}")
+        first = self.tasks[0]
+        if isinstance(first, OrderingTask) and len({t.rule for t in self.tasks}) != 1:  # type: ignore[attr-defined]
+            raise ValueError("the ordering tasks of a batch must share one rule")
+        self._rewards = np.array([getattr(t, "reward", 0.0) for t in self.tasks], np.float64)
+        self._compiled: dict[tuple[str, ...], CompiledQuestions] = {}
+
+    def evaluate(self, positions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Rewards and successes of (B, 5, 3) states, world b under task b.
+
+        Returns:
+            ``(rewards, success)``, each of shape (B,); equal to each task's :meth:`Task.evaluate`.
+        """
+        first = self.tasks[0]
+        if isinstance(first, OrderingTask):
+            success = first.solved_many(positions)
+        elif isinstance(first, GoalTask):
+            success = self._goals_hold(positions)
+        else:
+            success = np.zeros(len(self.tasks), bool)
+        return np.where(success, self._rewards, 0.0), success
+
+    def _goals_hold(self, positions: NDArray[np.float64]) -> NDArray[np.bool_]:
+        tasks: list[GoalTask] = self.tasks  # type: ignore[assignment]
+        rows = np.arange(len(tasks))
+        first = tasks[0]
+        sampled = first._compiled_candidates
+        if sampled is not None and all(
+            t.candidate is not None and t.family == first.family for t in tasks
+        ):  # per-episode goals of one family: answer every candidate, pick each world's own
+            return sampled.answer(positions)[rows, [t.candidate for t in tasks]]
+        questions = [t.question for t in tasks]
+        if any(q is None for q in questions):
+            raise ValueError("start() must be called before evaluate()")
+        keys = [q.program.key for q in questions]  # type: ignore[union-attr]
+        unique = tuple(dict.fromkeys(keys))
+        compiled = self._compiled.get(unique)
+        if compiled is None:
+            by_key = {q.program.key: q for q in questions}  # type: ignore[union-attr]
+            compiled = compile_questions([by_key[k] for k in unique])
+            if len(self._compiled) > 64:
+                self._compiled.clear()
+            self._compiled[unique] = compiled
+        column = {k: i for i, k in enumerate(unique)}
+        return compiled.answer(positions)[rows, [column[k] for k in keys]]
 
 
 def make_task(

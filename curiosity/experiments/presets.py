@@ -17,9 +17,9 @@ from curiosity.errors import CommandError
 TASKS = ["goal", "ordering"]
 """The dense (object alignment) and the sparse (object ordering) task of the paper."""
 
-SWEEP_BASE: dict[str, Any] = {"threads": 1, "vec_env": "dummy"}
+SWEEP_BASE: dict[str, Any] = {"threads": 1, "vec_env": "batched", "workers": 0}
 """What every sweep run uses unless its study says otherwise: one torch thread per run (runs
-are the unit of parallelism) and envs stepped in the run's own process."""
+are the unit of parallelism) and the batched envs stepped in the run's own process."""
 
 
 @dataclass(frozen=True)

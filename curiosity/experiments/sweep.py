@@ -45,7 +45,7 @@ KIND = "ane-sweep"
 LOCK = ".sweep.lock"
 STOP = ".sweep.stop"
 """Made by an interrupted sweep: a run that a worker picks up after it is not started."""
-OPERATIONAL = ("threads", "device", "vec_env", "checkpoint_every")
+OPERATIONAL = ("threads", "device", "vec_env", "workers", "checkpoint_every")
 """Config fields that do not change what a run learns: ignored when matching a stored run."""
 
 ACTIONS = ("new", "skip", "extend", "resume", "rerun")

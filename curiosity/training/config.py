@@ -8,6 +8,7 @@ from typing import Any
 
 METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
 GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic")
+VEC_ENVS: tuple[str, ...] = ("batched", "dummy", "subproc")
 PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front of it?"
 """The dense goal of the paper's figure 2."""
 
@@ -41,7 +42,12 @@ class TrainConfig:
         max_episode_steps: Time limit of an episode.
         steps: Total environment steps (over all envs).
         envs: Parallel environments.
-        vec_env: ``dummy`` (one process) or ``subproc``.
+        vec_env: ``batched`` (default: the worlds stepped together by ``workers`` processes,
+            :class:`~curiosity.training.vec_env.ClevrVecEnv`), or SB3's reference paths
+            ``dummy`` (one wrapped env after another in this process) and ``subproc`` (one
+            process per env). All three give the same run for the same seed.
+        workers: Worker processes of the ``batched`` vec env (None: one per core, at most one
+            per env; 0: step the worlds in the training process).
         seed: The one seed: envs, policy, schedule, curiosity modules.
         n_steps: Rollout length per env (the paper's 128; also K of Algorithm 1).
         n_epochs: PPO epochs per rollout; None = 3 (AnE, ICM, PPO) or 4 (RND), as the paper.
@@ -83,7 +89,8 @@ class TrainConfig:
     max_episode_steps: int = 100
     steps: int = 100_000
     envs: int = 8
-    vec_env: str = "dummy"
+    vec_env: str = "batched"
+    workers: int | None = None
     seed: int = 0
     n_steps: int = 128
     n_epochs: int | None = None
@@ -107,7 +114,10 @@ class TrainConfig:
             (self.method in METHODS, f"unknown method {self.method!r}; expected one of {METHODS}"),
             (self.obs in ("pixels", "state"), f"unknown observation type {self.obs!r}"),
             (self.hops in (1, 2, 3), f"hops must be 1, 2 or 3, got {self.hops}"),
-            (self.vec_env in ("dummy", "subproc"), f"unknown vec env {self.vec_env!r}"),
+            (self.vec_env in VEC_ENVS,
+             f"unknown vec env {self.vec_env!r}; expected one of {VEC_ENVS}"),
+            (self.workers is None or 0 <= self.workers <= self.envs,
+             f"workers must be between 0 and envs ({self.envs}), got {self.workers}"),
             (self.gae in GAE_MODES, f"unknown gae {self.gae!r}; expected one of {GAE_MODES}"),
             (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
             (self.questions_per_step >= 1, "questions per step must be >= 1"),

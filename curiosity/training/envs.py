@@ -1,7 +1,9 @@
 """The vectorised environment stack of a training run, and its snapshots for exact resumption.
 
-Per env: ``Snapshot(Monitor(TimeLimit(ClevrRobotEnv)))`` (Monitor innermost after the time
-limit, so ``ep_rew_mean`` is the extrinsic return). Around the vec env: ``AnswerFlipVecEnv`` for
+By default (``vec_env="batched"``) the worlds are one
+:class:`~curiosity.training.vec_env.ClevrVecEnv`. The reference paths (``dummy``, ``subproc``)
+wrap each env as ``Snapshot(Monitor(TimeLimit(ClevrRobotEnv)))`` (Monitor innermost after the
+time limit, so ``ep_rew_mean`` is the extrinsic return). Around the vec env: ``AnswerFlipVecEnv`` for
 the Ask & Explore methods, then ``VecZeroReward`` in pure-exploration mode; SB3 adds
 ``VecTransposeImage`` itself for pixel observations.
 """
@@ -72,11 +74,19 @@ def _make_env(kwargs: dict[str, Any], max_steps: int) -> Any:
 def make_vec_env(config: TrainConfig, *, frame_in_info: bool = False, seed: int | None = None) -> VecEnv:
     """``config.envs`` seeded envs (env i gets seed + i at its first reset)."""
     kwargs = env_kwargs(config, frame_in_info)
-    thunks = [_make_env(kwargs, config.max_episode_steps) for _ in range(config.envs)]
-    venv: VecEnv = (
-        SubprocVecEnv(thunks, start_method="spawn") if config.vec_env == "subproc"
-        else DummyVecEnv(thunks)
-    )  # fmt: skip
+    venv: VecEnv
+    if config.vec_env == "batched":
+        from curiosity.training.vec_env import ClevrVecEnv
+
+        venv = ClevrVecEnv(config.envs, {**kwargs, "frame_in_info": False},
+                           config.max_episode_steps, workers=config.workers,
+                           frames=frame_in_info)  # fmt: skip
+    else:
+        thunks = [_make_env(kwargs, config.max_episode_steps) for _ in range(config.envs)]
+        venv = (
+            SubprocVecEnv(thunks, start_method="spawn") if config.vec_env == "subproc"
+            else DummyVecEnv(thunks)
+        )  # fmt: skip
     venv.seed(config.seed if seed is None else seed)
     return venv
 
@@ -89,14 +99,30 @@ def base_vec_env(venv: VecEnv) -> VecEnv:
 
 
 def snapshot_envs(venv: VecEnv) -> dict[str, Any]:
-    """Pickled state of every env, plus the reset infos the wrappers read."""
+    """State of every env: JSON-ready for the batched vec env; for the reference paths pickled
+    envs plus the reset infos the wrappers read."""
+    from curiosity.training.vec_env import ClevrVecEnv
+
     base = base_vec_env(venv)
+    if isinstance(base, ClevrVecEnv):
+        return {"batched": base.get_state()}
     return {"envs": base.env_method("snapshot"), "reset_infos": list(base.reset_infos)}
 
 
 def restore_envs(venv: VecEnv, state: dict[str, Any]) -> None:
-    """Inverse of :func:`snapshot_envs`."""
+    """Inverse of :func:`snapshot_envs`.
+
+    Raises:
+        ValueError: If the snapshot was made with another vec env or number of envs.
+    """
+    from curiosity.training.vec_env import ClevrVecEnv
+
     base = base_vec_env(venv)
+    if isinstance(base, ClevrVecEnv) != ("batched" in state):
+        raise ValueError("the checkpoint was written with another --vec-env than the run's")
+    if isinstance(base, ClevrVecEnv):
+        base.set_state(state["batched"])
+        return
     if len(state["envs"]) != base.num_envs:
         raise ValueError(f"the snapshot has {len(state['envs'])} envs, the run {base.num_envs}")
     for i, blob in enumerate(state["envs"]):

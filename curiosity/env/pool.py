@@ -1,0 +1,234 @@
+"""A :class:`~curiosity.env.batch.WorldBatch` split over worker processes, one per core.
+
+``N`` worlds are split into ``W`` contiguous shares; worker ``w`` steps its share in its own
+process (its own physics, random generators, tasks and one GL context for rendering) and writes
+the results straight into arrays in shared memory, so the parent reads every world's
+observation, reward and state without a copy per world and without pickling arrays. A step costs
+one small message to each worker and one reply. ``workers=0`` runs one batch in this process
+(no start-up, nothing shared; the reference for tests).
+
+Why processes and not threads: ``mj_step`` releases the GIL (two threads step 1.8x as fast as
+one here), but rendering does not (two threads render only 1.2x as fast), while two processes
+do both at 2x. Workers ignore SIGINT, so the parent can still save a checkpoint after Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from curiosity.env.batch import StepArrays, WorldBatch
+
+
+class WorkerError(RuntimeError):
+    """A world worker failed or died."""
+
+
+def default_workers(n_envs: int) -> int:
+    """One worker per core, at most one per world (0 on a single core: no process needed)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = cores or 1
+    return 0 if cores == 1 else min(int(n_envs), cores)
+
+
+class WorldPool:
+    """``n`` worlds of ``ClevrRobot-v0`` stepped together by ``workers`` processes.
+
+    Args:
+        n: Number of worlds.
+        env_kwargs: Constructor arguments of every world's ``ClevrRobotEnv``.
+        max_episode_steps: The time limit.
+        workers: Worker processes (0: step in this process; None: :func:`default_workers`).
+        frames: Also render frames for state observations.
+
+    Attributes:
+        out: The :class:`StepArrays` of all worlds (filled by :meth:`reset` and :meth:`step`).
+    """
+
+    def __init__(self, n: int, env_kwargs: dict[str, Any], max_episode_steps: int, *,
+                 workers: int | None = None, frames: bool = False) -> None:  # fmt: skip
+        from curiosity.env.clevr_env import ClevrRobotEnv
+
+        self.n = int(n)
+        if self.n < 1:
+            raise ValueError(f"a world pool needs at least one world, got {n}")
+        workers = default_workers(self.n) if workers is None else int(workers)
+        if not 0 <= workers <= self.n:
+            raise ValueError(f"workers must be between 0 and the number of worlds ({self.n}), got {workers}")
+        probe = ClevrRobotEnv(**{**env_kwargs, "frame_in_info": False})  # validates the kwargs
+        self.observation_space = probe.observation_space
+        self.action_space = probe.action_space
+        self.frames = bool(frames)
+        resolution = probe.resolution if frames else None
+        self._workers: list[tuple[Any, Any]] = []
+        self._batch: WorldBatch | None = None
+        if workers == 0:
+            self.out = StepArrays.allocate(self.n, probe.observation_space, probe.action_space,
+                                           resolution)  # fmt: skip
+            self._batch = WorldBatch(self.n, env_kwargs, max_episode_steps, self.out, frames)
+            self.shares = [(0, self.n)]
+            return
+        ctx = mp.get_context("spawn")
+        made: list[tuple[NDArray[Any], Any]] = []
+
+        def shared(shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
+            dtype = np.dtype(dtype)
+            raw = ctx.RawArray("b", max(1, int(np.prod(shape)) * dtype.itemsize))
+            array = np.frombuffer(raw, dtype=dtype, count=int(np.prod(shape))).reshape(shape)
+            made.append((array, raw))
+            return array
+
+        self.out = StepArrays.allocate(self.n, probe.observation_space, probe.action_space,
+                                       resolution, allocator=shared)  # fmt: skip
+        specs = {}
+        for field in fields(StepArrays):
+            array = getattr(self.out, field.name)
+            for candidate, raw in made:
+                if candidate is array:
+                    specs[field.name] = (raw, array.shape, array.dtype.str)
+        bounds = np.linspace(0, self.n, workers + 1).round().astype(int)
+        self.shares = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        try:
+            for start, stop in self.shares:
+                parent, child = ctx.Pipe()
+                process = ctx.Process(
+                    target=_serve, daemon=True, name=f"clevr-worlds-{start}-{stop}",
+                    args=(child, specs, start, stop, env_kwargs, max_episode_steps, frames),
+                )  # fmt: skip
+                process.start()
+                child.close()
+                self._workers.append((parent, process))
+            self._gather([None] * len(self._workers))  # every worker built its worlds
+        except BaseException:
+            self.close()
+            raise
+
+    # -- commands ---------------------------------------------------------------------------------
+
+    def reset(self, seeds: list[int | None] | None = None) -> None:
+        """New episodes everywhere (``seeds[k]``: reseed world ``k``); fills ``out``."""
+        seeds = list(seeds) if seeds is not None else [None] * self.n
+        if len(seeds) != self.n:
+            raise ValueError(f"{len(seeds)} seeds for {self.n} worlds")
+        if self._batch is not None:
+            self._batch.reset(seeds)
+            return
+        self._call("reset", [seeds[a:b] for a, b in self.shares])
+
+    def step(self, actions: NDArray[Any]) -> None:
+        """Run one action per world; results in ``out``."""
+        self.out.actions[:] = actions
+        if self._batch is not None:
+            self._batch.step()
+            return
+        self._call("step", None)
+
+    def get_state(self) -> list[dict[str, Any]]:
+        """JSON-ready state of every world (see :meth:`WorldBatch.get_state`)."""
+        if self._batch is not None:
+            return self._batch.get_state()
+        return [s for share in self._call("get_state", None) for s in share]
+
+    def set_state(self, states: list[dict[str, Any]]) -> None:
+        """Restore :meth:`get_state`'s output."""
+        if len(states) != self.n:
+            raise ValueError(f"the saved state has {len(states)} worlds, this pool {self.n}")
+        if self._batch is not None:
+            self._batch.set_state(states)
+            return
+        self._call("set_state", [states[a:b] for a, b in self.shares])
+
+    def goals(self) -> list[str]:
+        """Each world's current goal text."""
+        if self._batch is not None:
+            return self._batch.goals()
+        return [g for share in self._call("goals", None) for g in share]
+
+    def close(self) -> None:
+        """Stop the workers and release GL contexts (safe to call twice)."""
+        if self._batch is not None:
+            self._batch.close()
+            self._batch = None
+        for conn, process in self._workers:
+            try:
+                conn.send(("close", None))
+                conn.recv()
+            except (OSError, EOFError):
+                pass
+            conn.close()
+            process.join(timeout=5)
+            if process.is_alive():
+                process.terminate()
+        self._workers = []
+
+    def _call(self, command: str, args: list[Any] | None) -> list[Any]:
+        if not self._workers:
+            raise WorkerError("the world pool is closed")
+        for i, (conn, _) in enumerate(self._workers):
+            conn.send((command, None if args is None else args[i]))
+        return self._gather([None] * len(self._workers))
+
+    def _gather(self, replies: list[Any]) -> list[Any]:
+        errors = []
+        for i, (conn, process) in enumerate(self._workers):
+            try:
+                status, value = conn.recv()
+            except (EOFError, OSError):
+                raise WorkerError(
+                    f"world worker {process.name} died (exit code {process.exitcode})"
+                ) from None
+            if status == "error":
+                errors.append(value)
+            replies[i] = value
+        if errors:
+            raise WorkerError(errors[0])
+        return replies
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+
+def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start: int, stop: int,
+           env_kwargs: dict[str, Any], max_episode_steps: int, frames: bool) -> None:  # fmt: skip
+    """A worker's loop: build worlds ``start:stop`` on the shared arrays, then serve commands."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    try:
+        arrays = {
+            name: np.frombuffer(raw, dtype=np.dtype(dtype), count=int(np.prod(shape))).reshape(shape)
+            for name, (raw, shape, dtype) in specs.items()
+        }
+        out = StepArrays(**{f.name: arrays.get(f.name) for f in fields(StepArrays)}).rows(start, stop)
+        batch = WorldBatch(stop - start, env_kwargs, max_episode_steps, out, frames)
+    except Exception as error:  # noqa: BLE001 - reported to the parent as one line
+        conn.send(("error", f"{type(error).__name__}: {error}"))
+        return
+    conn.send(("ok", None))
+    handlers = {
+        "step": lambda _: batch.step(),
+        "reset": batch.reset,
+        "get_state": lambda _: batch.get_state(),
+        "set_state": batch.set_state,
+        "goals": lambda _: batch.goals(),
+    }
+    while True:
+        try:
+            command, arg = conn.recv()
+        except (EOFError, OSError):  # the parent is gone
+            break
+        if command == "close":
+            batch.close()
+            conn.send(("ok", None))
+            break
+        try:
+            conn.send(("ok", handlers[command](arg)))
+        except Exception as error:  # noqa: BLE001 - reported to the parent as one line
+            conn.send(("error", f"{type(error).__name__}: {error}"))
