@@ -44,8 +44,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="batched (default: all envs stepped together by one worker process per "
                    "core), or SB3's DummyVecEnv / SubprocVecEnv reference paths (same results)")
     p.add_argument("--workers", type=int,
-                   help="worker processes of the batched vec env (default: one per core; 0: in "
-                   "the training process)")
+                   help="worker processes of the batched vec env besides the training process, "
+                   "which steps a share itself (default: one per further core; 0: none)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-steps", type=positive_int, default=128, help="rollout length (128)")
     p.add_argument("--n-epochs", type=positive_int, help="PPO epochs (3; RND 4)")
@@ -80,7 +80,8 @@ def config_from_args(args: argparse.Namespace) -> object:
         int_coef=args.int_coef, normalize_intrinsic=not args.no_int_norm,
         intrinsic_only=args.intrinsic_only, obs=args.obs,
         max_episode_steps=args.max_episode_steps, steps=args.steps, envs=args.envs,
-        vec_env=args.vec_env, workers=args.workers, seed=args.seed, n_steps=args.n_steps, n_epochs=args.n_epochs,
+        vec_env=args.vec_env, workers=args.workers, seed=args.seed, n_steps=args.n_steps,
+        n_epochs=args.n_epochs,
         batch_size=args.batch_size, learning_rate=args.lr, gae=args.gae, hidden=args.hidden,
         threads=args.threads, device=args.device, checkpoint_every=args.checkpoint_every,
     )  # fmt: skip

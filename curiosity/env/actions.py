@@ -68,16 +68,17 @@ def execute(physics: ClevrPhysics, action_type: str, action: object) -> None:
         obj, direction = decode_perfect(int(action))  # type: ignore[call-overload]
         d = DIRECTIONS[direction]
         com = physics.object_position(obj)
-        physics.teleport_agent((com[0] - PUSH_OFFSET * d[0], com[1] - PUSH_OFFSET * d[1]))
+        physics.teleport_agent((com[0] - PUSH_OFFSET * d[0], com[1] - PUSH_OFFSET * d[1]),
+                               forward=False)
         physics.apply_force(d, PUSH_SUBSTEPS)
     elif action_type == "discrete":
         direction, rest = divmod(int(action), 100)  # type: ignore[call-overload]
         i, j = divmod(rest, 10)
-        physics.teleport_agent((_GRID_X[i], _GRID_Y[j]))
+        physics.teleport_agent((_GRID_X[i], _GRID_Y[j]), forward=False)
         physics.apply_force(1.1 * DIRECTIONS[direction], PUSH_SUBSTEPS)
     elif action_type == "continuous":
         a = np.asarray(action, dtype=np.float64)
-        physics.teleport_agent((0.7 * a[0], 0.7 * a[1]))
+        physics.teleport_agent((0.7 * a[0], 0.7 * a[1]), forward=False)
         force = (1.2 * math.cos(math.pi * a[2]), 1.2 * math.sin(math.pi * a[2]))
         physics.apply_force(force, int((a[3] + 1.0) * 60))
     else:  # pragma: no cover - validated at construction

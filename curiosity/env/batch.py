@@ -94,6 +94,25 @@ class StepArrays:
         return StepArrays(**{k: None if v is None else v[start:stop] for k, v in values.items()})
 
 
+def check_actions(action_space: spaces.Space, actions: NDArray[Any], n: int) -> NDArray[Any]:
+    """``actions`` as an array of ``n`` valid actions of ``action_space``.
+
+    Raises:
+        ValueError: Wrong number or shape, or an action outside the space.
+    """
+    array = np.asarray(actions)
+    if isinstance(action_space, spaces.Discrete):
+        valid = (array.shape == (n,) and np.issubdtype(array.dtype, np.integer)
+                 and bool(np.all((array >= action_space.start)
+                                 & (array < action_space.start + action_space.n))))  # fmt: skip
+    else:
+        valid = array.shape == (n, *action_space.shape) and all(action_space.contains(
+            np.asarray(a, action_space.dtype)) for a in array)  # fmt: skip
+    if not valid:
+        raise ValueError(f"invalid actions {array.tolist()!r} for {n} worlds of {action_space}")
+    return array
+
+
 class WorldBatch:
     """``K`` worlds of ``ClevrRobot-v0`` under a time limit, stepped together.
 
@@ -125,7 +144,6 @@ class WorldBatch:
         self.renderer = SceneRenderer(first.physics.model, first.resolution,
                                       first._init_kwargs["render_quality"],
                                       top_down=first._init_kwargs["top_down"])  # fmt: skip
-        self._n_actions = getattr(first.action_space, "n", None)
         self.elapsed = np.zeros(n, np.int64)
         self.returns = np.zeros(n, np.float64)
         self.t_start = time.time()
@@ -152,13 +170,10 @@ class WorldBatch:
         self.returns[k] = 0.0
 
     def step(self) -> None:
-        """Run ``out.actions`` in every world and fill the other arrays of ``out``."""
+        """Run ``out.actions`` (valid: see :func:`check_actions`) in every world and fill the
+        other arrays of ``out``."""
         out = self.out
         acts = out.actions
-        if self._n_actions is not None:
-            if acts.ndim != 1 or np.any((acts < 0) | (acts >= self._n_actions)):
-                raise ValueError(f"invalid actions {acts.tolist()!r}: expected integers in "
-                                 f"[0, {self._n_actions})")  # fmt: skip
         kind = self.envs[0].action_type
         for env, action in zip(self.envs, acts):
             actions.execute(env.physics, kind, action)

@@ -62,14 +62,25 @@ class ClevrPhysics:
         self._qvel[:] = 0.0
         self._write_state(qpos, self._qvel)
 
-    def _write_state(self, qpos: NDArray[np.float64], qvel: NDArray[np.float64]) -> None:
+    def _write_state(self, qpos: NDArray[np.float64], qvel: NDArray[np.float64],
+                     forward: bool = True) -> None:  # fmt: skip
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = qpos
         self.data.qvel[:] = qvel
-        mujoco.mj_forward(self.model, self.data)
+        if forward:
+            mujoco.mj_forward(self.model, self.data)
 
-    def teleport_agent(self, xy: NDArray[np.float64] | tuple[float, float]) -> None:
-        """Move the point mass to ``xy`` with zero velocity, leaving the objects as they are."""
+    def teleport_agent(self, xy: NDArray[np.float64] | tuple[float, float],
+                       forward: bool = True) -> None:  # fmt: skip
+        """Move the point mass to ``xy`` with zero velocity, leaving the objects as they are.
+
+        Args:
+            xy: Where the point mass goes.
+            forward: Recompute the derived quantities (positions, contacts) now. A teleport
+                followed at once by :meth:`apply_force` skips it: ``mj_step`` recomputes them
+                from the same state first and ``apply_force`` ends with ``mj_forward``, so the
+                trajectory is the same bit for bit (tested).
+        """
         qpos = self._qpos
         qvel = self._qvel
         qpos[:] = self.data.qpos
@@ -77,7 +88,7 @@ class ClevrPhysics:
         qpos[-2] = xy[0]
         qpos[-1] = xy[1]
         qvel[-2:] = 0.0
-        self._write_state(qpos, qvel)
+        self._write_state(qpos, qvel, forward)
 
     def apply_force(self, force: NDArray[np.float64] | tuple[float, float], substeps: int) -> None:
         """Drive the agent's motors with ``force`` for ``substeps`` substeps of 0.01 s."""

@@ -1,11 +1,13 @@
-"""A :class:`~curiosity.env.batch.WorldBatch` split over worker processes, one per core.
+"""Many :class:`~curiosity.env.batch.WorldBatch` shares stepped at once, one on every core.
 
-``N`` worlds are split into ``W`` contiguous shares; worker ``w`` steps its share in its own
-process (its own physics, random generators, tasks and one GL context for rendering) and writes
-the results straight into arrays in shared memory, so the parent reads every world's
-observation, reward and state without a copy per world and without pickling arrays. A step costs
-one small message to each worker and one reply. ``workers=0`` runs one batch in this process
-(no start-up, nothing shared; the reference for tests).
+``N`` worlds are split into ``W + 1`` contiguous shares: this process steps the first itself,
+and each of ``W`` worker processes steps one other share (its own physics, random generators,
+tasks and one GL context for rendering) and writes the results straight into arrays in shared
+memory, so this process reads every world's observation, reward and state without a copy per
+world and without pickling arrays. A step costs one small message to each worker and one reply,
+and this process, which would otherwise wait, does a share of the work. ``workers=0`` steps
+every world here (no start-up, nothing shared). Workers are spawned: a script that makes a pool
+needs the ``if __name__ == "__main__":`` guard.
 
 Why processes and not threads: ``mj_step`` releases the GIL (two threads step 1.8x as fast as
 one here), but rendering does not (two threads render only 1.2x as fast), while two processes
@@ -23,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from curiosity.env.batch import StepArrays, WorldBatch
+from curiosity.env.batch import StepArrays, WorldBatch, check_actions
 
 
 class WorkerError(RuntimeError):
@@ -31,24 +33,27 @@ class WorkerError(RuntimeError):
 
 
 def default_workers(n_envs: int) -> int:
-    """One worker per core, at most one per world (0 on a single core: no process needed)."""
+    """Worker processes that use every core: one per core besides this process's, at most one
+    per world besides this process's share."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    cores = cores or 1
-    return 0 if cores == 1 else min(int(n_envs), cores)
+    return max(0, min(int(n_envs), cores or 1) - 1)
 
 
 class WorldPool:
-    """``n`` worlds of ``ClevrRobot-v0`` stepped together by ``workers`` processes.
+    """``n`` worlds of ``ClevrRobot-v0``: one share stepped in this process, one share in each of
+    ``workers`` worker processes, all at the same time.
 
     Args:
         n: Number of worlds.
         env_kwargs: Constructor arguments of every world's ``ClevrRobotEnv``.
         max_episode_steps: The time limit.
-        workers: Worker processes (0: step in this process; None: :func:`default_workers`).
+        workers: Worker processes besides this one (0: all worlds here; None:
+            :func:`default_workers`).
         frames: Also render frames for state observations.
 
     Attributes:
         out: The :class:`StepArrays` of all worlds (filled by :meth:`reset` and :meth:`step`).
+        shares: ``(start, stop)`` of each share; the first is this process's.
     """
 
     def __init__(self, n: int, env_kwargs: dict[str, Any], max_episode_steps: int, *,
@@ -59,21 +64,14 @@ class WorldPool:
         if self.n < 1:
             raise ValueError(f"a world pool needs at least one world, got {n}")
         workers = default_workers(self.n) if workers is None else int(workers)
-        if not 0 <= workers <= self.n:
-            raise ValueError(f"workers must be between 0 and the number of worlds ({self.n}), got {workers}")
+        if not 0 <= workers < self.n:
+            raise ValueError(f"workers must be between 0 and the number of worlds less one "
+                             f"({self.n - 1}), got {workers}")  # fmt: skip
         probe = ClevrRobotEnv(**{**env_kwargs, "frame_in_info": False})  # validates the kwargs
         self.observation_space = probe.observation_space
         self.action_space = probe.action_space
-        self.frames = bool(frames)
         resolution = probe.resolution if frames else None
         self._workers: list[tuple[Any, Any]] = []
-        self._batch: WorldBatch | None = None
-        if workers == 0:
-            self.out = StepArrays.allocate(self.n, probe.observation_space, probe.action_space,
-                                           resolution)  # fmt: skip
-            self._batch = WorldBatch(self.n, env_kwargs, max_episode_steps, self.out, frames)
-            self.shares = [(0, self.n)]
-            return
         ctx = mp.get_context("spawn")
         made: list[tuple[NDArray[Any], Any]] = []
 
@@ -84,18 +82,19 @@ class WorldPool:
             made.append((array, raw))
             return array
 
+        allocator = shared if workers else np.zeros
         self.out = StepArrays.allocate(self.n, probe.observation_space, probe.action_space,
-                                       resolution, allocator=shared)  # fmt: skip
+                                       resolution, allocator=allocator)  # fmt: skip
+        bounds = np.linspace(0, self.n, workers + 2).round().astype(int)
+        self.shares = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         specs = {}
         for field in fields(StepArrays):
             array = getattr(self.out, field.name)
             for candidate, raw in made:
                 if candidate is array:
                     specs[field.name] = (raw, array.shape, array.dtype.str)
-        bounds = np.linspace(0, self.n, workers + 1).round().astype(int)
-        self.shares = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         try:
-            for start, stop in self.shares:
+            for start, stop in self.shares[1:]:
                 parent, child = ctx.Pipe()
                 process = ctx.Process(
                     target=_serve, daemon=True, name=f"clevr-worlds-{start}-{stop}",
@@ -104,7 +103,13 @@ class WorldPool:
                 process.start()
                 child.close()
                 self._workers.append((parent, process))
-            self._gather([None] * len(self._workers))  # every worker built its worlds
+            start, stop = self.shares[0]
+            self._batch: WorldBatch | None = WorldBatch(
+                stop - start, env_kwargs, max_episode_steps, self.out.rows(start, stop), frames
+            )
+            # The workers' "built" replies are read by the first command, so their start-up
+            # (imports, models) overlaps with whatever this process does meanwhile.
+            self._starting = bool(self._workers)
         except BaseException:
             self.close()
             raise
@@ -116,47 +121,41 @@ class WorldPool:
         seeds = list(seeds) if seeds is not None else [None] * self.n
         if len(seeds) != self.n:
             raise ValueError(f"{len(seeds)} seeds for {self.n} worlds")
-        if self._batch is not None:
-            self._batch.reset(seeds)
-            return
         self._call("reset", [seeds[a:b] for a, b in self.shares])
 
     def step(self, actions: NDArray[Any]) -> None:
-        """Run one action per world; results in ``out``."""
-        self.out.actions[:] = actions
-        if self._batch is not None:
-            self._batch.step()
-            return
+        """Run one action per world; results in ``out``.
+
+        Raises:
+            ValueError: If an action is invalid (nothing is stepped).
+        """
+        self.out.actions[:] = check_actions(self.action_space, actions, self.n)
         self._call("step", None)
 
     def get_state(self) -> list[dict[str, Any]]:
         """JSON-ready state of every world (see :meth:`WorldBatch.get_state`)."""
-        if self._batch is not None:
-            return self._batch.get_state()
         return [s for share in self._call("get_state", None) for s in share]
 
     def set_state(self, states: list[dict[str, Any]]) -> None:
         """Restore :meth:`get_state`'s output."""
         if len(states) != self.n:
             raise ValueError(f"the saved state has {len(states)} worlds, this pool {self.n}")
-        if self._batch is not None:
-            self._batch.set_state(states)
-            return
         self._call("set_state", [states[a:b] for a, b in self.shares])
 
     def goals(self) -> list[str]:
         """Each world's current goal text."""
-        if self._batch is not None:
-            return self._batch.goals()
         return [g for share in self._call("goals", None) for g in share]
 
     def close(self) -> None:
         """Stop the workers and release GL contexts (safe to call twice)."""
-        if self._batch is not None:
-            self._batch.close()
+        batch = getattr(self, "_batch", None)
+        if batch is not None:
+            batch.close()
             self._batch = None
-        for conn, process in self._workers:
+        for conn, process in getattr(self, "_workers", []):
             try:
+                if getattr(self, "_starting", False):
+                    conn.recv()
                 conn.send(("close", None))
                 conn.recv()
             except (OSError, EOFError):
@@ -168,24 +167,33 @@ class WorldPool:
         self._workers = []
 
     def _call(self, command: str, args: list[Any] | None) -> list[Any]:
-        if not self._workers:
+        """Run ``command`` on every share at once: the workers' first, then this process's."""
+        if self._batch is None:
             raise WorkerError("the world pool is closed")
-        for i, (conn, _) in enumerate(self._workers):
+        if self._starting:
+            self._starting = False
+            self._gather()  # every worker built its worlds
+        for i, (conn, _) in enumerate(self._workers, start=1):
             conn.send((command, None if args is None else args[i]))
-        return self._gather([None] * len(self._workers))
+        try:
+            local = _COMMANDS[command](self._batch, None if args is None else args[0])
+        finally:
+            replies = self._gather()
+        return [local, *replies]
 
-    def _gather(self, replies: list[Any]) -> list[Any]:
-        errors = []
-        for i, (conn, process) in enumerate(self._workers):
+    def _gather(self) -> list[Any]:
+        replies, errors = [], []
+        for conn, process in self._workers:
             try:
                 status, value = conn.recv()
             except (EOFError, OSError):
+                process.join(timeout=1)
                 raise WorkerError(
                     f"world worker {process.name} died (exit code {process.exitcode})"
                 ) from None
             if status == "error":
                 errors.append(value)
-            replies[i] = value
+            replies.append(value)
         if errors:
             raise WorkerError(errors[0])
         return replies
@@ -195,6 +203,16 @@ class WorldPool:
             self.close()
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
+
+
+_COMMANDS: dict[str, Any] = {
+    "step": lambda batch, _: batch.step(),
+    "reset": lambda batch, seeds: batch.reset(seeds),
+    "get_state": lambda batch, _: batch.get_state(),
+    "set_state": lambda batch, states: batch.set_state(states),
+    "goals": lambda batch, _: batch.goals(),
+}
+"""What each command does on one share (in this process or in a worker)."""
 
 
 def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start: int, stop: int,
@@ -212,13 +230,6 @@ def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start:
         conn.send(("error", f"{type(error).__name__}: {error}"))
         return
     conn.send(("ok", None))
-    handlers = {
-        "step": lambda _: batch.step(),
-        "reset": batch.reset,
-        "get_state": lambda _: batch.get_state(),
-        "set_state": batch.set_state,
-        "goals": lambda _: batch.goals(),
-    }
     while True:
         try:
             command, arg = conn.recv()
@@ -229,6 +240,6 @@ def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start:
             conn.send(("ok", None))
             break
         try:
-            conn.send(("ok", handlers[command](arg)))
+            conn.send(("ok", _COMMANDS[command](batch, arg)))
         except Exception as error:  # noqa: BLE001 - reported to the parent as one line
             conn.send(("error", f"{type(error).__name__}: {error}"))

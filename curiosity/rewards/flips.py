@@ -103,12 +103,13 @@ class AnswerFlipVecEnv(VecEnvWrapper):
     @staticmethod
     def _ask(answerer: Answerer, questions: list[Any], before: dict[str, Any],
              after: dict[str, Any]) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:  # fmt: skip
-        """(E, n) answers on the states before and after the step."""
+        """(E, n) answers on the states before and after the step, from one answerer call on
+        all 2E scenes (one relation computation, or one model call, per step)."""
         wanted = answerer.requires
-        return (
-            answerer.answer(questions, SceneBatch(**{k: before[k] for k in wanted})),
-            answerer.answer(questions, SceneBatch(**{k: after[k] for k in wanted})),
-        )
+        scenes = SceneBatch(**{k: np.concatenate([before[k], after[k]]) for k in wanted})
+        answers = answerer.answer(questions, scenes)
+        half = len(answers) // 2
+        return answers[:half], answers[half:]
 
     def _agreement(self, infos: list[dict[str, Any]], flipped: NDArray[np.bool_],
                    true_flips: NDArray[np.bool_], learned: NDArray[np.bool_],

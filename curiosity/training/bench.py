@@ -1,13 +1,19 @@
 """Benchmark of full training (``ane bench --suite training``): environment steps per second of
-PPO with each method, pixel and state observations, one and several envs.
+PPO with each method, state and pixel observations, on SB3's reference vec env and on the
+batched one, beside the machine's physics floors, all measured in one run.
 
-Each configuration trains for a few rollouts in a temporary directory; the figure is the
-steady rate (the first rollout, which includes start-up, is dropped): collection and the PPO
-and curiosity updates together, as in ``metrics.csv``.
+* Floors: 40 raw ``mj_step`` calls (state) and those plus one bare 64x64 frame (pixels), timed
+  in one process (:func:`curiosity.bench.measure_floors`); the N-core floor is N times that rate.
+* Each configuration trains for a few rollouts in a temporary directory; the figure is the
+  steady rate (the first rollout, which includes start-up, is dropped): collection and the PPO
+  and curiosity updates together, as ``steps_per_s`` in ``metrics.csv``.
+* ``reference``: ``--vec-env dummy`` (SB3's ``DummyVecEnv`` of ``Monitor(TimeLimit(env))``);
+  ``batched``: the default ``ClevrVecEnv`` (workers on every core).
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -21,44 +27,73 @@ from curiosity.training.run import train
 METHODS = ("ppo", "ane", "ane-icm", "icm", "rnd")
 
 
-def _rate(config: TrainConfig, folder: Path) -> float:
-    train(config, folder, force=True, progress=False)
+def _rate(config: TrainConfig, folder: Path) -> tuple[float, float]:
+    """(steady steps/s, seconds of set-up before the first environment step)."""
+    status = train(config, folder, force=True, progress=False)
     rows = rundir.read_metrics(folder / rundir.METRICS)
-    return float(np.mean([r["steps_per_s"] for r in rows[1:]]))
+    return float(np.mean([r["steps_per_s"] for r in rows[1:]])), float(status["startup_s"])
 
 
 def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         vqa: str | None = None, **_: Any) -> dict[str, Any]:  # fmt: skip
-    """Steps/s per method x observation x envs, and the overhead of each bonus over PPO.
+    """Steps/s per method x observation x vec env, with the floors and the ratios.
 
     Args:
         quick: Fewer configurations and rollouts.
         frames: Unused (the dataset suite's size argument).
         seed: Seed of every run.
-        vqa: A VQA checkpoint, to also measure Ask & Explore with learned answers.
+        vqa: A VQA checkpoint, to also measure Ask & Explore with learned answers (``vqa`` and
+            ``vqa-positions``, state policy and pixel policy).
     """
-    rollouts = 2 if quick else 4
-    envs_list = (8,) if quick else (1, 8)
+    from curiosity.bench import BenchConfig, measure_floors
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    rollouts = 3 if quick else 5
+    envs = 8
     methods = ("ppo", "ane") if quick else METHODS
-    out: dict[str, Any] = {"rollouts": rollouts, "n_steps": 128, "runs": {}}
+    floors_ms = measure_floors(BenchConfig(steps=100 if quick else 400, seed=seed))
+    floor = {
+        "state": cores * 1e3 / floors_ms["state_floor_ms"],
+        "pixels": cores * 1e3 / floors_ms["pixel_floor_ms"],
+    }
+    out: dict[str, Any] = {
+        "cores": cores, "envs": envs, "n_steps": 128, "rollouts": rollouts,
+        "floor_ms_per_step_one_core": {k: round(v, 4) for k, v in floors_ms.items()},
+        "floor_steps_per_s_all_cores": {k: round(v, 1) for k, v in floor.items()},
+        "runs": {}, "startup_s": {},
+    }  # fmt: skip
+    variants: list[tuple[str, str]] = [(m, "oracle") for m in methods]
+    if vqa is not None:
+        variants += [("ane", "vqa"), ("ane", "vqa-positions")]
     with tempfile.TemporaryDirectory(prefix="ane-bench-train-") as tmp:
         for obs in ("state", "pixels"):
-            for envs in envs_list:
-                variants = [(m, "oracle") for m in methods]
-                if vqa is not None:
-                    variants.append(("ane", "vqa"))
-                for method, answers in variants:
-                    config = TrainConfig(method=method, obs=obs, envs=envs, answers=answers,
-                                         vqa_checkpoint=vqa if answers == "vqa" else None,
-                                         steps=rollouts * 128 * envs, seed=seed,
-                                         checkpoint_every=1000)  # fmt: skip
-                    key = f"{method}{'-vqa' if answers == 'vqa' else ''}/{obs}/envs{envs}"
-                    out["runs"][key] = round(_rate(config, Path(tmp) / key.replace("/", "_")), 1)
-    overhead = {}
+            for method, answers in variants:
+                for vec in ("dummy", "batched"):
+                    if quick and vec == "dummy" and method != "ppo":
+                        continue
+                    config = TrainConfig(
+                        method=method, obs=obs, envs=envs, answers=answers,
+                        vqa_checkpoint=vqa if answers != "oracle" else None,
+                        steps=rollouts * 128 * envs, seed=seed, vec_env=vec,
+                        checkpoint_every=1000,
+                    )  # fmt: skip
+                    name = method if answers == "oracle" else f"{method}-{answers}"
+                    key = f"{name}/{obs}/{'reference' if vec == 'dummy' else 'batched'}"
+                    rate, startup = _rate(config, Path(tmp) / key.replace("/", "_"))
+                    out["runs"][key] = round(rate, 1)
+                    out["startup_s"][key] = round(startup, 2)
+    out["vs_floor"] = {
+        key: round(rate / floor[key.split("/")[1]], 3) for key, rate in out["runs"].items()
+    }
+    speedup, vs_ppo = {}, {}
     for key, rate in out["runs"].items():
-        method, obs, envs = key.split("/")
-        base = out["runs"].get(f"ppo/{obs}/{envs}")
-        if base and method != "ppo":
-            overhead[key] = round(base / rate - 1.0, 3)
-    out["overhead_vs_ppo"] = overhead
+        name, obs, vec = key.split("/")
+        reference = out["runs"].get(f"{name}/{obs}/reference")
+        if vec == "batched" and reference:
+            speedup[f"{name}/{obs}"] = round(rate / reference, 2)
+        ppo = out["runs"].get(f"ppo/{obs}/{vec}")
+        if ppo and name != "ppo":
+            vs_ppo[key] = round(rate / ppo, 3)
+    out["batched_vs_reference"] = speedup
+    out["vs_ppo_same_path"] = vs_ppo
     return out

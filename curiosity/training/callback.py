@@ -70,10 +70,11 @@ class CuriosityCallback(BaseCallback):
         self.episodes = 0
         self.adds_reward = module is not None or bonus > 0
         self.on_checkpoint: Any = None
+        self.started_at: float | None = None  # perf_counter() when learning started
         self._last_end: float | None = None
 
     def _on_training_start(self) -> None:
-        self._last_end = time.perf_counter()
+        self._last_end = self.started_at = time.perf_counter()
 
     # -- per rollout buffers ------------------------------------------------------------------
 
@@ -225,6 +226,30 @@ class CuriosityCallback(BaseCallback):
         self.rollouts = int(state["rollouts"])
         self.episodes = int(state["episodes"])
         self.wall = float(state["wall"])
+
+
+class CollectionThreads(BaseCallback):
+    """Torch uses ``collect`` threads while the rollout is collected and ``update`` threads for
+    the updates between rollouts.
+
+    While the batched vec env steps worlds on every core, a second torch thread in the policy's
+    small forward passes only competes with the env's workers for a core (OpenMP threads spin
+    after each parallel region); the updates, which run alone, still use every core.
+    """
+
+    def __init__(self, collect: int, update: int) -> None:
+        super().__init__()
+        self.collect = int(collect)
+        self.update = int(update)
+
+    def _on_rollout_start(self) -> None:
+        torch.set_num_threads(self.collect)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        torch.set_num_threads(self.update)
 
 
 def _mean(values: list[float] | list[int]) -> float:

@@ -46,8 +46,9 @@ class TrainConfig:
             :class:`~curiosity.training.vec_env.ClevrVecEnv`), or SB3's reference paths
             ``dummy`` (one wrapped env after another in this process) and ``subproc`` (one
             process per env). All three give the same run for the same seed.
-        workers: Worker processes of the ``batched`` vec env (None: one per core, at most one
-            per env; 0: step the worlds in the training process).
+        workers: Worker processes of the ``batched`` vec env besides the training process,
+            which steps a share of the worlds itself (None: one per further core; 0: every
+            world in the training process).
         seed: The one seed: envs, policy, schedule, curiosity modules.
         n_steps: Rollout length per env (the paper's 128; also K of Algorithm 1).
         n_epochs: PPO epochs per rollout; None = 3 (AnE, ICM, PPO) or 4 (RND), as the paper.
@@ -116,8 +117,8 @@ class TrainConfig:
             (self.hops in (1, 2, 3), f"hops must be 1, 2 or 3, got {self.hops}"),
             (self.vec_env in VEC_ENVS,
              f"unknown vec env {self.vec_env!r}; expected one of {VEC_ENVS}"),
-            (self.workers is None or 0 <= self.workers <= self.envs,
-             f"workers must be between 0 and envs ({self.envs}), got {self.workers}"),
+            (self.workers is None or 0 <= self.workers < self.envs,
+             f"workers must be between 0 and envs - 1 ({self.envs - 1}), got {self.workers}"),
             (self.gae in GAE_MODES, f"unknown gae {self.gae!r}; expected one of {GAE_MODES}"),
             (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
             (self.questions_per_step >= 1, "questions per step must be >= 1"),

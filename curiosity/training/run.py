@@ -14,6 +14,7 @@ import os
 import pickle
 import random
 import shutil
+import time
 from pathlib import Path
 from typing import Any
 
@@ -187,16 +188,24 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
     from tqdm import tqdm
 
     from curiosity.provenance import provenance
-    from curiosity.training.callback import CuriosityCallback
+    from stable_baselines3.common.callbacks import CallbackList
 
+    from curiosity.training.callback import CollectionThreads, CuriosityCallback
+    from curiosity.training.envs import base_vec_env
+
+    called = time.perf_counter()
     run_dir = Path(run_dir)
     rundir.prepare(run_dir, resume=resume, force=force)
     if resume:
         stored = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
         config = TrainConfig.from_dict({**stored.__dict__, "steps": max(stored.steps, config.steps)})
     config = config.resolved()
-    torch.set_num_threads(config.threads or os.cpu_count() or 1)
+    threads = config.threads or os.cpu_count() or 1
+    torch.set_num_threads(threads)
     torch.set_flush_denormal(True)  # tiny Adam moments otherwise slow CPU training 10x
+    # SB3 builds a Categorical per forward pass; checking its arguments each time costs about a
+    # fifth of a small policy's forward pass and never fails on logits the policy computed.
+    torch.distributions.Distribution.set_default_validate_args(False)
     random.seed(config.seed)
     np.random.seed(config.seed)
     torch.manual_seed(config.seed)
@@ -233,7 +242,10 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
     try:
         remaining = config.steps - parts.model.num_timesteps
         if remaining > 0:
-            parts.model.learn(total_timesteps=remaining, callback=callback,
+            callbacks: list[Any] = [callback]
+            if config.vec_env == "batched" and base_vec_env(parts.venv).pool.shares[1:]:
+                callbacks.append(CollectionThreads(collect=1, update=threads))
+            parts.model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
                               reset_num_timesteps=not resume)  # fmt: skip
         _save_checkpoint(parts, callback, run_dir)
         status = {"state": "finished"}
@@ -249,6 +261,8 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
         _save_outputs(parts, run_dir)
         status.update(timesteps=int(parts.model.num_timesteps),
                       rollouts=callback.rollouts, wall_s=round(callback.wall, 2))  # fmt: skip
+        if callback.started_at is not None:  # set-up before the first environment step
+            status["startup_s"] = round(callback.started_at - called, 2)
         rundir.write_json(run_dir / rundir.STATUS, status)
         parts.venv.close()
     return status

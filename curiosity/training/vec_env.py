@@ -65,7 +65,7 @@ class ClevrVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
-        self.pool.step(self._actions.reshape(self.pool.out.actions.shape))
+        self.pool.step(self._actions)
         self._actions = None
         out = self.pool.out
         terminated, truncated = out.terminated, out.truncated

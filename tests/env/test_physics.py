@@ -102,3 +102,27 @@ def test_unknown_reset_option_rejected() -> None:
     with pytest.raises(ValueError, match="unknown reset options"):
         env.reset(options={"positions": []})
     env.close()
+
+
+def test_push_without_forward_after_teleport_is_bit_identical() -> None:
+    """The pushes skip the teleport's mj_forward (mj_step recomputes it): same states exactly."""
+    from curiosity.env.actions import DIRECTIONS, PUSH_OFFSET, PUSH_SUBSTEPS
+    from curiosity.env.physics import ClevrPhysics
+    from curiosity.env.placement import sample_positions
+
+    rng = np.random.default_rng(0)
+    a, b = ClevrPhysics(), ClevrPhysics()
+    start = sample_positions(rng)
+    a.reset(start)
+    b.reset(start)
+    for action in rng.integers(0, 40, 60):
+        obj, direction = divmod(int(action), 8)
+        d = DIRECTIONS[direction]
+        for physics, forward in ((a, True), (b, False)):
+            com = physics.object_position(obj)
+            physics.teleport_agent((com[0] - PUSH_OFFSET * d[0], com[1] - PUSH_OFFSET * d[1]),
+                                   forward=forward)  # fmt: skip
+            physics.apply_force(d, PUSH_SUBSTEPS)
+        for x, y in zip(a.get_state(), b.get_state()):
+            assert np.array_equal(x, y)
+        assert np.array_equal(a.object_positions(), b.object_positions())
