@@ -58,7 +58,7 @@ class BenchConfig:
     seed: int = 0
 
 
-def _time_per_call(fn: Callable[[], Any], repeats: int) -> float:
+def time_per_call(fn: Callable[[], Any], repeats: int) -> float:
     """Median-of-5 mean seconds per call."""
     fn()
     chunk = max(1, repeats // 5)
@@ -95,8 +95,8 @@ def measure_floors(config: BenchConfig) -> dict[str, float]:
         renderer.update_scene(data, camera=camera)
         renderer.render()
 
-    state = _time_per_call(physics, config.steps) * 1e3
-    pixels = _time_per_call(physics_and_frame, config.steps) * 1e3
+    state = time_per_call(physics, config.steps) * 1e3
+    pixels = time_per_call(physics_and_frame, config.steps) * 1e3
     renderer.close()
     return {"state_floor_ms": state, "pixel_floor_ms": pixels}
 
@@ -120,8 +120,8 @@ def measure_env(config: BenchConfig, obs_type: str) -> dict[str, float]:
         if terminated or truncated:
             env.reset()
 
-    step_ms = _time_per_call(step, config.steps) * 1e3
-    reset_ms = _time_per_call(lambda: env.reset(), config.resets) * 1e3
+    step_ms = time_per_call(step, config.steps) * 1e3
+    reset_ms = time_per_call(lambda: env.reset(), config.resets) * 1e3
     env.close()
     return {f"{obs_type}_step_ms": step_ms, f"{obs_type}_reset_ms": reset_ms}
 
@@ -135,12 +135,12 @@ def measure_answering(config: BenchConfig) -> dict[str, float]:
     one_hop = enumerate_questions("one_hop")
     compiled = compile_questions(one_hop)
     scene = np.concatenate([sample_positions(rng), np.full((5, 1), -0.191)], axis=1)
-    single = _time_per_call(lambda: compiled.answer(scene), config.answer_repeats)
+    single = time_per_call(lambda: compiled.answer(scene), config.answer_repeats)
     picks = rng.choice(len(one_hop), size=config.batch_questions, replace=False)
     batch_compiled = compile_questions([one_hop[i] for i in picks])
     scenes = np.stack([scene] * config.batch_scenes)
     scenes[:, :, :2] = np.stack([sample_positions(rng) for _ in range(config.batch_scenes)])
-    batched = _time_per_call(lambda: batch_compiled.answer(scenes), max(10, config.answer_repeats // 10))
+    batched = time_per_call(lambda: batch_compiled.answer(scenes), max(10, config.answer_repeats // 10))
     pairs = config.batch_scenes * config.batch_questions
     return {
         "one_hop_questions": float(len(one_hop)),

@@ -73,16 +73,22 @@ class VQAAnswerer:
         device: Where to run.
         dtype: ``"float32"`` (default) or ``"bfloat16"`` for the image branch.
         cache_size: How many question encodings to keep (least recently used first out).
+        frame_cache: How many frames' image features to keep, by frame content (0: none).
+            Ask & Explore asks about the state after step t and again, with new questions,
+            about the same state before step t + 1: with a cache each frame goes through the
+            image branch once. Answers are the same as without it.
     """
 
     requires: frozenset[str] = frozenset({"frames"})
 
     def __init__(self, model: CnnLstm, vocab: Vocabulary, *, device: str | torch.device = "cpu",
-                 dtype: str = "float32", cache_size: int = 4096) -> None:
+                 dtype: str = "float32", cache_size: int = 4096, frame_cache: int = 0) -> None:
         if dtype not in DTYPES:
             raise ValueError(f"dtype must be one of {tuple(DTYPES)}, got {dtype!r}")
         if cache_size < 1:
             raise ValueError(f"cache_size must be at least 1, got {cache_size}")
+        if frame_cache < 0:
+            raise ValueError(f"frame_cache must be at least 0, got {frame_cache}")
         if len(vocab) != model.kwargs["vocab_size"]:
             raise ValueError(f"the vocabulary has {len(vocab)} tokens; the model expects "
                              f"{model.kwargs['vocab_size']}")  # fmt: skip
@@ -108,10 +114,13 @@ class VQAAnswerer:
         self._cache: OrderedDict[str, tuple[torch.Tensor, torch.Tensor]] = OrderedDict()
         self._hits = 0
         self._misses = 0
+        self._frame_max = int(frame_cache)
+        self._frame_cache: OrderedDict[bytes, torch.Tensor] = OrderedDict()
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu", threads: int | None = None,
-                        *, dtype: str = "float32", cache_size: int = 4096) -> VQAAnswerer:
+                        *, dtype: str = "float32", cache_size: int = 4096,
+                        frame_cache: int = 0) -> VQAAnswerer:  # fmt: skip
         """Load ``best.pt`` (or a run folder holding one).
 
         Args:
@@ -121,6 +130,7 @@ class VQAAnswerer:
                 workers that answer one frame at a time).
             dtype: See the class.
             cache_size: See the class.
+            frame_cache: See the class.
 
         Raises:
             CheckpointError: Missing path, not a checkpoint, other format version.
@@ -132,7 +142,7 @@ class VQAAnswerer:
         data = load_checkpoint(path)
         model = model_from_checkpoint(data, device)
         answerer = cls(model, Vocabulary.from_json(data["vocab"]), device=device, dtype=dtype,
-                       cache_size=cache_size)  # fmt: skip
+                       cache_size=cache_size, frame_cache=frame_cache)  # fmt: skip
         answerer.checkpoint = data
         return answerer
 
@@ -174,6 +184,13 @@ class VQAAnswerer:
         return torch.stack([p[0] for p in pairs]), torch.stack([p[1] for p in pairs])
 
     def _frames(self, scenes: SceneBatch) -> torch.Tensor:
+        return self._to_tensor(self._frame_array(scenes))
+
+    def _to_tensor(self, array: NDArray[np.uint8]) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(array)).to(self.device)
+
+    def _frame_array(self, scenes: SceneBatch) -> NDArray[np.uint8]:
+        """The checked ``(B, H, W, 3)`` uint8 frames of ``scenes``."""
         frames = scenes.frames
         if frames is None:
             raise ValueError("VQAAnswerer needs scenes.frames ((B, H, W, 3) uint8 images); got a "
@@ -190,10 +207,26 @@ class VQAAnswerer:
                 f"the VQA model was trained on {self.image_size}x{self.image_size} frames, got "
                 f"{array.shape[1]}x{array.shape[2]}"
             )
-        return torch.from_numpy(np.ascontiguousarray(array)).to(self.device)
+        return array
 
     def logits(self, questions: Sequence[Question | str], scenes: SceneBatch) -> torch.Tensor:
         """``(B, Q, num_answers)`` float32 logits (0 = no, 1 = yes)."""
+        if not self.film:
+            array = self._frame_array(scenes)
+            b, q = array.shape[0], len(questions)
+            if q == 0:
+                return torch.zeros((b, 0, self.model.kwargs["num_answers"]))
+            states, first = self._encode([_question_text(x) for x in questions])
+            with torch.inference_mode():
+                image = self._image_features(array)
+                if self._position_features:  # append the predicted positions
+                    image = torch.cat([image, self._position_head(image)], dim=1)
+                image = self._image_proj(image).float()
+                if self.product:
+                    hidden = image[:, None, :] * first[None, :, :]
+                else:
+                    hidden = image[:, None, :] + first[None, :, :]
+                return self._rest(hidden).float()
         frames = self._frames(scenes)
         b, q = frames.shape[0], len(questions)
         if q == 0:
@@ -201,19 +234,29 @@ class VQAAnswerer:
         states, first = self._encode([_question_text(x) for x in questions])
         with torch.inference_mode():
             x = self._stem_features(frames)
-            if self.film:
-                rows = torch.arange(b, device=self.device).repeat_interleave(q)
-                out = self.model.classify(x.float().contiguous(), states.repeat(b, 1), rows)
-                return out.view(b, q, -1).float()
-            image = self._proj(x).flatten(1)
-            if self._position_features:  # append the predicted positions
-                image = torch.cat([image, self._position_head(image)], dim=1)
-            image = self._image_proj(image).float()
-            if self.product:
-                hidden = image[:, None, :] * first[None, :, :]
-            else:
-                hidden = image[:, None, :] + first[None, :, :]
-            return self._rest(hidden).float()
+            rows = torch.arange(b, device=self.device).repeat_interleave(q)
+            out = self.model.classify(x.float().contiguous(), states.repeat(b, 1), rows)
+            return out.view(b, q, -1).float()
+
+    def _image_features(self, array: NDArray[np.uint8]) -> torch.Tensor:
+        """``(B, F)`` flattened image-branch features of checked uint8 frames (the non-FiLM
+        models), each frame through the branch at most once while it is in the frame cache."""
+        if not self._frame_max:
+            return self._proj(self._stem_features(self._to_tensor(array))).flatten(1)
+        keys = [frame.tobytes() for frame in array]
+        missing = list(dict.fromkeys(k for k in keys if k not in self._frame_cache))
+        if missing:
+            index = {k: i for i, k in enumerate(keys)}
+            fresh = array[[index[k] for k in missing]]
+            features = self._proj(self._stem_features(self._to_tensor(fresh))).flatten(1)
+            for key, row in zip(missing, features):
+                self._frame_cache[key] = row
+        for key in keys:
+            self._frame_cache.move_to_end(key)
+        out = torch.stack([self._frame_cache[k] for k in keys])
+        while len(self._frame_cache) > self._frame_max:
+            self._frame_cache.popitem(last=False)
+        return out
 
     def _stem_features(self, frames: torch.Tensor) -> torch.Tensor:
         x = frames.permute(0, 3, 1, 2).to(self.dtype).div_(255.0)
@@ -231,11 +274,10 @@ class VQAAnswerer:
         if self._position_head is None:
             raise ValueError("this VQA model has no position head (it was trained without "
                              "--aux-positions)")  # fmt: skip
-        frames = self._frames(scenes)
+        array = self._frame_array(scenes)
         with torch.inference_mode():
-            features = self._proj(self._stem_features(frames)).flatten(1)
-            out = self._position_head(features).double()
-        return out.view(frames.shape[0], -1, 2).cpu().numpy()
+            out = self._position_head(self._image_features(array)).double()
+        return out.view(array.shape[0], -1, 2).cpu().numpy()
 
     def probabilities(self, questions: Sequence[Question | str],
                       scenes: SceneBatch) -> NDArray[np.float32]:
@@ -290,10 +332,10 @@ class PositionAnswerer:
         self.executor = GroundTruthAnswerer()
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, device: str = "cpu",
-                        threads: int | None = None) -> PositionAnswerer:
+    def from_checkpoint(cls, path: str | Path, device: str = "cpu", threads: int | None = None,
+                        *, frame_cache: int = 0) -> PositionAnswerer:  # fmt: skip
         """Load ``best.pt`` (or its run folder); see :meth:`VQAAnswerer.from_checkpoint`."""
-        return cls(VQAAnswerer.from_checkpoint(path, device, threads))
+        return cls(VQAAnswerer.from_checkpoint(path, device, threads, frame_cache=frame_cache))
 
     def answer(self, questions: Sequence[Question | str], scenes: SceneBatch) -> NDArray[np.bool_]:
         """``(B, Q)`` answers on the predicted positions (texts are parsed first)."""

@@ -37,6 +37,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--no-int-norm", action="store_true", help="do not normalise intrinsic reward")
     p.add_argument("--intrinsic-only", action="store_true", help="pure exploration")
     p.add_argument("--obs", choices=("pixels", "state"), default="pixels")
+    p.add_argument("--multisamples", type=int, default=4,
+                   help="MSAA samples of rendered frames (4, as the VQA datasets; 0 is ~3x "
+                   "faster on a CPU renderer but gives other images)")
     p.add_argument("--max-episode-steps", type=positive_int, default=100)
     p.add_argument("--steps", type=positive_int, default=100_000, help="environment steps")
     p.add_argument("--envs", type=positive_int, default=8, help="parallel envs (8)")
@@ -56,7 +59,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         "(the authors' code: dones ignored)")
     p.add_argument("--hidden", type=positive_int, default=512, help="policy/value head width")
     p.add_argument("--threads", type=positive_int, help="torch threads (all cores)")
-    p.add_argument("--device", default="cpu", help="cpu, cuda or auto")
+    p.add_argument("--device", default="cpu",
+                   help="cpu (default), cuda or auto: where the policy, the ICM/RND module and a "
+                   "learned answerer run")
     p.add_argument("--checkpoint-every", type=positive_int, default=10, help="rollouts (10)")
     p.add_argument("--run-dir", required=True, help="e.g. data/runs/NAME")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
@@ -78,7 +83,7 @@ def config_from_args(args: argparse.Namespace) -> object:
         questions_per_step=args.questions_per_step, pool_size=args.pool_size,
         alpha=args.alpha, retire_rate=args.retire_rate, bonus=args.bonus,
         int_coef=args.int_coef, normalize_intrinsic=not args.no_int_norm,
-        intrinsic_only=args.intrinsic_only, obs=args.obs,
+        intrinsic_only=args.intrinsic_only, obs=args.obs, multisamples=args.multisamples,
         max_episode_steps=args.max_episode_steps, steps=args.steps, envs=args.envs,
         vec_env=args.vec_env, workers=args.workers, seed=args.seed, n_steps=args.n_steps,
         n_epochs=args.n_epochs,

@@ -34,6 +34,28 @@ def _rate(config: TrainConfig, folder: Path) -> tuple[float, float]:
     return float(np.mean([r["steps_per_s"] for r in rows[1:]])), float(status["startup_s"])
 
 
+def measure_frames(repeats: int) -> dict[str, float]:
+    """Milliseconds of one 64x64 'fast' frame (scene update, render and read-back) with and
+    without MSAA, on a fresh model in this process."""
+    from curiosity.bench import time_per_call
+    from curiosity.env.physics import ClevrPhysics
+    from curiosity.env.placement import sample_positions
+    from curiosity.env.render import SceneRenderer
+    from curiosity.env.scene_xml import SceneOptions
+
+    out = {}
+    start = sample_positions(np.random.default_rng(0))
+    for samples in (4, 0):
+        physics = ClevrPhysics(SceneOptions(offscreen_size=64, multisamples=samples))
+        physics.reset(start)
+        renderer = SceneRenderer(physics.model, 64, "fast")
+        frame = np.empty((64, 64, 3), np.uint8)
+        out[f"frame_ms_msaa{samples}"] = round(
+            time_per_call(lambda: renderer.render(physics.data, out=frame), repeats) * 1e3, 3)
+        renderer.close()
+    return out
+
+
 def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         vqa: str | None = None, **_: Any) -> dict[str, Any]:  # fmt: skip
     """Steps/s per method x observation x vec env, with the floors and the ratios.
@@ -60,16 +82,18 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         "cores": cores, "envs": envs, "n_steps": 128, "rollouts": rollouts,
         "floor_ms_per_step_one_core": {k: round(v, 4) for k, v in floors_ms.items()},
         "floor_steps_per_s_all_cores": {k: round(v, 1) for k, v in floor.items()},
+        "frames": measure_frames(100 if quick else 400),
         "runs": {}, "startup_s": {},
     }  # fmt: skip
     variants: list[tuple[str, str]] = [(m, "oracle") for m in methods]
-    if vqa is not None:
+    if vqa is not None:  # learned answers: reference path for the state policy only
         variants += [("ane", "vqa"), ("ane", "vqa-positions")]
     with tempfile.TemporaryDirectory(prefix="ane-bench-train-") as tmp:
         for obs in ("state", "pixels"):
             for method, answers in variants:
                 for vec in ("dummy", "batched"):
-                    if quick and vec == "dummy" and method != "ppo":
+                    if vec == "dummy" and (quick and method != "ppo" or answers != "oracle"
+                                           and obs == "pixels"):  # fmt: skip
                         continue
                     config = TrainConfig(
                         method=method, obs=obs, envs=envs, answers=answers,

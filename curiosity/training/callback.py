@@ -151,8 +151,9 @@ class CuriosityCallback(BaseCallback):
         for (t, e), terminal in self._terminal.items():
             next_obs[t, e] = terminal
         flat = (-1, *obs.shape[2:])
-        to_tensor = lambda a: torch.as_tensor(a.reshape(flat))  # noqa: E731
-        actions = torch.as_tensor(buffer.actions.reshape(-1))
+        device = self.model.device  # the curiosity module lives with the policy
+        to_tensor = lambda a: torch.as_tensor(a.reshape(flat), device=device)  # noqa: E731
+        actions = torch.as_tensor(buffer.actions.reshape(-1), device=device)
         return to_tensor(obs), to_tensor(next_obs), actions
 
     def _module_rewards(self, obs: torch.Tensor, next_obs: torch.Tensor,

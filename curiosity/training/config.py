@@ -39,6 +39,9 @@ class TrainConfig:
             extrinsic return and success are still logged.
         obs: ``pixels`` (64x64 RGB, no grey-scaling) or ``state`` (object centres).
         resolution: Pixel observation size.
+        multisamples: MSAA samples of the rendered frames (4, MuJoCo's default and that of
+            the VQA datasets; 0 renders about 3x faster on a software renderer but gives other
+            images, so a VQA model trained on 4 sees a shift).
         max_episode_steps: Time limit of an episode.
         steps: Total environment steps (over all envs).
         envs: Parallel environments.
@@ -66,7 +69,8 @@ class TrainConfig:
             by success does not end the intrinsic return; docs/training.md).
         hidden: Width of the policy and value heads after the NatureCNN / MLP features.
         threads: Torch threads (None: all cores).
-        device: ``cpu``, ``cuda`` or ``auto``.
+        device: ``cpu``, ``cuda`` (``cuda:N``) or ``auto`` (a GPU where one is visible): the
+            policy, the ICM/RND module and a learned answerer all run there.
         checkpoint_every: Save a resumable checkpoint every this many rollouts.
     """
 
@@ -87,6 +91,7 @@ class TrainConfig:
     intrinsic_only: bool = False
     obs: str = "pixels"
     resolution: int = 64
+    multisamples: int = 4
     max_episode_steps: int = 100
     steps: int = 100_000
     envs: int = 8
@@ -115,10 +120,14 @@ class TrainConfig:
             (self.method in METHODS, f"unknown method {self.method!r}; expected one of {METHODS}"),
             (self.obs in ("pixels", "state"), f"unknown observation type {self.obs!r}"),
             (self.hops in (1, 2, 3), f"hops must be 1, 2 or 3, got {self.hops}"),
+            (self.multisamples in (0, 1, 2, 4, 8, 16),
+             f"multisamples must be 0, 1, 2, 4, 8 or 16, got {self.multisamples}"),
             (self.vec_env in VEC_ENVS,
              f"unknown vec env {self.vec_env!r}; expected one of {VEC_ENVS}"),
             (self.workers is None or 0 <= self.workers < self.envs,
              f"workers must be between 0 and envs - 1 ({self.envs - 1}), got {self.workers}"),
+            (self.device in ("cpu", "cuda", "auto") or self.device.startswith("cuda:"),
+             f"unknown device {self.device!r}; expected cpu, cuda, cuda:N or auto"),
             (self.gae in GAE_MODES, f"unknown gae {self.gae!r}; expected one of {GAE_MODES}"),
             (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
             (self.questions_per_step >= 1, "questions per step must be >= 1"),

@@ -49,6 +49,7 @@ def env_kwargs(config: TrainConfig, frame_in_info: bool) -> dict[str, Any]:
     kwargs: dict[str, Any] = {
         "obs_type": config.obs,
         "resolution": config.resolution,
+        "multisamples": config.multisamples,
         "task": config.task,
         "frame_in_info": frame_in_info,
     }

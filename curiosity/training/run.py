@@ -27,6 +27,24 @@ from curiosity.training.config import TrainConfig
 log = logging.getLogger(__name__)
 
 
+def resolve_device(name: str) -> str:
+    """``auto`` -> ``cuda`` where a GPU is visible, else ``cpu``; ``cuda`` needs a GPU.
+
+    Raises:
+        ValueError: ``cuda`` (or ``cuda:N``) without a usable GPU, or an unknown name.
+    """
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cpu":
+        return name
+    if name == "cuda" or name.startswith("cuda:"):
+        if not torch.cuda.is_available():
+            raise ValueError(f"--device {name}: no CUDA GPU is visible here; use --device cpu "
+                             "or auto")  # fmt: skip
+        return name
+    raise ValueError(f"unknown device {name!r}; expected cpu, cuda, cuda:N or auto")
+
+
 class _Parts:
     """What a run is made of (built fresh, then possibly restored from a checkpoint)."""
 
@@ -42,6 +60,7 @@ class _Parts:
         from curiosity.training.envs import VecZeroReward, make_vec_env
 
         self.config = config
+        self.device = resolve_device(config.device)
         self.schedule = None
         self.flip_env = None
         answerer = None
@@ -53,8 +72,12 @@ class _Parts:
                                alpha=config.alpha, rate=config.retire_rate),
                 n_envs=config.envs, seed=config.seed,
             )  # fmt: skip
+            # A learned answerer keeps the image features of the last steps' frames: the state
+            # after step t is asked about again before step t + 1.
+            options = ({} if config.answers == "oracle"
+                       else {"device": self.device, "frame_cache": 4 * config.envs})  # fmt: skip
             answerer = make_answerer(config.answers, config.vqa_checkpoint,
-                                     cache_size=2 * config.n_steps)  # fmt: skip
+                                     cache_size=2 * config.n_steps, **options)  # fmt: skip
             check = getattr(answerer, "check_questions", None)
             if check is not None:  # e.g. a VQA vocabulary that cannot encode a question
                 check(self.schedule.all_questions())
@@ -76,10 +99,12 @@ class _Parts:
             max_grad_norm=config.max_grad_norm,
             policy_kwargs={"net_arch": {"pi": [config.hidden], "vf": [config.hidden]},
                            "optimizer_kwargs": {"fused": True}},  # fused Adam: much faster on CPU
-            seed=config.seed, device=config.device, verbose=0,
+            seed=config.seed, device=self.device, verbose=0,
         )  # fmt: skip
         self.model.set_logger(configure(str(run_dir / "tb"), ["tensorboard"]))
         self.module = _curiosity_module(config, self.model)
+        if self.module is not None:
+            self.module.to(self.device)
         self.normalizer = (
             IntrinsicNormalizer(config.envs, config.gamma) if config.normalize_intrinsic else None
         )
@@ -143,7 +168,7 @@ def _restore_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
     with (folder / "state.pkl").open("rb") as f:
         state = pickle.load(f)  # our own file, written by _save_checkpoint
     logger = parts.model.logger
-    parts.model = PPO.load(folder / "policy.zip", env=parts.venv, device=parts.config.device,
+    parts.model = PPO.load(folder / "policy.zip", env=parts.venv, device=parts.device,
                            force_reset=False)  # keep the saved last observation: no reset
     parts.model.set_logger(logger)
     restore_envs(parts.venv, state["envs"])

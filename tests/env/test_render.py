@@ -55,3 +55,30 @@ def test_state_env_creates_no_gl_context_until_rendered() -> None:
     frame = env.render()
     assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8
     env.close()
+
+
+def test_fast_frames_do_not_depend_on_the_framebuffer_size() -> None:
+    """'fast' renders in a framebuffer of the observation's size; the frames are those of the
+    300x300 framebuffer used before (and by 'original'), MSAA included."""
+    from curiosity.env import actions
+    from curiosity.env.physics import ClevrPhysics
+    from curiosity.env.placement import sample_positions
+    from curiosity.env.render import SceneRenderer
+    from curiosity.env.scene_xml import SceneOptions
+
+    rng = np.random.default_rng(0)
+    worlds = [ClevrPhysics(SceneOptions(offscreen_size=size)) for size in (300, 64)]
+    renderers = [SceneRenderer(w.model, 64, "fast") for w in worlds]
+    try:
+        for _ in range(3):
+            start = sample_positions(rng)
+            for world in worlds:
+                world.reset(start)
+            for action in rng.integers(0, 40, 5):
+                for world in worlds:
+                    actions.execute(world, "perfect", int(action))
+                big, small = (r.render(w.data) for r, w in zip(renderers, worlds))
+                assert np.array_equal(big, small)
+    finally:
+        for renderer in renderers:
+            renderer.close()

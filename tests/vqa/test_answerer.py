@@ -174,3 +174,21 @@ def test_bad_frames_and_paths(run_dir: Path, tmp_path: Path) -> None:
     torch.save({**torch.load(run_dir / "best.pt", weights_only=True), "format_version": 99}, future)
     with pytest.raises(CheckpointError, match="format_version 99"):
         VQAAnswerer.from_checkpoint(future)
+
+
+def test_frame_cache_same_answers_each_frame_encoded_once(run_dir: Path, scenes: dict) -> None:
+    """With a frame cache the image branch sees each frame once; answers do not change."""
+    plain = VQAAnswerer.from_checkpoint(run_dir, threads=1)
+    cached = VQAAnswerer.from_checkpoint(run_dir, threads=1, frame_cache=3)
+    seen: list[int] = []
+    stem = cached._stem
+    cached._stem = lambda x: (seen.append(x.shape[0]), stem(x))[1]  # type: ignore[assignment]
+    questions = scenes["questions"]
+    frames = scenes["frames"]
+    for batch in (frames[[0, 1, 0]], frames[[1, 2]], frames[[2, 3, 1]], frames[[0]]):
+        scene = SceneBatch(frames=batch)
+        assert np.array_equal(cached.answer(questions, scene), plain.answer(questions, scene))
+    # new frames only: [0, 1], then [2], then [3] (1 and 2 cached), then 0 again (evicted)
+    assert seen == [2, 1, 1, 1]
+    with pytest.raises(ValueError, match="frame_cache"):
+        VQAAnswerer.from_checkpoint(run_dir, frame_cache=-1)
