@@ -4,6 +4,8 @@ batched one, beside the machine's physics floors, all measured in one run.
 
 * Floors: 40 raw ``mj_step`` calls (state) and those plus one bare 64x64 frame (pixels), timed
   in one process (:func:`curiosity.bench.measure_floors`); the N-core floor is N times that rate.
+  This machine's speed drifts by up to 2x within minutes, so the floors are measured again just
+  before and just after every configuration and each ratio uses its own configuration's floors.
 * Each configuration trains for a few rollouts in a temporary directory; the figure is the
   steady rate (the first rollout, which includes start-up, is dropped): collection and the PPO
   and curiosity updates together, as ``steps_per_s`` in ``metrics.csv``.
@@ -31,7 +33,7 @@ def _rate(config: TrainConfig, folder: Path) -> tuple[float, float]:
     """(steady steps/s, seconds of set-up before the first environment step)."""
     status = train(config, folder, force=True, progress=False)
     rows = rundir.read_metrics(folder / rundir.METRICS)
-    return float(np.mean([r["steps_per_s"] for r in rows[1:]])), float(status["startup_s"])
+    return float(np.median([r["steps_per_s"] for r in rows[1:]])), float(status["startup_s"])
 
 
 def measure_frames(repeats: int) -> dict[str, float]:
@@ -73,17 +75,17 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
     rollouts = 3 if quick else 5
     envs = 8
     methods = ("ppo", "ane") if quick else METHODS
-    floors_ms = measure_floors(BenchConfig(steps=100 if quick else 400, seed=seed))
-    floor = {
-        "state": cores * 1e3 / floors_ms["state_floor_ms"],
-        "pixels": cores * 1e3 / floors_ms["pixel_floor_ms"],
-    }
+    floor_config = BenchConfig(steps=100, seed=seed)
+
+    def floors() -> dict[str, float]:
+        ms = measure_floors(floor_config)
+        return {"state": cores * 1e3 / ms["state_floor_ms"],
+                "pixels": cores * 1e3 / ms["pixel_floor_ms"]}  # fmt: skip
+
     out: dict[str, Any] = {
         "cores": cores, "envs": envs, "n_steps": 128, "rollouts": rollouts,
-        "floor_ms_per_step_one_core": {k: round(v, 4) for k, v in floors_ms.items()},
-        "floor_steps_per_s_all_cores": {k: round(v, 1) for k, v in floor.items()},
         "frames": measure_frames(100 if quick else 400),
-        "runs": {}, "startup_s": {},
+        "runs": {}, "floor": {}, "vs_floor": {}, "startup_s": {},
     }  # fmt: skip
     variants: list[tuple[str, str]] = [(m, "oracle") for m in methods]
     if vqa is not None:  # learned answers: reference path for the state policy only
@@ -103,19 +105,22 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
                     )  # fmt: skip
                     name = method if answers == "oracle" else f"{method}-{answers}"
                     key = f"{name}/{obs}/{'reference' if vec == 'dummy' else 'batched'}"
+                    before = floors()[obs]
                     rate, startup = _rate(config, Path(tmp) / key.replace("/", "_"))
+                    floor = (before + floors()[obs]) / 2
                     out["runs"][key] = round(rate, 1)
+                    out["floor"][key] = round(floor, 1)
+                    out["vs_floor"][key] = round(rate / floor, 3)
                     out["startup_s"][key] = round(startup, 2)
-    out["vs_floor"] = {
-        key: round(rate / floor[key.split("/")[1]], 3) for key, rate in out["runs"].items()
-    }
+    # Ratios between configurations compare their rates relative to their own floors.
     speedup, vs_ppo = {}, {}
-    for key, rate in out["runs"].items():
+    relative = out["vs_floor"]
+    for key, rate in relative.items():
         name, obs, vec = key.split("/")
-        reference = out["runs"].get(f"{name}/{obs}/reference")
+        reference = relative.get(f"{name}/{obs}/reference")
         if vec == "batched" and reference:
             speedup[f"{name}/{obs}"] = round(rate / reference, 2)
-        ppo = out["runs"].get(f"ppo/{obs}/{vec}")
+        ppo = relative.get(f"ppo/{obs}/{vec}")
         if ppo and name != "ppo":
             vs_ppo[key] = round(rate / ppo, 3)
     out["batched_vs_reference"] = speedup

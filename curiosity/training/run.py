@@ -269,7 +269,8 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
         if remaining > 0:
             callbacks: list[Any] = [callback]
             if config.vec_env == "batched" and base_vec_env(parts.venv).pool.shares[1:]:
-                callbacks.append(CollectionThreads(collect=1, update=threads))
+                # first, so the curiosity updates at the rollout's end already get every thread
+                callbacks.insert(0, CollectionThreads(collect=1, update=threads))
             parts.model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
                               reset_num_timesteps=not resume)  # fmt: skip
         _save_checkpoint(parts, callback, run_dir)

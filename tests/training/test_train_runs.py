@@ -92,6 +92,25 @@ def test_resume_continues_the_same_curve(method: str, tmp_path: Path) -> None:
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
 
 
+@pytest.mark.parametrize(("method", "obs"), [("ane", "state"), ("icm", "pixels")])
+def test_batched_and_reference_vec_envs_train_the_same_run(method: str, obs: str,
+                                                            tmp_path: Path) -> None:  # fmt: skip
+    """The default batched env (one worker besides the trainer) and SB3's DummyVecEnv give the
+    same metrics and weights for the same seed."""
+    runs = {}
+    for vec, workers in (("dummy", None), ("batched", 1), ("batched", 0)):
+        run = tmp_path / f"{vec}{workers}"
+        config = TrainConfig(method=method, obs=obs, vec_env=vec, workers=workers, threads=1,
+                             **{**TINY, "max_episode_steps": 6})  # fmt: skip
+        train(config, run, progress=False)
+        runs[run] = (_rows(run), _params(run))
+    (rows, params), *others = runs.values()
+    assert float(rows[-1]["episodes"]) >= 10  # auto-resets happened
+    for other_rows, other_params in others:
+        assert other_rows == rows
+        assert all(torch.equal(params[k], other_params[k]) for k in params)
+
+
 def test_run_dir_is_never_overwritten_without_force(tmp_path: Path) -> None:
     run = tmp_path / "run"
     train(TrainConfig(method="ppo", obs="state", **TINY), run, progress=False)
