@@ -41,7 +41,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="MSAA samples of rendered frames (4, as the VQA datasets; 0 is ~3x "
                    "faster on a CPU renderer but gives other images)")
     p.add_argument("--max-episode-steps", type=positive_int, default=100)
-    p.add_argument("--steps", type=positive_int, default=100_000, help="environment steps")
+    p.add_argument("--steps", type=positive_int,
+                   help="environment steps (default 100000; with --resume: the run's own)")
     p.add_argument("--envs", type=positive_int, default=8, help="parallel envs (8)")
     p.add_argument("--vec-env", choices=("batched", "dummy", "subproc"), default="batched",
                    help="batched (default: all envs stepped together by one worker process per "
@@ -84,7 +85,7 @@ def config_from_args(args: argparse.Namespace) -> object:
         alpha=args.alpha, retire_rate=args.retire_rate, bonus=args.bonus,
         int_coef=args.int_coef, normalize_intrinsic=not args.no_int_norm,
         intrinsic_only=args.intrinsic_only, obs=args.obs, multisamples=args.multisamples,
-        max_episode_steps=args.max_episode_steps, steps=args.steps, envs=args.envs,
+        max_episode_steps=args.max_episode_steps, steps=args.steps or 100_000, envs=args.envs,
         vec_env=args.vec_env, workers=args.workers, seed=args.seed, n_steps=args.n_steps,
         n_epochs=args.n_epochs,
         batch_size=args.batch_size, learning_rate=args.lr, gae=args.gae, hidden=args.hidden,
@@ -98,7 +99,20 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.training.run import train
 
-    status = train(config_from_args(args), args.run_dir, resume=args.resume, force=args.force,
+    config = config_from_args(args)
+    if args.resume and args.steps is None:  # continue to the run's own length
+        from dataclasses import replace
+        from pathlib import Path
+
+        from curiosity.training import rundir
+
+        stored = Path(args.run_dir) / rundir.CONFIG
+        if stored.is_file():
+            try:
+                config = replace(config, steps=int(rundir.read_json(stored)["steps"]))
+            except (ValueError, KeyError, TypeError) as error:
+                raise ValueError(f"{stored} is not a readable run config: {error}") from None
+    status = train(config, args.run_dir, resume=args.resume, force=args.force,
                    progress=not args.no_progress)  # fmt: skip
     logging.getLogger("ane.train").info("run %s: %s at %d steps (%.0f s)", args.run_dir,
                                         status["state"], status["timesteps"], status["wall_s"])

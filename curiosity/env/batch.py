@@ -29,7 +29,7 @@ from curiosity.env import actions
 from curiosity.env.clevr_env import ClevrRobotEnv
 from curiosity.env.physics import NUM_OBJECTS
 from curiosity.env.render import SceneRenderer
-from curiosity.env.tasks import GoalTask, TaskBatch
+from curiosity.env.tasks import TaskBatch
 
 
 @dataclass
@@ -225,47 +225,24 @@ class WorldBatch:
 
     def get_state(self) -> list[dict[str, Any]]:
         """Per world, everything needed to continue exactly, as JSON-ready values."""
-        states = []
-        for k, env in enumerate(self.envs):
-            qpos, qvel = env.physics.get_state()
-            rng = env._np_random
-            task: dict[str, Any] = {}
-            if isinstance(env.task, GoalTask):
-                task = {"goal": env.task.description, "candidate": env.task.candidate}
-            states.append({
-                "qpos": qpos.tolist(), "qvel": qvel.tolist(),
-                "rng": None if rng is None else rng.bit_generator.state,
-                "elapsed": int(self.elapsed[k]), "return": float(self.returns[k]),
-                "task": task,
-            })  # fmt: skip
-        return states
+        return [{**env.state_dict(), "elapsed": int(self.elapsed[k]),
+                 "return": float(self.returns[k])} for k, env in enumerate(self.envs)]  # fmt: skip
 
     def set_state(self, states: list[dict[str, Any]]) -> None:
         """Restore :meth:`get_state`'s output (refills ``start_positions`` and ``obs``).
 
         Raises:
-            ValueError: If the number of worlds or a state's shape differs.
+            ValueError: If the number of worlds or a state does not fit.
         """
         if len(states) != self.n:
             raise ValueError(f"the saved state has {len(states)} worlds, this batch {self.n}")
         for k, (env, state) in enumerate(zip(self.envs, states)):
-            qpos = np.asarray(state["qpos"], np.float64)
-            qvel = np.asarray(state["qvel"], np.float64)
-            if qpos.shape != (env.physics.model.nq,) or qvel.shape != (env.physics.model.nv,):
-                raise ValueError(f"world {k}: the saved physics state has the wrong size")
-            env.physics.set_state(qpos, qvel)
-            if state["rng"] is not None:
-                rng = np.random.Generator(np.random.PCG64())
-                rng.bit_generator.state = state["rng"]
-                env._np_random = rng
-            task = state.get("task") or {}
-            if isinstance(env.task, GoalTask) and task.get("goal"):
-                if task.get("candidate") is None:
-                    env.task.set_goal(task["goal"])
-                else:
-                    env.task.set_candidate(int(task["candidate"]))
-            self.elapsed[k] = int(state["elapsed"])
-            self.returns[k] = float(state["return"])
+            try:
+                env.load_state_dict(state)
+                self.elapsed[k] = int(state["elapsed"])
+                self.returns[k] = float(state["return"])
+            except (KeyError, TypeError, ValueError) as error:
+                raise ValueError(f"world {k}: {error}") from None
         self._observe(np.arange(self.n), self.out.obs, self.out.start_positions,
                       self.out.start_frames)  # fmt: skip
 

@@ -14,7 +14,7 @@ from curiosity.env.physics import NUM_OBJECTS, ClevrPhysics
 from curiosity.env.placement import sample_positions, validate_positions
 from curiosity.env.render import RENDER_QUALITIES, SceneRenderer
 from curiosity.env.scene_xml import WALL_X, WALL_Y_FAR, WALL_Y_NEAR, SceneOptions
-from curiosity.env.tasks import Task, make_task
+from curiosity.env.tasks import GoalTask, Task, make_task
 from curiosity.lang.relations import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
 
 OBS_TYPES: tuple[str, ...] = ("pixels", "state")
@@ -251,6 +251,53 @@ class ClevrRobotEnv(gym.Env):
         if self.frame_in_info:
             info["frame"] = self.frame().copy()
         return info
+
+    # -- state ---------------------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue the episode exactly, as JSON-ready values (physics
+        state, random generator, the task's goal); the construction arguments are not in it."""
+        qpos, qvel = self.physics.get_state()
+        rng = self._np_random
+        task: dict[str, Any] = {}
+        if isinstance(self.task, GoalTask):
+            task = {"goal": self.task.description, "candidate": self.task.candidate}
+        return {
+            "qpos": qpos.tolist(), "qvel": qvel.tolist(),
+            "rng": None if rng is None else rng.bit_generator.state,
+            "rng_seed": getattr(self, "_np_random_seed", None),
+            "positions": self._positions.tolist(), "task": task,
+        }  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s output (into an env made with the same arguments).
+
+        Raises:
+            ValueError: If the state does not fit this env.
+        """
+        try:
+            qpos = np.asarray(state["qpos"], np.float64)
+            qvel = np.asarray(state["qvel"], np.float64)
+            positions = np.asarray(state["positions"], np.float64).reshape(NUM_OBJECTS, 3)
+            rng_state = state["rng"]
+            task = state.get("task") or {}
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f"not a saved ClevrRobot state: {error}") from None
+        if qpos.shape != (self.physics.model.nq,) or qvel.shape != (self.physics.model.nv,):
+            raise ValueError("the saved physics state does not fit this scene")
+        self.physics.set_state(qpos, qvel)
+        if rng_state is not None:
+            rng = np.random.Generator(np.random.PCG64())
+            rng.bit_generator.state = rng_state
+            self._np_random = rng
+            self._np_random_seed = state.get("rng_seed")
+        if isinstance(self.task, GoalTask) and task.get("goal"):
+            if task.get("candidate") is None:
+                self.task.set_goal(task["goal"])
+            else:
+                self.task.set_candidate(int(task["candidate"]))
+        self._positions = positions
+        self._frame = None
 
     # -- pickling ------------------------------------------------------------------------------
 

@@ -16,6 +16,7 @@ do both at 2x. Workers ignore SIGINT, so the parent can still save a checkpoint 
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import signal
@@ -72,6 +73,7 @@ class WorldPool:
         self.action_space = probe.action_space
         resolution = probe.resolution if frames else None
         self._workers: list[tuple[Any, Any]] = []
+        self._owed: list[int] = []  # replies each worker still has to send
         ctx = mp.get_context("spawn")
         made: list[tuple[NDArray[Any], Any]] = []
 
@@ -109,7 +111,7 @@ class WorldPool:
             )
             # The workers' "built" replies are read by the first command, so their start-up
             # (imports, models) overlaps with whatever this process does meanwhile.
-            self._starting = bool(self._workers)
+            self._owed = [1] * len(self._workers)
         except BaseException:
             self.close()
             raise
@@ -152,12 +154,16 @@ class WorldPool:
         if batch is not None:
             batch.close()
             self._batch = None
-        for conn, process in getattr(self, "_workers", []):
+        for i, (conn, process) in enumerate(getattr(self, "_workers", [])):
             try:
-                if getattr(self, "_starting", False):
-                    conn.recv()
+                # Replies still owed (the "built" message, or a command interrupted by Ctrl-C)
+                # come first; then the worker is told to close.
+                for _ in range(self._owed[i]):
+                    if conn.poll(10):
+                        conn.recv()
                 conn.send(("close", None))
-                conn.recv()
+                if conn.poll(10):
+                    conn.recv()
             except (OSError, EOFError):
                 pass
             conn.close()
@@ -170,11 +176,11 @@ class WorldPool:
         """Run ``command`` on every share at once: the workers' first, then this process's."""
         if self._batch is None:
             raise WorkerError("the world pool is closed")
-        if self._starting:
-            self._starting = False
+        if any(self._owed):
             self._gather()  # every worker built its worlds
         for i, (conn, _) in enumerate(self._workers, start=1):
             conn.send((command, None if args is None else args[i]))
+            self._owed[i - 1] += 1
         try:
             local = _COMMANDS[command](self._batch, None if args is None else args[0])
         finally:
@@ -183,9 +189,10 @@ class WorldPool:
 
     def _gather(self) -> list[Any]:
         replies, errors = [], []
-        for conn, process in self._workers:
+        for i, (conn, process) in enumerate(self._workers):
             try:
                 status, value = conn.recv()
+                self._owed[i] -= 1
             except (EOFError, OSError):
                 process.join(timeout=1)
                 raise WorkerError(
@@ -237,9 +244,14 @@ def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start:
             break
         if command == "close":
             batch.close()
-            conn.send(("ok", None))
+            with contextlib.suppress(OSError):  # the parent may not wait for the reply
+                conn.send(("ok", None))
             break
         try:
-            conn.send(("ok", _COMMANDS[command](batch, arg)))
+            reply = ("ok", _COMMANDS[command](batch, arg))
         except Exception as error:  # noqa: BLE001 - reported to the parent as one line
-            conn.send(("error", f"{type(error).__name__}: {error}"))
+            reply = ("error", f"{type(error).__name__}: {error}")
+        try:
+            conn.send(reply)
+        except OSError:  # the parent is gone
+            break

@@ -10,10 +10,10 @@ the Ask & Explore methods, then ``VecZeroReward`` in pure-exploration mode; SB3 
 
 from __future__ import annotations
 
-import pickle
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.wrappers import OrderEnforcing, TimeLimit
 import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
@@ -22,15 +22,44 @@ from curiosity.training.config import TrainConfig
 
 
 class Snapshot(gym.Wrapper):
-    """Outermost per-env wrapper that can pickle and restore everything inside it."""
+    """Outermost per-env wrapper of the reference paths that can save and restore everything
+    inside it (``Monitor(TimeLimit(OrderEnforcing(ClevrRobotEnv)))``) as JSON-ready values."""
 
-    def snapshot(self) -> bytes:
-        """The wrapped env (with its wrappers' state) as bytes."""
-        return pickle.dumps(self.env)
+    def _layers(self) -> dict[str, Any]:
+        layers: dict[str, Any] = {}
+        env: Any = self.env
+        while isinstance(env, gym.Wrapper):
+            for name, kind in (("monitor", Monitor), ("limit", TimeLimit), ("order", OrderEnforcing)):
+                if isinstance(env, kind):
+                    layers[name] = env
+            env = env.env
+        return layers
 
-    def restore(self, blob: bytes) -> None:
-        """Replace the wrapped env by a snapshot."""
-        self.env = pickle.loads(blob)
+    def snapshot(self) -> dict[str, Any]:
+        """The state of the env and of its wrappers."""
+        layers = self._layers()
+        monitor, limit, order = layers["monitor"], layers["limit"], layers.get("order")
+        return {
+            "env": self.unwrapped.state_dict(),  # type: ignore[attr-defined]
+            "elapsed": limit._elapsed_steps,
+            "has_reset": None if order is None else bool(order._has_reset),
+            "monitor": {key: getattr(monitor, key) for key in MONITOR_STATE},
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`snapshot`."""
+        layers = self._layers()
+        self.unwrapped.load_state_dict(state["env"])  # type: ignore[attr-defined]
+        layers["limit"]._elapsed_steps = state["elapsed"]
+        if layers.get("order") is not None and state["has_reset"] is not None:
+            layers["order"]._has_reset = bool(state["has_reset"])
+        for key in MONITOR_STATE:
+            setattr(layers["monitor"], key, state["monitor"][key])
+
+
+MONITOR_STATE = ("rewards", "needs_reset", "t_start", "episode_returns", "episode_lengths",
+                 "episode_times", "total_steps")  # fmt: skip
+"""The attributes of SB3's ``Monitor`` that a resumed run continues from."""
 
 
 class VecZeroReward(VecEnvWrapper):
@@ -100,8 +129,8 @@ def base_vec_env(venv: VecEnv) -> VecEnv:
 
 
 def snapshot_envs(venv: VecEnv) -> dict[str, Any]:
-    """State of every env: JSON-ready for the batched vec env; for the reference paths pickled
-    envs plus the reset infos the wrappers read."""
+    """State of every env (values for :func:`curiosity.io.tree.save_tree`: no pickles); for the
+    reference paths also the reset infos the wrappers read."""
     from curiosity.training.vec_env import ClevrVecEnv
 
     base = base_vec_env(venv)

@@ -25,9 +25,8 @@ def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
     Raises:
         FileNotFoundError: Not a run directory or no saved policy.
     """
-    from stable_baselines3 import PPO
-
     from curiosity.training.envs import make_vec_env
+    from curiosity.training.run import build_model, load_weights
 
     run_dir = Path(run_dir)
     config = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
@@ -35,9 +34,17 @@ def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
     if not policy_path.is_file():
         raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
     seed = config.seed + 10_000 if seed is None else seed
-    venv = make_vec_env(TrainConfig.from_dict({**config.__dict__, "envs": 1,
-                                               "vec_env": "dummy"}), seed=seed)  # fmt: skip
-    model = PPO.load(policy_path, device="cpu")
+    eval_config = TrainConfig.from_dict({**config.__dict__, "envs": 1, "vec_env": "dummy",
+                                         "workers": None}).resolved()  # fmt: skip
+    venv = make_vec_env(eval_config, seed=seed)
+    # The policy is rebuilt from config.json and only its weights are read from policy.zip:
+    # nothing in the file is unpickled, so a run directory from elsewhere cannot run code.
+    try:
+        model = build_model(eval_config, venv, "cpu")
+        load_weights(model, policy_path)
+    except BaseException:
+        venv.close()
+        raise
     returns, lengths, successes = [], [], []
     obs = venv.reset()
     ep_return, ep_length = 0.0, 0

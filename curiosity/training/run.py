@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import os
-import pickle
 import random
 import shutil
 import time
@@ -45,11 +44,47 @@ def resolve_device(name: str) -> str:
     raise ValueError(f"unknown device {name!r}; expected cpu, cuda, cuda:N or auto")
 
 
+def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
+    """The run's PPO (policy, optimiser, schedules) from its config, on ``venv``."""
+    from stable_baselines3 import PPO
+
+    return PPO(
+        "CnnPolicy" if config.obs == "pixels" else "MlpPolicy", venv,
+        n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
+        learning_rate=config.learning_rate, gamma=config.gamma,
+        gae_lambda=config.gae_lambda, clip_range=config.clip_range,
+        ent_coef=config.ent_coef, vf_coef=config.vf_coef,
+        max_grad_norm=config.max_grad_norm,
+        policy_kwargs={"net_arch": {"pi": [config.hidden], "vf": [config.hidden]},
+                       "optimizer_kwargs": {"fused": True}},  # fused Adam: much faster on CPU
+        seed=config.seed, device=device, verbose=0,
+    )  # fmt: skip
+
+
+def load_weights(model: Any, path: Path) -> None:
+    """Load a ``policy.zip``'s policy and optimiser weights into ``model`` without unpickling
+    anything (SB3's ``set_parameters`` reads only its tensors, with ``weights_only=True``).
+
+    Raises:
+        FileNotFoundError: No such file.
+        ValueError: The file is not a policy of this run's shape.
+    """
+    if not path.is_file():
+        raise FileNotFoundError(f"no saved policy at {path}")
+    try:
+        model.set_parameters(str(path), exact_match=True, device=model.device)
+    except (RuntimeError, ValueError, KeyError, OSError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ValueError(f"{path} is not a policy of this run's configuration: {first}") from None
+    except Exception as error:  # noqa: BLE001 - e.g. a zip error or a refused unpickle
+        raise ValueError(f"{path} cannot be read as a policy: {type(error).__name__}: "
+                         f"{error}") from None  # fmt: skip
+
+
 class _Parts:
     """What a run is made of (built fresh, then possibly restored from a checkpoint)."""
 
     def __init__(self, config: TrainConfig, run_dir: Path) -> None:
-        from stable_baselines3 import PPO
         from stable_baselines3.common.logger import configure
 
         from curiosity.lang.answerer import GroundTruthAnswerer
@@ -90,17 +125,7 @@ class _Parts:
         if config.intrinsic_only:
             venv = VecZeroReward(venv)
         self.venv = venv
-        self.model = PPO(
-            "CnnPolicy" if config.obs == "pixels" else "MlpPolicy", venv,
-            n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
-            learning_rate=config.learning_rate, gamma=config.gamma,
-            gae_lambda=config.gae_lambda, clip_range=config.clip_range,
-            ent_coef=config.ent_coef, vf_coef=config.vf_coef,
-            max_grad_norm=config.max_grad_norm,
-            policy_kwargs={"net_arch": {"pi": [config.hidden], "vf": [config.hidden]},
-                           "optimizer_kwargs": {"fused": True}},  # fused Adam: much faster on CPU
-            seed=config.seed, device=self.device, verbose=0,
-        )  # fmt: skip
+        self.model = build_model(config, venv, self.device)
         self.model.set_logger(configure(str(run_dir / "tb"), ["tensorboard"]))
         self.module = _curiosity_module(config, self.model)
         if self.module is not None:
@@ -125,30 +150,42 @@ def _curiosity_module(config: TrainConfig, model: Any) -> Any:
     return None
 
 
+STATE = "state"
+"""Stem of the checkpoint's state files: ``state.json`` (written last: it marks a complete
+checkpoint) and ``state.npz``; no pickles (see :mod:`curiosity.io.tree`)."""
+
+
 def _save_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
-    """Everything needed to continue exactly, written to ``checkpoint/`` atomically."""
+    """Everything needed to continue exactly, written to ``checkpoint/`` atomically: the
+    policy's weights (``policy.zip``) and the rest as JSON and arrays."""
+    from curiosity.io.tree import save_tree
     from curiosity.training.envs import snapshot_envs
 
     tmp = run_dir / f".{rundir.CHECKPOINT}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
-    parts.model.save(tmp / "policy.zip")
-    flip_state = {"before": parts.flip_env._before} if parts.flip_env is not None else None
+    model = parts.model
+    model.save(tmp / "policy.zip")
     state = {
-        "timesteps": parts.model.num_timesteps,
+        "format": CHECKPOINT_FORMAT,
+        "timesteps": model.num_timesteps,
+        "ppo": {"n_updates": model._n_updates, "last_obs": model._last_obs,
+                "last_episode_starts": model._last_episode_starts,
+                "progress_remaining": model._current_progress_remaining,
+                "episode_num": model._episode_num,
+                "ep_info_buffer": [dict(e) for e in model.ep_info_buffer or []],
+                "ep_success_buffer": [bool(e) for e in model.ep_success_buffer or []]},
         "callback": callback.state_dict(),
         "module": None if parts.module is None else parts.module.state_dict(),
         "module_extra": None if parts.module is None else parts.module.extra_state(),
         "normalizer": None if parts.normalizer is None else parts.normalizer.state_dict(),
         "schedule": None if parts.schedule is None else parts.schedule.state_dict(),
-        "flip_env": flip_state,
+        "flip_env": None if parts.flip_env is None else {"before": parts.flip_env._before},
         "envs": snapshot_envs(parts.venv),
         "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
                 "python": random.getstate()},
     }  # fmt: skip
-    with (tmp / "state.pkl").open("wb") as f:
-        pickle.dump(state, f)
-    (tmp / "state.pt").touch()  # marks a complete checkpoint
+    save_tree(tmp / STATE, state)
     final = run_dir / rundir.CHECKPOINT
     old = run_dir / f".{rundir.CHECKPOINT}.old"
     shutil.rmtree(old, ignore_errors=True)
@@ -158,19 +195,37 @@ def _save_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def _restore_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
-    from stable_baselines3 import PPO
+CHECKPOINT_FORMAT = 2
+"""Version of the checkpoint's layout (1: the pickled ``state.pkl`` of earlier versions)."""
 
+
+def _restore_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
+    from collections import deque
+
+    from curiosity.io.tree import TreeError, load_tree
     from curiosity.rewards.questions import QuestionSchedule
     from curiosity.training.envs import restore_envs
 
     folder = run_dir / rundir.CHECKPOINT
-    with (folder / "state.pkl").open("rb") as f:
-        state = pickle.load(f)  # our own file, written by _save_checkpoint
-    logger = parts.model.logger
-    parts.model = PPO.load(folder / "policy.zip", env=parts.venv, device=parts.device,
-                           force_reset=False)  # keep the saved last observation: no reset
-    parts.model.set_logger(logger)
+    try:
+        state = load_tree(folder / STATE)
+    except TreeError as error:
+        raise ValueError(f"the checkpoint of {run_dir} cannot be read: {error}") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"the checkpoint of {run_dir} has another format than this version's "
+                         f"({CHECKPOINT_FORMAT}); start a new run")  # fmt: skip
+    model = parts.model
+    load_weights(model, folder / "policy.zip")
+    ppo = state["ppo"]
+    model.num_timesteps = int(state["timesteps"])
+    model._n_updates = int(ppo["n_updates"])
+    model._last_obs = ppo["last_obs"]  # keep the saved last observation: no reset
+    model._last_episode_starts = ppo["last_episode_starts"]
+    model._current_progress_remaining = float(ppo["progress_remaining"])
+    model._episode_num = int(ppo["episode_num"])
+    window = model._stats_window_size
+    model.ep_info_buffer = deque(ppo["ep_info_buffer"], maxlen=window)
+    model.ep_success_buffer = deque(ppo["ep_success_buffer"], maxlen=window)
     restore_envs(parts.venv, state["envs"])
     if parts.module is not None:
         parts.module.load_state_dict(state["module"])
@@ -182,9 +237,10 @@ def _restore_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
         parts.flip_env.schedule = parts.schedule
         parts.flip_env._before = state["flip_env"]["before"]
     callback.load_state_dict(state["callback"])
-    torch.set_rng_state(state["rng"]["torch"])
-    np.random.set_state(state["rng"]["numpy"])
-    random.setstate(state["rng"]["python"])
+    rng = state["rng"]
+    torch.set_rng_state(rng["torch"])
+    np.random.set_state(rng["numpy"])
+    random.setstate(rng["python"])
 
 
 def _save_outputs(parts: _Parts, run_dir: Path) -> None:
@@ -258,9 +314,13 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
     callback.metrics = rundir.MetricsWriter(run_dir / rundir.METRICS,
                                             truncate_after=start_steps if resume else None)
 
+    saved = [callback.rollouts if resume else None]  # the rollout of the last checkpoint
+
     def checkpoint() -> None:
-        if callback.rollouts and callback.rollouts % config.checkpoint_every == 0:
+        # Also before the first rollout, so a run stopped at any time (Ctrl-C) can resume.
+        if callback.rollouts % config.checkpoint_every == 0 and callback.rollouts != saved[0]:
             _save_checkpoint(parts, callback, run_dir)
+            saved[0] = callback.rollouts
 
     callback.on_checkpoint = checkpoint
     status: dict[str, Any] = {"state": "running"}

@@ -30,7 +30,13 @@ def prepare(run_dir: Path, *, resume: bool, force: bool) -> None:
     if resume:
         if not (run_dir / CONFIG).is_file():
             raise FileNotFoundError(f"{run_dir} is not a run directory (no {CONFIG}); cannot resume")
-        if not (run_dir / CHECKPOINT / "state.pt").is_file():
+        checkpoint = run_dir / CHECKPOINT
+        if (checkpoint / "state.pkl").is_file() and not (checkpoint / "state.json").is_file():
+            raise ValueError(
+                f"{run_dir} was written by an older version (a pickled checkpoint, which is not "
+                "loaded because unpickling a file can run code); start a new run"
+            )
+        if not (checkpoint / "state.json").is_file():
             raise FileNotFoundError(f"{run_dir} has no checkpoint yet; cannot resume")
         return
     if run_dir.exists() and any(run_dir.iterdir()):

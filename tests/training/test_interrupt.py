@@ -1,0 +1,59 @@
+"""Stopping and continuing runs from the command line: Ctrl-C before the first periodic
+checkpoint still resumes, and --resume keeps the run's own length."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.training.test_train_runs import _ane
+
+ARGS = ["--method", "ane", "--obs", "state", "--envs", "2", "--n-steps", "16", "--no-progress"]
+
+
+def test_resume_without_steps_keeps_the_runs_length(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    assert _ane("train", *ARGS, "--steps", "64", "--run-dir", str(run)).returncode == 0
+    again = _ane("train", "--resume", "--run-dir", str(run))
+    assert again.returncode == 0, again.stderr
+    assert json.loads((run / "status.json").read_text())["timesteps"] == 64
+    longer = _ane("train", "--resume", "--steps", "96", "--run-dir", str(run))
+    assert longer.returncode == 0, longer.stderr
+    assert json.loads((run / "status.json").read_text())["timesteps"] == 96
+
+
+@pytest.mark.slow
+def test_ctrl_c_before_the_first_periodic_checkpoint_resumes(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "curiosity.cli", "train", *ARGS, "--steps", "2048",
+         "--checkpoint-every", "1000", "--run-dir", str(run)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # wait for two rollouts of metrics
+            metrics = run / "metrics.csv"
+            if metrics.is_file() and len(metrics.read_text().splitlines()) >= 3:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("the run wrote no metrics in 120 s")
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode != 0 and "Traceback" not in stderr
+    status = json.loads((run / "status.json").read_text())
+    assert status["state"] == "interrupted"
+    resumed = _ane("train", "--resume", "--run-dir", str(run))
+    assert resumed.returncode == 0, resumed.stderr
+    assert json.loads((run / "status.json").read_text())["state"] == "finished"
+    assert json.loads((run / "status.json").read_text())["timesteps"] == 2048
