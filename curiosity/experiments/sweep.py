@@ -226,7 +226,7 @@ def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
             f"steps {stored_steps} -> {config['steps']}")  # fmt: skip
         raise ConfigMismatch(f"{run_dir} was trained with another configuration ({what}); use "
                              "another --out or remove that run directory")  # fmt: skip
-    has_checkpoint = (run_dir / rundir.CHECKPOINT / "state.pt").is_file()
+    has_checkpoint = (run_dir / rundir.CHECKPOINT / rundir.CHECKPOINT_MARKER).is_file()
     metrics_ok = _metrics_ok(run_dir / rundir.METRICS)
     try:
         status = rundir.read_json(run_dir / rundir.STATUS)

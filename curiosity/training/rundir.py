@@ -18,6 +18,8 @@ METRICS = "metrics.csv"
 STATUS = "status.json"
 POLICY = "policy.zip"
 CHECKPOINT = "checkpoint"
+CHECKPOINT_MARKER = "state.json"
+"""The file of ``checkpoint/`` written last: its presence marks a complete checkpoint."""
 
 
 def prepare(run_dir: Path, *, resume: bool, force: bool) -> None:
@@ -31,12 +33,12 @@ def prepare(run_dir: Path, *, resume: bool, force: bool) -> None:
         if not (run_dir / CONFIG).is_file():
             raise FileNotFoundError(f"{run_dir} is not a run directory (no {CONFIG}); cannot resume")
         checkpoint = run_dir / CHECKPOINT
-        if (checkpoint / "state.pkl").is_file() and not (checkpoint / "state.json").is_file():
+        if (checkpoint / "state.pkl").is_file() and not (checkpoint / CHECKPOINT_MARKER).is_file():
             raise ValueError(
                 f"{run_dir} was written by an older version (a pickled checkpoint, which is not "
                 "loaded because unpickling a file can run code); start a new run"
             )
-        if not (checkpoint / "state.json").is_file():
+        if not (checkpoint / CHECKPOINT_MARKER).is_file():
             raise FileNotFoundError(f"{run_dir} has no checkpoint yet; cannot resume")
         return
     if run_dir.exists() and any(run_dir.iterdir()):
