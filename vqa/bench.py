@@ -50,10 +50,11 @@ def _median_ms(fn: Any, repeats: int) -> float:
 
 
 def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "float32",
-            batches: tuple[int, ...] = (1, 8), seed: int = 0,
-            executor: str = "model") -> dict[str, Any]:
+            batches: tuple[int, ...] = (1, 8), seed: int = 0, executor: str = "model",
+            checkpoint: str | None = None) -> dict[str, Any]:  # fmt: skip
     """Milliseconds per call and per frame of ``answer`` for n = 1..8 questions (one thread);
-    ``executor="positions"`` times :class:`~vqa.answerer.PositionAnswerer` instead."""
+    ``executor="positions"`` times :class:`~vqa.answerer.PositionAnswerer` instead; with a
+    ``checkpoint`` its trained model is timed instead of a fresh ``model_kwargs`` one."""
     import numpy as np
     import torch
 
@@ -67,8 +68,12 @@ def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "f
     torch.set_num_threads(1)
     try:
         torch.manual_seed(seed)
-        vocab = language_vocabulary()
-        answerer: Any = VQAAnswerer(CnnLstm(len(vocab), **model_kwargs).eval(), vocab, dtype=dtype)
+        answerer: Any
+        if checkpoint is not None:
+            answerer = VQAAnswerer.from_checkpoint(checkpoint, dtype=dtype)
+        else:
+            vocab = language_vocabulary()
+            answerer = VQAAnswerer(CnnLstm(len(vocab), **model_kwargs).eval(), vocab, dtype=dtype)
         if executor == "positions":
             answerer = PositionAnswerer(answerer)
         questions = enumerate_questions("one_hop")[:8]
@@ -128,7 +133,8 @@ def training_throughput(model_kwargs: dict[str, Any], *, steps: int = 8, amp: st
             "frames_per_s": round(64 / seconds, 1)}  # fmt: skip
 
 
-def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[str, Any]:
+def run(quick: bool = False, frames: int | None = None, seed: int = 0,
+        vqa: str | None = None) -> dict[str, Any]:  # fmt: skip
     """Latency of every architecture (fp32 and bf16) and training throughput of the default
     and the two recipes.
 
@@ -136,6 +142,11 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[s
         quick: Fewer repeats and steps (rougher figures).
         frames: Unused (the suite makes its own inputs).
         seed: Seed of weights and inputs.
+        vqa: A checkpoint (``best.pt`` or its run folder) whose trained model is timed too,
+            with the network's answers and, if it has a position head, the executor's.
+
+    Raises:
+        CheckpointError: ``vqa`` is not a readable checkpoint (before anything is timed).
     """
     import torch
 
@@ -145,8 +156,19 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[s
     jobs = [(f"{name} {dtype}", kwargs, dtype, "model") for name, kwargs in ARCHITECTURES.items()
             for dtype in ("float32", "bfloat16")]  # fmt: skip
     jobs.append(("positions recipe, executor float32", POSITIONS, "float32", "positions"))
+    checkpoints: dict[str, str | None] = {}
+    if vqa is not None:
+        from vqa.checkpoint import load_checkpoint
+
+        data = load_checkpoint(vqa)  # a bad path fails here, in one line
+        jobs.append((f"checkpoint {vqa} float32", {}, "float32", "model"))
+        checkpoints[jobs[-1][0]] = vqa
+        if data["model_kwargs"].get("position_outputs"):
+            jobs.append((f"checkpoint {vqa}, executor float32", {}, "float32", "positions"))
+            checkpoints[jobs[-1][0]] = vqa
     for key, kwargs, dtype, executor in jobs:
-        figures = latency(kwargs, repeats=repeats, dtype=dtype, seed=seed, executor=executor)
+        figures = latency(kwargs, repeats=repeats, dtype=dtype, seed=seed, executor=executor,
+                          checkpoint=checkpoints.get(key))  # fmt: skip
         figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
         figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
         out["latency_1_thread"][key] = figures
@@ -154,7 +176,13 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0) -> dict[s
     for amp in ("none", "bf16"):
         for name, kwargs in (("default", {}), ("keypoints recipe", KEYPOINTS),
                              ("positions recipe", POSITIONS)):
-            out["training"][f"{name} amp={amp}"] = training_throughput(
-                kwargs, steps=2 if quick else 8, amp=amp, seed=seed)
+            try:
+                figures = training_throughput(kwargs, steps=2 if quick else 8, amp=amp,
+                                              seed=seed)  # fmt: skip
+            except RuntimeError as error:  # e.g. oneDNN's bf16 LSTM on a CPU without bf16
+                if amp == "none":
+                    raise
+                figures = {"unsupported": str(error).splitlines()[0][:200]}
+            out["training"][f"{name} amp={amp}"] = figures
     out["training"]["threads"] = torch.get_num_threads()
     return out

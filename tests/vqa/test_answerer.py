@@ -192,3 +192,18 @@ def test_frame_cache_same_answers_each_frame_encoded_once(run_dir: Path, scenes:
     assert seen == [2, 1, 1, 1]
     with pytest.raises(ValueError, match="frame_cache"):
         VQAAnswerer.from_checkpoint(run_dir, frame_cache=-1)
+
+
+def test_bench_times_a_given_checkpoint(run_dir: Path) -> None:
+    """``ane bench --suite vqa --vqa CKPT`` times the trained model (it used to fail)."""
+    import subprocess
+    import sys
+
+    from vqa.bench import latency
+
+    figures = latency({}, repeats=3, batches=(1,), checkpoint=str(run_dir))
+    assert figures["B1_n8_ms"] > 0
+    bad = subprocess.run([sys.executable, "-m", "curiosity.cli", "bench", "--suite", "vqa",
+                          "--vqa", str(run_dir / "missing.pt"), "--quick"],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and "checkpoint" in bad.stderr

@@ -210,3 +210,14 @@ def test_a_file_in_the_way_of_the_output_directory_is_a_clear_error(tmp_path: Pa
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "a file is in the way" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("frames", [1, 3, 10])
+def test_tiny_datasets_with_more_workers_than_work(frames: int, tmp_path: Path) -> None:
+    """A worker whose share is empty writes an empty part; the file equals the one-worker one."""
+    config = GenerateConfig(**{**TINY.__dict__, "frames": frames})
+    generate(config, tmp_path / "one.h5", workers=1, show_progress=False)
+    generate(config, tmp_path / "two.h5", workers=2, show_progress=False)
+    assert_same_contents(tmp_path / "one.h5", tmp_path / "two.h5")
+    with h5py.File(tmp_path / "two.h5") as f:
+        assert f["images"].shape[0] == frames

@@ -200,8 +200,9 @@ def create_layout(f: Any, frames: int, rows: int, resolution: int, token_length:
 def create_frame_arrays(f: Any, frames: int, resolution: int, level: int) -> None:
     """The per-frame arrays, at full size."""
     r = resolution
-    f.create_dataset("images", (frames, r, r, 3), np.uint8, chunks=(1, r, r, 3),
-                     compression="gzip", compression_opts=level)  # fmt: skip
+    # A part with no frames (a worker's empty share of a tiny dataset) has nothing to chunk.
+    compressed = {"chunks": (1, r, r, 3), "compression": "gzip", "compression_opts": level}
+    f.create_dataset("images", (frames, r, r, 3), np.uint8, **(compressed if frames else {}))
     f.create_dataset("positions", (frames, 5, 3), np.float32)
     f.create_dataset("episode", (frames,), np.int32)
     f.create_dataset("step", (frames,), np.int32)
@@ -224,11 +225,10 @@ def create_tables(f: Any, rows: int, token_length: int) -> None:
     q.create_dataset("heldout", (0,), np.bool_, **grow)
     f.create_dataset("programs", (0,), h5py.string_dtype(), maxshape=(None,), chunks=(1024,))
     qa = f.create_group("qa")
-    chunk = (max(1, min(rows, 65536)),)
+    packed = {"chunks": (min(rows, 65536),), "compression": "gzip", "compression_opts": 4}
     for name, dtype in (("frame", np.int32), ("question", np.int32), ("answer", np.uint8),
                         ("answer_next", np.int8)):  # fmt: skip
-        qa.create_dataset(name, (rows,), dtype, chunks=chunk, compression="gzip",
-                          compression_opts=4)  # fmt: skip
+        qa.create_dataset(name, (rows,), dtype, **(packed if rows else {}))
 
 
 def _append(dataset: Any, values: Any) -> None:
