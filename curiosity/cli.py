@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from importlib.metadata import entry_points
 
 from curiosity.errors import CommandError
+from curiosity.io.lock import LockedError
 
 BUILTIN_COMMANDS: dict[str, str] = {
     "answer": "curiosity.commands.answer",
@@ -79,7 +80,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ane {args.command}: interrupted", file=sys.stderr)
         return 130
-    except (CommandError, ValueError, FileNotFoundError, PermissionError, OSError) as error:
+    except (CommandError, ValueError, FileNotFoundError, PermissionError, OSError,
+            LockedError) as error:
         if args.debug:
             raise
         print(f"ane {args.command}: error: {_one_line(error)}", file=sys.stderr)

@@ -89,6 +89,9 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     except (pickle.UnpicklingError, zipfile.BadZipFile, RuntimeError, EOFError, OSError,
             ValueError, TypeError, AttributeError) as error:
         reason = " ".join(str(error).split())[:200]
+        if "weights_only" in str(error) or "Weights only" in str(error):
+            reason = ("it holds objects other than tensors and plain values, which are not "
+                      "loaded because loading them could run code")  # fmt: skip
         raise CheckpointError(f"{path} is not a readable VQA checkpoint ({reason})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CheckpointError(f"{path} is not an Ask & Explore VQA checkpoint (no format={FORMAT!r})")

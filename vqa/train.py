@@ -336,7 +336,21 @@ def train(config: TrainConfig, *, resume: bool = False, force: bool = False,
     from curiosity.provenance import provenance
 
     out = Path(config.out)
+    created = not out.exists()
     _prepare_run_dir(out, resume, force)
+    try:
+        return _train(config, out, resume, show_progress, on_eval)
+    except BaseException:
+        # A run that failed before its first checkpoint leaves no folder it created behind.
+        if created and not any((out / name).exists() for name in ("last.pt", "best.pt")):
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
+           on_eval: Callable[[dict[str, Any]], None] | None) -> dict[str, Any]:  # fmt: skip
+    from curiosity.provenance import provenance
+
     device = torch.device(config.device)
     torch.set_num_threads(config.threads or os.cpu_count() or 1)
     stored = load_checkpoint(out / "last.pt") if resume else None

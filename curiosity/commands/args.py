@@ -14,3 +14,29 @@ def positive_int(text: str) -> int:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
     return value
+
+
+def positive_float(text: str) -> float:
+    """A strictly positive number, or an argparse error naming the value as given."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def check_device(name: str | None) -> None:
+    """Refuse a CUDA device where none is visible, in one line (before any work).
+
+    Raises:
+        CommandError: ``cuda`` or ``cuda:N`` without a usable GPU.
+    """
+    if name is not None and name.startswith("cuda"):
+        import torch
+
+        from curiosity.errors import CommandError
+
+        if not torch.cuda.is_available():
+            raise CommandError(f"--device {name}: no CUDA GPU is visible here; use --device cpu")

@@ -59,20 +59,38 @@ def _gl_help(error: BaseException) -> str:
 
 
 def load_triton_first() -> None:
-    """Import ``triton`` (when installed) before the first GL context.
+    """Make sure ``triton`` is never loaded after a GL context: import it now if it can still go
+    first, else keep it out of the process.
 
     Mesa's software renderer (llvmpipe, behind EGL on a CPU-only machine) and ``triton``
     (imported by torch the first time an optimiser is created) each carry their own LLVM; when
-    triton is loaded second, the process crashes with a segmentation fault. Loading triton first
-    is safe in both orders of use, so it is done here, once, before any context exists.
+    triton is loaded second, the process crashes with a segmentation fault. So before this
+    package's first GL context, triton (when installed) is imported; and when the process
+    already holds Mesa's LLVM (a GL context made elsewhere first, e.g. the user's own
+    ``mujoco.Renderer``), triton is blocked instead: torch then runs without it, as it does on
+    any machine where triton is not installed (this project never compiles kernels).
     """
     import importlib.util
 
-    if "triton" not in sys.modules and importlib.util.find_spec("triton") is not None:
+    if "triton" in sys.modules:
+        return
+    if _mesa_llvm_loaded():
+        sys.modules["triton"] = None  # type: ignore[assignment]  # import triton -> ImportError
+        return
+    if importlib.util.find_spec("triton") is not None:
         try:
             import triton  # noqa: F401
         except Exception:  # noqa: BLE001 - a broken triton is torch's problem, not ours
             pass
+
+
+def _mesa_llvm_loaded() -> bool:
+    """Whether Mesa's LLVM (llvmpipe) is already mapped into this process."""
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as maps:
+            return any("libLLVM" in line or "libgallium" in line for line in maps)
+    except OSError:
+        return False
 
 
 class SceneRenderer:

@@ -389,6 +389,8 @@ def read_manifest(out: Path) -> dict[str, Any]:
         CommandError: Not a sweep directory, or its manifest is corrupt.
     """
     path = out / MANIFEST
+    if out.exists() and not out.is_dir():
+        raise CommandError(f"{out} is a file, not a sweep directory (give the --out of ane sweep)")
     if not out.is_dir():
         raise CommandError(f"{out} does not exist")
     try:

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+from curiosity.io.lock import LockedError, exclusive
+
+__all__ = ["LockedError", "atomic_output", "make_parent"]
 
 
 @contextlib.contextmanager
@@ -14,7 +19,9 @@ def atomic_output(path: str | os.PathLike[str], *, overwrite: bool = True) -> It
     """Yield a temporary path next to ``path``; rename it into place only on success.
 
     The temporary file is named ``.<name>.partial-XXXX`` in the same directory, so the rename is
-    atomic and a crash leaves only an obviously partial file, removed on error.
+    atomic and a crash leaves only an obviously partial file, removed on error (or, after a
+    kill -9, by the next write of the same output). While the block runs, ``.<name>.lock``
+    holds an exclusive lock: a second process writing the same output is refused at once.
 
     Args:
         path: The final destination.
@@ -23,24 +30,34 @@ def atomic_output(path: str | os.PathLike[str], *, overwrite: bool = True) -> It
     Raises:
         FileExistsError: ``path`` exists and ``overwrite`` is False.
         FileNotFoundError: The parent directory does not exist.
+        IsADirectoryError: ``path`` is a directory.
+        LockedError: Another process is writing ``path``.
     """
     final = Path(path)
-    if not overwrite and final.exists():
-        raise FileExistsError(f"{final} already exists (pass --overwrite to replace it)")
+    if final.is_dir():
+        raise IsADirectoryError(f"{final} is a directory; name a file to write")
     parent = final.parent if str(final.parent) else Path(".")
     if not parent.is_dir():
         raise FileNotFoundError(f"directory {parent} does not exist")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.partial-", dir=parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600; outputs get the usual mode
-    try:
-        yield tmp
-        os.replace(tmp, final)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
+    with exclusive(parent / f".{final.name}.lock", str(final)):
+        if not overwrite and final.exists():
+            raise FileExistsError(f"{final} already exists (pass --overwrite to replace it)")
+        # Holding the lock, no live process writes this output: partial files of it are left
+        # from a killed writer.
+        for stale in parent.glob(f".{glob.escape(final.name)}.partial-*"):
+            with contextlib.suppress(OSError):
+                stale.unlink()
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.partial-", dir=parent)
+        os.close(fd)
+        tmp = Path(tmp_name)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600; outputs get the usual mode
+        try:
+            yield tmp
+            os.replace(tmp, final)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+            raise
 
 
 def make_parent(path: str | os.PathLike[str]) -> None:

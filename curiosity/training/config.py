@@ -13,6 +13,14 @@ PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front 
 """The dense goal of the paper's figure 2."""
 
 
+def answer_sources() -> tuple[str, ...]:
+    """``oracle`` and the names of the registered learned answer sources (read from the
+    installed packages' metadata; nothing is imported)."""
+    from importlib.metadata import entry_points
+
+    return ("oracle", *sorted(ep.name for ep in entry_points(group="ane.answerers")))
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """A training run. Defaults follow the paper (appendix B/C, table 1) and the authors' PPO.
@@ -130,8 +138,15 @@ class TrainConfig:
              f"unknown device {self.device!r}; expected cpu, cuda, cuda:N or auto"),
             (self.gae in GAE_MODES, f"unknown gae {self.gae!r}; expected one of {GAE_MODES}"),
             (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
+            (self.n_steps * self.envs >= 2,
+             f"a rollout needs at least 2 transitions (n_steps x envs), got {self.n_steps * self.envs}"),
+            (self.batch_size is None or 2 <= self.batch_size <= self.n_steps * self.envs,
+             f"batch size must be between 2 and n_steps x envs ({self.n_steps * self.envs}), "
+             f"got {self.batch_size}"),
             (self.questions_per_step >= 1, "questions per step must be >= 1"),
             (0.0 < self.alpha <= 1.0, f"alpha must be in (0, 1], got {self.alpha}"),
+            (self.answers in answer_sources(),
+             f"unknown answer source {self.answers!r}; available: {', '.join(answer_sources())}"),
             (self.answers == "oracle" or self.vqa_checkpoint is not None,
              f"answers={self.answers!r} needs a checkpoint (--vqa)"),
             (self.answers == "oracle" or self.method in ("ane", "ane-icm"),
@@ -151,7 +166,7 @@ class TrainConfig:
     def resolved(self) -> TrainConfig:
         """The config with every None default filled in (what the run actually uses)."""
         n_epochs = self.n_epochs or (4 if self.method == "rnd" else 3)
-        batch = self.batch_size or max(1, self.n_steps * self.envs // 8)
+        batch = self.batch_size or max(2, self.n_steps * self.envs // 8)
         bonus = self.bonus if self.bonus is not None else (10.0 if self.method == "ane-icm" else 1.0)
         goal = self.goal if self.task == "goal" else None
         return replace(self, n_epochs=n_epochs, batch_size=batch, bonus=bonus, goal=goal)

@@ -265,17 +265,27 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
 
     Raises:
         FileExistsError, FileNotFoundError, ValueError: With one-line messages.
+        LockedError: Another process is writing the run directory.
     """
-    from tqdm import tqdm
-
-    from curiosity.provenance import provenance
-    from stable_baselines3.common.callbacks import CallbackList
-
-    from curiosity.training.callback import CollectionThreads, CuriosityCallback
-    from curiosity.training.envs import base_vec_env
+    from curiosity.io.lock import exclusive
 
     called = time.perf_counter()
     run_dir = Path(run_dir)
+    run_dir.parent.mkdir(parents=True, exist_ok=True)
+    # One writer per run directory: a second `ane train` (or --force) on it is refused at once.
+    with exclusive(run_dir.parent / f".{run_dir.name}.lock", f"run directory {run_dir}"):
+        return _train(config, run_dir, resume, force, progress, called)
+
+
+def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progress: bool,
+           called: float) -> dict[str, Any]:  # fmt: skip
+    from stable_baselines3.common.callbacks import CallbackList
+    from tqdm import tqdm
+
+    from curiosity.provenance import provenance
+    from curiosity.training.callback import CollectionThreads, CuriosityCallback
+    from curiosity.training.envs import base_vec_env
+
     rundir.prepare(run_dir, resume=resume, force=force)
     if resume:
         stored = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))

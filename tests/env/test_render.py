@@ -82,3 +82,27 @@ def test_fast_frames_do_not_depend_on_the_framebuffer_size() -> None:
     finally:
         for renderer in renderers:
             renderer.close()
+
+
+def test_a_gl_context_made_elsewhere_first_does_not_crash_training(tmp_path) -> None:
+    """A user's own mujoco.Renderer before a pixels env and torch's optimiser: this segfaulted
+    (triton loaded after Mesa's LLVM); triton is now kept out of such a process."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "order.py"
+    script.write_text(
+        "import os\nos.environ['MUJOCO_GL'] = 'egl'\nimport mujoco\n"
+        "m = mujoco.MjModel.from_xml_string(\"<mujoco><worldbody><geom size='1' type='sphere'/>"
+        "</worldbody></mujoco>\")\n"
+        "r = mujoco.Renderer(m, 32, 32)\nr.update_scene(mujoco.MjData(m))\nr.render()\n"
+        "import gymnasium as gym, curiosity\n"
+        "obs, _ = gym.make('ClevrRobot-v0', obs_type='pixels').reset(seed=0)\n"
+        "import torch\n"
+        "torch.optim.Adam([torch.nn.Parameter(torch.zeros(2))], fused=True)\n"
+        "print('ok', obs.shape)\n"
+    )
+    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                            timeout=300)  # fmt: skip
+    assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
+    assert "ok (64, 64, 3)" in result.stdout

@@ -131,10 +131,15 @@ def test_killed_run_leaves_no_file_that_looks_complete(tmp_path: Path) -> None:
     proc.communicate(timeout=60)
     time.sleep(2)  # the orphaned worker notices and stops
     assert not out.exists()
-    for leftover in tmp_path.iterdir():  # only an obviously partial, unreadable file
+    for leftover in tmp_path.iterdir():  # only obviously partial, unreadable files (and the
+        if leftover.name == ".big.h5.lock":  # lock file, which no live process holds)
+            continue
         assert leftover.name.startswith(".big.h5.partial-")
         with pytest.raises(DatasetError):
             open_dataset(leftover)
+    # The next generate of the same output is not blocked and cleans what the kill left.
+    generate(TINY, out, workers=2, show_progress=False)
+    assert [p.name for p in tmp_path.iterdir()] == ["big.h5"]
 
 
 def _children(pid: int) -> list[int]:

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 
+from curiosity.commands.args import check_device, positive_int
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane eval-vqa``."""
@@ -30,7 +32,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="model (default: the network answers) or positions (the exact question "
                    "executor on the positions the model's position head predicts)")
     p.add_argument("--out", metavar="PREFIX", help="output prefix (default: beside the checkpoint)")
-    p.add_argument("--batch-frames", type=int, default=256, help="frames per batch (256)")
+    p.add_argument("--batch-frames", type=positive_int, default=256,
+                   help="frames per batch (256)")
     p.add_argument("--threads", type=int, help="torch threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     p.add_argument("--json", action="store_true", help="print the JSON report, not the table")
@@ -45,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
+    check_device(args.device)
     from vqa.eval_report import format_report
     from vqa.evaluate import evaluate, write_report
 

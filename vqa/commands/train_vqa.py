@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from curiosity.commands.args import positive_int
+from curiosity.commands.args import check_device, positive_float, positive_int
 
 
 def _dims(text: str) -> tuple[int, ...]:
@@ -34,7 +34,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", required=True, help="the run folder, e.g. data/checkpoints/NAME")
     p.add_argument("--families", type=parse_families, help="train on these families only (1,2,3)")
     p.add_argument("--epochs", type=positive_int, help="most epochs (default 30)")
-    p.add_argument("--time-limit", type=float, metavar="MINUTES",
+    p.add_argument("--time-limit", type=positive_float, metavar="MINUTES",
                    help="stop (evaluate, save) after this many minutes")
     p.add_argument("--batch-frames", type=positive_int,
                    help="frames per batch, all their rows (default 64)")
@@ -122,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
 
     from vqa.train import RECIPES, TrainConfig, train
 
+    check_device(args.device)
     given = {k: getattr(args, k) for k in CONFIG_OPTIONS if getattr(args, k) is not None}
     if args.time_limit is not None:
         given["time_limit_s"] = args.time_limit * 60.0

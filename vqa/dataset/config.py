@@ -61,6 +61,14 @@ class GenerateConfig:
                 raise ValueError(f"unknown question family {family!r}; expected one of {FAMILIES}")
         if len(set(self.families)) != len(self.families):
             raise ValueError(f"families repeat: {self.families}")
+        from curiosity.lang import enumerate_questions
+
+        distinct = len({q.program.key for f in self.families for q in enumerate_questions(f)})
+        if self.questions_per_frame > distinct:
+            raise ValueError(
+                f"questions per frame must be at most {distinct}, the number of distinct "
+                f"questions of {', '.join(self.families)}; got {self.questions_per_frame}"
+            )
         if not 8 <= self.resolution <= 512:
             raise ValueError(f"resolution must be between 8 and 512, got {self.resolution}")
         if not 0 <= self.min_pushes <= self.max_pushes:
