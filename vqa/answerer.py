@@ -183,9 +183,6 @@ class VQAAnswerer:
             self._cache.popitem(last=False)
         return torch.stack([p[0] for p in pairs]), torch.stack([p[1] for p in pairs])
 
-    def _frames(self, scenes: SceneBatch) -> torch.Tensor:
-        return self._to_tensor(self._frame_array(scenes))
-
     def _to_tensor(self, array: NDArray[np.uint8]) -> torch.Tensor:
         return torch.from_numpy(np.ascontiguousarray(array)).to(self.device)
 
@@ -211,32 +208,26 @@ class VQAAnswerer:
 
     def logits(self, questions: Sequence[Question | str], scenes: SceneBatch) -> torch.Tensor:
         """``(B, Q, num_answers)`` float32 logits (0 = no, 1 = yes)."""
-        if not self.film:
-            array = self._frame_array(scenes)
-            b, q = array.shape[0], len(questions)
-            if q == 0:
-                return torch.zeros((b, 0, self.model.kwargs["num_answers"]))
-            states, first = self._encode([_question_text(x) for x in questions])
-            with torch.inference_mode():
-                image = self._image_features(array)
-                if self._position_features:  # append the predicted positions
-                    image = torch.cat([image, self._position_head(image)], dim=1)
-                image = self._image_proj(image).float()
-                if self.product:
-                    hidden = image[:, None, :] * first[None, :, :]
-                else:
-                    hidden = image[:, None, :] + first[None, :, :]
-                return self._rest(hidden).float()
-        frames = self._frames(scenes)
-        b, q = frames.shape[0], len(questions)
+        array = self._frame_array(scenes)
+        b, q = array.shape[0], len(questions)
         if q == 0:
             return torch.zeros((b, 0, self.model.kwargs["num_answers"]))
         states, first = self._encode([_question_text(x) for x in questions])
         with torch.inference_mode():
-            x = self._stem_features(frames)
-            rows = torch.arange(b, device=self.device).repeat_interleave(q)
-            out = self.model.classify(x.float().contiguous(), states.repeat(b, 1), rows)
-            return out.view(b, q, -1).float()
+            if self.film:
+                x = self._stem_features(self._to_tensor(array))
+                rows = torch.arange(b, device=self.device).repeat_interleave(q)
+                out = self.model.classify(x.float().contiguous(), states.repeat(b, 1), rows)
+                return out.view(b, q, -1).float()
+            image = self._image_features(array)
+            if self._position_features:  # append the predicted positions
+                image = torch.cat([image, self._position_head(image)], dim=1)
+            image = self._image_proj(image).float()
+            if self.product:
+                hidden = image[:, None, :] * first[None, :, :]
+            else:
+                hidden = image[:, None, :] + first[None, :, :]
+            return self._rest(hidden).float()
 
     def _image_features(self, array: NDArray[np.uint8]) -> torch.Tensor:
         """``(B, F)`` flattened image-branch features of checked uint8 frames (the non-FiLM
@@ -249,7 +240,7 @@ class VQAAnswerer:
             index = {k: i for i, k in enumerate(keys)}
             fresh = array[[index[k] for k in missing]]
             features = self._proj(self._stem_features(self._to_tensor(fresh))).flatten(1)
-            for key, row in zip(missing, features):
+            for key, row in zip(missing, features, strict=True):
                 self._frame_cache[key] = row
         for key in keys:
             self._frame_cache.move_to_end(key)

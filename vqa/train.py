@@ -333,8 +333,6 @@ def train(config: TrainConfig, *, resume: bool = False, force: bool = False,
         FileExistsError: ``out`` holds a run and neither ``resume`` nor ``force`` is set.
         ValueError: Bad config, a dataset without the split or families, a resume mismatch.
     """
-    from curiosity.provenance import provenance
-
     out = Path(config.out)
     created = not out.exists()
     _prepare_run_dir(out, resume, force)

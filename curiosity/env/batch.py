@@ -175,7 +175,7 @@ class WorldBatch:
         out = self.out
         acts = out.actions
         kind = self.envs[0].action_type
-        for env, action in zip(self.envs, acts):
+        for env, action in zip(self.envs, acts, strict=True):
             actions.execute(env.physics, kind, action)
         everyone = np.arange(self.n)
         self._observe(everyone, out.terminal_obs, out.positions, out.frames)
@@ -236,7 +236,7 @@ class WorldBatch:
         """
         if len(states) != self.n:
             raise ValueError(f"the saved state has {len(states)} worlds, this batch {self.n}")
-        for k, (env, state) in enumerate(zip(self.envs, states)):
+        for k, (env, state) in enumerate(zip(self.envs, states, strict=True)):
             try:
                 env.load_state_dict(state)
                 self.elapsed[k] = int(state["elapsed"])

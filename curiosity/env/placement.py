@@ -31,9 +31,9 @@ def sample_positions(
 
     The original's procedure (10 tries per object, then start the whole scene again) with its
     distance and margin rules (candidates are drawn in blocks and tested as bit masks, with the
-    same draws and the same generator state afterwards as one draw per candidate), but drawing x and y from the wall-free area instead of the
-    original's larger box (a project decision: the original put a sphere through a wall in 92.5%
-    of resets).
+    same draws and the same generator state afterwards as one draw per candidate), but drawing
+    x and y from the wall-free area instead of the original's larger box (a project decision:
+    the original put a sphere through a wall in 92.5% of resets).
 
     Args:
         rng: The random generator (the environment's ``np_random``).
@@ -58,7 +58,8 @@ def sample_positions(
         for _ in range(NUM_OBJECTS):
             for _ in range(TRIES_PER_OBJECT):
                 if i == len(compatible):  # rare: draw more candidates from where the block ended
-                    candidates = np.concatenate([candidates, rng.uniform(low, high, size=(_BLOCK, 2))])
+                    more = rng.uniform(low, high, size=(_BLOCK, 2))
+                    candidates = np.concatenate([candidates, more])
                     compatible = _compatibility(candidates, min_centre_dist, min_margin)
                 ok = compatible[i] & mask == mask
                 i += 1

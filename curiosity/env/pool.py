@@ -88,7 +88,7 @@ class WorldPool:
         self.out = StepArrays.allocate(self.n, probe.observation_space, probe.action_space,
                                        resolution, allocator=allocator)  # fmt: skip
         bounds = np.linspace(0, self.n, workers + 2).round().astype(int)
-        self.shares = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.shares = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         specs = {}
         for field in fields(StepArrays):
             array = getattr(self.out, field.name)
@@ -228,10 +228,12 @@ def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     try:
         arrays = {
-            name: np.frombuffer(raw, dtype=np.dtype(dtype), count=int(np.prod(shape))).reshape(shape)
+            name: np.frombuffer(raw, dtype=np.dtype(dtype),
+                                count=int(np.prod(shape))).reshape(shape)
             for name, (raw, shape, dtype) in specs.items()
         }
-        out = StepArrays(**{f.name: arrays.get(f.name) for f in fields(StepArrays)}).rows(start, stop)
+        out = StepArrays(**{f.name: arrays.get(f.name) for f in fields(StepArrays)})
+        out = out.rows(start, stop)
         batch = WorldBatch(stop - start, env_kwargs, max_episode_steps, out, frames)
     except Exception as error:  # noqa: BLE001 - reported to the parent as one line
         conn.send(("error", f"{type(error).__name__}: {error}"))

@@ -128,7 +128,8 @@ class SceneRenderer:
                 raise RenderError(_gl_help(error)) from error
         return self._renderer
 
-    def render(self, data: mujoco.MjData, out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
+    def render(self, data: mujoco.MjData,
+               out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:  # fmt: skip
         """Render the current state as an (H, W, 3) uint8 array.
 
         Args:

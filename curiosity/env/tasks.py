@@ -210,14 +210,17 @@ class TaskBatch:
         self.tasks = list(tasks)
         kinds = {type(t) for t in self.tasks}
         if len(kinds) != 1:
-            raise ValueError(f"a task batch needs tasks of one kind, got {sorted(k.__name__ for k in kinds)}")
+            names = sorted(k.__name__ for k in kinds)
+            raise ValueError(f"a task batch needs tasks of one kind, got {names}")
         first = self.tasks[0]
-        if isinstance(first, OrderingTask) and len({t.rule for t in self.tasks}) != 1:  # type: ignore[attr-defined]
+        rules = {getattr(t, "rule", None) for t in self.tasks}
+        if isinstance(first, OrderingTask) and len(rules) != 1:
             raise ValueError("the ordering tasks of a batch must share one rule")
         self._rewards = np.array([getattr(t, "reward", 0.0) for t in self.tasks], np.float64)
         self._compiled: dict[tuple[str, ...], CompiledQuestions] = {}
 
-    def evaluate(self, positions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    def evaluate(self, positions: NDArray[np.float64],
+                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:  # fmt: skip
         """Rewards and successes of (B, 5, 3) states, world b under task b.
 
         Returns:

@@ -15,7 +15,6 @@ batched one, beside the machine's physics floors, all measured in one run.
 
 from __future__ import annotations
 
-import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -52,8 +51,11 @@ def measure_frames(repeats: int) -> dict[str, float]:
         physics.reset(start)
         renderer = SceneRenderer(physics.model, 64, "fast")
         frame = np.empty((64, 64, 3), np.uint8)
-        out[f"frame_ms_msaa{samples}"] = round(
-            time_per_call(lambda: renderer.render(physics.data, out=frame), repeats) * 1e3, 3)
+        def render(renderer: SceneRenderer = renderer, data: Any = physics.data,
+                   frame: np.ndarray = frame) -> None:  # fmt: skip
+            renderer.render(data, out=frame)
+
+        out[f"frame_ms_msaa{samples}"] = round(time_per_call(render, repeats) * 1e3, 3)
         renderer.close()
     return out
 
@@ -69,9 +71,9 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         vqa: A VQA checkpoint, to also measure Ask & Explore with learned answers (``vqa`` and
             ``vqa-positions``, state policy and pixel policy).
     """
-    from curiosity.bench import BenchConfig, measure_floors
+    from curiosity.bench import BenchConfig, _cpus, measure_floors
 
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    cores = _cpus()
     rollouts = 3 if quick else 5
     envs = 8
     methods = ("ppo", "ane") if quick else METHODS

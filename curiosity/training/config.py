@@ -139,7 +139,8 @@ class TrainConfig:
             (self.gae in GAE_MODES, f"unknown gae {self.gae!r}; expected one of {GAE_MODES}"),
             (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
             (self.n_steps * self.envs >= 2,
-             f"a rollout needs at least 2 transitions (n_steps x envs), got {self.n_steps * self.envs}"),
+             "a rollout needs at least 2 transitions (n_steps x envs), got "
+             f"{self.n_steps * self.envs}"),
             (self.batch_size is None or 2 <= self.batch_size <= self.n_steps * self.envs,
              f"batch size must be between 2 and n_steps x envs ({self.n_steps * self.envs}), "
              f"got {self.batch_size}"),

@@ -3,8 +3,8 @@
 By default (``vec_env="batched"``) the worlds are one
 :class:`~curiosity.training.vec_env.ClevrVecEnv`. The reference paths (``dummy``, ``subproc``)
 wrap each env as ``Snapshot(Monitor(TimeLimit(ClevrRobotEnv)))`` (Monitor innermost after the
-time limit, so ``ep_rew_mean`` is the extrinsic return). Around the vec env: ``AnswerFlipVecEnv`` for
-the Ask & Explore methods, then ``VecZeroReward`` in pure-exploration mode; SB3 adds
+time limit, so ``ep_rew_mean`` is the extrinsic return). Around the vec env:
+``AnswerFlipVecEnv`` for the Ask & Explore methods, then ``VecZeroReward`` in pure-exploration mode; SB3 adds
 ``VecTransposeImage`` itself for pixel observations.
 """
 
@@ -13,8 +13,8 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
-from gymnasium.wrappers import OrderEnforcing, TimeLimit
 import numpy as np
+from gymnasium.wrappers import OrderEnforcing, TimeLimit
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
 
@@ -29,7 +29,8 @@ class Snapshot(gym.Wrapper):
         layers: dict[str, Any] = {}
         env: Any = self.env
         while isinstance(env, gym.Wrapper):
-            for name, kind in (("monitor", Monitor), ("limit", TimeLimit), ("order", OrderEnforcing)):
+            for name, kind in (("monitor", Monitor), ("limit", TimeLimit),
+                               ("order", OrderEnforcing)):  # fmt: skip
                 if isinstance(env, kind):
                     layers[name] = env
             env = env.env
@@ -101,16 +102,16 @@ def _make_env(kwargs: dict[str, Any], max_steps: int) -> Any:
     return thunk
 
 
-def make_vec_env(config: TrainConfig, *, frame_in_info: bool = False, seed: int | None = None) -> VecEnv:
+def make_vec_env(config: TrainConfig, *, frame_in_info: bool = False,
+                 seed: int | None = None) -> VecEnv:  # fmt: skip
     """``config.envs`` seeded envs (env i gets seed + i at its first reset)."""
     kwargs = env_kwargs(config, frame_in_info)
     venv: VecEnv
     if config.vec_env == "batched":
         from curiosity.training.vec_env import ClevrVecEnv
 
-        venv = ClevrVecEnv(config.envs, {**kwargs, "frame_in_info": False},
-                           config.max_episode_steps, workers=config.workers,
-                           frames=frame_in_info)  # fmt: skip
+        venv = ClevrVecEnv(config.envs, kwargs, config.max_episode_steps,
+                           workers=config.workers, frames=frame_in_info)  # fmt: skip
     else:
         thunks = [_make_env(kwargs, config.max_episode_steps) for _ in range(config.envs)]
         venv = (

@@ -41,8 +41,9 @@ class ClevrVecEnv(VecEnv):
 
     def __init__(self, n_envs: int, env_kwargs: dict[str, Any], max_episode_steps: int, *,
                  workers: int | None = None, frames: bool = False) -> None:  # fmt: skip
+        state = env_kwargs.get("obs_type", "pixels") == "state"  # pixel observations are frames
         self.pool = WorldPool(n_envs, env_kwargs, max_episode_steps, workers=workers,
-                              frames=frames and env_kwargs.get("obs_type", "pixels") == "state")  # fmt: skip
+                              frames=frames and state)  # fmt: skip
         self.render_mode = None
         super().__init__(n_envs, self.pool.observation_space, self.pool.action_space)
         self._actions: NDArray[Any] | None = None

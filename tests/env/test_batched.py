@@ -31,7 +31,7 @@ def _assert_same_step(ref: tuple, got: tuple, frames: bool) -> None:
     for k in range(3):  # observations, rewards, dones
         assert np.array_equal(ref[k], got[k])
         assert ref[k].dtype == got[k].dtype
-    for r, g, done in zip(ref[3], got[3], ref[2]):
+    for r, g, done in zip(ref[3], got[3], ref[2], strict=True):
         assert np.array_equal(r["object_positions"], g["object_positions"])
         assert r["TimeLimit.truncated"] == g["TimeLimit.truncated"]
         if frames:
@@ -43,7 +43,7 @@ def _assert_same_step(ref: tuple, got: tuple, frames: bool) -> None:
 
 
 def _assert_same_reset_infos(reference: Any, batched: ClevrVecEnv, frames: bool) -> None:
-    for r, g in zip(reference.reset_infos, batched.reset_infos):
+    for r, g in zip(reference.reset_infos, batched.reset_infos, strict=True):
         assert np.array_equal(r["object_positions"], g["object_positions"])
         if frames:
             assert np.array_equal(r["frame"], g["frame"])

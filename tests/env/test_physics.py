@@ -10,7 +10,6 @@ import curiosity
 from curiosity.env.actions import DIRECTIONS
 from curiosity.env.scene_xml import ARENA_X, ARENA_Y
 
-
 # Four spheres near the corners, green alone in the middle: every push of green is isolated.
 CORNERS = np.array([[-0.45, -0.15], [0.45, -0.15], [0.0, 0.2], [-0.45, 0.55], [0.45, 0.55]])
 
@@ -123,6 +122,6 @@ def test_push_without_forward_after_teleport_is_bit_identical() -> None:
             physics.teleport_agent((com[0] - PUSH_OFFSET * d[0], com[1] - PUSH_OFFSET * d[1]),
                                    forward=forward)  # fmt: skip
             physics.apply_force(d, PUSH_SUBSTEPS)
-        for x, y in zip(a.get_state(), b.get_state()):
+        for x, y in zip(a.get_state(), b.get_state(), strict=True):
             assert np.array_equal(x, y)
         assert np.array_equal(a.object_positions(), b.object_positions())

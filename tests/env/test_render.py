@@ -77,7 +77,7 @@ def test_fast_frames_do_not_depend_on_the_framebuffer_size() -> None:
             for action in rng.integers(0, 40, 5):
                 for world in worlds:
                     actions.execute(world, "perfect", int(action))
-                big, small = (r.render(w.data) for r, w in zip(renderers, worlds))
+                big, small = (r.render(w.data) for r, w in zip(renderers, worlds, strict=True))
                 assert np.array_equal(big, small)
     finally:
         for renderer in renderers:
