@@ -105,13 +105,13 @@ class WorldPool:
                 process.start()
                 child.close()
                 self._workers.append((parent, process))
+                # Its "built" reply is read by the first command, so the workers' start-up
+                # (imports, models) overlaps with whatever this process does meanwhile.
+                self._owed.append(1)
             start, stop = self.shares[0]
             self._batch: WorldBatch | None = WorldBatch(
                 stop - start, env_kwargs, max_episode_steps, self.out.rows(start, stop), frames
             )
-            # The workers' "built" replies are read by the first command, so their start-up
-            # (imports, models) overlaps with whatever this process does meanwhile.
-            self._owed = [1] * len(self._workers)
         except BaseException:
             self.close()
             raise
@@ -154,11 +154,12 @@ class WorldPool:
         if batch is not None:
             batch.close()
             self._batch = None
+        owed = getattr(self, "_owed", [])
         for i, (conn, process) in enumerate(getattr(self, "_workers", [])):
             try:
                 # Replies still owed (the "built" message, or a command interrupted by Ctrl-C)
                 # come first; then the worker is told to close.
-                for _ in range(self._owed[i]):
+                for _ in range(owed[i]):
                     if conn.poll(10):
                         conn.recv()
                 conn.send(("close", None))
@@ -170,7 +171,7 @@ class WorldPool:
             process.join(timeout=5)
             if process.is_alive():
                 process.terminate()
-        self._workers = []
+        self._workers, self._owed = [], []
 
     def _call(self, command: str, args: list[Any] | None) -> list[Any]:
         """Run ``command`` on every share at once: the workers' first, then this process's."""
