@@ -31,12 +31,9 @@ def check_device(name: str | None) -> None:
     """Refuse a CUDA device where none is visible, in one line (before any work).
 
     Raises:
-        CommandError: ``cuda`` or ``cuda:N`` without a usable GPU.
+        ValueError: ``cuda`` or ``cuda:N`` without a usable GPU (see ``resolve_device``).
     """
     if name is not None and name.startswith("cuda"):
-        import torch
+        from curiosity.training.run import resolve_device
 
-        from curiosity.errors import CommandError
-
-        if not torch.cuda.is_available():
-            raise CommandError(f"--device {name}: no CUDA GPU is visible here; use --device cpu")
+        resolve_device(name)

@@ -16,13 +16,12 @@ process that renders.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, fields
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
 from curiosity.env import actions
@@ -146,7 +145,6 @@ class WorldBatch:
                                       top_down=first._init_kwargs["top_down"])  # fmt: skip
         self.elapsed = np.zeros(n, np.int64)
         self.returns = np.zeros(n, np.float64)
-        self.t_start = time.time()
 
     # -- episodes ---------------------------------------------------------------------------------
 
@@ -155,17 +153,14 @@ class WorldBatch:
         ``reset(seed=...)`` does. Fills ``obs``, ``start_positions`` (and ``start_frames``)."""
         seeds = seeds if seeds is not None else [None] * self.n
         for k, env in enumerate(self.envs):
-            if seeds[k] is not None:
-                env._np_random, env._np_random_seed = seeding.np_random(int(seeds[k]))  # type: ignore[arg-type]
+            if seeds[k] is not None:  # what the env's own reset(seed=...) does first
+                gym.Env.reset(env, seed=int(seeds[k]))  # type: ignore[arg-type]
             self._start(k)
         self._observe(np.arange(self.n), self.out.obs, self.out.start_positions,
                       self.out.start_frames)  # fmt: skip
 
     def _start(self, k: int) -> None:
-        env = self.envs[k]
-        if env._np_random is None:  # as gymnasium: an unseeded world draws fresh entropy
-            env._np_random, env._np_random_seed = seeding.np_random()
-        env.sample_start()
+        self.envs[k].sample_start()  # an unseeded world's np_random draws fresh entropy
         self.elapsed[k] = 0
         self.returns[k] = 0.0
 

@@ -302,24 +302,8 @@ class ClevrRobotEnv(gym.Env):
     # -- pickling ------------------------------------------------------------------------------
 
     def __getstate__(self) -> dict[str, Any]:
-        qpos, qvel = self.physics.get_state()
-        return {
-            "kwargs": self._init_kwargs,
-            "np_random": None if self._np_random is None else self._np_random.bit_generator.state,
-            "np_random_seed": getattr(self, "_np_random_seed", None),
-            "qpos": qpos,
-            "qvel": qvel,
-            "positions": self._positions.copy(),
-            "task": self.task,
-        }
+        return {"kwargs": self._init_kwargs, **self.state_dict()}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state["kwargs"])  # type: ignore[misc]
-        if state["np_random"] is not None:
-            rng = np.random.Generator(np.random.PCG64())
-            rng.bit_generator.state = state["np_random"]
-            self._np_random = rng
-            self._np_random_seed = state["np_random_seed"]
-        self.task = state["task"]
-        self.physics.set_state(state["qpos"], state["qvel"])
-        self._positions = state["positions"]
+        self.load_state_dict(state)

@@ -25,8 +25,9 @@ from numpy.typing import NDArray
 
 from curiosity.env.scene_xml import OBJECT_COLORS
 from curiosity.lang import (
-    CompiledQuestions,
+    GroundTruthAnswerer,
     Question,
+    SceneBatch,
     compile_questions,
     enumerate_questions,
     parse_question,
@@ -217,7 +218,7 @@ class TaskBatch:
         if isinstance(first, OrderingTask) and len(rules) != 1:
             raise ValueError("the ordering tasks of a batch must share one rule")
         self._rewards = np.array([getattr(t, "reward", 0.0) for t in self.tasks], np.float64)
-        self._compiled: dict[tuple[str, ...], CompiledQuestions] = {}
+        self._answerer = GroundTruthAnswerer(cache_size=64)  # compiled goal sets, LRU
 
     def evaluate(self, positions: NDArray[np.float64],
                  ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:  # fmt: skip
@@ -247,17 +248,10 @@ class TaskBatch:
         questions = [t.question for t in tasks]
         if any(q is None for q in questions):
             raise ValueError("start() must be called before evaluate()")
-        keys = [q.program.key for q in questions]  # type: ignore[union-attr]
-        unique = tuple(dict.fromkeys(keys))
-        compiled = self._compiled.get(unique)
-        if compiled is None:
-            by_key = {q.program.key: q for q in questions}  # type: ignore[union-attr]
-            compiled = compile_questions([by_key[k] for k in unique])
-            if len(self._compiled) > 64:
-                self._compiled.clear()
-            self._compiled[unique] = compiled
-        column = {k: i for i, k in enumerate(unique)}
-        return compiled.answer(positions)[rows, [column[k] for k in keys]]
+        by_key = {q.program.key: q for q in questions}  # type: ignore[union-attr]
+        column = {key: i for i, key in enumerate(by_key)}
+        answers = self._answerer.answer(list(by_key.values()), SceneBatch(positions=positions))
+        return answers[rows, [column[q.program.key] for q in questions]]  # type: ignore[union-attr]
 
 
 def make_task(

@@ -123,3 +123,21 @@ def test_ordering_rule_equals_four_one_hop_statements() -> None:
         assert task.solved(scene) == bool(compiled.answer(scene).all())
         agree += task.solved(scene)
     assert 50 < agree < 1950  # both outcomes were exercised
+
+
+def test_task_batch_equals_each_tasks_own_evaluation() -> None:
+    """Worlds with different fixed goals, evaluated together, as each task alone would."""
+    from curiosity.env.placement import sample_positions
+    from curiosity.env.tasks import GoalTask, TaskBatch
+    from curiosity.lang import enumerate_questions
+
+    questions = enumerate_questions("one_hop")
+    tasks = [GoalTask(goal=questions[i].text) for i in (0, 5, 0, 17)]
+    batch = TaskBatch(tasks)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        positions = np.stack([np.c_[sample_positions(rng), np.full(5, -0.195)] for _ in tasks])
+        rewards, success = batch.evaluate(positions)
+        alone = [t.evaluate(p) for t, p in zip(tasks, positions, strict=True)]
+        assert list(success) == [o.success for o in alone]
+        assert list(rewards) == [o.reward for o in alone]
