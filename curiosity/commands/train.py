@@ -21,6 +21,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--task", choices=("goal", "ordering", "none"), default="goal")
     p.add_argument("--goal", help="goal text of the goal task (default: the paper's)")
     p.add_argument("--goal-family", help="sample a goal per episode from this family instead")
+    p.add_argument("--rung", choices=("full", "r1", "r3", "r10"), default="full",
+                   help="ordering task: rung of the sparsity ladder (full: the headline rule; "
+                   "r1, r3, r10: looser, ~1%%, 3%%, 10%% random-policy success)")
     p.add_argument("--method", choices=("ppo", "ane", "ane-icm", "icm", "rnd"), default="ane")
     p.add_argument("--answers", default="oracle",
                    help="oracle (default), vqa (the VQA model answers) or vqa-positions (the "
@@ -79,7 +82,7 @@ def config_from_args(args: argparse.Namespace) -> object:
     goal = args.goal if args.goal is not None else (None if args.goal_family else PAPER_GOAL)
     return TrainConfig(
         task=args.task, goal=goal if args.task == "goal" else None,
-        goal_family=args.goal_family or "one_hop", method=args.method, answers=args.answers,
+        goal_family=args.goal_family or "one_hop", rung=args.rung, method=args.method, answers=args.answers,
         vqa_checkpoint=args.vqa_checkpoint, hops=args.hops,
         questions_per_step=args.questions_per_step, pool_size=args.pool_size,
         alpha=args.alpha, retire_rate=args.retire_rate, bonus=args.bonus,

@@ -10,6 +10,11 @@
   (unit direction . +x > 0.6 and centre distance < 0.7), optionally with all centres inside a
   vertical band. Reward ``+10`` and ``terminated`` on success.
 
+The ordering rule is very strict: random pushing solves it in well under 1% of 100-step
+episodes. :data:`LADDER` names looser rungs of it, for studies of sparsity: all five objects in
+the same order and the world's distance threshold, with only the direction tolerance of 'right
+of' widened (``min_cosine``), so each rung's successes include those of every harder rung.
+
 Each task also decides whether a sampled start state is acceptable: no task starts solved.
 :class:`TaskBatch` evaluates the tasks of many worlds at once (one relation computation for all
 of them), with the same results as each task's own :meth:`Task.evaluate`.
@@ -38,6 +43,46 @@ from curiosity.lang.relations import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE,
 TASKS: tuple[str, ...] = ("none", "goal", "ordering")
 ORDERING: tuple[str, ...] = ("cyan", "purple", "green", "blue", "red")
 """The paper's colour order, left to right."""
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One rung of the ordering ladder.
+
+    Attributes:
+        name: The rung's name (``full``, ``r1``, ``r3``, ``r10``).
+        min_cosine: The 'right of' direction threshold of each adjacent pair.
+        nominal: Random-policy success per 100-step episode the rung was chosen for (its measured
+            rate is reported by ``ane reference``; docs/results.md).
+    """
+
+    name: str
+    min_cosine: float
+    nominal: str
+
+
+LADDER: dict[str, Rung] = {
+    r.name: r
+    for r in (
+        Rung("full", RELATION_MIN_COSINE, "<0.3%"),  # the world's relation: 53 degrees
+        Rung("r1", 0.35, "1%"),  # 69.5 degrees
+        Rung("r3", 0.2, "3%"),  # 78.5 degrees
+        Rung("r10", 0.0, "10%"),  # 90 degrees: strictly to the right, within 0.7
+    )
+}
+"""The sparsity ladder of the ordering task, hardest first. ``full`` is the headline rule."""
+RUNGS: tuple[str, ...] = tuple(LADDER)
+
+
+def rung_rule(rung: str) -> dict[str, float]:
+    """The ``ordering_*`` arguments of :func:`make_task` (and of the env) for a rung.
+
+    Raises:
+        ValueError: An unknown rung.
+    """
+    if rung not in LADDER:
+        raise ValueError(f"unknown rung {rung!r}; expected one of {RUNGS}")
+    return {"ordering_min_cosine": LADDER[rung].min_cosine}
 
 
 @dataclass(frozen=True)

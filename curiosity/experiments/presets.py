@@ -2,7 +2,9 @@
 
 A study is a base ``TrainConfig`` dict (on top of the config's defaults) and a grid: every
 combination of the grid's values is one configuration, trained once per seed. Grid fields keep
-their order: it is the order of the fields in the run names (``task=goal,method=ane``).
+their order: it is the order of the fields in the run names (``task=goal,method=ane``). A grid
+may also be a list of such grids, whose configurations are united: for example the dense task
+once and the ordering task on every rung of its ladder.
 """
 
 from __future__ import annotations
@@ -30,26 +32,53 @@ class Study:
         name: Preset name, or ``grid:FILE`` for a custom grid.
         description: What the study shows.
         base: TrainConfig fields common to all runs (over ``SWEEP_BASE`` and the defaults).
-        grid: Field -> values; the configurations are the grid's cartesian product.
+        grid: Field -> values; the configurations are the grid's cartesian product. Or a list
+            of such grids: the union of their products.
         needs_vqa: Whether the study needs a VQA checkpoint (``--vqa``).
     """
 
     name: str
     description: str
     base: dict[str, Any] = field(default_factory=dict)
-    grid: dict[str, list[Any]] = field(default_factory=dict)
+    grid: dict[str, list[Any]] | list[dict[str, list[Any]]] = field(default_factory=dict)
     needs_vqa: bool = False
+
+    @property
+    def grids(self) -> list[dict[str, list[Any]]]:
+        """The grid as a list of grids (one for a plain grid)."""
+        return list(self.grid) if isinstance(self.grid, list) else [self.grid]
+
+    @property
+    def fields(self) -> list[str]:
+        """Every field some grid varies, in order of first appearance."""
+        return list(dict.fromkeys(k for g in self.grids for k in g))
 
     def to_json(self) -> dict[str, Any]:
         return {"name": self.name, "description": self.description, "base": self.base,
                 "grid": self.grid, "needs_vqa": self.needs_vqa}  # fmt: skip
 
 
+METHODS = ["ppo", "icm", "rnd", "ane"]
+LADDER = ["r10", "r3", "r1", "full"]
+"""The ordering task's sparsity ladder, easiest first (:data:`curiosity.env.tasks.LADDER`)."""
+SEPARATING_RUNG = "r3"
+"""The sparse rung of the defaults study (random-policy success about 3% per episode)."""
+
+
+def _dense_and(rungs: list[str], **grid: list[Any]) -> list[dict[str, list[Any]]]:
+    """The dense task, then the ordering task on ``rungs``, each crossed with ``grid``."""
+    return [{"task": ["goal"], **grid}, {"task": ["ordering"], "rung": rungs, **grid}]
+
+
 PRESETS: dict[str, Study] = {
     s.name: s
     for s in (
-        Study("sparsity", "figure 3: PPO, ICM, RND and Ask & Explore on the dense and the sparse "
-              "task", {}, {"task": TASKS, "method": ["ppo", "icm", "rnd", "ane"]}),
+        Study("defaults", "the paper-study defaults decided by evidence: GAE mode for every "
+              "method on the dense task and the r3 rung (state observations)",
+              {"obs": "state"},
+              _dense_and([SEPARATING_RUNG], method=METHODS, gae=["episodic", "non-episodic"])),
+        Study("sparsity", "figure 3: PPO, ICM, RND and Ask & Explore on the dense task and on "
+              "every rung of the ordering ladder", {}, _dense_and(LADDER, method=METHODS)),
         Study("complexity", "figure 4: Ask & Explore with one-, two- and three-hop questions",
               {"method": "ane"}, {"task": TASKS, "hops": [1, 2, 3]}),
         Study("density", "figure 5 (appendix C.1): Ask & Explore with n questions per step",
@@ -62,6 +91,18 @@ PRESETS: dict[str, Study] = {
               {"task": TASKS, "method": ["icm", "rnd", "ane"]}),
     )
 }  # fmt: skip
+
+
+def merged_grid(grid: dict[str, list[Any]] | list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
+    """One field -> values mapping of a grid or list of grids (fields and values in order of first
+    appearance): the order in which a report lists the configurations."""
+    merged: dict[str, list[Any]] = {}
+    for g in grid if isinstance(grid, list) else [grid]:
+        for key, values in g.items():
+            seen = merged.setdefault(key, [])
+            seen += [v for v in values if v not in seen]
+    return merged
+
 
 _GRID_KEYS = {"base", "grid", "description", "name"}
 
@@ -99,23 +140,26 @@ def load_grid(path: str | Path) -> Study:
     base, grid = data.get("base", {}), data.get("grid", {})
     if not isinstance(base, dict):
         raise CommandError(f'grid file {path}: "base" must be an object of TrainConfig fields')
-    if not isinstance(grid, dict):
-        raise CommandError(f'grid file {path}: "grid" must be an object field -> list of values')
+    grids = grid if isinstance(grid, list) and grid else [grid]
+    if not all(isinstance(g, dict) for g in grids):
+        raise CommandError(f'grid file {path}: "grid" must be an object field -> list of values, '
+                           "or a non-empty list of such objects")  # fmt: skip
     names = _config_fields()
-    for where, keys in (("base", base), ("grid", grid)):
+    for where, keys in (("base", base), *(("grid", g) for g in grids)):
         bad = sorted(set(keys) - names)
         if bad:
             raise CommandError(f"grid file {path}: unknown TrainConfig fields in {where}: {bad}")
         if "seed" in keys:
             raise CommandError(f"grid file {path}: seeds are given by --seeds, not in {where}")
-    for key, values in grid.items():
-        if not isinstance(values, list) or not values:
-            raise CommandError(f"grid file {path}: grid.{key} must be a non-empty list")
-        if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):
-            raise CommandError(f"grid file {path}: grid.{key} repeats a value")
-    both = sorted(set(base) & set(grid))
-    if both:
-        raise CommandError(f"grid file {path}: {both} in both base and grid")
+    for g in grids:
+        for key, values in g.items():
+            if not isinstance(values, list) or not values:
+                raise CommandError(f"grid file {path}: grid.{key} must be a non-empty list")
+            if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):
+                raise CommandError(f"grid file {path}: grid.{key} repeats a value")
+        both = sorted(set(base) & set(g))
+        if both:
+            raise CommandError(f"grid file {path}: {both} in both base and grid")
     return Study(name=str(data.get("name") or f"grid:{path.name}"),
                  description=str(data.get("description", f"custom grid {path}")),
                  base=base, grid=grid)  # fmt: skip

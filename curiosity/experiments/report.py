@@ -36,6 +36,7 @@ import numpy as np
 
 from curiosity.errors import CommandError
 from curiosity.experiments import stats
+from curiosity.experiments.presets import merged_grid
 from curiosity.experiments.sweep import OPERATIONAL, format_value, read_manifest
 from curiosity.io import atomic_output
 from curiosity.training import rundir
@@ -379,7 +380,7 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
                            f"unfinished or corrupt{hint}")  # fmt: skip
     for run in runs:
         run.scores = run_scores(run.metrics, last)
-    groups = group_runs(runs, (manifest.get("study") or {}).get("grid") or {})
+    groups = group_runs(runs, merged_grid((manifest.get("study") or {}).get("grid") or {}))
     opts = {"resamples": resamples, "seed": seed}
     table = []
     for g in groups:

@@ -148,7 +148,7 @@ def expand(study: Study, seeds: list[int], *, steps: int | None = None, obs: str
     from curiosity.training.config import TrainConfig
 
     overrides = {k: v for k, v in (("steps", steps), ("obs", obs), ("envs", envs)) if v is not None}
-    clash = sorted(set(overrides) & set(study.grid))
+    clash = sorted(set(overrides) & set(study.fields))
     if clash:
         raise CommandError(f"--{clash[0]} sets {clash[0]}, which the grid of {study.name} varies")
     if vqa is not None:
@@ -158,10 +158,10 @@ def expand(study: Study, seeds: list[int], *, steps: int | None = None, obs: str
     elif study.needs_vqa:
         raise CommandError(f"the {study.name} study needs --vqa CHECKPOINT (a learned answerer "
                            "trained by ane train-vqa)")  # fmt: skip
-    keys = list(study.grid)
+    combos = [dict(zip(grid, values, strict=True)) for grid in study.grids
+              for values in itertools.product(*grid.values())]  # fmt: skip
     runs: list[RunSpec] = []
-    for values in itertools.product(*(study.grid[k] for k in keys)):
-        params = dict(zip(keys, values))
+    for params in combos:
         group = group_name(params)
         for seed in seeds:
             name = f"{group}/seed={seed}"

@@ -8,6 +8,9 @@ from typing import Any
 
 METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
 GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic")
+RUNGS: tuple[str, ...] = ("full", "r1", "r3", "r10")
+"""The ordering ladder's rungs (the same as :data:`curiosity.env.tasks.RUNGS`, tested; kept here
+so that reading a config imports no world code)."""
 VEC_ENVS: tuple[str, ...] = ("batched", "dummy", "subproc")
 PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front of it?"
 """The dense goal of the paper's figure 2."""
@@ -29,6 +32,9 @@ class TrainConfig:
         task: ``goal`` (dense), ``ordering`` (sparse) or ``none``.
         goal: Goal text of the goal task; None samples one per episode from ``goal_family``.
         goal_family: Family of sampled goals (``one_hop`` ...), used when ``goal`` is None.
+        rung: Rung of the ordering task's sparsity ladder (``full``: the headline rule;
+            ``r1``, ``r3``, ``r10``: looser direction tolerances, chosen for random-policy
+            success of about 1%, 3% and 10% per episode; :data:`curiosity.env.tasks.LADDER`).
         method: ``ppo`` (no bonus), ``ane`` (paper eq. 1), ``ane-icm`` (the released code:
             ICM plus 10 per flip, one question per step), ``icm`` or ``rnd``.
         answers: ``oracle`` (the ground-truth labelling function) or a registered learned
@@ -85,6 +91,7 @@ class TrainConfig:
     task: str = "goal"
     goal: str | None = PAPER_GOAL
     goal_family: str = "one_hop"
+    rung: str = "full"
     method: str = "ane"
     answers: str = "oracle"
     vqa_checkpoint: str | None = None
@@ -125,6 +132,9 @@ class TrainConfig:
     def __post_init__(self) -> None:
         checks = [
             (self.task in ("goal", "ordering", "none"), f"unknown task {self.task!r}"),
+            (self.rung in RUNGS, f"unknown rung {self.rung!r}; expected one of {RUNGS}"),
+            (self.rung == "full" or self.task == "ordering",
+             f"a rung of the ordering ladder was given but the task is {self.task!r}"),
             (self.method in METHODS, f"unknown method {self.method!r}; expected one of {METHODS}"),
             (self.obs in ("pixels", "state"), f"unknown observation type {self.obs!r}"),
             (self.hops in (1, 2, 3), f"hops must be 1, 2 or 3, got {self.hops}"),

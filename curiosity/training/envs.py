@@ -88,6 +88,10 @@ def env_kwargs(config: TrainConfig, frame_in_info: bool) -> dict[str, Any]:
             kwargs["goal"] = config.goal
         else:
             kwargs["goal_family"] = config.goal_family
+    if config.task == "ordering" and config.rung != "full":
+        from curiosity.env.tasks import rung_rule
+
+        kwargs.update(rung_rule(config.rung))
     return kwargs
 
 

@@ -141,3 +141,25 @@ def test_task_batch_equals_each_tasks_own_evaluation() -> None:
         alone = [t.evaluate(p) for t, p in zip(tasks, positions, strict=True)]
         assert list(success) == [o.success for o in alone]
         assert list(rewards) == [o.reward for o in alone]
+
+
+def test_the_ordering_ladder_loosens_only_the_direction() -> None:
+    from curiosity.env.tasks import LADDER, RUNGS, OrderingTask, rung_rule
+    from curiosity.training import config
+    from curiosity.training.envs import env_kwargs
+
+    assert config.RUNGS == RUNGS  # the config's copy, kept free of world imports
+    assert [LADDER[r].min_cosine for r in RUNGS] == sorted(
+        (LADDER[r].min_cosine for r in RUNGS), reverse=True)  # hardest first
+    # a state solved by a harder rung is solved by every easier one, and r10 takes more states
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-0.6, 0.6, size=(20000, 5, 3))
+    states[..., 2] = 0.0
+    tasks = [OrderingTask(**{"min_cosine": rung_rule(r)["ordering_min_cosine"]}) for r in RUNGS]
+    solved = np.stack([t.solved_many(states) for t in tasks])
+    assert np.all(solved[:-1] <= solved[1:]) and solved[-1].sum() > solved[0].sum()
+    cfg = config.TrainConfig(task="ordering", rung="r3", obs="state", goal=None)
+    assert env_kwargs(cfg, False)["ordering_min_cosine"] == LADDER["r3"].min_cosine
+    assert "ordering_min_cosine" not in env_kwargs(config.TrainConfig(task="ordering"), False)
+    with pytest.raises(ValueError, match="unknown rung"):
+        rung_rule("r9")

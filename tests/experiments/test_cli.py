@@ -23,8 +23,9 @@ def test_dry_run_of_a_preset(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert main(["sweep", "sparsity", "--steps", "1000", "--out", str(out), "--obs", "state",
                  "--dry-run"]) == 0  # fmt: skip
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == 2 * 4 * 3  # tasks x methods x the default 3 seeds
+    assert len(lines) == (1 + 4) * 4 * 3  # (dense + 4 rungs) x methods x the default 3 seeds
     assert lines[0].split() == ["new", "task=goal,method=ppo/seed=0"]
+    assert lines[12].split() == ["new", "task=ordering,rung=r10,method=ppo/seed=0"]
     assert not out.exists()  # a dry run writes nothing
 
 

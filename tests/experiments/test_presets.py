@@ -13,11 +13,20 @@ from curiosity.experiments.sweep import expand, format_value, parse_seeds
 
 
 def test_the_five_studies() -> None:
-    assert set(PRESETS) == {"sparsity", "complexity", "density", "vqa", "exploration"}
+    assert set(PRESETS) == {"defaults", "sparsity", "complexity", "density", "vqa",
+                            "exploration"}  # fmt: skip
     runs = expand(PRESETS["sparsity"], [0, 1, 2], steps=1000, obs="state")
-    assert len(runs) == 2 * 4 * 3
+    assert len(runs) == (1 + 4) * 4 * 3  # (dense + every rung) x methods x seeds
     assert runs[0].name == "task=goal,method=ppo/seed=0"
-    assert "task=ordering,method=ane/seed=2" in {r.name for r in runs}
+    by_name = {r.name: r.config for r in runs}
+    assert by_name["task=ordering,rung=full,method=ane/seed=2"]["rung"] == "full"
+    assert by_name["task=ordering,rung=r3,method=icm/seed=0"]["rung"] == "r3"
+    assert by_name["task=goal,method=rnd/seed=1"]["rung"] == "full"  # the goal task has none
+    defaults = expand(PRESETS["defaults"], [0])
+    assert len(defaults) == 2 * 4 * 2
+    assert {(r.config["task"], r.config["rung"]) for r in defaults} == {("goal", "full"),
+                                                                         ("ordering", "r3")}
+    assert all(r.config["obs"] == "state" for r in defaults)
     assert all(r.config["threads"] == 1 and r.config["obs"] == "state" for r in runs)
     assert {r.config["steps"] for r in runs} == {1000}
     complexity = expand(PRESETS["complexity"], [0], envs=2)
@@ -50,6 +59,10 @@ def test_grid_file(tmp_path: Path) -> None:
     names = [r.name for r in expand(study, [3, 4])]
     assert names == ["alpha=0.5,intrinsic_only=true/seed=3", "alpha=0.5,intrinsic_only=true/seed=4",
                      "alpha=0.9,intrinsic_only=true/seed=3", "alpha=0.9,intrinsic_only=true/seed=4"]
+    path.write_text(json.dumps({"base": {"obs": "state"}, "grid": [
+        {"task": ["goal"]}, {"task": ["ordering"], "rung": ["r10", "full"]}]}))
+    assert [r.name for r in expand(load_grid(path), [0])] == [
+        "task=goal/seed=0", "task=ordering,rung=r10/seed=0", "task=ordering,rung=full/seed=0"]
     with pytest.raises(CommandError, match="--envs sets envs"):
         path.write_text(json.dumps({"grid": {"envs": [1, 2]}}))
         expand(load_grid(path), [0], envs=4)
@@ -64,6 +77,7 @@ def test_grid_file(tmp_path: Path) -> None:
     ('{"grid": {"seed": [1, 2]}}', "--seeds"),
     ('{"grids": {}}', "unknown keys"),
     ('{"base": {"method": "ane"}, "grid": {"method": ["ppo"]}}', "in both base and grid"),
+    ('{"grid": [{"method": ["ppo"]}, 3]}', "or a non-empty list of such objects"),
 ])  # fmt: skip
 def test_bad_grid_files(tmp_path: Path, content: str | None, message: str) -> None:
     path = tmp_path / "grid.json"
@@ -77,6 +91,12 @@ def test_invalid_configs_and_names(tmp_path: Path) -> None:
     path = tmp_path / "g.json"
     path.write_text(json.dumps({"grid": {"method": ["ane", "nope"]}}))
     with pytest.raises(CommandError, match="run method=nope/seed=0: unknown method"):
+        expand(load_grid(path), [0])
+    path.write_text(json.dumps({"grid": [{"task": ["ordering"], "rung": ["r9"]}]}))
+    with pytest.raises(CommandError, match="unknown rung 'r9'"):
+        expand(load_grid(path), [0])
+    path.write_text(json.dumps({"grid": {"task": ["goal"], "rung": ["r3"]}}))
+    with pytest.raises(CommandError, match="a rung of the ordering ladder was given but the task"):
         expand(load_grid(path), [0])
     with pytest.raises(CommandError, match="unknown preset 'sparse'"):
         resolve_study("sparse")
