@@ -27,6 +27,7 @@ BUILTIN_COMMANDS: dict[str, str] = {
     "evaluate": "curiosity.commands.evaluate",
     "sweep": "curiosity.commands.sweep",
     "report": "curiosity.commands.report",
+    "reference": "curiosity.commands.reference",
 }
 
 

@@ -214,11 +214,23 @@ class OrderingTask(Task):
         """Whether the ordering rule holds for (5, 2|3) centres."""
         return bool(self.solved_many(np.asarray(positions)[None])[0])
 
+    @property
+    def pairs(self) -> int:
+        """Adjacent pairs of the rule (4)."""
+        return len(self._left)
+
+    def pairs_holding(self, positions: NDArray[np.float64]) -> NDArray[np.int64]:
+        """How many adjacent pairs satisfy 'right of', for (B, 5, 2|3) centres."""
+        return self._pair_relations(np.asarray(positions)).sum(axis=1)
+
+    def _pair_relations(self, positions: NDArray[np.float64]) -> NDArray[np.bool_]:
+        rel = relation_tensor(positions, min_cosine=self.min_cosine, max_distance=self.max_distance)
+        return rel[:, self._relation, self._left, self._right]
+
     def solved_many(self, positions: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether the ordering rule holds, for (B, 5, 2|3) centres at once."""
         positions = np.asarray(positions)
-        rel = relation_tensor(positions, min_cosine=self.min_cosine, max_distance=self.max_distance)
-        solved = np.all(rel[:, self._relation, self._left, self._right], axis=1)
+        solved = np.all(self._pair_relations(positions), axis=1)
         if self.y_spread_max is not None:
             y = positions[:, :, 1]
             solved &= y.max(axis=1) - y.min(axis=1) <= self.y_spread_max

@@ -96,12 +96,17 @@ PRESETS: dict[str, Study] = {
 def merged_grid(grid: dict[str, list[Any]] | list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
     """One field -> values mapping of a grid or list of grids (fields and values in order of first
     appearance): the order in which a report lists the configurations."""
-    merged: dict[str, list[Any]] = {}
+    order: list[str] = []
+    values: dict[str, list[Any]] = {}
     for g in grid if isinstance(grid, list) else [grid]:
-        for key, values in g.items():
-            seen = merged.setdefault(key, [])
-            seen += [v for v in values if v not in seen]
-    return merged
+        previous = None
+        for key, these in g.items():
+            if key not in values:  # right after the field it follows in its own grid
+                order.insert(order.index(previous) + 1 if previous is not None else 0, key)
+                values[key] = []
+            values[key] += [v for v in these if v not in values[key]]
+            previous = key
+    return {k: values[k] for k in order}
 
 
 _GRID_KEYS = {"base", "grid", "description", "name"}

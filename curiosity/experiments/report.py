@@ -60,6 +60,25 @@ TASK_TITLES = {"goal": "goal (dense reward)", "ordering": "ordering (sparse rewa
                "none": "no task"}  # fmt: skip
 
 
+def setting_of(config: dict[str, Any]) -> str:
+    """The panel (and stratum) of a run: its task, with the rung of the ordering ladder
+    (``goal``, ``ordering``, ``ordering/r3``)."""
+    task = str(config.get("task"))
+    rung = config.get("rung", "full")
+    return f"{task}/{rung}" if task == "ordering" and rung not in (None, "full") else task
+
+
+def _setting_title(setting: str, reference: dict[tuple[str, str], float]) -> str:
+    task, _, rung = setting.partition("/")
+    title = TASK_TITLES.get(task, task)
+    if rung:
+        title = f"ordering, rung {rung} (sparse reward)"
+    random_rate = reference.get((setting, "random"))
+    if random_rate is not None:
+        title += f"; random {100 * random_rate:.2g}%"
+    return title
+
+
 @dataclass
 class Run:
     """A readable run: its config, state and metrics (one array per column)."""
@@ -69,6 +88,7 @@ class Run:
     state: str
     metrics: dict[str, np.ndarray]
     scores: dict[str, float] = field(default_factory=dict)
+    commit: str | None = None
 
 
 @dataclass
@@ -137,7 +157,13 @@ def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | No
     metrics = {k: np.array([r.get(k, math.nan) for r in rows], dtype=float) for k in rows[0]}
     if np.isnan(metrics["timesteps"]).any() or np.any(np.diff(metrics["timesteps"]) <= 0):
         return None, f"{rundir.METRICS} has missing or unordered timesteps"
-    return Run(name, config, state, metrics), note
+    commit = None
+    try:
+        meta = rundir.read_json(path / rundir.METADATA)
+        commit = str(meta.get("git_commit")) if isinstance(meta, dict) else None
+    except (FileNotFoundError, ValueError):
+        pass
+    return Run(name, config, state, metrics, commit=commit), note
 
 
 def collect(sweep: Path, *, skip: Path | None = None, include_unfinished: bool = False,
@@ -280,25 +306,33 @@ def group_curve(group: Group, metric: str, *, resamples: int, seed: int) -> dict
 
 
 def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, resamples: int,
-                seed: int) -> Path:  # fmt: skip
-    """One panel per task, one line (mean) and band (bootstrap 95%) per configuration."""
+                seed: int, reference: dict[tuple[str, str], float] | None = None,
+                ) -> Path:  # fmt: skip
+    """One panel per task (and rung), one line (mean) and band (bootstrap 95%) per
+    configuration, and the reference policies' success rates as horizontal lines."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tasks = list(dict.fromkeys(str(g.config.get("task")) for g in groups))
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5.2 * len(tasks), 3.8), squeeze=False)
-    for ax, task in zip(axes[0], tasks):
-        members = [g for g in groups if str(g.config.get("task")) == task]
+    reference = reference or {}
+    settings = list(dict.fromkeys(setting_of(g.config) for g in groups))
+    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), 3.8), squeeze=False)
+    for ax, setting in zip(axes[0], settings, strict=True):
+        members = [g for g in groups if setting_of(g.config) == setting]
         for i, g in enumerate(members):
             curve = group_curve(g, metric, resamples=resamples, seed=seed)
             colour = f"C{i % 10}"
-            label = f"{_without(g.params, 'task')} (n={len(g.runs)})"
+            label = f"{_without(g.params, 'task', 'rung')} (n={len(g.runs)})"
             ax.plot(curve["timesteps"], curve["mean"], color=colour, label=label, lw=1.5)
             ax.fill_between(curve["timesteps"], curve["low"], curve["high"], color=colour,
                             alpha=0.2, lw=0)  # fmt: skip
-        ax.set_title(TASK_TITLES.get(task, task), fontsize=10)
+        if metric == "success_rate":
+            for policy, style in (("random", ":"), ("greedy", "--")):
+                rate = reference.get((setting, policy))
+                if rate is not None:
+                    ax.axhline(rate, color="0.3", ls=style, lw=1, label=f"{policy} policy")
+        ax.set_title(_setting_title(setting, reference), fontsize=10)
         ax.set_xlabel("environment steps")
         ax.set_ylabel(CURVES[metric])
         ax.grid(alpha=0.3)
@@ -352,35 +386,52 @@ def _csv_number(value: Any) -> Any:
 
 def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int = LAST,
                 resamples: int = stats.RESAMPLES, seed: int = 0,
-                include_unfinished: bool = False) -> dict[str, Any]:  # fmt: skip
-    """Read a sweep directory and write its report.
+                include_unfinished: bool = False, export: str | Path | None = None,
+                reference: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
+    """Read a sweep directory (or a results directory) and write its report.
 
     Args:
-        sweep: The sweep directory (with ``sweep.json``).
+        sweep: The sweep directory (with ``sweep.json``), or a results directory (with
+            ``runs.csv``: :mod:`curiosity.experiments.results`), read without its runs.
         out: Where the report goes (default ``SWEEP/report``).
-        last: Rollouts averaged into the final success rate and return.
+        last: Rollouts averaged into the final success rate and return (sweep directories).
         resamples: Bootstrap resamples.
         seed: Seed of the bootstrap.
         include_unfinished: Also use runs that have not finished (partial curves).
+        export: Also write the sweep's results directory here (runs.csv, curves.csv).
+        reference: A CSV of ``ane reference`` drawn into the curves (default: ``reference.csv``
+            in or beside the directory, if there is one).
 
     Returns:
         The report's content (also in ``report.json``), with ``files`` and ``problems``.
 
     Raises:
-        CommandError: Not a sweep directory, or no usable run in it.
+        CommandError: Not a sweep or results directory, or no usable run in it.
     """
+    from curiosity.experiments import results
+
     sweep = Path(sweep)
     out = Path(out) if out is not None else sweep / "report"
     if last <= 0 or resamples <= 0:
         raise CommandError("--last and --resamples must be positive")
-    manifest, runs, problems = collect(sweep, skip=out, include_unfinished=include_unfinished)
-    if not runs:
-        hint = "" if include_unfinished else " (--include-unfinished uses unfinished ones)"
-        raise CommandError(f"no usable run in {sweep}: {len(problems)} runs are missing, "
-                           f"unfinished or corrupt{hint}")  # fmt: skip
-    for run in runs:
-        run.scores = run_scores(run.metrics, last)
-    groups = group_runs(runs, merged_grid((manifest.get("study") or {}).get("grid") or {}))
+    if results.is_results_dir(sweep):
+        if export is not None:
+            raise CommandError(f"{sweep} is already a results directory; --export needs a sweep")
+        manifest, runs = results.read_results(sweep)
+        problems: list[dict[str, str]] = []
+    else:
+        manifest, runs, problems = collect(sweep, skip=out, include_unfinished=include_unfinished)
+        if not runs:
+            hint = "" if include_unfinished else " (--include-unfinished uses unfinished ones)"
+            raise CommandError(f"no usable run in {sweep}: {len(problems)} runs are missing, "
+                               f"unfinished or corrupt{hint}")  # fmt: skip
+        for run in runs:
+            run.scores = run_scores(run.metrics, last)
+    refs = read_reference(_reference_path(sweep, reference))
+    grid = merged_grid((manifest.get("study") or {}).get("grid") or {})
+    order = [k for k in manifest.get("fields") or [] if k in grid]
+    grid = {k: grid[k] for k in [*order, *(k for k in grid if k not in order)]}
+    groups = group_runs(runs, grid)
     opts = {"resamples": resamples, "seed": seed}
     table = []
     for g in groups:
@@ -392,22 +443,95 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
                       "scores": scores})  # fmt: skip
     aggregate = _aggregate(groups, opts)
     vqa = _vqa(groups, opts)
+    improvement = _improvement(groups, opts)
     out.mkdir(parents=True, exist_ok=True)
     title = str(manifest.get("preset", sweep.name))
     files = [plot_curves(groups, m, out / f"curves_{m.replace('_mean', '')}.png", title=title,
-                         **opts) for m in CURVES]  # fmt: skip
+                         reference=refs, **opts) for m in CURVES]  # fmt: skip
     files += _write_tables(out, table, aggregate, vqa)
+    wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
     result = {"sweep": str(sweep), "preset": title, "last": last, "resamples": resamples,
               "bootstrap_seed": seed, "groups": table, "aggregate": aggregate, "vqa": vqa,
-              "problems": problems, "runs_used": len(runs)}  # fmt: skip
+              "improvement": improvement, "problems": problems, "runs_used": len(runs),
+              "reference": [{"setting": k[0], "policy": k[1], "success_rate": v}
+                            for k, v in refs.items()],
+              "wall_s": sum(wall) if wall else None}  # fmt: skip
     md = _markdown(result, [f.name for f in files])
     with atomic_output(out / "summary.md") as tmp:
         tmp.write_text(md)
     files.append(out / "summary.md")
+    if export is not None:
+        from curiosity import provenance
+
+        files += results.export_results(manifest, runs, Path(export), provenance={
+            "sweep": str(sweep), "last": last, "git_commit": provenance.git_commit(),
+            "versions": provenance.versions(), "problems": problems})  # fmt: skip
     result["files"] = [str(f) for f in [*files, out / "report.json"]]
     result["markdown"] = md
     rundir.write_json(out / "report.json", {k: v for k, v in result.items() if k != "markdown"})
     return result
+
+
+def _reference_path(sweep: Path, given: str | Path | None) -> Path | None:
+    if given is not None:
+        path = Path(given)
+        if not path.is_file():
+            raise CommandError(f"--reference {path} does not exist")
+        return path
+    for candidate in (sweep / "reference.csv", sweep.parent / "reference.csv"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def read_reference(path: Path | None) -> dict[tuple[str, str], float]:
+    """``(setting, policy) -> success per episode`` from an ``ane reference`` CSV (empty for
+    None).
+
+    Raises:
+        CommandError: An unreadable CSV.
+    """
+    if path is None:
+        return {}
+    try:
+        with path.open(newline="") as f:
+            return {(setting_of(row), row["policy"]): float(row["success_rate"])
+                    for row in csv.DictReader(f)}  # fmt: skip
+    except (OSError, KeyError, ValueError, csv.Error, UnicodeDecodeError) as error:
+        raise CommandError(f"{path} is not a reference CSV of ane reference: {error}") from None
+
+
+def _improvement(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
+    """Probability of improvement of Ask & Explore over each other method, per setting and
+    over all settings (strata), on the final success and the success AUC."""
+    if not groups or "method" not in groups[0].params:
+        return []
+    by_rest: dict[str, dict[str, dict[str, Group]]] = {}
+    for g in groups:
+        rest = _without(g.params, "method", "task", "rung")
+        by_rest.setdefault(rest, {}).setdefault(str(g.params["method"]), {})[
+            setting_of(g.config)] = g  # fmt: skip
+    rows = []
+    for rest, methods in by_rest.items():
+        ane = methods.get("ane")
+        if ane is None:
+            continue
+        for other, theirs in methods.items():
+            if other == "ane":
+                continue
+            common = [s for s in ane if s in theirs]
+            for scope in [*([[c] for c in common]), common if len(common) > 1 else []]:
+                if not scope:
+                    continue
+                row: dict[str, Any] = {"setting": scope[0] if len(scope) == 1 else "all",
+                                       "rest": rest, "baseline": other, "scores": {}}  # fmt: skip
+                for score in AGGREGATED:
+                    pairs = [([r.scores[score] for r in ane[s].runs],
+                              [r.scores[score] for r in theirs[s].runs]) for s in scope]
+                    est, low, high = stats.probability_of_improvement_ci(pairs, **opts)
+                    row["scores"][score] = {"p": est, "ci": [low, high]}
+                rows.append(row)
+    return rows
 
 
 def _aggregate(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
@@ -416,7 +540,7 @@ def _aggregate(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]
         return []
     settings: dict[str, dict[str, list[Group]]] = {}
     for g in groups:
-        settings.setdefault(_without(g.params, "task"), {})[str(g.params["task"])] = [g]
+        settings.setdefault(_without(g.params, "task", "rung"), {})[setting_of(g.config)] = [g]
     rows = []
     for label, by_task in settings.items():
         if len(by_task) < 2:
@@ -501,7 +625,9 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
              f"configurations. Cells: IQM over seeds [bootstrap 95% CI, {result['resamples']} "
              f"resamples, seed {result['bootstrap_seed']}]. Final = mean of the last "
              f"{result['last']} rollouts; AUC = mean success over training (step-weighted); "
-             "steps to first success count a seed that never succeeds as its whole budget.",
+             "steps to first success count a seed that never succeeds as its whole budget."
+             + (f" Training time of all runs: {result['wall_s'] / 3600:.2f} h."
+                if result.get("wall_s") else ""),
              ""]  # fmt: skip
     header = ["configuration", "seeds", *SCORES.values()]
     rows = []
@@ -517,6 +643,22 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
                 for a in result["aggregate"]]  # fmt: skip
         lines += _markdown_table(["setting", "tasks", "runs", *(SCORES[s] for s in AGGREGATED)],
                                  rows)  # fmt: skip
+    if result["improvement"]:
+        lines += ["", "## Probability of improvement of Ask & Explore", "",
+                  "P(a random Ask & Explore run scores higher than a random run of the baseline; "
+                  "ties count half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
+                  "settings.", ""]  # fmt: skip
+        rows = [[i["setting"], f"`{i['rest']}`", i["baseline"],
+                 *(f"{i['scores'][s]['p']:.2f} [{i['scores'][s]['ci'][0]:.2f}, "
+                   f"{i['scores'][s]['ci'][1]:.2f}]" for s in AGGREGATED)]
+                for i in result["improvement"]]  # fmt: skip
+        lines += _markdown_table(["setting", "other fields", "baseline",
+                                  *(SCORES[s] for s in AGGREGATED)], rows)  # fmt: skip
+    if result["reference"]:
+        lines += ["", "## Reference policies (success per episode, ane reference)", ""]
+        lines += _markdown_table(["setting", "policy", "success per episode"],
+                                 [[r["setting"], r["policy"], f"{r['success_rate']:.4f}"]
+                                  for r in result["reference"]])  # fmt: skip
     if result["vqa"]:
         lines += ["", "## Learned answers", "",
                   "Answer quality against the ground truth (IQM over seeds [95% CI]) and the "

@@ -110,3 +110,52 @@ def curve_band(curves: ArrayLike, *, resamples: int = RESAMPLES, confidence: flo
             low[start:start + chunk], high[start:start + chunk] = np.nanpercentile(
                 boot, [100 * alpha, 100 * (1 - alpha)], axis=0)  # fmt: skip
     return centre, low, high
+
+
+def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> float:
+    """P(X > Y) for a random run of X against a random run of Y, ties counting half (the
+    Mann-Whitney U statistic over ``len(x) * len(y)``; Agarwal et al. 2021). NaNs are dropped;
+    NaN when either side is empty."""
+    a = np.asarray(x, dtype=float).ravel()
+    b = np.asarray(y, dtype=float).ravel()
+    a, b = a[~np.isnan(a)], b[~np.isnan(b)]
+    if not a.size or not b.size:
+        return float("nan")
+    greater = (a[:, None] > b[None, :]).mean()
+    ties = (a[:, None] == b[None, :]).mean()
+    return float(greater + 0.5 * ties)
+
+
+def probability_of_improvement_ci(strata: Sequence[tuple[ArrayLike, ArrayLike]], *,
+                                  resamples: int = RESAMPLES, confidence: float = 0.95,
+                                  seed: int = 0) -> tuple[float, float, float]:  # fmt: skip
+    """The probability of improvement averaged over strata (tasks) and its percentile bootstrap
+    interval: each resample draws the runs of X and of Y with replacement within each stratum.
+
+    Args:
+        strata: ``(x_scores, y_scores)`` per stratum.
+
+    Returns:
+        (estimate, low, high); NaNs when no stratum has runs on both sides.
+    """
+    pairs = []
+    for x, y in strata:
+        a = np.asarray(x, dtype=float).ravel()
+        b = np.asarray(y, dtype=float).ravel()
+        a, b = a[~np.isnan(a)], b[~np.isnan(b)]
+        if a.size and b.size:
+            pairs.append((a, b))
+    if not pairs:
+        return float("nan"), float("nan"), float("nan")
+    estimate = float(np.mean([probability_of_improvement(a, b) for a, b in pairs]))
+    rng = np.random.default_rng(seed)
+    values = np.zeros(resamples)
+    for a, b in pairs:
+        ra = a[rng.integers(0, a.size, size=(resamples, a.size))]
+        rb = b[rng.integers(0, b.size, size=(resamples, b.size))]
+        greater = (ra[:, :, None] > rb[:, None, :]).mean(axis=(1, 2))
+        ties = (ra[:, :, None] == rb[:, None, :]).mean(axis=(1, 2))
+        values += (greater + 0.5 * ties) / len(pairs)
+    alpha = (1.0 - confidence) / 2
+    low, high = np.percentile(values, [100 * alpha, 100 * (1 - alpha)])
+    return estimate, float(low), float(high)

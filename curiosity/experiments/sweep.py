@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from curiosity.errors import CommandError
-from curiosity.experiments.presets import SWEEP_BASE, Study
+from curiosity.experiments.presets import SWEEP_BASE, Study, merged_grid
 from curiosity.training import rundir
 
 MANIFEST = "sweep.json"
@@ -455,6 +455,7 @@ def _new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dic
                   backend: str) -> dict[str, Any]:  # fmt: skip
     manifest = {
         "kind": KIND, "version": 1, "preset": study.name, "study": study.to_json(),
+        "fields": list(merged_grid(study.grid)),  # the grid's field order (keys get sorted)
         "seeds": seeds, "steps": runs[0].config["steps"], "overrides": overrides,
         "backend": backend, "created": previous.get("created", _now()), "updated": _now(),
         "runs": dict(previous.get("runs", {})),

@@ -1,0 +1,167 @@
+"""A study's results as files a clone keeps: a per-run table and down-sampled curves.
+
+A results directory (``docs/results/STUDY/``) holds:
+
+* ``runs.csv``: one row per finished run: its run name, the fields a study varies (task, rung,
+  method, answers, hops, questions per step, intrinsic only, GAE mode, minibatch), the seed and
+  steps, the scores of ``ane report`` computed from the run's full metrics (final success, success
+  AUC, steps to the first success, ...), its wall time and commit, and its whole config (JSON);
+* ``curves.csv``: each run's success rate and extrinsic return against timesteps, averaged
+  over bins of consecutive rollouts (at most :data:`CURVE_POINTS` points per run);
+* ``study.json``: the study (preset, grid, seeds, steps) and where the files came from.
+
+``ane report SWEEP --export DIR`` writes them from a sweep directory; ``ane report DIR`` reads
+them back and writes every table and figure of the report without the run directories.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from curiosity.errors import CommandError
+from curiosity.io import atomic_output
+
+RUNS = "runs.csv"
+CURVES = "curves.csv"
+STUDY = "study.json"
+CURVE_POINTS = 100
+"""Points per run in ``curves.csv``."""
+CURVE_METRICS: tuple[str, ...] = ("success_rate", "ext_return_mean")
+KEY_FIELDS: tuple[str, ...] = ("task", "rung", "method", "answers", "hops",
+                               "questions_per_step", "intrinsic_only", "gae", "batch_size",
+                               "obs")  # fmt: skip
+SCORE_FIELDS: tuple[str, ...] = (
+    "final_success", "auc_success", "steps_to_success", "succeeded", "final_return",
+    "answer_accuracy", "flip_precision", "flip_recall", "flips_per_step", "int_reward_raw_mean",
+)  # fmt: skip
+
+
+def is_results_dir(path: Path) -> bool:
+    """Whether ``path`` is a results directory (it holds ``runs.csv``)."""
+    return (path / RUNS).is_file()
+
+
+def downsample(metrics: dict[str, np.ndarray], points: int = CURVE_POINTS,
+               ) -> dict[str, np.ndarray]:  # fmt: skip
+    """The curves averaged over at most ``points`` bins of consecutive rollouts (each bin ends at
+    its last rollout's timesteps; NaN rollouts, where no episode ended, are skipped)."""
+    t = np.asarray(metrics["timesteps"], dtype=float)
+    edges = np.linspace(0, len(t), min(points, len(t)) + 1).round().astype(int)
+    out: dict[str, np.ndarray] = {"timesteps": t[edges[1:] - 1]}
+    for key in CURVE_METRICS:
+        values = np.asarray(metrics.get(key, np.full(len(t), np.nan)), dtype=float)
+        binned = []
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            part = values[lo:hi]
+            part = part[~np.isnan(part)]
+            binned.append(float(part.mean()) if part.size else math.nan)
+        out[key] = np.array(binned)
+    return out
+
+
+def _number(value: Any) -> Any:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return value
+
+
+def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
+                   provenance: dict[str, Any]) -> list[Path]:  # fmt: skip
+    """Write ``runs.csv``, ``curves.csv`` and ``study.json`` of scored runs into ``dest``.
+
+    Args:
+        manifest: The sweep's manifest.
+        runs: ``report.Run`` objects with their ``scores`` filled in.
+        dest: The results directory (created).
+        provenance: Where the export came from (sweep directory, versions, commit).
+
+    Returns:
+        The files written.
+    """
+    dest.mkdir(parents=True, exist_ok=True)
+    header = ["run", *KEY_FIELDS, "seed", "steps", *SCORE_FIELDS, "wall_s", "commit", "config"]
+    with atomic_output(dest / RUNS) as tmp, tmp.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(header)
+        for run in runs:
+            c = run.config
+            wall = run.metrics.get("wall_s")
+            writer.writerow([run.name, *(_cell(c.get(k)) for k in KEY_FIELDS), c.get("seed"),
+                             c.get("steps"),
+                             *(_number(float(run.scores.get(s, math.nan))) for s in SCORE_FIELDS),
+                             _number(float(wall[-1])) if wall is not None else "",
+                             run.commit or "", json.dumps(c, sort_keys=True)])  # fmt: skip
+    with atomic_output(dest / CURVES) as tmp, tmp.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["run", "timesteps", *CURVE_METRICS])
+        for run in runs:
+            d = downsample(run.metrics)
+            for i, t in enumerate(d["timesteps"]):
+                writer.writerow([run.name, int(t), *(_number(float(d[k][i])) for k in CURVE_METRICS)])
+    study = {"kind": "ane-results", "version": 1, "preset": manifest.get("preset"),
+             "study": manifest.get("study"), "fields": manifest.get("fields"), "seeds": manifest.get("seeds"),
+             "steps": manifest.get("steps"), "runs": len(runs), "provenance": provenance}  # fmt: skip
+    with atomic_output(dest / STUDY) as tmp:
+        tmp.write_text(json.dumps(study, indent=2) + "\n")  # unsorted: grid order is meaningful
+    return [dest / RUNS, dest / CURVES, dest / STUDY]
+
+
+def _cell(value: Any) -> Any:
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    return value
+
+
+def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
+    """The study and the runs (``report.Run`` with stored scores and down-sampled metrics) of a
+    results directory.
+
+    Raises:
+        CommandError: A missing, corrupt or inconsistent file (one line saying which).
+    """
+    from curiosity.experiments.report import Run
+
+    try:
+        study = json.loads((path / STUDY).read_text())
+        if not isinstance(study, dict):
+            raise ValueError("not an object")
+    except FileNotFoundError:
+        study = {"preset": path.name}
+    except (OSError, ValueError, UnicodeDecodeError) as error:
+        raise CommandError(f"{path / STUDY} is not readable: {error}") from None
+    runs: dict[str, Any] = {}
+    try:
+        with (path / RUNS).open(newline="") as f:
+            for row in csv.DictReader(f):
+                config = json.loads(row["config"])
+                scores = {s: float(row[s]) if row.get(s) not in (None, "") else math.nan
+                          for s in SCORE_FIELDS}  # fmt: skip
+                metrics: dict[str, Any] = {k: [] for k in ("timesteps", *CURVE_METRICS)}
+                if row.get("wall_s"):
+                    metrics["wall_s"] = [float(row["wall_s"])]
+                runs[row["run"]] = Run(row["run"], config, "finished", metrics, scores,
+                                       commit=row.get("commit") or None)  # fmt: skip
+        with (path / CURVES).open(newline="") as f:
+            for row in csv.DictReader(f):
+                curve = runs[row["run"]].metrics
+                curve["timesteps"].append(float(row["timesteps"]))
+                for k in CURVE_METRICS:
+                    curve[k].append(float(row[k]) if row[k] != "" else math.nan)
+    except FileNotFoundError as error:
+        raise CommandError(f"{path}: missing {Path(str(error.filename)).name}") from None
+    except (KeyError, ValueError, TypeError, csv.Error, UnicodeDecodeError) as error:
+        raise CommandError(f"{path}: a corrupt results file ({type(error).__name__}: "
+                           f"{error})") from None  # fmt: skip
+    for run in runs.values():
+        run.metrics = {k: np.asarray(v, dtype=float) for k, v in run.metrics.items()}
+        if not run.metrics["timesteps"].size:
+            raise CommandError(f"{path / CURVES} has no curve of run {run.name}")
+    if not runs:
+        raise CommandError(f"{path / RUNS} holds no run")
+    return study, list(runs.values())

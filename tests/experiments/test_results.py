@@ -1,0 +1,114 @@
+"""Results a clone keeps: export of a sweep to runs.csv + curves.csv, the report rebuilt from
+them (on a committed fixture of a tiny real sweep), rungs, reference rows and the probability of
+improvement."""
+
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from curiosity.cli import main
+from curiosity.errors import CommandError
+from curiosity.experiments import results
+from curiosity.experiments.report import make_report
+from tests.experiments.conftest import fake_sweep
+
+FIXTURE = Path(__file__).parent / "fixtures" / "results"
+NAN = math.nan
+GROUPS = {f"task={t}{',rung=r3' if t == 'ordering' else ''},method={m}":
+          {"task": t, "method": m, **({"rung": "r3"} if t == "ordering" else {})}
+          for t in ("goal", "ordering") for m in ("ppo", "ane")}  # fmt: skip
+CURVES = {
+    "task=goal,method=ppo": [[0, 0.5, 1, 1], [0, 0, 0.5, 1], [NAN, 0, 0, 0]],
+    "task=goal,method=ane": [[0, 0, 0, 0.5], [0, 0, 0, 0.5], [0, 0, 0, 0.5]],
+    "task=ordering,rung=r3,method=ppo": [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]],
+    "task=ordering,rung=r3,method=ane": [[0, 0, 0, 1], [0, 0, 1, 1], [0, 0, 0, 0]],
+}
+GRID = [{"task": ["goal"], "method": ["ppo", "ane"]},
+        {"task": ["ordering"], "rung": ["r3"], "method": ["ppo", "ane"]}]  # fmt: skip
+
+
+def _rows(path: Path) -> dict[str, dict[str, str]]:
+    with path.open(newline="") as f:
+        return {r["configuration"]: r for r in csv.DictReader(f)}
+
+
+def test_export_and_report_from_the_results_alone(tmp_path: Path) -> None:
+    sweep = fake_sweep(tmp_path / "s", GROUPS, CURVES, grid=GRID)  # type: ignore[arg-type]
+    full = make_report(sweep, last=2, resamples=300, export=tmp_path / "results" / "fake")
+    runs = {r["run"]: r for r in csv.DictReader((tmp_path / "results/fake/runs.csv").open())}
+    assert len(runs) == 12
+    one = runs["task=ordering,rung=r3,method=ane/seed=1"]
+    assert (one["task"], one["rung"], one["method"], one["seed"]) == ("ordering", "r3", "ane", "1")
+    assert float(one["final_success"]) == 1.0 and float(one["steps_to_success"]) == 96
+    shutil.rmtree(sweep)  # the report needs nothing but the results directory now
+    again = make_report(tmp_path / "results" / "fake", tmp_path / "again", resamples=300)
+    assert [g["scores"] for g in again["groups"]] == [g["scores"] for g in full["groups"]]
+    assert [g["label"] for g in again["groups"]] == [
+        "task=goal,rung=full,method=ppo", "task=goal,rung=full,method=ane",
+        "task=ordering,rung=r3,method=ppo", "task=ordering,rung=r3,method=ane"]
+    # strata of the aggregate are the settings (task and rung)
+    assert {a["label"]: a["tasks"] for a in again["aggregate"]}["method=ane"] == [
+        "goal", "ordering/r3"]
+    # probability of improvement of ane over ppo: on r3, ane's runs (1, 1, 0) beat ppo's zeros
+    # in 6 of 9 pairs and tie in 3
+    pois = {(p["setting"], p["baseline"]): p for p in again["improvement"]}
+    r3 = pois[("ordering/r3", "ppo")]["scores"]["final_success"]
+    assert r3["p"] == pytest.approx((6 + 0.5 * 3) / 9)
+    assert r3["ci"][0] <= r3["p"] <= r3["ci"][1]
+    assert ("all", "ppo") in pois
+    assert "Probability of improvement" in (tmp_path / "again" / "summary.md").read_text()
+    for name in ("curves_success_rate.png", "curves_ext_return.png", "summary.csv"):
+        assert (tmp_path / "again" / name).stat().st_size > 0
+
+
+def test_downsampled_curves_keep_their_ends_and_means() -> None:
+    t = np.arange(1, 251) * 1024.0
+    success = np.where(np.arange(250) < 125, 0.0, 1.0)
+    success[3] = NAN  # a rollout in which no episode ended is skipped, not zero
+    d = results.downsample({"timesteps": t, "success_rate": success,
+                            "ext_return_mean": success * 10})  # fmt: skip
+    assert len(d["timesteps"]) == results.CURVE_POINTS and d["timesteps"][-1] == t[-1]
+    assert d["success_rate"][0] == 0.0 and d["success_rate"][-1] == 1.0
+    assert np.nanmean(d["success_rate"]) == pytest.approx(0.5, abs=0.01)
+    short = results.downsample({"timesteps": t[:7], "success_rate": success[:7]})
+    assert list(short["timesteps"]) == list(t[:7])  # fewer rollouts than points: unchanged
+    assert np.isnan(short["ext_return_mean"]).all()
+
+
+def test_the_committed_fixture_regenerates_every_report(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str],
+                                                        ) -> None:  # fmt: skip
+    root = tmp_path / "results"
+    shutil.copytree(FIXTURE, root)
+    assert main(["report", str(root), "--resamples", "200"]) == 0  # every study of the folder
+    out = root / "tiny" / "report"
+    table = _rows(out / "summary.csv")
+    assert set(table) == {f"task={t},rung={r},method={m}" for t, r in (("goal", "full"),
+                          ("ordering", "r10")) for m in ("ppo", "ane")}  # fmt: skip
+    assert all(row["n_seeds"] == "2" for row in table.values())
+    md = (out / "summary.md").read_text()
+    assert "## Reference policies" in md and "ordering/r10 | greedy" in md  # reference.csv beside
+    assert (out / "curves_success_rate.png").stat().st_size > 10_000
+    assert "# Sweep report: tiny" in capsys.readouterr().out
+
+
+def test_results_errors_are_one_line(tmp_path: Path) -> None:
+    root = tmp_path / "r"
+    shutil.copytree(FIXTURE / "tiny", root)
+    with pytest.raises(CommandError, match="already a results directory"):
+        make_report(root, export=tmp_path / "x")
+    (root / "curves.csv").unlink()
+    with pytest.raises(CommandError, match="missing curves.csv"):
+        make_report(root)
+    shutil.copy(FIXTURE / "tiny" / "curves.csv", root / "curves.csv")
+    (root / "runs.csv").write_text("run,config\nx,{not json\n")
+    with pytest.raises(CommandError, match="corrupt results file"):
+        make_report(root)
+    with pytest.raises(CommandError, match="--reference .* does not exist"):
+        make_report(FIXTURE / "tiny", tmp_path / "o", reference=tmp_path / "none.csv")
