@@ -27,7 +27,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", help="report directory (default DIR/report)")
     p.add_argument("--last", type=positive_int, default=10,
                    help="rollouts averaged into the final scores (10)")
-    p.add_argument("--resamples", type=positive_int, default=2000, help="bootstrap resamples (2000)")
+    p.add_argument("--resamples", type=positive_int, default=2000,
+                   help="bootstrap resamples (2000)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (0)")
     p.add_argument("--export", metavar="RESULTS_DIR",
                    help="also write the sweep's runs.csv, curves.csv and study.json here")
@@ -43,13 +44,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def run(args: argparse.Namespace) -> int:
     """Write the report; print its summary (Markdown) and list left-out runs on stderr."""
     import sys
-
-    from curiosity.experiments.report import make_report
-
     from pathlib import Path
 
     from curiosity.errors import CommandError
     from curiosity.experiments import results
+    from curiosity.experiments.report import make_report
 
     root = Path(args.sweep_dir)
     studies = []

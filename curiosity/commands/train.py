@@ -12,7 +12,6 @@ import argparse
 from curiosity.commands.args import positive_int
 
 
-
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane train``."""
     p = subparsers.add_parser("train", help="train an agent (PPO + AnE / ICM / RND)",
@@ -34,7 +33,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--questions-per-step", type=positive_int, default=1, help="n (default 1)")
     p.add_argument("--pool-size", type=positive_int, default=256, help="M (default 256)")
     p.add_argument("--alpha", type=float, default=0.9, help="retirement threshold (0.9)")
-    p.add_argument("--retire-rate", choices=("rollouts", "asked"), default="rollouts")
+    p.add_argument("--retire-rate", choices=("rollouts", "asked"), default="rollouts",
+                   help="rollouts (Algorithm 1) or asked (flips per time asked; a deviation)")
+    p.add_argument("--pool-dedup", choices=("program", "answers"), default="program",
+                   help="S holds distinct programs (the paper) or distinct answer functions "
+                   "(a deviation)")
     p.add_argument("--bonus", type=float, help="reward per flip (ane 1, ane-icm 10)")
     p.add_argument("--int-coef", type=float, default=1.0, help="intrinsic weight (1)")
     p.add_argument("--no-int-norm", action="store_true", help="do not normalise intrinsic reward")
@@ -82,10 +85,12 @@ def config_from_args(args: argparse.Namespace) -> object:
     goal = args.goal if args.goal is not None else (None if args.goal_family else PAPER_GOAL)
     return TrainConfig(
         task=args.task, goal=goal if args.task == "goal" else None,
-        goal_family=args.goal_family or "one_hop", rung=args.rung, method=args.method, answers=args.answers,
+        goal_family=args.goal_family or "one_hop", rung=args.rung, method=args.method,
+        answers=args.answers,
         vqa_checkpoint=args.vqa_checkpoint, hops=args.hops,
         questions_per_step=args.questions_per_step, pool_size=args.pool_size,
-        alpha=args.alpha, retire_rate=args.retire_rate, bonus=args.bonus,
+        alpha=args.alpha, retire_rate=args.retire_rate, pool_dedup=args.pool_dedup,
+        bonus=args.bonus,
         int_coef=args.int_coef, normalize_intrinsic=not args.no_int_norm,
         intrinsic_only=args.intrinsic_only, obs=args.obs, multisamples=args.multisamples,
         max_episode_steps=args.max_episode_steps, steps=args.steps or 100_000, envs=args.envs,

@@ -149,6 +149,13 @@ def load_grid(path: str | Path) -> Study:
     if not all(isinstance(g, dict) for g in grids):
         raise CommandError(f'grid file {path}: "grid" must be an object field -> list of values, '
                            "or a non-empty list of such objects")  # fmt: skip
+    _check_grids(path, base, grids)
+    return Study(name=str(data.get("name") or f"grid:{path.name}"),
+                 description=str(data.get("description", f"custom grid {path}")),
+                 base=base, grid=grid)  # fmt: skip
+
+
+def _check_grids(path: Path, base: dict[str, Any], grids: list[dict[str, Any]]) -> None:
     names = _config_fields()
     for where, keys in (("base", base), *(("grid", g) for g in grids)):
         bad = sorted(set(keys) - names)
@@ -165,9 +172,6 @@ def load_grid(path: str | Path) -> Study:
         both = sorted(set(base) & set(g))
         if both:
             raise CommandError(f"grid file {path}: {both} in both base and grid")
-    return Study(name=str(data.get("name") or f"grid:{path.name}"),
-                 description=str(data.get("description", f"custom grid {path}")),
-                 base=base, grid=grid)  # fmt: skip
 
 
 def resolve_study(spec: str) -> Study:

@@ -103,10 +103,12 @@ def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
         for run in runs:
             d = downsample(run.metrics)
             for i, t in enumerate(d["timesteps"]):
-                writer.writerow([run.name, int(t), *(_number(float(d[k][i])) for k in CURVE_METRICS)])
+                values = (_number(float(d[k][i])) for k in CURVE_METRICS)
+                writer.writerow([run.name, int(t), *values])
     study = {"kind": "ane-results", "version": 1, "preset": manifest.get("preset"),
-             "study": manifest.get("study"), "fields": manifest.get("fields"), "seeds": manifest.get("seeds"),
-             "steps": manifest.get("steps"), "runs": len(runs), "provenance": provenance}  # fmt: skip
+             "study": manifest.get("study"), "fields": manifest.get("fields"),
+             "seeds": manifest.get("seeds"), "steps": manifest.get("steps"), "runs": len(runs),
+             "provenance": provenance}  # fmt: skip
     with atomic_output(dest / STUDY) as tmp:
         tmp.write_text(json.dumps(study, indent=2) + "\n")  # unsorted: grid order is meaningful
     return [dest / RUNS, dest / CURVES, dest / STUDY]

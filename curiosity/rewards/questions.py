@@ -2,7 +2,10 @@
 
 * ``S``: a set of ``M`` questions, built from environment descriptions (balanced True/False
   questions about sampled scenes, ``sample_balanced``) until ``M`` distinct programs are in it.
-  Questions are identified by their program (meaning), not their wording.
+  Questions are identified by their program, not their wording. Distinct programs can still
+  share one answer function ("j right of i" is "i left of j"; every object is rubber):
+  ``dedup="answers"`` (a deviation, for the density study) keeps one question per answer
+  function, judged on :data:`SIGNATURE_SCENES` fixed random scenes.
 * ``D``: a table of ``K x n`` questions taken from ``S`` (K = rollout length, n = questions per
   step); its rows are shuffled at the start of every rollout and row ``j`` is asked at step
   ``j`` of the rollout.
@@ -36,6 +39,11 @@ from numpy.typing import NDArray
 from curiosity.lang import Question, enumerate_questions, parse_question, sample_balanced
 
 RATES: tuple[str, ...] = ("rollouts", "asked")
+DEDUPS: tuple[str, ...] = ("program", "answers")
+SIGNATURE_SCENES = 4096
+"""Random scenes on which two questions with the same answers count as one meaning."""
+OBJECT_Z = -0.195
+"""Height of the object centres at rest (what the world reports)."""
 
 
 @dataclass(frozen=True)
@@ -50,6 +58,8 @@ class ScheduleConfig:
         alpha: Retirement threshold on the flip rate (0.5 <= alpha <= 1 in the paper).
         rate: ``rollouts`` (Algorithm 1) or ``asked`` (flips per time asked).
         descriptions_per_scene: Questions drawn from each sampled scene while building ``S``.
+        dedup: ``program`` (the paper: one question per program) or ``answers`` (one per
+            answer function; a deviation).
     """
 
     family: str = "one_hop"
@@ -59,6 +69,7 @@ class ScheduleConfig:
     alpha: float = 0.9
     rate: str = "rollouts"
     descriptions_per_scene: int = 20
+    dedup: str = "program"
 
     def __post_init__(self) -> None:
         if self.questions_per_step < 1:
@@ -69,23 +80,43 @@ class ScheduleConfig:
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
         if self.rate not in RATES:
             raise ValueError(f"rate must be one of {RATES}, got {self.rate!r}")
+        if self.dedup not in DEDUPS:
+            raise ValueError(f"dedup must be one of {DEDUPS}, got {self.dedup!r}")
+
+
+def answer_signatures(questions: Sequence[Question]) -> list[bytes]:
+    """Each question's answers on :data:`SIGNATURE_SCENES` fixed random scenes (equal bytes: the
+    same answer function, as far as those scenes tell)."""
+    from curiosity.env.placement import sample_positions
+    from curiosity.lang import compile_questions
+
+    rng = np.random.default_rng(20260101)  # fixed: the same meanings in every run
+    scenes = np.stack([np.concatenate([sample_positions(rng), np.full((5, 1), OBJECT_Z)], axis=1)
+                       for _ in range(SIGNATURE_SCENES)])  # fmt: skip
+    answers = compile_questions(list(questions)).answer(scenes)
+    return [np.packbits(answers[:, i]).tobytes() for i in range(answers.shape[1])]
 
 
 def build_pool(config: ScheduleConfig, rng: np.random.Generator) -> list[Question]:
-    """``S``: distinct questions from descriptions of random scenes, in order of discovery."""
+    """``S``: distinct questions from descriptions of random scenes, in order of discovery
+    (distinct programs, or with ``dedup="answers"`` distinct answer functions)."""
     from curiosity.env.placement import sample_positions
 
-    available = len(enumerate_questions(config.family))
-    target = min(config.pool_size, available)
-    pool: dict[str, Question] = {}
-    per_scene = min(config.descriptions_per_scene, available)
+    family = enumerate_questions(config.family)
+    meaning: dict[str, Any] = {q.program.key: q.program.key for q in family}
+    if config.dedup == "answers":
+        meaning = dict(zip(meaning, answer_signatures(family), strict=True))
+    target = min(config.pool_size, len(set(meaning.values())))
+    pool: dict[Any, Question] = {}
+    per_scene = min(config.descriptions_per_scene, len(family))
     for _ in range(100_000):
         if len(pool) >= target:
             break
         xy = sample_positions(rng)
-        positions = np.concatenate([xy, np.full((5, 1), -0.195)], axis=1)
-        for question, _answer in sample_balanced(positions, rng, families=(config.family,), n=per_scene):
-            pool.setdefault(question.program.key, question)
+        positions = np.concatenate([xy, np.full((5, 1), OBJECT_Z)], axis=1)
+        for question, _answer in sample_balanced(positions, rng, families=(config.family,),
+                                                 n=per_scene):  # fmt: skip
+            pool.setdefault(meaning[question.program.key], question)
             if len(pool) >= target:
                 break
     return list(pool.values())

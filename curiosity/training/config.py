@@ -44,7 +44,12 @@ class TrainConfig:
         questions_per_step: ``n`` of Algorithm 1.
         pool_size: ``M``, questions in the pool S.
         alpha: Retirement threshold of a question's flip rate.
-        retire_rate: ``rollouts`` (Algorithm 1: flips / (rollouts * envs)) or ``asked``.
+        retire_rate: ``rollouts`` (Algorithm 1: flips / (rollouts * envs)) or ``asked``
+            (flips per time asked, a deviation: with a lower ``alpha`` it can actually retire
+            questions, whose flip rates are about 4-5%).
+        pool_dedup: ``program`` (the paper: S holds distinct programs) or ``answers`` (a
+            deviation: one question per answer function, since e.g. "j right of i" and "i left
+            of j" are one).
         bonus: Intrinsic reward per answer flip (``ane-icm``: 10, as the released code).
         int_coef: Weight of the normalised intrinsic reward added to the extrinsic one.
         normalize_intrinsic: Divide intrinsic rewards by the running std of their discounted
@@ -100,6 +105,7 @@ class TrainConfig:
     pool_size: int = 256
     alpha: float = 0.9
     retire_rate: str = "rollouts"
+    pool_dedup: str = "program"
     bonus: float | None = None
     int_coef: float = 1.0
     normalize_intrinsic: bool = True
@@ -156,6 +162,10 @@ class TrainConfig:
              f"got {self.batch_size}"),
             (self.questions_per_step >= 1, "questions per step must be >= 1"),
             (0.0 < self.alpha <= 1.0, f"alpha must be in (0, 1], got {self.alpha}"),
+            (self.retire_rate in ("rollouts", "asked"),
+             f"unknown retire rate {self.retire_rate!r}; expected rollouts or asked"),
+            (self.pool_dedup in ("program", "answers"),
+             f"unknown pool dedup {self.pool_dedup!r}; expected program or answers"),
             (self.answers in answer_sources(),
              f"unknown answer source {self.answers!r}; available: {', '.join(answer_sources())}"),
             (self.answers == "oracle" or self.vqa_checkpoint is not None,
@@ -178,7 +188,8 @@ class TrainConfig:
         """The config with every None default filled in (what the run actually uses)."""
         n_epochs = self.n_epochs or (4 if self.method == "rnd" else 3)
         batch = self.batch_size or max(2, self.n_steps * self.envs // 8)
-        bonus = self.bonus if self.bonus is not None else (10.0 if self.method == "ane-icm" else 1.0)
+        default_bonus = 10.0 if self.method == "ane-icm" else 1.0
+        bonus = self.bonus if self.bonus is not None else default_bonus
         goal = self.goal if self.task == "goal" else None
         return replace(self, n_epochs=n_epochs, batch_size=batch, bonus=bonus, goal=goal)
 

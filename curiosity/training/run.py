@@ -104,7 +104,8 @@ class _Parts:
             self.schedule = QuestionSchedule(
                 ScheduleConfig(family=family, questions_per_step=config.questions_per_step,
                                rollout_length=config.n_steps, pool_size=config.pool_size,
-                               alpha=config.alpha, rate=config.retire_rate),
+                               alpha=config.alpha, rate=config.retire_rate,
+                               dedup=config.pool_dedup),
                 n_envs=config.envs, seed=config.seed,
             )  # fmt: skip
             # A learned answerer keeps the image features of the last steps' frames: the state

@@ -86,3 +86,19 @@ def test_bad_config() -> None:
         ScheduleConfig(alpha=1.5)
     with pytest.raises(ValueError, match="rate"):
         ScheduleConfig(rate="sometimes")
+
+
+def test_pool_deduplicated_by_answer_function() -> None:
+    from curiosity.rewards.questions import answer_signatures, build_pool
+
+    by_program = build_pool(ScheduleConfig(pool_size=256), np.random.default_rng(0))
+    by_answers = build_pool(ScheduleConfig(pool_size=256, dedup="answers"),
+                            np.random.default_rng(0))  # fmt: skip
+    assert len({q.program.key for q in by_program}) == 256  # the paper's S: distinct programs
+    meanings = answer_signatures(by_program)
+    assert len(set(meanings)) < 64  # ... with far fewer answer functions among them
+    kept = answer_signatures(by_answers)
+    assert len(set(kept)) == len(kept) == len(set(answer_signatures(
+        enumerate_questions("one_hop"))))  # one question per answer function, all of them
+    with pytest.raises(ValueError, match="dedup must be one of"):
+        ScheduleConfig(dedup="text")
