@@ -5,6 +5,7 @@ improvement."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 import shutil
 from pathlib import Path
@@ -112,3 +113,27 @@ def test_results_errors_are_one_line(tmp_path: Path) -> None:
         make_report(root)
     with pytest.raises(CommandError, match="--reference .* does not exist"):
         make_report(FIXTURE / "tiny", tmp_path / "o", reference=tmp_path / "none.csv")
+
+
+def test_video_of_a_trained_run(tiny_sweep: Path, tmp_path: Path,
+                                capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    from PIL import Image
+
+    from curiosity.training.video import PANEL_WIDTH
+
+    run = tiny_sweep / "method=ane" / "seed=0"
+    out = tmp_path / "ane.gif"
+    assert main(["evaluate", str(run), "--video", str(out), "--video-episodes", "2",
+                 "--video-size", "96"]) == 0  # fmt: skip
+    printed = json.loads(capsys.readouterr().out)
+    with Image.open(out) as gif:
+        assert gif.size == (96 + PANEL_WIDTH, 96)
+        # the start, then one frame per step: two episodes of at most 20 steps
+        assert gif.n_frames == printed["frames"] and 3 <= gif.n_frames <= 41
+        gif.seek(1)
+        caption = np.asarray(gif.convert("RGB"))[:, 96:]
+        assert (caption < 128).any()  # text was drawn beside the scene
+    assert main(["evaluate", str(run), "--video", str(tmp_path / "a.mp4")]) == 2
+    assert "only animated GIFs" in capsys.readouterr().err
+    assert main(["evaluate", str(tmp_path), "--video", str(out)]) == 2
+    assert not (tmp_path / "config.json").exists()
