@@ -38,12 +38,14 @@ def run(args: argparse.Namespace) -> int:
     if args.video is not None:
         from curiosity.training.video import record_video
 
-        result = record_video(args.run_dir, args.video, episodes=args.video_episodes,
+        result = record_video(args.run_dir, args.video,
+                              episodes=args.video_episodes,
                               seed=args.seed, deterministic=args.deterministic,
                               size=args.video_size)  # fmt: skip
         print(json.dumps(result, indent=2))
         return 0
     if args.episodes <= 0:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
-    print(json.dumps(evaluate(args.run_dir, args.episodes, args.seed, args.deterministic), indent=2))
+    result = evaluate(args.run_dir, args.episodes, args.seed, args.deterministic)
+    print(json.dumps(result, indent=2))
     return 0

@@ -9,7 +9,6 @@ from curiosity.lang import enumerate_questions
 from curiosity.rewards.questions import QuestionSchedule, ScheduleConfig
 
 
-
 def test_pool_table_and_reserve() -> None:
     s = QuestionSchedule(ScheduleConfig(rollout_length=4, pool_size=10, questions_per_step=2),
                          n_envs=1, seed=0)  # fmt: skip
