@@ -62,7 +62,11 @@ METHODS = ["ppo", "icm", "rnd", "ane"]
 LADDER = ["r10", "r3", "r1", "full"]
 """The ordering task's sparsity ladder, easiest first (:data:`curiosity.env.tasks.LADDER`)."""
 SEPARATING_RUNG = "r3"
-"""The sparse rung of the defaults study (random-policy success about 3% per episode)."""
+"""The sparse rung of the defaults study and of the studies beside sparsity (random-policy
+success about 3% per episode)."""
+STUDY_BASE: dict[str, Any] = {"obs": "state", "steps": 300_000}
+"""What the paper's studies share (over :data:`SWEEP_BASE`): state observations, 3 x 10^5 steps
+(``--obs pixels`` and ``--steps`` override them)."""
 
 
 def _dense_and(rungs: list[str], **grid: list[Any]) -> list[dict[str, list[Any]]]:
@@ -70,25 +74,36 @@ def _dense_and(rungs: list[str], **grid: list[Any]) -> list[dict[str, list[Any]]
     return [{"task": ["goal"], **grid}, {"task": ["ordering"], "rung": rungs, **grid}]
 
 
+_SETTINGS = [SEPARATING_RUNG]
 PRESETS: dict[str, Study] = {
     s.name: s
     for s in (
         Study("defaults", "the paper-study defaults decided by evidence: GAE mode for every "
-              "method on the dense task and the r3 rung (state observations)",
+              "method on the dense task and the r3 rung (state observations, 10^5 steps)",
               {"obs": "state"},
               _dense_and([SEPARATING_RUNG], method=METHODS, gae=["episodic", "non-episodic"])),
         Study("sparsity", "figure 3: PPO, ICM, RND and Ask & Explore on the dense task and on "
-              "every rung of the ordering ladder", {}, _dense_and(LADDER, method=METHODS)),
+              "every rung of the ordering ladder", dict(STUDY_BASE),
+              _dense_and(LADDER, method=METHODS)),
+        Study("sparsity-long", "figure 3 at 10^6 steps: the four methods on the full ordering "
+              "rule and on the separating rung", {**STUDY_BASE, "steps": 1_000_000},
+              {"task": ["ordering"], "rung": ["full", SEPARATING_RUNG], "method": METHODS}),
         Study("complexity", "figure 4: Ask & Explore with one-, two- and three-hop questions",
-              {"method": "ane"}, {"task": TASKS, "hops": [1, 2, 3]}),
-        Study("density", "figure 5 (appendix C.1): Ask & Explore with n questions per step",
-              {"method": "ane"}, {"task": TASKS, "questions_per_step": [1, 2, 4, 8]}),
+              {**STUDY_BASE, "method": "ane"}, _dense_and(_SETTINGS, hops=[1, 2, 3])),
+        Study("density", "figure 5 (appendix C.1): Ask & Explore with n questions per step, with "
+              "the faithful pool and with two deviations: S de-duplicated by answer function, "
+              "and a retirement rate that can trigger (flips per time asked >= 0.05)",
+              {**STUDY_BASE, "method": "ane"},
+              [*_dense_and(_SETTINGS, questions_per_step=[1, 2, 4, 8]),
+               *_dense_and(_SETTINGS, questions_per_step=[1, 4], pool_dedup=["answers"]),
+               *_dense_and(_SETTINGS, questions_per_step=[1, 4], retire_rate=["asked"],
+                           alpha=[0.05])]),
         Study("vqa", "figure 6 (appendix C.2): Ask & Explore with ground-truth vs learned (VQA) "
-              "answers", {"method": "ane"}, {"task": TASKS, "answers": ["oracle", "vqa"]},
-              needs_vqa=True),
+              "answers", {**STUDY_BASE, "method": "ane"},
+              _dense_and(_SETTINGS, answers=["oracle", "vqa", "vqa-positions"]), needs_vqa=True),
         Study("exploration", "appendix C.3: pure exploration (intrinsic reward only) with ICM, "
-              "RND and Ask & Explore", {"intrinsic_only": True},
-              {"task": TASKS, "method": ["icm", "rnd", "ane"]}),
+              "RND and Ask & Explore", {**STUDY_BASE, "intrinsic_only": True},
+              _dense_and(_SETTINGS, method=["icm", "rnd", "ane"])),
     )
 }  # fmt: skip
 

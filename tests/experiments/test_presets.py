@@ -13,8 +13,8 @@ from curiosity.experiments.sweep import expand, format_value, parse_seeds
 
 
 def test_the_five_studies() -> None:
-    assert set(PRESETS) == {"defaults", "sparsity", "complexity", "density", "vqa",
-                            "exploration"}  # fmt: skip
+    assert set(PRESETS) == {"defaults", "sparsity", "sparsity-long", "complexity", "density",
+                            "vqa", "exploration"}  # fmt: skip
     runs = expand(PRESETS["sparsity"], [0, 1, 2], steps=1000, obs="state")
     assert len(runs) == (1 + 4) * 4 * 3  # (dense + every rung) x methods x seeds
     assert runs[0].name == "task=goal,method=ppo/seed=0"
@@ -34,6 +34,15 @@ def test_the_five_studies() -> None:
     assert all(r.config["method"] == "ane" and r.config["envs"] == 2 for r in complexity)
     density = expand(PRESETS["density"], [0])
     assert sorted({r.config["questions_per_step"] for r in density}) == [1, 2, 4, 8]
+    deviations = {(r.config["pool_dedup"], r.config["retire_rate"], r.config["alpha"])
+                  for r in density}  # fmt: skip
+    assert deviations == {("program", "rollouts", 0.9), ("answers", "rollouts", 0.9),
+                          ("program", "asked", 0.05)}  # fmt: skip
+    # the studies run on state observations for 3 x 10^5 steps unless told otherwise
+    assert {(r.config["obs"], r.config["steps"]) for r in density} == {("state", 300_000)}
+    assert {r.config["steps"] for r in expand(PRESETS["sparsity-long"], [0])} == {1_000_000}
+    assert {(r.config["task"], r.config["rung"]) for r in complexity} == {
+        ("goal", "full"), ("ordering", "r3")}
     exploration = expand(PRESETS["exploration"], [0])
     assert len(exploration) == 6 and all(r.config["intrinsic_only"] for r in exploration)
 
