@@ -25,7 +25,8 @@ ORIGINAL = {
     "state_reset_ms": 41.0,
     "answer_us_per_question": 4750.0 / 640,
 }
-"""The original environment's costs on this kind of machine (spec section 9.1)."""
+"""The original environment's costs on this kind of machine (measured with the original
+code; docs/environment.md)."""
 
 TARGETS = {
     "pixel_step_vs_floor": 1.3,
@@ -140,7 +141,9 @@ def measure_answering(config: BenchConfig) -> dict[str, float]:
     batch_compiled = compile_questions([one_hop[i] for i in picks])
     scenes = np.stack([scene] * config.batch_scenes)
     scenes[:, :, :2] = np.stack([sample_positions(rng) for _ in range(config.batch_scenes)])
-    batched = time_per_call(lambda: batch_compiled.answer(scenes), max(10, config.answer_repeats // 10))
+    batched = time_per_call(
+        lambda: batch_compiled.answer(scenes), max(10, config.answer_repeats // 10)
+    )
     pairs = config.batch_scenes * config.batch_questions
     return {
         "one_hop_questions": float(len(one_hop)),
@@ -179,8 +182,10 @@ def run_benchmarks(config: BenchConfig = BenchConfig()) -> dict[str, Any]:
         "answer_batch_speedup_vs_original": ORIGINAL["answer_us_per_question"] / per_pair,
     }
     met = {
-        "pixel_step_within_1.3x_floor": ratios["pixel_step_vs_floor"] <= TARGETS["pixel_step_vs_floor"],
-        "state_step_within_2x_floor": ratios["state_step_vs_floor"] <= TARGETS["state_step_vs_floor"],
+        "pixel_step_within_1.3x_floor": ratios["pixel_step_vs_floor"]
+        <= TARGETS["pixel_step_vs_floor"],
+        "state_step_within_2x_floor": ratios["state_step_vs_floor"]
+        <= TARGETS["state_step_vs_floor"],
         "state_reset_within_1ms": figures["state_reset_ms"] <= TARGETS["state_reset_ms"],
         "answer_one_scene_50x": ratios["answer_one_scene_speedup_vs_original"]
         >= TARGETS["answer_speedup_vs_original"],

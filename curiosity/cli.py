@@ -48,11 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Ask & Explore: the CLEVR-Robot world, grounded questions and curiosity.",
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    parser.add_argument(
-        "--debug", action="store_true", help="show the full traceback of an error"
-    )
+    parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module_name in sorted(_command_modules().items()):
+    for _name, module_name in sorted(_command_modules().items()):
         module = importlib.import_module(module_name)
         module.add_parser(subparsers)
     return parser
@@ -81,8 +79,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ane {args.command}: interrupted", file=sys.stderr)
         return 130
-    except (CommandError, ValueError, FileNotFoundError, PermissionError, OSError,
-            LockedError) as error:
+    except (
+        CommandError,
+        ValueError,
+        FileNotFoundError,
+        PermissionError,
+        OSError,
+        LockedError,
+    ) as error:
         if args.debug:
             raise
         print(f"ane {args.command}: error: {_one_line(error)}", file=sys.stderr)

@@ -17,11 +17,17 @@ def git_commit(repo: Path = _REPO) -> str:
     try:
         commit = subprocess.run(
             ["git", "-C", str(repo), "rev-parse", "HEAD"],
-            capture_output=True, text=True, timeout=5, check=True,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
         ).stdout.strip()
         dirty = subprocess.run(
             ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, timeout=5, check=True,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -34,8 +40,15 @@ def versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {"python": platform.python_version()}
-    for name in ("ask-and-explore", "numpy", "mujoco", "gymnasium", "torch",
-                 "stable-baselines3", "h5py"):
+    for name in (
+        "ask-and-explore",
+        "numpy",
+        "mujoco",
+        "gymnasium",
+        "torch",
+        "stable-baselines3",
+        "h5py",
+    ):
         try:
             out[name] = version(name)
         except PackageNotFoundError:

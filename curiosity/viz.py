@@ -50,7 +50,7 @@ def filmstrip(
     )
     for ax in axes.flat:
         ax.axis("off")
-    for ax, frame, caption in zip(axes.flat, frames, wrapped):
+    for ax, frame, caption in zip(axes.flat, frames, wrapped, strict=False):
         ax.imshow(frame, interpolation="nearest")
         ax.text(0.5, -0.03, caption, transform=ax.transAxes, ha="center", va="top", fontsize=6)
     if title:

@@ -10,8 +10,9 @@ half of the first classifier layer -- is computed once and kept in an LRU cache 
 question's text (what the model reads). Each call encodes each frame once, with BatchNorm folded
 into the convolutions and channels-last memory (the same function up to float rounding), under
 ``torch.inference_mode``; the B x Q answers are then one broadcast add (a product with
-``fusion="product"``) and a small matrix product. ``dtype="bfloat16"`` runs the image branch in bf16 (faster on CPUs with AMX/AVX-512
-bf16, answers may differ on rows at the decision boundary).
+``fusion="product"``) and a small matrix product. ``dtype="bfloat16"`` runs the image branch in
+bf16 (faster on CPUs with AMX/AVX-512 bf16, answers may differ on rows at the decision
+boundary).
 """
 
 from __future__ import annotations
@@ -81,8 +82,16 @@ class VQAAnswerer:
 
     requires: frozenset[str] = frozenset({"frames"})
 
-    def __init__(self, model: CnnLstm, vocab: Vocabulary, *, device: str | torch.device = "cpu",
-                 dtype: str = "float32", cache_size: int = 4096, frame_cache: int = 0) -> None:
+    def __init__(
+        self,
+        model: CnnLstm,
+        vocab: Vocabulary,
+        *,
+        device: str | torch.device = "cpu",
+        dtype: str = "float32",
+        cache_size: int = 4096,
+        frame_cache: int = 0,
+    ) -> None:
         if dtype not in DTYPES:
             raise ValueError(f"dtype must be one of {tuple(DTYPES)}, got {dtype!r}")
         if cache_size < 1:
@@ -270,8 +279,9 @@ class VQAAnswerer:
             out = self._position_head(self._image_features(array)).double()
         return out.view(array.shape[0], -1, 2).cpu().numpy()
 
-    def probabilities(self, questions: Sequence[Question | str],
-                      scenes: SceneBatch) -> NDArray[np.float32]:
+    def probabilities(
+        self, questions: Sequence[Question | str], scenes: SceneBatch
+    ) -> NDArray[np.float32]:
         """``(B, Q)`` probability of "yes"."""
         return self.logits(questions, scenes).softmax(-1)[..., 1].cpu().numpy()
 

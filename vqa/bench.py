@@ -21,8 +21,12 @@ KEYPOINTS: dict[str, Any] = {
 }  # fmt: skip
 """The model of ``ane train-vqa --recipe keypoints`` (tests check it matches the recipe)."""
 
-POSITIONS: dict[str, Any] = {**KEYPOINTS, "position_hidden": [256, 256], "position_features": True,
-                             "position_detach": True}
+POSITIONS: dict[str, Any] = {
+    **KEYPOINTS,
+    "position_hidden": [256, 256],
+    "position_features": True,
+    "position_detach": True,
+}
 """The model of ``ane train-vqa --recipe positions`` (tests check it matches the recipe)."""
 
 ARCHITECTURES: dict[str, dict[str, Any]] = {
@@ -59,7 +63,6 @@ def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "f
     import torch
 
     from curiosity.lang import SceneBatch, enumerate_questions
-
     from vqa.answerer import PositionAnswerer, VQAAnswerer
     from vqa.model import CnnLstm
     from vqa.vocab import language_vocabulary
@@ -83,7 +86,8 @@ def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "f
             frames = rng.integers(0, 256, (b, 64, 64, 3), dtype=np.uint8)
             for n in (1, 2, 4, 8):
                 answerer.answer(questions[:n], SceneBatch(frames=frames))  # fill the cache
-                ms = _median_ms(lambda: answerer.answer(questions[:n], SceneBatch(frames=frames)),
+                ms = _median_ms(lambda n=n, frames=frames: answerer.answer(
+                    questions[:n], SceneBatch(frames=frames)),
                                 repeats)  # fmt: skip
                 out[f"B{b}_n{n}_ms"] = round(ms, 3)
                 out[f"B{b}_n{n}_ms_per_frame"] = round(ms / b, 3)
@@ -92,15 +96,15 @@ def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "f
         torch.set_num_threads(threads)
 
 
-def training_throughput(model_kwargs: dict[str, Any], *, steps: int = 8, amp: str = "none",
-                        seed: int = 0) -> dict[str, float]:
+def training_throughput(
+    model_kwargs: dict[str, Any], *, steps: int = 8, amp: str = "none", seed: int = 0
+) -> dict[str, float]:
     """Rows/s and frames/s of the training step, every core, 64 frames x 10 questions."""
     import numpy as np
     import torch
     import torch.nn.functional as F
 
     from curiosity.lang import enumerate_questions
-
     from vqa.model import CnnLstm
     from vqa.vocab import language_vocabulary
 
@@ -174,8 +178,11 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         out["latency_1_thread"][key] = figures
     torch.set_num_threads(os.cpu_count() or 1)
     for amp in ("none", "bf16"):
-        for name, kwargs in (("default", {}), ("keypoints recipe", KEYPOINTS),
-                             ("positions recipe", POSITIONS)):
+        for name, kwargs in (
+            ("default", {}),
+            ("keypoints recipe", KEYPOINTS),
+            ("positions recipe", POSITIONS),
+        ):
             try:
                 figures = training_throughput(kwargs, steps=2 if quick else 8, amp=amp,
                                               seed=seed)  # fmt: skip

@@ -86,15 +86,25 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         raise CheckpointError(f"no such checkpoint: {path}")
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)
-    except (pickle.UnpicklingError, zipfile.BadZipFile, RuntimeError, EOFError, OSError,
-            ValueError, TypeError, AttributeError) as error:
+    except (
+        pickle.UnpicklingError,
+        zipfile.BadZipFile,
+        RuntimeError,
+        EOFError,
+        OSError,
+        ValueError,
+        TypeError,
+        AttributeError,
+    ) as error:
         reason = " ".join(str(error).split())[:200]
         if "weights_only" in str(error) or "Weights only" in str(error):
             reason = ("it holds objects other than tensors and plain values, which are not "
                       "loaded because loading them could run code")  # fmt: skip
         raise CheckpointError(f"{path} is not a readable VQA checkpoint ({reason})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not an Ask & Explore VQA checkpoint (no format={FORMAT!r})")
+        raise CheckpointError(
+            f"{path} is not an Ask & Explore VQA checkpoint (no format={FORMAT!r})"
+        )
     version = data.get("format_version")
     if version != FORMAT_VERSION:
         raise CheckpointError(
@@ -144,4 +154,3 @@ def token_map(source: Vocabulary, target: Vocabulary, texts: Iterable[str] = ())
             f"{', '.join(repr(w) for w in missing)} (used by questions of the dataset)"
         )
     return mapping
-

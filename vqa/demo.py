@@ -68,7 +68,6 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     from curiosity.training.config import TrainConfig
     from curiosity.training.evaluate import evaluate as evaluate_policy
     from curiosity.training.run import train as train_agent
-
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import generate
     from vqa.dataset.inspect import summarize
@@ -100,8 +99,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     recipe = dict(RECIPES["keypoints"])  # the recipe of docs/vqa_model.md
     if config.tiny_models:
         recipe.update(cnn_channels=8, keypoints=6, wordvec_dim=16, rnn_dim=16, fc_dims=(32,))
-    recipe.update(epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s,
-                  seed=config.seed)
+    recipe.update(epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s, seed=config.seed)
     vqa_dir = out / "vqa"
     train_vqa(VQATrainConfig(data=str(data), out=str(vqa_dir), **recipe), force=True)
     vqa_report = evaluate_vqa(vqa_dir / "best.pt", data, split="test")
@@ -156,19 +154,25 @@ def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
         "`vqa_eval.txt`, `vqa_eval.png`.", "",
         "## Agents on the dense goal task", "",
         f"![learning curves]({png.name})", "",
-        "| agent | train steps | eval success | eval return | learned-answer accuracy | flip precision | flip recall |",
+        "| agent | train steps | eval success | eval return | learned-answer accuracy "
+        "| flip precision | flip recall |",
         "|---|---|---|---|---|---|---|",
     ]  # fmt: skip
     for name, _, _ in RUNS:
         last = curves[name][-1] if curves[name] else {}
-        learned = [_num(last.get(key), "-")
-                   for key in ("answer_accuracy", "flip_precision", "flip_recall")]
+        learned = [
+            _num(last.get(key), "-") for key in ("answer_accuracy", "flip_precision", "flip_recall")
+        ]
         lines.append(
             f"| {name} | {results[name]['trained_steps']} | {results[name]['success_rate']:.2f} | "
             f"{results[name]['return_mean']:.2f} | {' | '.join(learned)} |"
         )
-    lines += ["", f"Agents: {timings['agents']:.0f} s. A short budget: the numbers show the "
-              "pipeline works, not which method is better (see docs/results.md).", ""]
+    lines += [
+        "",
+        f"Agents: {timings['agents']:.0f} s. A short budget: the numbers show the "
+        "pipeline works, not which method is better (see docs/results.md).",
+        "",
+    ]
     report = out / "report.md"
     with atomic_output(report) as tmp:
         tmp.write_text("\n".join(lines))

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -16,7 +15,6 @@ NEAR_COSINE = 0.03
 """A pair is *near the angle threshold* when ``|cos - 0.6| < NEAR_COSINE``."""
 MARGIN_BINS = (0.0, 0.005, 0.01, 0.02, 0.05, 0.1, math.inf)
 """Bins (metres) of the accuracy-versus-margin table."""
-
 
 
 def program_triples(program_json: str) -> list[tuple[str, str, str]]:
@@ -69,8 +67,13 @@ def sector_margin(d: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return np.where(cos >= C, np.minimum(best, np.abs(r - R)), best)
 
 
-def pair_geometry(positions: np.ndarray, frames: np.ndarray, anchor: np.ndarray,
-                  relation: np.ndarray, target: np.ndarray) -> dict[str, np.ndarray]:
+def pair_geometry(
+    positions: np.ndarray,
+    frames: np.ndarray,
+    anchor: np.ndarray,
+    relation: np.ndarray,
+    target: np.ndarray,
+) -> dict[str, np.ndarray]:
     """For each (frame, anchor object, relation index, target object): the 3-D centre distance
     and cosine exactly as the relation rule computes them, and the 2-D :func:`sector_margin`."""
     from curiosity.lang.relations import RELATION_VECTORS, RELATIONS
@@ -84,7 +87,10 @@ def pair_geometry(positions: np.ndarray, frames: np.ndarray, anchor: np.ndarray,
 
 def accuracy(correct: np.ndarray) -> dict[str, Any]:
     """``{"acc", "n"}`` of a boolean array (acc None when empty)."""
-    return {"acc": round(float(correct.mean()), 5) if correct.size else None, "n": int(correct.size)}
+    return {
+        "acc": round(float(correct.mean()), 5) if correct.size else None,
+        "n": int(correct.size),
+    }
 
 
 def confusion(pred: np.ndarray, true: np.ndarray) -> dict[str, int]:
@@ -108,8 +114,9 @@ def precision_recall_f1(pred: np.ndarray, true: np.ndarray) -> dict[str, Any]:
             "pred_rate": r5(float(pred.mean())) if pred.size else None}  # fmt: skip
 
 
-def grouped(keys: np.ndarray, correct: np.ndarray,
-            extra: np.ndarray | None = None) -> dict[str, Any]:
+def grouped(
+    keys: np.ndarray, correct: np.ndarray, extra: np.ndarray | None = None
+) -> dict[str, Any]:
     """Accuracy per distinct key (sorted); ``extra``: the majority baseline's correctness."""
     out = {}
     for key in sorted(set(keys.tolist())):

@@ -18,8 +18,11 @@ def format_report(report: dict[str, Any]) -> str:
     lines = [
         f"{report['checkpoint']} on {report['data']} ({report['split']} split): "
         f"{report['frames']} frames, {report['rows']} rows, {report['transitions']} transitions"
-        + (", answers from the predicted positions (question executor)"
-           if report.get("executor") == "positions" else ""),
+        + (
+            ", answers from the predicted positions (question executor)"
+            if report.get("executor") == "positions"
+            else ""
+        ),
         "",
         f"{'accuracy':<22}{'acc':>8}{'n':>9}{'majority':>10}",
         f"{'overall':<22}{_f(acc['overall']['acc']):>8}{acc['overall']['n']:>9}"
@@ -45,8 +48,11 @@ def format_report(report: dict[str, Any]) -> str:
     for name, c in confusions.items():
         lines.append(f"{name:<22}{c['tp']:>8}{c['fp']:>8}{c['fn']:>8}{c['tn']:>8}")
     for family, rels in acc["per_relation"].items():
-        lines += ["", f"per relation ({family}): "
-                  + ", ".join(f"{k} {_f(v['acc'])} ({v['n']})" for k, v in rels.items())]
+        lines += [
+            "",
+            f"per relation ({family}): "
+            + ", ".join(f"{k} {_f(v['acc'])} ({v['n']})" for k, v in rels.items()),
+        ]
     for family, pairs in acc["per_colour_pair"].items():
         lines += ["", f"per colour pair ({family}; rows: anchor, columns: target)",
                   f"{'':<8}" + "".join(f"{c:>8}" for c in COLORS)]  # fmt: skip
@@ -65,15 +71,24 @@ def format_report(report: dict[str, Any]) -> str:
                      f"{_f(b['rows_near_any'], 3):>10}{_f(b['acc_near']):>9}{_f(b['acc_far']):>9}"
                      f"{_f(b['errors_margin_below_0.02'], 3):>10}"
                      f"{_f(b['rows_margin_below_0.02'], 3):>11}")  # fmt: skip
-    lines += ["", "accuracy by margin (metres): "
-              + "  ".join(f"[{b['lo']},{b['hi'] if b['hi'] is not None else 'inf'})"
-                          for b in next(iter(near["per_family"].values()))["margin_bins"])]
+    lines += [
+        "",
+        "accuracy by margin (metres): "
+        + "  ".join(
+            f"[{b['lo']},{b['hi'] if b['hi'] is not None else 'inf'})"
+            for b in next(iter(near["per_family"].values()))["margin_bins"]
+        ),
+    ]
     for family, b in near["per_family"].items():
-        lines.append(f"{family:<12}" + "  ".join(f"{_f(x['acc'], 3)} ({x['n']})"
-                                                  for x in b["margin_bins"]))
+        lines.append(
+            f"{family:<12}" + "  ".join(f"{_f(x['acc'], 3)} ({x['n']})" for x in b["margin_bins"])
+        )
     t = report["timing"]
-    lines += ["", f"{t['questions_answered']} answers in {t['seconds']} s "
-              f"({t['answers_per_s']:.0f}/s, {t['threads']} threads)"]
+    lines += [
+        "",
+        f"{t['questions_answered']} answers in {t['seconds']} s "
+        f"({t['answers_per_s']:.0f}/s, {t['threads']} threads)",
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -43,8 +43,9 @@ from vqa.eval_metrics import (
 )
 
 
-def predict_rows(model: Any, dataset: Any, *, batch_frames: int = 256,
-                 device: torch.device | str = "cpu") -> dict[str, Any]:
+def predict_rows(
+    model: Any, dataset: Any, *, batch_frames: int = 256, device: torch.device | str = "cpu"
+) -> dict[str, Any]:
     """Predict every row of a :class:`FrameQADataset` (or a Subset of one), in fp32.
 
     Returns:
@@ -72,8 +73,14 @@ def predict_rows(model: Any, dataset: Any, *, batch_frames: int = 256,
             "answer": np.concatenate(answers), "loss": loss_sum / n}  # fmt: skip
 
 
-def _encoded_frames(model: Any, images: Any, needed: np.ndarray, batch_frames: int,
-                    device: torch.device, progress: bool) -> Iterator[tuple[int, torch.Tensor]]:
+def _encoded_frames(
+    model: Any,
+    images: Any,
+    needed: np.ndarray,
+    batch_frames: int,
+    device: torch.device,
+    progress: bool,
+) -> Iterator[tuple[int, torch.Tensor]]:
     """``(start, model.encode_images(frames needed[start : start + batch_frames]))`` per chunk
     of the sorted frame ids ``needed``, read from ``images`` (call under inference mode)."""
     from tqdm import tqdm
@@ -84,9 +91,17 @@ def _encoded_frames(model: Any, images: Any, needed: np.ndarray, batch_frames: i
         yield start, model.encode_images(torch.from_numpy(block).permute(0, 3, 1, 2).to(device))
 
 
-def predict_pairs(model: Any, images: Any, frames: np.ndarray, questions: np.ndarray,
-                  tokens: torch.Tensor, *, batch_frames: int = 256,
-                  device: torch.device | str = "cpu", progress: bool = False) -> np.ndarray:
+def predict_pairs(
+    model: Any,
+    images: Any,
+    frames: np.ndarray,
+    questions: np.ndarray,
+    tokens: torch.Tensor,
+    *,
+    batch_frames: int = 256,
+    device: torch.device | str = "cpu",
+    progress: bool = False,
+) -> np.ndarray:
     """Logits ``(n, answers)`` of question ``questions[i]`` on frame ``frames[i]``.
 
     Each distinct question is encoded once, each distinct frame once (in chunks of
@@ -120,10 +135,17 @@ question executor on the positions its position head predicts, as
 :class:`vqa.answerer.PositionAnswerer`)."""
 
 
-def predict_pairs_from_positions(model: Any, images: Any, frames: np.ndarray,
-                                 questions: np.ndarray, texts: Sequence[str], *,
-                                 batch_frames: int = 256, device: torch.device | str = "cpu",
-                                 progress: bool = False) -> np.ndarray:
+def predict_pairs_from_positions(
+    model: Any,
+    images: Any,
+    frames: np.ndarray,
+    questions: np.ndarray,
+    texts: Sequence[str],
+    *,
+    batch_frames: int = 256,
+    device: torch.device | str = "cpu",
+    progress: bool = False,
+) -> np.ndarray:
     """Answers ``(n,)`` (1 = yes) of question ``questions[i]`` (an index into ``texts``) on
     frame ``frames[i]``, by the exact executor on the positions the model predicts.
 
@@ -149,7 +171,9 @@ def predict_pairs_from_positions(model: Any, images: Any, frames: np.ndarray,
     step = 2048
     bounds = np.searchsorted(q_index[order], np.arange(0, len(q_ids) + step, step))
     for k, start in enumerate(range(0, len(q_ids), step)):
-        compiled = compile_questions([parse_question(texts[q]) for q in q_ids[start : start + step]])
+        compiled = compile_questions(
+            [parse_question(texts[q]) for q in q_ids[start : start + step]]
+        )
         sel = order[bounds[k] : bounds[k + 1]]
         used, inverse = np.unique(pos[sel], return_inverse=True)
         answers = compiled.answer(predicted[used])  # (frames used, questions of the chunk)
@@ -223,7 +247,7 @@ def _boundary_report(correct: np.ndarray, geo: dict[str, np.ndarray]) -> dict[st
     wrong = ~correct
     frac = lambda m: round(float(m.mean()), 5) if m.size else None  # noqa: E731
     bins = []
-    for lo, hi in zip(MARGIN_BINS, MARGIN_BINS[1:]):
+    for lo, hi in zip(MARGIN_BINS, MARGIN_BINS[1:], strict=False):
         m = (geo["margin"] >= lo) & (geo["margin"] < hi)
         bins.append({"lo": lo, "hi": None if hi == float("inf") else hi, **accuracy(correct[m])})
     return {
@@ -240,10 +264,18 @@ def _boundary_report(correct: np.ndarray, geo: dict[str, np.ndarray]) -> dict[st
     }
 
 
-def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
-             families: Sequence[str] | None = None, batch_frames: int = 256,
-             device: str = "cpu", threads: int | None = None,
-             show_progress: bool = False, executor: str = "model") -> dict[str, Any]:
+def evaluate(
+    checkpoint: str | Path,
+    data: str | Path,
+    *,
+    split: str = "test",
+    families: Sequence[str] | None = None,
+    batch_frames: int = 256,
+    device: str = "cpu",
+    threads: int | None = None,
+    show_progress: bool = False,
+    executor: str = "model",
+) -> dict[str, Any]:
     """Evaluate a checkpoint on one split of a dataset file; returns the JSON-ready report.
 
     ``executor`` is one of :data:`EXECUTORS`.
@@ -267,8 +299,10 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
     ckpt = load_checkpoint(checkpoint)
     model = model_from_checkpoint(ckpt, device)
     if executor == "positions" and model.position_head is None:
-        raise ValueError(f"{checkpoint} has no position head (trained without --aux-positions), "
-                         "so it cannot answer with --executor positions")
+        raise ValueError(
+            f"{checkpoint} has no position head (trained without --aux-positions), "
+            "so it cannot answer with --executor positions"
+        )
     vocab = Vocabulary.from_json(ckpt["vocab"])
     ds = FrameQADataset(data, split=split, families=families)
     if ds.resolution != model.image_size:
@@ -288,7 +322,8 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
     has_next = ds.row_answer_next >= 0
     nxt = row_frame[has_next] + 1
     ok = (info["episode"][nxt] == info["episode"][row_frame[has_next]]) & (
-        info["step"][nxt] == info["step"][row_frame[has_next]] + 1)
+        info["step"][nxt] == info["step"][row_frame[has_next]] + 1
+    )
     if not ok.all():
         raise ValueError(f"{data}: a row's next frame is not its episode's next step")
     jobs_frame = np.concatenate([row_frame, nxt])
@@ -298,8 +333,15 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
     with h5py.File(data, "r") as f:
         if executor == "positions":
             pred_all = predict_pairs_from_positions(
-                model, f["images"], jobs_frame, jobs_q, info["texts"], batch_frames=batch_frames,
-                device=device, progress=show_progress)
+                model,
+                f["images"],
+                jobs_frame,
+                jobs_q,
+                info["texts"],
+                batch_frames=batch_frames,
+                device=device,
+                progress=show_progress,
+            )
         else:
             pred_all = predict_pairs(model, f["images"], jobs_frame, jobs_q, tokens,
                                      batch_frames=batch_frames, device=device,
@@ -325,10 +367,11 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
         "frames": len(ds), "rows": int(m), "transitions": int(has_next.sum()),
         "model_kwargs": ckpt["model_kwargs"],
         "train_metrics": {k: v for k, v in ckpt.get("metrics", {}).items() if k != "history"},
-        "majority_answer": {info["families"][k]: ("yes" if v else "no") for k, v in majority.items()},
+        "majority_answer": {info["families"][k]: ("yes" if v else "no")
+                            for k, v in majority.items()},
     }  # fmt: skip
     per_relation, per_pair, per_conf, per_flip, per_boundary = {}, {}, {}, {}, {}
-    flip_true = (answer[has_next] != ds.row_answer_next[has_next])
+    flip_true = answer[has_next] != ds.row_answer_next[has_next]
     flip_pred = pred[has_next] != pred_next
     next_geo = _boundary(info, nxt, table[prog[has_next]])
     for name in report["families"]:
@@ -372,7 +415,6 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test",
 def write_report(report: dict[str, Any], prefix: str | Path) -> list[Path]:
     """``PREFIX.json``, ``PREFIX.txt`` (the table) and ``PREFIX.png``, written atomically."""
     from curiosity.io.atomic import atomic_output
-
     from vqa.eval_report import format_report, plot_report
 
     prefix = Path(prefix)

@@ -55,17 +55,24 @@ QUESTION_POOLS: tuple[str, ...] = ("last", "max")
 class QuestionEncoder(nn.Module):
     """clevr-iep's ``LstmEncoder``: embedding -> LSTM, state at the last non-NULL token."""
 
-    def __init__(self, vocab_size: int, wordvec_dim: int = 300, rnn_dim: int = 256,
-                 rnn_layers: int = 2, rnn_dropout: float = 0.0, null_idx: int = NULL,
-                 forget_bias: float = 0.0, pool: str = "last") -> None:
+    def __init__(
+        self,
+        vocab_size: int,
+        wordvec_dim: int = 300,
+        rnn_dim: int = 256,
+        rnn_layers: int = 2,
+        rnn_dropout: float = 0.0,
+        null_idx: int = NULL,
+        forget_bias: float = 0.0,
+        pool: str = "last",
+    ) -> None:
         super().__init__()
         if pool not in QUESTION_POOLS:
             raise ValueError(f"unknown question pooling {pool!r}; expected one of {QUESTION_POOLS}")
         self.null_idx = null_idx
         self.pool = pool
         self.embed = nn.Embedding(vocab_size, wordvec_dim)
-        self.rnn = nn.LSTM(wordvec_dim, rnn_dim, rnn_layers, dropout=rnn_dropout,
-                           batch_first=True)
+        self.rnn = nn.LSTM(wordvec_dim, rnn_dim, rnn_layers, dropout=rnn_dropout, batch_first=True)
         if forget_bias:
             # PyTorch orders the gates (input, forget, cell, output); the gate sees the sum of
             # bias_ih and bias_hh, so each gets half.
@@ -97,8 +104,11 @@ class QuestionEncoder(nn.Module):
 
 def conv_block(in_ch: int, out_ch: int) -> nn.Sequential:
     """conv 4x4 stride 2 pad 1 -> BatchNorm -> ReLU (halves the size)."""
-    return nn.Sequential(nn.Conv2d(in_ch, out_ch, 4, stride=2, padding=1),
-                         nn.BatchNorm2d(out_ch), nn.ReLU(inplace=True))
+    return nn.Sequential(
+        nn.Conv2d(in_ch, out_ch, 4, stride=2, padding=1),
+        nn.BatchNorm2d(out_ch),
+        nn.ReLU(inplace=True),
+    )
 
 
 class FiLMBlock(nn.Module):
@@ -183,16 +193,32 @@ class CnnLstm(nn.Module):
         num_answers: Logits (2: no, yes).
     """
 
-    def __init__(self, vocab_size: int, image_size: int = 64, wordvec_dim: int = 300,
-                 rnn_dim: int = 256, rnn_layers: int = 2, rnn_dropout: float = 0.0,
-                 rnn_forget_bias: float = 0.0, question_pool: str = "last", cnn_layers: int = 4,
-                 cnn_channels: int = 128,
-                 cnn_proj_dim: int = 512, image_head: str = "flatten", keypoints: int = 16,
-                 position_outputs: int = 0, position_hidden: Sequence[int] = (),
-                 position_features: bool = False, position_detach: bool = False,
-                 coords: bool = False, fusion: str = "concat", film_layers: int = 1,
-                 fc_dims: Sequence[int] = (1024,), classifier_dropout: float = 0.0,
-                 num_answers: int = 2) -> None:
+    def __init__(
+        self,
+        vocab_size: int,
+        image_size: int = 64,
+        wordvec_dim: int = 300,
+        rnn_dim: int = 256,
+        rnn_layers: int = 2,
+        rnn_dropout: float = 0.0,
+        rnn_forget_bias: float = 0.0,
+        question_pool: str = "last",
+        cnn_layers: int = 4,
+        cnn_channels: int = 128,
+        cnn_proj_dim: int = 512,
+        image_head: str = "flatten",
+        keypoints: int = 16,
+        position_outputs: int = 0,
+        position_hidden: Sequence[int] = (),
+        position_features: bool = False,
+        position_detach: bool = False,
+        coords: bool = False,
+        fusion: str = "concat",
+        film_layers: int = 1,
+        fc_dims: Sequence[int] = (1024,),
+        classifier_dropout: float = 0.0,
+        num_answers: int = 2,
+    ) -> None:
         super().__init__()
         if fusion not in FUSIONS:
             raise ValueError(f"unknown fusion {fusion!r}; expected one of {FUSIONS}")
@@ -227,8 +253,15 @@ class CnnLstm(nn.Module):
         self.image_size = image_size
         self.coords = coords
         self.fusion = fusion
-        self.question = QuestionEncoder(vocab_size, wordvec_dim, rnn_dim, rnn_layers, rnn_dropout,
-                                        forget_bias=rnn_forget_bias, pool=question_pool)
+        self.question = QuestionEncoder(
+            vocab_size,
+            wordvec_dim,
+            rnn_dim,
+            rnn_layers,
+            rnn_dropout,
+            forget_bias=rnn_forget_bias,
+            pool=question_pool,
+        )
         n_film = film_layers if fusion == "film" else 0
         in_ch = 3 + (2 if coords else 0)
         self.film_blocks = nn.ModuleList(
@@ -262,8 +295,14 @@ class CnnLstm(nn.Module):
         if position_features:
             self.position_head = head()
             self.image_dim += position_outputs
-        self.classifier = FusionMLP(rnn_dim, self.image_dim, fc_dims, num_answers,
-                                    classifier_dropout, product=fusion == "product")
+        self.classifier = FusionMLP(
+            rnn_dim,
+            self.image_dim,
+            fc_dims,
+            num_answers,
+            classifier_dropout,
+            product=fusion == "product",
+        )
         if not position_features:
             self.position_head = head()
 
@@ -312,8 +351,9 @@ class CnnLstm(nn.Module):
         """``(R, L)`` tokens -> ``(R, rnn_dim)`` question features (frame independent)."""
         return self.question(tokens)
 
-    def classify(self, image_features: Tensor, question_features: Tensor,
-                 row_image: Tensor) -> Tensor:
+    def classify(
+        self, image_features: Tensor, question_features: Tensor, row_image: Tensor
+    ) -> Tensor:
         """Logits ``(R, num_answers)`` of row r = question r on image ``row_image[r]``."""
         if self.fusion == "film":
             x = image_features[row_image]
@@ -339,7 +379,7 @@ def position_head(in_dim: int, hidden: Sequence[int], outputs: int) -> nn.Module
         return nn.Linear(in_dim, outputs)
     dims = [in_dim, *hidden]
     layers: list[nn.Module] = []
-    for a, b in zip(dims, dims[1:]):
+    for a, b in zip(dims, dims[1:], strict=False):
         layers += [nn.Linear(a, b), nn.ReLU()]
     return nn.Sequential(*layers, nn.Linear(dims[-1], outputs))
 
@@ -353,8 +393,15 @@ class FusionMLP(nn.Module):
     default init).
     """
 
-    def __init__(self, q_dim: int, image_dim: int, fc_dims: Sequence[int], num_answers: int,
-                 dropout: float = 0.0, product: bool = False) -> None:
+    def __init__(
+        self,
+        q_dim: int,
+        image_dim: int,
+        fc_dims: Sequence[int],
+        num_answers: int,
+        dropout: float = 0.0,
+        product: bool = False,
+    ) -> None:
         super().__init__()
         dims = list(fc_dims)
         first = dims[0] if dims else num_answers
@@ -367,7 +414,7 @@ class FusionMLP(nn.Module):
                 nn.init.uniform_(weight, -bound, bound)
         self.dropout = nn.Dropout(dropout) if dropout > 0 else nn.Identity()
         layers: list[nn.Module] = []
-        for a, b in zip(dims, dims[1:] + [num_answers]):
+        for a, b in zip(dims, dims[1:] + [num_answers], strict=True):
             layers += [nn.ReLU(), self.dropout, nn.Linear(a, b)] if dims else []
         self.rest = nn.Sequential(*layers)
 

@@ -50,8 +50,17 @@ log = logging.getLogger("vqa.train")
 
 RUN_FILES = ("best.pt", "last.pt", "config.json", "metrics.csv", "metadata.json")
 RESUME_MAY_CHANGE = frozenset(
-    {"epochs", "time_limit_s", "patience", "threads", "workers", "preload", "device", "log_every",
-     "out"}
+    {
+        "epochs",
+        "time_limit_s",
+        "patience",
+        "threads",
+        "workers",
+        "preload",
+        "device",
+        "log_every",
+        "out",
+    }
 )
 """Config fields a resumed run may change; the others must equal the stored run's."""
 
@@ -64,8 +73,13 @@ RECIPES: dict[str, dict[str, Any]] = {
         "lr_schedule": "cosine", "epochs": 11, "preload": True, "workers": 0,
     },
 }  # fmt: skip
-RECIPES["positions"] = {**RECIPES["keypoints"], "aux_hidden": (256, 256),
-                        "position_features": True, "position_detach": True, "epochs": 7}
+RECIPES["positions"] = {
+    **RECIPES["keypoints"],
+    "aux_hidden": (256, 256),
+    "position_features": True,
+    "position_detach": True,
+    "epochs": 7,
+}
 """Named training defaults (``ane train-vqa --recipe``): ``baseline`` is clevr-iep's CNN+LSTM
 (the :class:`TrainConfig` defaults); ``keypoints`` is the variant that learns on this project's
 CPU budget; ``positions`` adds an MLP position head whose (detached) output the classifier also
@@ -176,7 +190,9 @@ class TrainConfig:
         if self.lr <= 0:
             raise ValueError(f"lr must be positive, got {self.lr}")
         if self.lr_schedule not in ("constant", "cosine"):
-            raise ValueError(f"lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
+            raise ValueError(
+                f"lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}"
+            )
         if self.amp not in ("none", "bf16"):
             raise ValueError(f"amp must be 'none' or 'bf16', got {self.amp!r}")
         if self.workers < 0 or self.patience < 0 or self.eval_every < 0:
@@ -316,9 +332,14 @@ def _check_resume(config: TrainConfig, stored: dict[str, Any]) -> None:
         )
 
 
-def train(config: TrainConfig, *, resume: bool = False, force: bool = False,
-          show_progress: bool = True,
-          on_eval: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+def train(
+    config: TrainConfig,
+    *,
+    resume: bool = False,
+    force: bool = False,
+    show_progress: bool = True,
+    on_eval: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
     """Train, keep the best checkpoint and return the run summary (also in metadata.json).
 
     Args:
@@ -355,10 +376,12 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
     if stored is not None:
         _check_resume(config, stored)
 
-    train_set = FrameQADataset(config.data, split="train", families=config.families,
-                               preload=config.preload)
-    val_set = FrameQADataset(config.data, split="val", families=config.families,
-                             preload=config.preload)
+    train_set = FrameQADataset(
+        config.data, split="train", families=config.families, preload=config.preload
+    )
+    val_set = FrameQADataset(
+        config.data, split="val", families=config.families, preload=config.preload
+    )
     for name, subset in (("train", train_set), ("validation", val_set)):
         if len(subset) == 0:
             raise ValueError(f"{config.data} has no {name} frames with rows of "
@@ -379,8 +402,9 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
     else:
         model = CnnLstm(**kwargs).to(device)
     # fused: PyTorch's default (foreach) Adam is many times slower on CPU here
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay,
-                                 fused=True)
+    optimizer = torch.optim.Adam(
+        model.parameters(), lr=config.lr, weight_decay=config.weight_decay, fused=True
+    )
     state = {"epoch": 0, "batch": 0, "step": 0, "best_val_acc": -1.0, "best_step": -1,
              "best_epoch": -1, "evals_since_best": 0, "train_time_s": 0.0, "rows_seen": 0,
              "frames_seen": 0, "history": []}  # fmt: skip
@@ -426,13 +450,29 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
 class _Loop:
     """The training loop's state and steps (split out of :func:`train` for readability)."""
 
-    def __init__(self, config: TrainConfig, model: CnnLstm, optimizer: torch.optim.Optimizer,
-                 device: torch.device, train_set: FrameQADataset, val_set: Any,
-                 state: dict[str, Any], board: _Board, common: dict[str, Any], out: Path,
-                 show_progress: bool, on_eval: Callable[[dict[str, Any]], None] | None) -> None:
+    def __init__(
+        self,
+        config: TrainConfig,
+        model: CnnLstm,
+        optimizer: torch.optim.Optimizer,
+        device: torch.device,
+        train_set: FrameQADataset,
+        val_set: Any,
+        state: dict[str, Any],
+        board: _Board,
+        common: dict[str, Any],
+        out: Path,
+        show_progress: bool,
+        on_eval: Callable[[dict[str, Any]], None] | None,
+    ) -> None:
         self.config, self.model, self.optimizer, self.device = config, model, optimizer, device
         self.train_set, self.val_set, self.state, self.board = train_set, val_set, state, board
-        self.common, self.out, self.show_progress, self.on_eval = common, out, show_progress, on_eval
+        self.common, self.out, self.show_progress, self.on_eval = (
+            common,
+            out,
+            show_progress,
+            on_eval,
+        )
         self.running = {"loss": 0.0, "correct": 0, "rows": 0}
         batches = (len(train_set) + config.batch_frames - 1) // config.batch_frames
         self.total_steps = config.epochs * batches
@@ -495,8 +535,9 @@ class _Loop:
         answers = batch["answer"].to(device, non_blocking=True)
         with _autocast(self.config, device):
             features = model.encode_images(images)
-            logits = model.classify(features, model.encode_questions(tokens),
-                                    batch["row_image"].to(device))
+            logits = model.classify(
+                features, model.encode_questions(tokens), batch["row_image"].to(device)
+            )
         for group in self.optimizer.param_groups:
             group["lr"] = self.learning_rate(self.state["step"])
         loss = F.cross_entropy(logits.float(), answers)

@@ -36,8 +36,8 @@ class VocabularyError(ValueError):
 def tokenize(text: str) -> list[str]:
     """Split a question into tokens (without ``<START>``/``<END>``).
 
-    >>> tokenize("There is a red sphere; are there any blue balls left of it?")
-    ['there', 'is', 'a', 'red', 'sphere', ';', 'are', 'there', 'any', 'blue', 'balls', 'left', 'of', 'it']
+    >>> tokenize("There is a red sphere; are there any blue balls?")
+    ['there', 'is', 'a', 'red', 'sphere', ';', 'are', 'there', 'any', 'blue', 'balls']
     """
     text = text.lower().replace(";", " ;").replace(",", " ,")
     text = re.sub(r"[?.]", "", text)
@@ -81,7 +81,8 @@ class Vocabulary:
         unknown = self.unknown_words(text)
         if unknown:
             raise VocabularyError(
-                f"the vocabulary cannot encode {', '.join(repr(w) for w in dict.fromkeys(unknown))} "
+                "the vocabulary cannot encode "
+                f"{', '.join(repr(w) for w in dict.fromkeys(unknown))} "
                 f"in question {text!r}"
             )
         ids = [START] + [self.token_to_idx[t] for t in tokenize(text)] + [END]
@@ -160,7 +161,9 @@ def max_question_tokens() -> int:
 
     grammar = load_grammar()
     longest = {
-        kind: max(len(tokenize(f)) for s in forms.values() for f in s.parsed(False) + s.parsed(True))
+        kind: max(
+            len(tokenize(f)) for s in forms.values() for f in s.parsed(False) + s.parsed(True)
+        )
         for kind, forms in grammar.surface.items()
     }
     best = 0

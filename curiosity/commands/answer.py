@@ -112,10 +112,12 @@ class _LineAnswerer:
 def _positions(value: Any, count: int, np: Any) -> Any:
     if not isinstance(value, list) or len(value) != count:
         got = len(value) if isinstance(value, list) else type(value).__name__
-        raise ValueError(f'"positions" must list {count} objects (red, blue, green, purple, cyan), got {got}')
+        raise ValueError(
+            f'"positions" must list {count} objects (red, blue, green, purple, cyan), got {got}'
+        )
     widths = {len(p) if isinstance(p, list) else -1 for p in value}
     if len(widths) != 1 or widths.pop() not in (2, 3):
-        raise ValueError('each position must be [x, y] or [x, y, z], all of the same length')
+        raise ValueError("each position must be [x, y] or [x, y, z], all of the same length")
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):

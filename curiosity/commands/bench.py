@@ -30,7 +30,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return parser
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Run the benchmarks, print them as JSON."""
     import json
@@ -43,7 +42,9 @@ def run(args: argparse.Namespace) -> int:
     names = ["env", *available] if args.suite == "all" else [args.suite]
     unknown = [n for n in names if n != "env" and n not in available]
     if unknown:
-        raise CommandError(f"unknown suite {unknown[0]!r}; available: env, {', '.join(available)}, all")
+        raise CommandError(
+            f"unknown suite {unknown[0]!r}; available: env, {', '.join(available)}, all"
+        )
     if args.quick:
         config = BenchConfig(steps=50, resets=50, answer_repeats=20, seed=args.seed)
     else:

@@ -19,12 +19,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--episodes", type=int, default=20, help="episodes (default 20)")
     p.add_argument("--seed", type=int, help="seed (default: the run's seed + 10000)")
     p.add_argument("--deterministic", action="store_true", help="argmax actions")
-    p.add_argument("--video", metavar="FILE.gif",
-                   help="record episodes as an animated GIF instead of evaluating")
-    p.add_argument("--video-episodes", type=positive_int, default=2,
-                   help="episodes in the video (2)")
-    p.add_argument("--video-size", type=positive_int, default=256,
-                   help="display resolution of the scene in the video (256)")
+    p.add_argument(
+        "--video",
+        metavar="FILE.gif",
+        help="record episodes as an animated GIF instead of evaluating",
+    )
+    p.add_argument(
+        "--video-episodes", type=positive_int, default=2, help="episodes in the video (2)"
+    )
+    p.add_argument(
+        "--video-size",
+        type=positive_int,
+        default=256,
+        help="display resolution of the scene in the video (256)",
+    )
     p.set_defaults(func=run)
     return p
 

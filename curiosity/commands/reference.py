@@ -19,14 +19,24 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p = subparsers.add_parser("reference", help="random-policy and greedy-planner success rates",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    p.add_argument("--settings", default="goal,ordering/r10,ordering/r3,ordering/r1,ordering",
-                   help="tasks and rungs, comma-separated (default: the goal task and every "
-                   "ordering rung)")
+    p.add_argument(
+        "--settings",
+        default="goal,ordering/r10,ordering/r3,ordering/r1,ordering",
+        help="tasks and rungs, comma-separated (default: the goal task and every ordering rung)",
+    )
     p.add_argument("--policies", default="random,greedy", help="random and/or greedy")
-    p.add_argument("--random-episodes", type=positive_int, default=2000,
-                   help="episodes of the random policy per setting (2000)")
-    p.add_argument("--greedy-episodes", type=positive_int, default=200,
-                   help="episodes of the greedy planner per setting (200)")
+    p.add_argument(
+        "--random-episodes",
+        type=positive_int,
+        default=2000,
+        help="episodes of the random policy per setting (2000)",
+    )
+    p.add_argument(
+        "--greedy-episodes",
+        type=positive_int,
+        default=200,
+        help="episodes of the greedy planner per setting (200)",
+    )
     p.add_argument("--max-episode-steps", type=positive_int, default=100)
     p.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i (0)")
     p.add_argument("--jobs", type=positive_int, default=1, help="worker processes (1)")

@@ -20,23 +20,37 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p = subparsers.add_parser("report", help="curves and IQM tables of a sweep directory",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    p.add_argument("sweep_dir", metavar="DIR",
-                   help="a sweep directory written by ane sweep, a results directory (runs.csv "
-                   "+ curves.csv, e.g. docs/results/sparsity), or a folder of results "
-                   "directories (docs/results: every study's report)")
+    p.add_argument(
+        "sweep_dir",
+        metavar="DIR",
+        help="a sweep directory written by ane sweep, a results directory (runs.csv "
+        "+ curves.csv, e.g. docs/results/sparsity), or a folder of results "
+        "directories (docs/results: every study's report)",
+    )
     p.add_argument("--out", help="report directory (default DIR/report)")
-    p.add_argument("--last", type=positive_int, default=10,
-                   help="rollouts averaged into the final scores (10)")
-    p.add_argument("--resamples", type=positive_int, default=2000,
-                   help="bootstrap resamples (2000)")
+    p.add_argument(
+        "--last", type=positive_int, default=10, help="rollouts averaged into the final scores (10)"
+    )
+    p.add_argument(
+        "--resamples", type=positive_int, default=2000, help="bootstrap resamples (2000)"
+    )
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (0)")
-    p.add_argument("--export", metavar="RESULTS_DIR",
-                   help="also write the sweep's runs.csv, curves.csv and study.json here")
-    p.add_argument("--reference", metavar="CSV",
-                   help="ane reference's CSV to draw into the curves (default: reference.csv "
-                   "in or beside DIR)")
-    p.add_argument("--include-unfinished", action="store_true",
-                   help="also use runs that have not finished (partial curves)")
+    p.add_argument(
+        "--export",
+        metavar="RESULTS_DIR",
+        help="also write the sweep's runs.csv, curves.csv and study.json here",
+    )
+    p.add_argument(
+        "--reference",
+        metavar="CSV",
+        help="ane reference's CSV to draw into the curves (default: reference.csv "
+        "in or beside DIR)",
+    )
+    p.add_argument(
+        "--include-unfinished",
+        action="store_true",
+        help="also use runs that have not finished (partial curves)",
+    )
     p.set_defaults(func=run)
     return p
 

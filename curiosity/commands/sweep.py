@@ -22,8 +22,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p = subparsers.add_parser("sweep", help="train a study over seeds (local processes or Ray)",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    p.add_argument("study", metavar="PRESET|GRID.json",
-                   help="sparsity, complexity, density, vqa, exploration, or a grid file")
+    p.add_argument(
+        "study",
+        metavar="PRESET|GRID.json",
+        help="sparsity, complexity, density, vqa, exploration, or a grid file",
+    )
     p.add_argument("--seeds", default="3", help="a count (3: seeds 0-2), a list (0,1,2) or a "
                    "range (0-4); default 3")  # fmt: skip
     p.add_argument("--steps", type=positive_int, help="environment steps of every run (default: "
@@ -31,9 +34,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", required=True, help="the sweep directory, e.g. data/sweeps/sparsity")
     p.add_argument("--jobs", type=positive_int, help="runs in parallel (local: default 1; with "
                    "--ray local: the local Ray's CPUs, default all)")  # fmt: skip
-    p.add_argument("--ray", metavar="auto|ADDRESS|local",
-                   help="run as Ray tasks: auto (this node's cluster), HOST:6379 / "
-                   "ray://HOST:10001, or local (start one here)")
+    p.add_argument(
+        "--ray",
+        metavar="auto|ADDRESS|local",
+        help="run as Ray tasks: auto (this node's cluster), HOST:6379 / "
+        "ray://HOST:10001, or local (start one here)",
+    )
     p.add_argument("--obs", choices=("state", "pixels"), help="observations (default pixels)")
     p.add_argument("--envs", type=positive_int, help="parallel envs per run (default 8)")
     p.add_argument("--vqa", metavar="CKPT", help="VQA checkpoint for runs with learned answers")

@@ -68,8 +68,9 @@ def execute(physics: ClevrPhysics, action_type: str, action: object) -> None:
         obj, direction = decode_perfect(int(action))  # type: ignore[call-overload]
         d = DIRECTIONS[direction]
         com = physics.object_position(obj)
-        physics.teleport_agent((com[0] - PUSH_OFFSET * d[0], com[1] - PUSH_OFFSET * d[1]),
-                               forward=False)
+        physics.teleport_agent(
+            (com[0] - PUSH_OFFSET * d[0], com[1] - PUSH_OFFSET * d[1]), forward=False
+        )
         physics.apply_force(d, PUSH_SUBSTEPS)
     elif action_type == "discrete":
         direction, rest = divmod(int(action), 100)  # type: ignore[call-overload]

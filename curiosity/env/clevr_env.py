@@ -104,9 +104,7 @@ class ClevrRobotEnv(gym.Env):
         top_down: bool = False,
         frame_in_info: bool = False,
     ) -> None:
-        self._init_kwargs = {
-            k: v for k, v in locals().items() if k not in ("self", "__class__")
-        }
+        self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         if obs_type not in OBS_TYPES:
             raise ValueError(f"unknown obs_type {obs_type!r}; expected one of {OBS_TYPES}")
         if render_mode not in (None, "rgb_array"):
@@ -207,15 +205,18 @@ class ClevrRobotEnv(gym.Env):
         self._positions = self.physics.object_positions()
         self._frame = None
         outcome = self.task.evaluate(self._positions)
-        return self._observation(), outcome.reward, outcome.success, False, self._info(
-            outcome.success
+        return (
+            self._observation(),
+            outcome.reward,
+            outcome.success,
+            False,
+            self._info(outcome.success),
         )
 
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None:
             gym.logger.warn(
-                "render() called without a render_mode; make the env with "
-                'render_mode="rgb_array"'
+                'render() called without a render_mode; make the env with render_mode="rgb_array"'
             )
             return None
         return self.frame().copy()

@@ -23,6 +23,7 @@ from curiosity.env.scene_xml import (
 NUM_OBJECTS = len(OBJECT_COLORS)
 _FREE_QPOS = 7
 _FREE_QVEL = 6
+_DEFAULT_OPTIONS = SceneOptions()
 
 
 class ClevrPhysics:
@@ -32,7 +33,7 @@ class ClevrPhysics:
         options: Rendering switches baked into the model (shadows, framebuffer size).
     """
 
-    def __init__(self, options: SceneOptions = SceneOptions()) -> None:
+    def __init__(self, options: SceneOptions = _DEFAULT_OPTIONS) -> None:
         self.options = options
         self.model = mujoco.MjModel.from_xml_string(scene_xml(options))
         self.data = mujoco.MjData(self.model)

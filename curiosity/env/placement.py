@@ -120,10 +120,13 @@ def validate_positions(positions: object) -> NDArray[np.float64]:
         raise ValueError("object_positions contains a non-finite value")
     eps = 1e-9
     for i, (x, y) in enumerate(xy):
-        if not (ARENA_X[0] - eps <= x <= ARENA_X[1] + eps and ARENA_Y[0] - eps <= y <= ARENA_Y[1] + eps):
+        if not (
+            ARENA_X[0] - eps <= x <= ARENA_X[1] + eps and ARENA_Y[0] - eps <= y <= ARENA_Y[1] + eps
+        ):
             raise ValueError(
                 f"object {i} at ({x:.3f}, {y:.3f}) is outside the arena: centres must lie in "
-                f"x in [{ARENA_X[0]:.2f}, {ARENA_X[1]:.2f}], y in [{ARENA_Y[0]:.2f}, {ARENA_Y[1]:.2f}]"
+                f"x in [{ARENA_X[0]:.2f}, {ARENA_X[1]:.2f}], "
+                f"y in [{ARENA_Y[0]:.2f}, {ARENA_Y[1]:.2f}]"
             )
     for i in range(NUM_OBJECTS):
         for j in range(i + 1, NUM_OBJECTS):

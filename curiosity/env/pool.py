@@ -229,8 +229,9 @@ def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     try:
         arrays = {
-            name: np.frombuffer(raw, dtype=np.dtype(dtype),
-                                count=int(np.prod(shape))).reshape(shape)
+            name: np.frombuffer(raw, dtype=np.dtype(dtype), count=int(np.prod(shape))).reshape(
+                shape
+            )
             for name, (raw, shape, dtype) in specs.items()
         }
         out = StepArrays(**{f.name: arrays.get(f.name) for f in fields(StepArrays)})

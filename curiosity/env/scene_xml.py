@@ -1,10 +1,10 @@
 """The CLEVR-Robot scene as MJCF: five rubber spheres, a table, four invisible walls, a point mass.
 
-Every number here follows the original environment (see ``docs/environment.md`` and the spec it
-cites): the generated scene XML's compiler/option/default classes, the rubber material, the light,
-the table plane, the walls rotated by exactly 1.57 rad (not pi/2; the slight tilt is part of the
-original dynamics), five free-jointed spheres of radius 0.13 and density 1, and the point-mass agent
-on two damped slide joints driven by motors with ctrlrange [-2, 2].
+Every number here follows the original environment (see ``docs/environment.md`` and the original
+repository it cites): the generated scene XML's compiler/option/default classes, the rubber
+material, the light, the table plane, the walls rotated by exactly 1.57 rad (not pi/2; the slight
+tilt is part of the original dynamics), five free-jointed spheres of radius 0.13 and density 1, and
+the point-mass agent on two damped slide joints driven by motors with ctrlrange [-2, 2].
 
 Unlike the original, the model is compiled once; object placement is written into ``qpos`` at
 reset (``curiosity.env.physics``), which is equivalent to rebuilding the XML with new body

@@ -526,8 +526,13 @@ def _improvement(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, An
                 row: dict[str, Any] = {"setting": scope[0] if len(scope) == 1 else "all",
                                        "rest": rest, "baseline": other, "scores": {}}  # fmt: skip
                 for score in AGGREGATED:
-                    pairs = [([r.scores[score] for r in ane[s].runs],
-                              [r.scores[score] for r in theirs[s].runs]) for s in scope]
+                    pairs = [
+                        (
+                            [r.scores[score] for r in ane[s].runs],
+                            [r.scores[score] for r in theirs[s].runs],
+                        )
+                        for s in scope
+                    ]
                     est, low, high = stats.probability_of_improvement_ci(pairs, **opts)
                     row["scores"][score] = {"p": est, "ci": [low, high]}
                 rows.append(row)

@@ -106,7 +106,7 @@ def curve_band(curves: ArrayLike, *, resamples: int = RESAMPLES, confidence: flo
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns
         centre = np.nanmean(y, axis=0)
         for start in range(0, points, chunk):
-            boot = np.nanmean(y[:, start:start + chunk][index], axis=1)
+            boot = np.nanmean(y[:, start : start + chunk][index], axis=1)
             low[start:start + chunk], high[start:start + chunk] = np.nanpercentile(
                 boot, [100 * alpha, 100 * (1 - alpha)], axis=0)  # fmt: skip
     return centre, low, high

@@ -272,8 +272,14 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
 
     start = time.perf_counter()
     run_dir = Path(task["run_dir"])
-    result: dict[str, Any] = {"name": task["name"], "action": None, "state": "failed",
-                              "timesteps": 0, "error": None, "host": socket.gethostname()}
+    result: dict[str, Any] = {
+        "name": task["name"],
+        "action": None,
+        "state": "failed",
+        "timesteps": 0,
+        "error": None,
+        "host": socket.gethostname(),
+    }
     stop = task.get("stop_file")
     if stop and Path(stop).exists():
         result.update(state="pending", action="cancelled", wall_s=0.0)
@@ -314,8 +320,13 @@ def failed_result(task: dict[str, Any], error: BaseException | str) -> dict[str,
 OnResult = Callable[[dict[str, Any]], None]
 
 
-PRELOAD = ["curiosity.training.run", "curiosity.training.envs", "stable_baselines3", "mujoco",
-           "torch._dynamo"]
+PRELOAD = [
+    "curiosity.training.run",
+    "curiosity.training.envs",
+    "stable_baselines3",
+    "mujoco",
+    "torch._dynamo",
+]
 """Modules the fork server imports once, so each fresh worker starts without importing torch."""
 
 
@@ -487,8 +498,14 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
     tasks = [{"name": r.name, "run_dir": str(out / r.name), "config": r.config,
               "stop_file": str(stop)} for r in runs if plan[r.name] != "skip"]  # fmt: skip
     save()
-    bar = tqdm(total=len(runs), initial=len(runs) - len(tasks), unit="run",
-               disable=not progress, dynamic_ncols=True, desc=f"sweep {study.name}")
+    bar = tqdm(
+        total=len(runs),
+        initial=len(runs) - len(tasks),
+        unit="run",
+        disable=not progress,
+        dynamic_ncols=True,
+        desc=f"sweep {study.name}",
+    )
 
     def on_result(result: dict[str, Any]) -> None:
         if result.get("action") == "cancelled":
@@ -573,8 +590,9 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
             return summary
         overrides = {"steps": steps, "obs": obs, "envs": envs, "vqa_checkpoint": runs_vqa(runs)}
         backend = f"ray {ray}" if ray else f"local, {jobs or 1} jobs"
-        manifest = _new_manifest(study, seeds, runs, plan, previous, out, overrides=overrides,
-                                 backend=backend)
+        manifest = _new_manifest(
+            study, seeds, runs, plan, previous, out, overrides=overrides, backend=backend
+        )
         _execute(runs, plan, manifest, summary, out, study, jobs=jobs, ray=ray,
                  progress=progress, log=log)  # fmt: skip
     states = [manifest["runs"][r.name].get("state") for r in runs]

@@ -94,7 +94,7 @@ def _decode(value: Any, arrays: dict[str, np.ndarray]) -> Any:
     if not isinstance(value, dict):
         return value
     if len(value) == 1:
-        (tag, inner), = value.items()
+        ((tag, inner),) = value.items()
         if tag in ("__array__", "__tensor__"):
             if inner not in arrays:
                 raise TreeError(f"the tree references a missing array {inner!r}")

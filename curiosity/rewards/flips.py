@@ -54,7 +54,9 @@ class AnswerFlipVecEnv(VecEnvWrapper):
 
     # -- scenes ---------------------------------------------------------------------------------
 
-    def _scene(self, infos: list[dict[str, Any]], frames: NDArray[np.uint8] | None) -> dict[str, Any]:
+    def _scene(
+        self, infos: list[dict[str, Any]], frames: NDArray[np.uint8] | None
+    ) -> dict[str, Any]:
         scene: dict[str, Any] = {}
         if "positions" in self._needs:
             scene["positions"] = np.stack([info["object_positions"] for info in infos])

@@ -45,8 +45,8 @@ class ICM(nn.Module):
                                            nn.Linear(512, features))  # fmt: skip
         self.optimizer = torch.optim.Adam(self.parameters(), lr=lr, fused=True)
 
-    def _losses(self, obs: torch.Tensor, next_obs: torch.Tensor,
-                actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # fmt: skip
+    def _losses(self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor,
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # fmt: skip
         phi, phi_next = self.phi(as_input(obs)), self.phi(as_input(next_obs))
         onehot = F.one_hot(actions.long().view(-1), self.n_actions).float()
         predicted = self.forward_model(torch.cat([phi, onehot], dim=1))

@@ -51,6 +51,7 @@ def measure_frames(repeats: int) -> dict[str, float]:
         physics.reset(start)
         renderer = SceneRenderer(physics.model, 64, "fast")
         frame = np.empty((64, 64, 3), np.uint8)
+
         def render(renderer: SceneRenderer = renderer, data: Any = physics.data,
                    frame: np.ndarray = frame) -> None:  # fmt: skip
             renderer.render(data, out=frame)

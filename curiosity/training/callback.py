@@ -217,8 +217,11 @@ class CuriosityCallback(BaseCallback):
                 self.logger.record(f"curiosity/{key}", value)
         self.metrics(row)
         if self.progress is not None:
-            self.progress.set_postfix(success=f"{row['success_rate']:.2f}",
-                                      ret=f"{row['ext_return_mean']:.2f}", refresh=False)  # fmt: skip
+            self.progress.set_postfix(
+                success=f"{row['success_rate']:.2f}",
+                ret=f"{row['ext_return_mean']:.2f}",
+                refresh=False,
+            )
 
     def state_dict(self) -> dict[str, Any]:
         return {"rollouts": self.rollouts, "episodes": self.episodes, "wall": self.wall}

@@ -4,8 +4,8 @@ By default (``vec_env="batched"``) the worlds are one
 :class:`~curiosity.training.vec_env.ClevrVecEnv`. The reference paths (``dummy``, ``subproc``)
 wrap each env as ``Snapshot(Monitor(TimeLimit(ClevrRobotEnv)))`` (Monitor innermost after the
 time limit, so ``ep_rew_mean`` is the extrinsic return). Around the vec env:
-``AnswerFlipVecEnv`` for the Ask & Explore methods, then ``VecZeroReward`` in pure-exploration mode; SB3 adds
-``VecTransposeImage`` itself for pixel observations.
+``AnswerFlipVecEnv`` for the Ask & Explore methods, then ``VecZeroReward`` in pure-exploration
+mode; SB3 adds ``VecTransposeImage`` itself for pixel observations.
 """
 
 from __future__ import annotations

@@ -290,7 +290,9 @@ def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progre
     rundir.prepare(run_dir, resume=resume, force=force)
     if resume:
         stored = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
-        config = TrainConfig.from_dict({**stored.__dict__, "steps": max(stored.steps, config.steps)})
+        config = TrainConfig.from_dict(
+            {**stored.__dict__, "steps": max(stored.steps, config.steps)}
+        )
     config = config.resolved()
     threads = config.threads or os.cpu_count() or 1
     torch.set_num_threads(threads)
@@ -322,8 +324,9 @@ def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progre
         _restore_checkpoint(parts, callback, run_dir)
         start_steps = parts.model.num_timesteps
         bar.update(start_steps)
-    callback.metrics = rundir.MetricsWriter(run_dir / rundir.METRICS,
-                                            truncate_after=start_steps if resume else None)
+    callback.metrics = rundir.MetricsWriter(
+        run_dir / rundir.METRICS, truncate_after=start_steps if resume else None
+    )
 
     saved = [callback.rollouts if resume else None]  # the rollout of the last checkpoint
 

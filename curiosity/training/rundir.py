@@ -31,7 +31,9 @@ def prepare(run_dir: Path, *, resume: bool, force: bool) -> None:
     """
     if resume:
         if not (run_dir / CONFIG).is_file():
-            raise FileNotFoundError(f"{run_dir} is not a run directory (no {CONFIG}); cannot resume")
+            raise FileNotFoundError(
+                f"{run_dir} is not a run directory (no {CONFIG}); cannot resume"
+            )
         checkpoint = run_dir / CHECKPOINT
         if (checkpoint / "state.pkl").is_file() and not (checkpoint / CHECKPOINT_MARKER).is_file():
             raise ValueError(

@@ -48,14 +48,27 @@ def test_help_imports_neither_torch_nor_mujoco() -> None:
 
 def test_answer_good_and_bad_lines(tmp_path: Path) -> None:
     lines = [
-        {"positions": POSITIONS, "question": "There is a blue sphere; are there any red spheres left of it?"},
-        {"id": 7, "positions": [p + [-0.19] for p in POSITIONS], "questions": [
-            "There is a red sphere; are there any green balls to the right of it?",
-            "There is a red sphere, are there any cyan matte balls behind it?",
-        ]},
+        {
+            "positions": POSITIONS,
+            "question": "There is a blue sphere; are there any red spheres left of it?",
+        },
+        {
+            "id": 7,
+            "positions": [p + [-0.19] for p in POSITIONS],
+            "questions": [
+                "There is a red sphere; are there any green balls to the right of it?",
+                "There is a red sphere, are there any cyan matte balls behind it?",
+            ],
+        },
         "not json {",
-        {"positions": POSITIONS[:4], "question": "There is a red sphere; are there any green balls to the right of it?"},
-        {"positions": POSITIONS, "question": "There is a gren sphere; are there any red balls left of it?"},
+        {
+            "positions": POSITIONS[:4],
+            "question": "There is a red sphere; are there any green balls to the right of it?",
+        },
+        {
+            "positions": POSITIONS,
+            "question": "There is a gren sphere; are there any red balls left of it?",
+        },
         {"positions": POSITIONS, "question": "Is the sky blue?"},
     ]
     text = "\n".join(x if isinstance(x, str) else json.dumps(x) for x in lines) + "\n"
@@ -73,7 +86,15 @@ def test_answer_good_and_bad_lines(tmp_path: Path) -> None:
 
 def test_answer_files_and_all_good_exit_zero(tmp_path: Path) -> None:
     src = tmp_path / "in.jsonl"
-    src.write_text(json.dumps({"positions": POSITIONS, "question": "There is a red sphere; are there any green balls to the right of it?"}) + "\n")
+    src.write_text(
+        json.dumps(
+            {
+                "positions": POSITIONS,
+                "question": "There is a red sphere; are there any green balls to the right of it?",
+            }
+        )
+        + "\n"
+    )
     dst = tmp_path / "out.jsonl"
     result = ane("answer", "--input", str(src), "--output", str(dst))
     assert result.returncode == 0, result.stderr
@@ -103,8 +124,15 @@ def test_bench_quick_prints_json(tmp_path: Path) -> None:
     report = json.loads(result.stdout)
     assert report == json.loads(out.read_text())
     figures = report["figures"]
-    for key in ("pixel_floor_ms", "state_floor_ms", "pixels_step_ms", "state_step_ms",
-                "state_reset_ms", "answer_one_scene_us_per_question", "answer_batch_ms"):
+    for key in (
+        "pixel_floor_ms",
+        "state_floor_ms",
+        "pixels_step_ms",
+        "state_step_ms",
+        "state_reset_ms",
+        "answer_one_scene_us_per_question",
+        "answer_batch_ms",
+    ):
         assert figures[key] > 0
     assert set(report["targets_met"]) >= {"pixel_step_within_1.3x_floor", "answer_batch_50x"}
 

@@ -63,8 +63,8 @@ def test_same_seed_same_rollout_exactly(obs_type: str) -> None:
     b = gym.make(curiosity.ENV_ID, obs_type=obs_type, task="goal", max_episode_steps=12)
     ra, rb = _rollout(a, 7, actions), _rollout(b, 7, actions)
     assert len(ra) == len(rb)
-    for xa, xb in zip(ra, rb):
-        for ya, yb in zip(xa, xb):
+    for xa, xb in zip(ra, rb, strict=True):
+        for ya, yb in zip(xa, xb, strict=True):
             np.testing.assert_array_equal(ya, yb)
     rc = _rollout(a, 8, actions)
     assert not np.array_equal(ra[0][1], rc[0][1])
@@ -111,7 +111,9 @@ def test_bad_arguments_raise(kwargs: dict, message: str) -> None:
         ClevrRobotEnv(**kwargs)
 
 
-@pytest.mark.parametrize("action_type, action", [("discrete", 455), ("continuous", [0.1, -0.2, 0.5, 0.0])])
+@pytest.mark.parametrize(
+    "action_type, action", [("discrete", 455), ("continuous", [0.1, -0.2, 0.5, 0.0])]
+)
 def test_other_action_types_step(action_type: str, action: object) -> None:
     env = gym.make(curiosity.ENV_ID, obs_type="state", action_type=action_type)
     obs, _ = env.reset(seed=2)

@@ -94,7 +94,7 @@ def test_a_gl_context_made_elsewhere_first_does_not_crash_training(tmp_path) -> 
     script.write_text(
         "import os\nos.environ['MUJOCO_GL'] = 'egl'\nimport mujoco\n"
         "m = mujoco.MjModel.from_xml_string(\"<mujoco><worldbody><geom size='1' type='sphere'/>"
-        "</worldbody></mujoco>\")\n"
+        '</worldbody></mujoco>")\n'
         "r = mujoco.Renderer(m, 32, 32)\nr.update_scene(mujoco.MjData(m))\nr.render()\n"
         "import gymnasium as gym, curiosity\n"
         "obs, _ = gym.make('ClevrRobot-v0', obs_type='pixels').reset(seed=0)\n"

@@ -11,7 +11,12 @@ from curiosity.env.tasks import OrderingTask
 from curiosity.lang import compile_questions, parse_question
 
 # cyan, purple, green, blue left to right in a shallow zig-zag; red (index 0) placed separately.
-_ZIGZAG = {"cyan": (-0.47, 0.0), "purple": (-0.235, 0.13), "green": (0.0, 0.0), "blue": (0.235, 0.13)}
+_ZIGZAG = {
+    "cyan": (-0.47, 0.0),
+    "purple": (-0.235, 0.13),
+    "green": (0.0, 0.0),
+    "blue": (0.235, 0.13),
+}
 _ORDER = ("red", "blue", "green", "purple", "cyan")
 
 
@@ -111,7 +116,7 @@ def test_ordering_rule_equals_four_one_hop_statements() -> None:
     order = ["cyan", "purple", "green", "blue", "red"]
     statements = [
         parse_question(f"There is a {a} sphere; are there any {b} spheres to the right of it?")
-        for a, b in zip(order, order[1:])
+        for a, b in zip(order, order[1:], strict=False)
     ]
     compiled = compile_questions(statements)
     task = OrderingTask()
@@ -150,7 +155,8 @@ def test_the_ordering_ladder_loosens_only_the_direction() -> None:
 
     assert config.RUNGS == RUNGS  # the config's copy, kept free of world imports
     assert [LADDER[r].min_cosine for r in RUNGS] == sorted(
-        (LADDER[r].min_cosine for r in RUNGS), reverse=True)  # hardest first
+        (LADDER[r].min_cosine for r in RUNGS), reverse=True
+    )  # hardest first
     # a state solved by a harder rung is solved by every easier one, and r10 takes more states
     rng = np.random.default_rng(0)
     states = rng.uniform(-0.6, 0.6, size=(20000, 5, 3))

@@ -41,8 +41,9 @@ def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root / "out"
 
 
-def fake_run(run_dir: Path, rows: list[dict[str, float]], *, state: str = "finished",
-             **config: Any) -> Path:
+def fake_run(
+    run_dir: Path, rows: list[dict[str, float]], *, state: str = "finished", **config: Any
+) -> Path:
     """A run directory as ane train leaves it (config, status, metrics), without training."""
     run_dir.mkdir(parents=True)
     resolved = TrainConfig.from_dict({**TINY, **config}).resolved()

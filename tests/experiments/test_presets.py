@@ -24,8 +24,10 @@ def test_the_five_studies() -> None:
     assert by_name["task=goal,method=rnd/seed=1"]["rung"] == "full"  # the goal task has none
     defaults = expand(PRESETS["defaults"], [0])
     assert len(defaults) == 2 * 4 * 2
-    assert {(r.config["task"], r.config["rung"]) for r in defaults} == {("goal", "full"),
-                                                                         ("ordering", "r3")}
+    assert {(r.config["task"], r.config["rung"]) for r in defaults} == {
+        ("goal", "full"),
+        ("ordering", "r3"),
+    }
     assert all(r.config["obs"] == "state" for r in defaults)
     assert all(r.config["threads"] == 1 and r.config["obs"] == "state" for r in runs)
     assert {r.config["steps"] for r in runs} == {1000}
@@ -42,7 +44,9 @@ def test_the_five_studies() -> None:
     assert {(r.config["obs"], r.config["steps"]) for r in density} == {("state", 300_000)}
     assert {r.config["steps"] for r in expand(PRESETS["sparsity-long"], [0])} == {1_000_000}
     assert {(r.config["task"], r.config["rung"]) for r in complexity} == {
-        ("goal", "full"), ("ordering", "r3")}
+        ("goal", "full"),
+        ("ordering", "r3"),
+    }
     exploration = expand(PRESETS["exploration"], [0])
     assert len(exploration) == 6 and all(r.config["intrinsic_only"] for r in exploration)
 
@@ -66,12 +70,25 @@ def test_grid_file(tmp_path: Path) -> None:
     study = resolve_study(str(path))
     assert study.name == "grid:g.json"
     names = [r.name for r in expand(study, [3, 4])]
-    assert names == ["alpha=0.5,intrinsic_only=true/seed=3", "alpha=0.5,intrinsic_only=true/seed=4",
-                     "alpha=0.9,intrinsic_only=true/seed=3", "alpha=0.9,intrinsic_only=true/seed=4"]
-    path.write_text(json.dumps({"base": {"obs": "state"}, "grid": [
-        {"task": ["goal"]}, {"task": ["ordering"], "rung": ["r10", "full"]}]}))
+    assert names == [
+        "alpha=0.5,intrinsic_only=true/seed=3",
+        "alpha=0.5,intrinsic_only=true/seed=4",
+        "alpha=0.9,intrinsic_only=true/seed=3",
+        "alpha=0.9,intrinsic_only=true/seed=4",
+    ]
+    path.write_text(
+        json.dumps(
+            {
+                "base": {"obs": "state"},
+                "grid": [{"task": ["goal"]}, {"task": ["ordering"], "rung": ["r10", "full"]}],
+            }
+        )
+    )
     assert [r.name for r in expand(load_grid(path), [0])] == [
-        "task=goal/seed=0", "task=ordering,rung=r10/seed=0", "task=ordering,rung=full/seed=0"]
+        "task=goal/seed=0",
+        "task=ordering,rung=r10/seed=0",
+        "task=ordering,rung=full/seed=0",
+    ]
     with pytest.raises(CommandError, match="--envs sets envs"):
         path.write_text(json.dumps({"grid": {"envs": [1, 2]}}))
         expand(load_grid(path), [0], envs=4)
@@ -110,7 +127,11 @@ def test_invalid_configs_and_names(tmp_path: Path) -> None:
     with pytest.raises(CommandError, match="unknown preset 'sparse'"):
         resolve_study("sparse")
     goal = "There is a green sphere; are there any rubber cyan balls in front of it?"
-    assert format_value(goal) == format_value(goal)  # stable
+    name = format_value(goal)  # a sentence becomes a path-safe slug with a digest of the text
+    assert "/" not in name and " " not in name and name.startswith("There_is_a_green_sphere")
+    assert name != format_value(goal.replace("green", "red"))
+    assert name == "There_is_a_green_sphere_~" + __import__("hashlib").sha1(
+        goal.encode()).hexdigest()[:6]  # fmt: skip
     assert "/" not in format_value("a/b") and format_value("a/b") != format_value("a_b")
     assert format_value(1e-4) == "0.0001" and format_value(None) == "null"
 
@@ -124,8 +145,9 @@ def test_parse_seeds() -> None:
             parse_seeds(bad)
 
 
-@pytest.mark.parametrize("path", sorted(Path(__file__).parents[2].glob("scripts/grids/*.json")),
-                         ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path", sorted(Path(__file__).parents[2].glob("scripts/grids/*.json")), ids=lambda p: p.name
+)
 def test_the_grids_of_the_results_page_load(path: Path) -> None:
     runs = expand(load_grid(path), [0, 1, 2], steps=100_000, obs="state")
     assert len(runs) == 6 and {r.config["task"] for r in runs} == {"goal"}

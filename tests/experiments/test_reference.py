@@ -87,7 +87,10 @@ def test_wilson_interval_and_settings() -> None:
     assert low == 0.0 and high == pytest.approx(0.2775, abs=1e-4)
     assert wilson_interval(5, 10)[0] == pytest.approx(0.2366, abs=1e-4)
     assert parse_settings("goal, ordering/r3,ordering") == [
-        Setting("goal"), Setting("ordering", "r3"), Setting("ordering", "full")]
+        Setting("goal"),
+        Setting("ordering", "r3"),
+        Setting("ordering", "full"),
+    ]
     with pytest.raises(ValueError, match="unknown setting 'goal/r3'"):
         parse_settings("goal/r3")
 

@@ -106,10 +106,16 @@ def test_learned_answers_are_compared_with_the_oracle(tmp_path: Path) -> None:
     learned = {"method": "ane", "answers": "vqa", "vqa_checkpoint": "/m/best.pt"}
     groups = {"answers=oracle": {"method": "ane"}, "answers=vqa": learned}
     curves = {g: [[0, 0.5], [0, 1]] for g in groups}
-    extra = {"answers=oracle": {"flips_per_step": 0.2, "int_reward_raw_mean": 0.2},
-             "answers=vqa": {"flips_per_step": 0.3, "int_reward_raw_mean": 0.3,
-                             "answer_accuracy": 0.9, "flip_precision": 0.5,
-                             "flip_recall": 0.75}}
+    extra = {
+        "answers=oracle": {"flips_per_step": 0.2, "int_reward_raw_mean": 0.2},
+        "answers=vqa": {
+            "flips_per_step": 0.3,
+            "int_reward_raw_mean": 0.3,
+            "answer_accuracy": 0.9,
+            "flip_precision": 0.5,
+            "flip_recall": 0.75,
+        },
+    }
     sweep = fake_sweep(tmp_path / "s", groups, curves, grid={"answers": ["oracle", "vqa"]},
                        extra=extra)  # fmt: skip
     result = make_report(sweep, resamples=100)

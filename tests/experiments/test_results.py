@@ -51,11 +51,16 @@ def test_export_and_report_from_the_results_alone(tmp_path: Path) -> None:
     again = make_report(tmp_path / "results" / "fake", tmp_path / "again", resamples=300)
     assert [g["scores"] for g in again["groups"]] == [g["scores"] for g in full["groups"]]
     assert [g["label"] for g in again["groups"]] == [
-        "task=goal,rung=full,method=ppo", "task=goal,rung=full,method=ane",
-        "task=ordering,rung=r3,method=ppo", "task=ordering,rung=r3,method=ane"]
+        "task=goal,rung=full,method=ppo",
+        "task=goal,rung=full,method=ane",
+        "task=ordering,rung=r3,method=ppo",
+        "task=ordering,rung=r3,method=ane",
+    ]
     # strata of the aggregate are the settings (task and rung)
     assert {a["label"]: a["tasks"] for a in again["aggregate"]}["method=ane"] == [
-        "goal", "ordering/r3"]
+        "goal",
+        "ordering/r3",
+    ]
     # probability of improvement of ane over ppo: on r3, ane's runs (1, 1, 0) beat ppo's zeros
     # in 6 of 9 pairs and tie in 3
     pois = {(p["setting"], p["baseline"]): p for p in again["improvement"]}

@@ -87,8 +87,12 @@ def test_rerun_skips_finished_runs_and_repairs_broken_ones(tiny_sweep: Path,
     mtimes = {n: _mtimes(out / n) for n in untouched}
     messages: list[str] = []
     summary = sweep(tmp_path, out, dry_run=True)
-    assert summary["plan"] == {"method=ppo/seed=0": "rerun", "method=ppo/seed=1": "skip",
-                               "method=ane/seed=0": "skip", "method=ane/seed=1": "resume"}
+    assert summary["plan"] == {
+        "method=ppo/seed=0": "rerun",
+        "method=ppo/seed=1": "skip",
+        "method=ane/seed=0": "skip",
+        "method=ane/seed=1": "resume",
+    }
     summary = run_sweep(load_grid(tmp_path / "grid.json"), SEEDS, out, steps=STEPS, jobs=2,
                         progress=False, log=messages.append)  # fmt: skip
     assert any("method=ppo/seed=0: no status.json" in m for m in messages), messages

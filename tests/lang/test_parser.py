@@ -233,10 +233,16 @@ def test_other_shapes_and_materials_parse() -> None:
 def test_material_before_colour_is_the_papers_goal_wording() -> None:
     from curiosity.lang import parse_question
 
-    paper = parse_question("There is a green sphere; are there any rubber cyan balls in front of it?")
-    templates = parse_question("There is a green sphere; are there any cyan rubber balls in front of it?")
+    paper = parse_question(
+        "There is a green sphere; are there any rubber cyan balls in front of it?"
+    )
+    templates = parse_question(
+        "There is a green sphere; are there any cyan rubber balls in front of it?"
+    )
     assert paper.program.key == templates.program.key
     assert paper.text.startswith("There is a green sphere; are there any rubber cyan")
-    two = parse_question("Are there any matte purple balls that are left of the red sphere that is "
-                         "behind the blue ball?")
+    two = parse_question(
+        "Are there any matte purple balls that are left of the red sphere that is "
+        "behind the blue ball?"
+    )
     assert two.param("M3") == "rubber" and two.param("C3") == "purple"

@@ -25,8 +25,16 @@ class _FixedStart(gym.Wrapper):
 
 
 def _venv(max_steps: int, obs_type: str = "state") -> DummyVecEnv:
-    make = lambda: _FixedStart(gym.make(curiosity.ENV_ID, obs_type=obs_type,  # noqa: E731
-                                        max_episode_steps=max_steps, disable_env_checker=True))
+    def make() -> gym.Env:
+        return _FixedStart(
+            gym.make(
+                curiosity.ENV_ID,
+                obs_type=obs_type,
+                max_episode_steps=max_steps,
+                disable_env_checker=True,
+            )
+        )
+
     return DummyVecEnv([make, make])
 
 

@@ -97,7 +97,8 @@ def test_pool_deduplicated_by_answer_function() -> None:
     meanings = answer_signatures(by_program)
     assert len(set(meanings)) < 64  # ... with far fewer answer functions among them
     kept = answer_signatures(by_answers)
-    assert len(set(kept)) == len(kept) == len(set(answer_signatures(
-        enumerate_questions("one_hop"))))  # one question per answer function, all of them
+    assert (
+        len(set(kept)) == len(kept) == len(set(answer_signatures(enumerate_questions("one_hop"))))
+    )  # one question per answer function, all of them
     with pytest.raises(ValueError, match="dedup must be one of"):
         ScheduleConfig(dedup="text")

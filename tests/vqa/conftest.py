@@ -9,8 +9,15 @@ import pytest
 from vqa.dataset.config import GenerateConfig
 from vqa.dataset.generate import generate
 
-SMALL = GenerateConfig(frames=150, questions_per_frame=6, families=("one_hop", "two_hop", "three_hop"),
-                       seed=11, holdout_fraction=0.25, min_pushes=3, max_pushes=8)
+SMALL = GenerateConfig(
+    frames=150,
+    questions_per_frame=6,
+    families=("one_hop", "two_hop", "three_hop"),
+    seed=11,
+    holdout_fraction=0.25,
+    min_pushes=3,
+    max_pushes=8,
+)
 
 
 @pytest.fixture(scope="session")

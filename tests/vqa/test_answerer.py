@@ -47,7 +47,10 @@ def test_interface_matches_the_ground_truth(run_dir: Path, scenes: dict) -> None
     assert single.shape == (1, len(questions))
     assert (single[0] == learned.answer(questions, both)[0]).all()
     probs = learned.probabilities(questions, both)
-    assert probs.shape == (4, len(questions)) and ((probs > 0.5) == learned.answer(questions, both)).all()
+    assert (
+        probs.shape == (4, len(questions))
+        and ((probs > 0.5) == learned.answer(questions, both)).all()
+    )
 
 
 def test_agrees_with_the_model(run_dir: Path, scenes: dict) -> None:
@@ -60,18 +63,37 @@ def test_agrees_with_the_model(run_dir: Path, scenes: dict) -> None:
     images = torch.from_numpy(scenes["frames"]).permute(0, 3, 1, 2)
     with torch.no_grad():
         for b in range(4):
-            expected = model(images[b : b + 1], tokens, torch.zeros(len(questions), dtype=torch.long))
+            expected = model(
+                images[b : b + 1], tokens, torch.zeros(len(questions), dtype=torch.long)
+            )
             torch.testing.assert_close(logits[b], expected, rtol=1e-4, atol=1e-4)
 
 
-@pytest.mark.parametrize("variant", [{"coords": True}, {"fusion": "film"},
-                                     {"fusion": "film", "film_layers": 4, "coords": True},
-                                     {"fusion": "product"},
-                                     {"image_head": "keypoints", "cnn_layers": 2, "coords": True,
-                                      "fusion": "product", "position_outputs": 10},
-                                     {"image_head": "keypoints", "cnn_layers": 2, "coords": True,
-                                      "fusion": "product", "position_outputs": 10,
-                                      "position_hidden": [16], "position_features": True}])
+@pytest.mark.parametrize(
+    "variant",
+    [
+        {"coords": True},
+        {"fusion": "film"},
+        {"fusion": "film", "film_layers": 4, "coords": True},
+        {"fusion": "product"},
+        {
+            "image_head": "keypoints",
+            "cnn_layers": 2,
+            "coords": True,
+            "fusion": "product",
+            "position_outputs": 10,
+        },
+        {
+            "image_head": "keypoints",
+            "cnn_layers": 2,
+            "coords": True,
+            "fusion": "product",
+            "position_outputs": 10,
+            "position_hidden": [16],
+            "position_features": True,
+        },
+    ],
+)
 def test_variants_and_folded_batchnorm_agree(variant: dict, scenes: dict) -> None:
     torch.manual_seed(0)
     vocab = language_vocabulary()
@@ -89,7 +111,9 @@ def test_variants_and_folded_batchnorm_agree(variant: dict, scenes: dict) -> Non
     with torch.no_grad():
         expected = model(images.repeat_interleave(3, 0), tokens.repeat(4, 1))
     torch.testing.assert_close(logits.reshape(12, 2), expected, rtol=1e-4, atol=1e-4)
-    fast = VQAAnswerer(model, vocab, dtype="bfloat16").logits(questions, SceneBatch(frames=scenes["frames"]))
+    fast = VQAAnswerer(model, vocab, dtype="bfloat16").logits(
+        questions, SceneBatch(frames=scenes["frames"])
+    )
     assert fast.shape == logits.shape and fast.dtype == torch.float32
 
 
@@ -141,8 +165,10 @@ def test_vocabulary_errors_name_the_words(run_dir: Path, tmp_path: Path) -> None
     small = build_vocabulary(words)
     answerer = VQAAnswerer(CnnLstm(len(small), **TINY_MODEL), small)
     with pytest.raises(VocabularyError, match="'purple'"):
-        answerer.answer([parse_question("There is a red sphere; are there any purple spheres behind it?")],
-                        SceneBatch(frames=np.zeros((1, 64, 64, 3), np.uint8)))
+        answerer.answer(
+            [parse_question("There is a red sphere; are there any purple spheres behind it?")],
+            SceneBatch(frames=np.zeros((1, 64, 64, 3), np.uint8)),
+        )
     with pytest.raises(ValueError, match="vocabulary has"):
         VQAAnswerer(CnnLstm(len(small) + 1, **TINY_MODEL), small)
 

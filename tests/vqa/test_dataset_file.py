@@ -75,7 +75,7 @@ def test_tokens_encode_the_text(small_dataset: Path) -> None:
         vocab = Vocabulary.from_json(f.attrs["vocab"])
         texts = [t.decode() for t in f["questions/text"][()]]
         tokens = f["questions/tokens"][()]
-    for text, ids in zip(texts, tokens):
+    for text, ids in zip(texts, tokens, strict=True):
         assert ids[0] == 1 and vocab.decode(ids) == " ".join(tokenize(text))
         assert np.all(ids[np.flatnonzero(ids == 2)[0] + 1 :] == 0)
 
@@ -116,11 +116,19 @@ def test_heldout_triples_never_in_training(small_dataset: Path) -> None:
 def test_relation_triples_of_each_family() -> None:
     one = parse_question("There is a red sphere; are there any blue balls left of it?")
     assert relation_triples(one.program) == [("red", "left", "blue")]
-    two = parse_question("Are there any purple rubber balls that are on the left side of the "
-                         "red sphere that is behind the blue matte ball?")
-    assert sorted(relation_triples(two.program)) == [("blue", "behind", "red"),
-                                                     ("red", "left", "purple")]
-    three = parse_question("There is a green rubber ball behind the red sphere; are there any "
-                           "blue balls in front of the purple matte sphere?")
-    assert sorted(relation_triples(three.program)) == [("purple", "front", "blue"),
-                                                       ("red", "behind", "green")]
+    two = parse_question(
+        "Are there any purple rubber balls that are on the left side of the "
+        "red sphere that is behind the blue matte ball?"
+    )
+    assert sorted(relation_triples(two.program)) == [
+        ("blue", "behind", "red"),
+        ("red", "left", "purple"),
+    ]
+    three = parse_question(
+        "There is a green rubber ball behind the red sphere; are there any "
+        "blue balls in front of the purple matte sphere?"
+    )
+    assert sorted(relation_triples(three.program)) == [
+        ("purple", "front", "blue"),
+        ("red", "behind", "green"),
+    ]

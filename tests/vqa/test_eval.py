@@ -36,15 +36,21 @@ def _key(text: str) -> str:
 
 
 def test_program_triples() -> None:
-    assert program_triples(_key("There is a purple sphere; are there any red spheres behind it?")
-                           ) == [("purple", "behind", "red")]
-    assert program_triples(_key(
-        "There is a cyan rubber sphere behind the blue sphere, are there any green matte "
-        "spheres in front of the purple ball?")) == [("blue", "behind", "cyan"),
-                                                     ("purple", "front", "green")]
-    assert program_triples(_key(
-        "Are there any red rubber spheres that are left of the green rubber sphere that is to "
-        "the left of the purple sphere?")) == [("purple", "left", "green"), ("green", "left", "red")]
+    assert program_triples(
+        _key("There is a purple sphere; are there any red spheres behind it?")
+    ) == [("purple", "behind", "red")]
+    assert program_triples(
+        _key(
+            "There is a cyan rubber sphere behind the blue sphere, are there any green matte "
+            "spheres in front of the purple ball?"
+        )
+    ) == [("blue", "behind", "cyan"), ("purple", "front", "green")]
+    assert program_triples(
+        _key(
+            "Are there any red rubber spheres that are left of the green rubber sphere that is to "
+            "the left of the purple sphere?"
+        )
+    ) == [("purple", "left", "green"), ("green", "left", "red")]
 
 
 def test_answers_are_the_and_of_the_triples(small_dataset: Path) -> None:
@@ -75,18 +81,23 @@ def test_sector_margin_hand_cases() -> None:
 
 
 def test_precision_recall_f1_hand_case() -> None:
-    out = precision_recall_f1(np.array([1, 1, 0, 0, 1, 0], bool), np.array([1, 0, 1, 0, 1, 0], bool))
+    out = precision_recall_f1(
+        np.array([1, 1, 0, 0, 1, 0], bool), np.array([1, 0, 1, 0, 1, 0], bool)
+    )
     assert (out["tp"], out["fp"], out["fn"], out["tn"]) == (2, 1, 1, 2)
     assert out["precision"] == pytest.approx(2 / 3, abs=1e-5)
-    assert out["recall"] == pytest.approx(2 / 3, abs=1e-5) and out["f1"] == pytest.approx(2 / 3, abs=1e-5)
+    assert out["recall"] == pytest.approx(2 / 3, abs=1e-5) and out["f1"] == pytest.approx(
+        2 / 3, abs=1e-5
+    )
     none = precision_recall_f1(np.zeros(3, bool), np.zeros(3, bool))
     assert none["precision"] is None and none["recall"] is None and none["f1"] is None
     wrong = precision_recall_f1(np.array([1, 0], bool), np.array([0, 1], bool))
     assert wrong["f1"] == 0.0
 
 
-def test_report_matches_a_brute_force_recount(run_dir: Path, small_dataset: Path,
-                                              tmp_path: Path) -> None:
+def test_report_matches_a_brute_force_recount(
+    run_dir: Path, small_dataset: Path, tmp_path: Path
+) -> None:
     report = evaluate(run_dir / "best.pt", small_dataset, split="test", batch_frames=7)
     data = load_checkpoint(run_dir / "best.pt")
     model = model_from_checkpoint(data)
@@ -149,12 +160,24 @@ def _ane(*args: str) -> subprocess.CompletedProcess[str]:
                           text=True, timeout=300)  # fmt: skip
 
 
-def test_command_line(run_dir: Path, small_dataset: Path, tmp_path: Path,
-                      capsys: pytest.CaptureFixture[str]) -> None:
+def test_command_line(
+    run_dir: Path, small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from curiosity.cli import main
 
-    result = _ane("eval-vqa", str(run_dir), "--data", str(small_dataset), "--families", "1,2",
-                  "--out", str(tmp_path / "report"), "--no-progress", "--threads", "1")
+    result = _ane(
+        "eval-vqa",
+        str(run_dir),
+        "--data",
+        str(small_dataset),
+        "--families",
+        "1,2",
+        "--out",
+        str(tmp_path / "report"),
+        "--no-progress",
+        "--threads",
+        "1",
+    )
     assert result.returncode == 0, result.stderr
     assert "flip detection" in result.stdout and "per colour pair (one_hop" in result.stdout
     report = json.loads((tmp_path / "report.json").read_text())
@@ -175,8 +198,10 @@ def test_command_line(run_dir: Path, small_dataset: Path, tmp_path: Path,
         assert main(["eval-vqa", *args, "--no-progress"]) == 2, args
         err = capsys.readouterr().err
         assert message in err and "Traceback" not in err, err
-    assert main(["train-vqa", "--data", str(small_dataset), "--out", str(run_dir),
-                 "--no-progress"]) == 2
+    assert (
+        main(["train-vqa", "--data", str(small_dataset), "--out", str(run_dir), "--no-progress"])
+        == 2
+    )
     assert "--force" in capsys.readouterr().err
 
 
@@ -186,16 +211,41 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
     from curiosity.cli import main
 
     out = tmp_path / "recipe"
-    args = ["train-vqa", "--data", str(small_dataset), "--out", str(out), "--recipe", "keypoints",
-            "--cnn-channels", "8", "--keypoints", "4", "--rnn-dim", "16", "--wordvec-dim", "16",
-            "--fc-dims", "16", "--epochs", "1", "--threads", "1", "--workers", "0", "--no-progress"]
+    args = [
+        "train-vqa",
+        "--data",
+        str(small_dataset),
+        "--out",
+        str(out),
+        "--recipe",
+        "keypoints",
+        "--cnn-channels",
+        "8",
+        "--keypoints",
+        "4",
+        "--rnn-dim",
+        "16",
+        "--wordvec-dim",
+        "16",
+        "--fc-dims",
+        "16",
+        "--epochs",
+        "1",
+        "--threads",
+        "1",
+        "--workers",
+        "0",
+        "--no-progress",
+    ]
     assert main(args) == 0
     config = json.loads((out / "config.json").read_text())
     assert config["image_head"] == "keypoints" and config["fusion"] == "product"
     assert config["aux_positions"] == 10.0 and config["coords"] is True
     assert config["cnn_channels"] == 8 and config["keypoints"] == 4  # explicit beats the recipe
-    assert main(["train-vqa", "--out", str(out), "--resume", "--recipe", "keypoints",
-                 "--no-progress"]) == 2
+    assert (
+        main(["train-vqa", "--out", str(out), "--resume", "--recipe", "keypoints", "--no-progress"])
+        == 2
+    )
     assert "--recipe applies to a new run" in capsys.readouterr().err
     ablation = ["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "ablation"),
                 "--recipe", "positions", "--no-position-detach", "--aux-hidden", "8",
@@ -272,8 +322,20 @@ def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
     bare = tmp_path / "bare.pt"
     save_checkpoint(bare, {"model_kwargs": plain.kwargs, "state_dict": plain.state_dict(),
                            "vocab": json.loads(vocab.to_json())})  # fmt: skip
-    assert main(["eval-vqa", str(bare), "--data", str(small_dataset), "--executor", "positions",
-                 "--no-progress"]) == 2
+    assert (
+        main(
+            [
+                "eval-vqa",
+                str(bare),
+                "--data",
+                str(small_dataset),
+                "--executor",
+                "positions",
+                "--no-progress",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "has no position head" in err and len(err.strip().splitlines()) == 1
     with pytest.raises(ValueError, match="no position head"):

@@ -18,8 +18,14 @@ from vqa.dataset.format import DatasetError, open_dataset
 from vqa.dataset.generate import generate
 from vqa.dataset.merge import merge_files
 
-TINY = GenerateConfig(frames=60, questions_per_frame=4, families=("one_hop", "two_hop"), seed=5,
-                      min_pushes=2, max_pushes=6)
+TINY = GenerateConfig(
+    frames=60,
+    questions_per_frame=4,
+    families=("one_hop", "two_hop"),
+    seed=5,
+    min_pushes=2,
+    max_pushes=6,
+)
 
 
 def _walk(group: h5py.Group, prefix: str = ""):
@@ -43,8 +49,9 @@ def assert_same_contents(a: Path, b: Path) -> None:
                 assert fa.attrs[key] == fb.attrs[key], key
         if "images" in fa:  # compressed chunks are byte-identical too
             for i in (0, fa["images"].shape[0] - 1):
-                assert fa["images"].id.read_direct_chunk((i, 0, 0, 0)) == \
-                    fb["images"].id.read_direct_chunk((i, 0, 0, 0))
+                assert fa["images"].id.read_direct_chunk((i, 0, 0, 0)) == fb[
+                    "images"
+                ].id.read_direct_chunk((i, 0, 0, 0))
 
 
 @pytest.fixture(scope="module")
@@ -94,23 +101,44 @@ def test_existing_output_refused_without_overwrite(one_worker: Path, tmp_path: P
 
 
 def _ane(*args: str, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "curiosity.cli", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+    return subprocess.Popen(
+        [sys.executable, "-m", "curiosity.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
 
 
 def _generate_args(out: Path, frames: int = 3000, workers: int = 1) -> list[str]:
-    return ["generate", "--out", str(out), "--frames", str(frames), "--workers", str(workers),
-            "--no-progress"]
+    return [
+        "generate",
+        "--out",
+        str(out),
+        "--frames",
+        str(frames),
+        "--workers",
+        str(workers),
+        "--no-progress",
+    ]
 
 
 def _wait_for_partial(folder: Path, timeout: float = 60) -> None:
+    """Until the generator's partial output exists and has bytes in it (polled, no fixed wait)."""
     end = time.time() + timeout
     while time.time() < end:
-        if any(".partial-" in p.name for p in folder.iterdir()):
-            time.sleep(1.0)
+        partial = [p for p in folder.iterdir() if ".partial-" in p.name]
+        if partial and partial[0].stat().st_size > 0:
             return
-        time.sleep(0.1)
+        time.sleep(0.05)
     raise AssertionError("the generator never started writing")
+
+
+def _wait_until_gone(pids: list[int], timeout: float = 60) -> None:
+    end = time.time() + timeout
+    while time.time() < end and any(Path(f"/proc/{pid}").exists() for pid in pids):
+        time.sleep(0.05)
+    assert not any(Path(f"/proc/{pid}").exists() for pid in pids), "a worker outlived its parent"
 
 
 def test_interrupted_run_leaves_nothing(tmp_path: Path) -> None:
@@ -127,9 +155,10 @@ def test_killed_run_leaves_no_file_that_looks_complete(tmp_path: Path) -> None:
     out = tmp_path / "big.h5"
     proc = _ane(*_generate_args(out))
     _wait_for_partial(tmp_path)
+    workers = _children(proc.pid)
     proc.kill()
     proc.communicate(timeout=60)
-    time.sleep(2)  # the orphaned worker notices and stops
+    _wait_until_gone(workers)  # the orphaned workers notice and stop
     assert not out.exists()
     for leftover in tmp_path.iterdir():  # only obviously partial, unreadable files (and the
         if leftover.name == ".big.h5.lock":  # lock file, which no live process holds)
@@ -157,8 +186,11 @@ def test_killed_worker_is_a_clear_error(tmp_path: Path) -> None:
     end = time.time() + 60
     workers: list[int] = []
     while time.time() < end and len(workers) < 2:
-        workers = [c for c in _children(proc.pid)
-                   if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")]
+        workers = [
+            c
+            for c in _children(proc.pid)
+            if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")
+        ]
         time.sleep(0.2)
     assert workers, "no worker processes found"
     os.kill(workers[-1], signal.SIGKILL)

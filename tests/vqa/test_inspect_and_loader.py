@@ -18,8 +18,12 @@ from vqa.dataset.torch_data import FrameQADataset, collate_frames
 
 
 def _inspect(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "curiosity.cli", "inspect", *args],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "curiosity.cli", "inspect", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_inspect_good_file_and_preview(small_dataset: Path, tmp_path: Path) -> None:
@@ -74,7 +78,9 @@ def test_dataset_items_and_workers(small_dataset: Path) -> None:
         loader = DataLoader(FrameQADataset(small_dataset, "train"), batch_size=16,
                             num_workers=workers, collate_fn=collate_frames)  # fmt: skip
         batches = list(loader)
-        return {k: torch.cat([b[k] for b in batches]) for k in ("frame", "answer", "tokens", "image")}
+        return {
+            k: torch.cat([b[k] for b in batches]) for k in ("frame", "answer", "tokens", "image")
+        }
 
     serial, parallel = collect(0), collect(2)
     for key in serial:
@@ -94,7 +100,9 @@ def test_dataset_filters(small_dataset: Path) -> None:
     assert len(train_held) == 0 and train_held.num_rows == 0
     batch = collate_frames([one_hop[0], one_hop[1]])
     assert batch["image"].shape[0] == 2
-    assert batch["row_image"].tolist() == [0] * len(one_hop[0]["answer"]) + [1] * len(one_hop[1]["answer"])
+    assert batch["row_image"].tolist() == [0] * len(one_hop[0]["answer"]) + [1] * len(
+        one_hop[1]["answer"]
+    )
 
 
 def test_preloaded_items_equal_items_read_from_the_file(small_dataset: Path) -> None:

@@ -35,16 +35,26 @@ def test_defaults_are_the_clevr_iep_baseline() -> None:
     assert count_parameters(model) > 10_000_000  # the first FC layer alone is 8.6M
 
 
-@pytest.mark.parametrize("variant", [{}, {"coords": True}, {"fusion": "film"},
-                                     {"fusion": "film", "film_layers": 2, "coords": True},
-                                     {"fusion": "product"},
-                                     {"image_head": "keypoints", "keypoints": 5},
-                                     {"image_head": "keypoints", "fusion": "product",
-                                      "coords": True, "position_outputs": 10},
-                                     {"image_head": "keypoints", "fusion": "product",
-                                      "position_outputs": 10, "position_hidden": [16, 16],
-                                      "position_features": True},
-                                     {"question_pool": "max"}])
+@pytest.mark.parametrize(
+    "variant",
+    [
+        {},
+        {"coords": True},
+        {"fusion": "film"},
+        {"fusion": "film", "film_layers": 2, "coords": True},
+        {"fusion": "product"},
+        {"image_head": "keypoints", "keypoints": 5},
+        {"image_head": "keypoints", "fusion": "product", "coords": True, "position_outputs": 10},
+        {
+            "image_head": "keypoints",
+            "fusion": "product",
+            "position_outputs": 10,
+            "position_hidden": [16, 16],
+            "position_features": True,
+        },
+        {"question_pool": "max"},
+    ],
+)
 def test_forward_shapes(variant: dict) -> None:
     torch.manual_seed(0)
     model = CnnLstm(30, image_size=32, cnn_layers=3, **{**TINY_MODEL, **variant})
@@ -129,10 +139,21 @@ def test_position_features_append_the_position_heads_output() -> None:
 @pytest.mark.parametrize("detach", [False, True])
 def test_position_detach_keeps_the_answer_loss_out_of_the_position_head(detach: bool) -> None:
     torch.manual_seed(6)
-    model = CnnLstm(30, image_size=16, **{**TINY_MODEL, "image_head": "keypoints", "keypoints": 4,
-                                         "fusion": "product", "cnn_layers": 2,
-                                         "position_outputs": 10, "position_hidden": [16],
-                                         "position_features": True, "position_detach": detach})
+    model = CnnLstm(
+        30,
+        image_size=16,
+        **{
+            **TINY_MODEL,
+            "image_head": "keypoints",
+            "keypoints": 4,
+            "fusion": "product",
+            "cnn_layers": 2,
+            "position_outputs": 10,
+            "position_hidden": [16],
+            "position_features": True,
+            "position_detach": detach,
+        },
+    )
     images = torch.randint(0, 256, (3, 3, 16, 16), dtype=torch.uint8)
     head = list(model.position_head.parameters())
     model(images, _tokens(3)).sum().backward()  # the answer loss alone

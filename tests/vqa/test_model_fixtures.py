@@ -12,8 +12,13 @@ from typing import Any
 
 from vqa.train import TrainConfig
 
-TINY_MODEL: dict[str, Any] = {"cnn_channels": 8, "cnn_proj_dim": 16, "wordvec_dim": 16,
-                              "rnn_dim": 16, "fc_dims": (32,)}
+TINY_MODEL: dict[str, Any] = {
+    "cnn_channels": 8,
+    "cnn_proj_dim": 16,
+    "wordvec_dim": 16,
+    "rnn_dim": 16,
+    "fc_dims": (32,),
+}
 """A model small enough to train in seconds on two cores."""
 
 

@@ -28,8 +28,11 @@ def checkpoint(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) ->
 def test_learned_answers_train_and_log_agreement(checkpoint: Path, obs: str, method: str,
                                                  tmp_path: Path) -> None:  # fmt: skip
     run = tmp_path / "run"
-    status = train(TrainConfig(method=method, obs=obs, answers="vqa",
-                               vqa_checkpoint=str(checkpoint), **TINY), run, progress=False)
+    status = train(
+        TrainConfig(method=method, obs=obs, answers="vqa", vqa_checkpoint=str(checkpoint), **TINY),
+        run,
+        progress=False,
+    )
     assert status["state"] == "finished"
     with (run / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
@@ -49,7 +52,8 @@ def test_unencodable_questions_fail_before_training(checkpoint: Path, tmp_path: 
     data = load_checkpoint(checkpoint)
     model = CnnLstm(len(small), **TINY_MODEL)
     bad = tmp_path / "no-purple.pt"
-    save_checkpoint(bad, {**{k: v for k, v in data.items() if k not in ("format", "format_version")},
+    kept = {k: v for k, v in data.items() if k not in ("format", "format_version")}
+    save_checkpoint(bad, {**kept,
                           "model_kwargs": {**data["model_kwargs"], "vocab_size": len(small)},
                           "state_dict": model.state_dict(),
                           "vocab": json.loads(small.to_json())})  # fmt: skip

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import csv
-import math
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -38,8 +38,14 @@ def test_run_folder_and_plain_checkpoint(run_dir: Path) -> None:
     assert data["format"] == FORMAT and data["format_version"] == 1
     assert data["model_kwargs"]["cnn_channels"] == 8
     assert data["vocab"]["question_token_to_idx"]["<NULL>"] == 0
-    assert data["vocab"]["answer_token_to_idx"] == {"<NULL>": 0, "<START>": 1, "<END>": 2,
-                                                    "<UNK>": 3, "no": 4, "yes": 5}
+    assert data["vocab"]["answer_token_to_idx"] == {
+        "<NULL>": 0,
+        "<START>": 1,
+        "<END>": 2,
+        "<UNK>": 3,
+        "no": 4,
+        "yes": 5,
+    }
     assert data["train_config"]["lr"] == 2e-3 and data["train_config"]["seed"] == 3
     assert set(data["dataset"]) >= {"path", "size", "mtime", "config", "seed", "git_commit"}
     assert json.loads(data["dataset"]["config"])["frames"] == 150
@@ -56,17 +62,21 @@ def test_run_folder_and_plain_checkpoint(run_dir: Path) -> None:
     assert TrainConfig.from_dict(json.loads((run_dir / "config.json").read_text())).lr == 2e-3
 
 
-def test_save_load_gives_identical_predictions(run_dir: Path, small_dataset: Path,
-                                               tmp_path: Path) -> None:
+def test_save_load_gives_identical_predictions(
+    run_dir: Path, small_dataset: Path, tmp_path: Path
+) -> None:
     data = load_checkpoint(run_dir / "best.pt")
     model = model_from_checkpoint(data)
     val = FrameQADataset(small_dataset, split="val")
     first = predict_rows(model, val)
     # best.pt is the model that scored the recorded best validation accuracy
     assert float((first["pred"] == first["answer"]).mean()) == pytest.approx(
-        data["metrics"]["best_val_acc"], abs=1e-5)
-    save_checkpoint(tmp_path / "copy.pt", {k: v for k, v in data.items()
-                                            if k not in ("format", "format_version")})
+        data["metrics"]["best_val_acc"], abs=1e-5
+    )
+    save_checkpoint(
+        tmp_path / "copy.pt",
+        {k: v for k, v in data.items() if k not in ("format", "format_version")},
+    )
     again = predict_rows(model_from_checkpoint(load_checkpoint(tmp_path / "copy.pt")), val)
     assert (again["pred"] == first["pred"]).all()
     assert again["prob"].tolist() == first["prob"].tolist()
@@ -74,8 +84,7 @@ def test_save_load_gives_identical_predictions(run_dir: Path, small_dataset: Pat
 
 def test_same_seed_gives_identical_weights(small_dataset: Path, tmp_path: Path) -> None:
     for name, seed in (("a", 5), ("b", 5), ("c", 6)):
-        train(tiny_config(small_dataset, tmp_path / name, epochs=1, seed=seed),
-              show_progress=False)
+        train(tiny_config(small_dataset, tmp_path / name, epochs=1, seed=seed), show_progress=False)
     a, b, c = (_weights(tmp_path / n / "last.pt") for n in "abc")
     assert _same(a, b)
     assert not _same(a, c)
@@ -95,8 +104,9 @@ def test_resume_continues_exactly(small_dataset: Path, tmp_path: Path) -> None:
     assert torch.load(tmp_path / "stopped" / "last.pt", weights_only=True)["resume"]["step"] == 6
     summary = train(stopped, resume=True, show_progress=False)
     assert summary["steps"] == 16
-    assert _same(_weights(tmp_path / "straight" / "last.pt"),
-                 _weights(tmp_path / "stopped" / "last.pt"))
+    assert _same(
+        _weights(tmp_path / "straight" / "last.pt"), _weights(tmp_path / "stopped" / "last.pt")
+    )
     history = torch.load(tmp_path / "stopped" / "last.pt", weights_only=True)["metrics"]["history"]
     assert [h["step"] for h in history] == [3, 6, 9, 12, 15, 16]
 

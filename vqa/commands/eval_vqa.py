@@ -25,15 +25,22 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )  # fmt: skip
     p.add_argument("checkpoint", help="best.pt (or its run folder)")
     p.add_argument("--data", required=True, help="the dataset file (.h5)")
-    p.add_argument("--split", default="test", choices=("train", "val", "test", "all"),
-                   help="which split (default test)")
+    p.add_argument(
+        "--split",
+        default="test",
+        choices=("train", "val", "test", "all"),
+        help="which split (default test)",
+    )
     p.add_argument("--families", type=parse_families, help="only these families (e.g. 1,2)")
-    p.add_argument("--executor", choices=("model", "positions"), default="model",
-                   help="model (default: the network answers) or positions (the exact question "
-                   "executor on the positions the model's position head predicts)")
+    p.add_argument(
+        "--executor",
+        choices=("model", "positions"),
+        default="model",
+        help="model (default: the network answers) or positions (the exact question "
+        "executor on the positions the model's position head predicts)",
+    )
     p.add_argument("--out", metavar="PREFIX", help="output prefix (default: beside the checkpoint)")
-    p.add_argument("--batch-frames", type=positive_int, default=256,
-                   help="frames per batch (256)")
+    p.add_argument("--batch-frames", type=positive_int, default=256, help="frames per batch (256)")
     p.add_argument("--threads", type=int, help="torch threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     p.add_argument("--json", action="store_true", help="print the JSON report, not the table")

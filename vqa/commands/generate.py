@@ -9,9 +9,9 @@ job can be split with ``--shard i/n`` on several machines and combined with ``an
 from __future__ import annotations
 
 import argparse
+import os
 
 from curiosity.commands.args import positive_int
-import os
 
 FAMILY_ALIASES = {"0": "zero_hop", "1": "one_hop", "2": "two_hop", "3": "three_hop"}
 
@@ -28,7 +28,9 @@ def _fractions(text: str) -> tuple[float, float, float]:
     try:
         values = tuple(float(x) for x in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected three numbers like 0.8,0.1,0.1, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected three numbers like 0.8,0.1,0.1, got {text!r}"
+        ) from None
     if len(values) != 3:
         raise argparse.ArgumentTypeError(f"expected three numbers like 0.8,0.1,0.1, got {text!r}")
     return values  # type: ignore[return-value]
@@ -44,7 +46,6 @@ def _shard(text: str) -> tuple[int, int]:
     return index, count
 
 
-
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane generate``."""
     p = subparsers.add_parser(
@@ -53,22 +54,45 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )  # fmt: skip
     p.add_argument("--out", required=True, help="output file, e.g. data/datasets/NAME.h5")
     p.add_argument("--frames", type=positive_int, default=1000, help="frames (default 1000)")
-    p.add_argument("--questions-per-frame", type=positive_int, default=10,
-                   help="question/answer rows per frame (default 10)")
-    p.add_argument("--families", type=parse_families, default=("one_hop",),
-                   help="question families by hops (0-3) or name, comma-separated (default 1)")
+    p.add_argument(
+        "--questions-per-frame",
+        type=positive_int,
+        default=10,
+        help="question/answer rows per frame (default 10)",
+    )
+    p.add_argument(
+        "--families",
+        type=parse_families,
+        default=("one_hop",),
+        help="question families by hops (0-3) or name, comma-separated (default 1)",
+    )
     p.add_argument("--resolution", type=positive_int, default=64, help="frame size (default 64)")
     p.add_argument("--seed", type=int, default=0, help="the one seed (default 0)")
-    p.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1),
-                   help="worker processes (default: min(2, CPUs)); contents do not depend on it")
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        default=min(2, os.cpu_count() or 1),
+        help="worker processes (default: min(2, CPUs)); contents do not depend on it",
+    )
     p.add_argument("--min-pushes", type=int, default=4, help="fewest pushes per episode (4)")
     p.add_argument("--max-pushes", type=int, default=16, help="most pushes per episode (16)")
-    p.add_argument("--policy", default="mixed",
-                   help="behaviour policy: random, cluster, wall or mixed (default)")
-    p.add_argument("--split", type=_fractions, default=(0.8, 0.1, 0.1),
-                   help="train,val,test fractions of episodes (default 0.8,0.1,0.1)")
-    p.add_argument("--holdout", type=float, default=0.0,
-                   help="fraction of (colour, relation, colour) triples kept out of training")
+    p.add_argument(
+        "--policy",
+        default="mixed",
+        help="behaviour policy: random, cluster, wall or mixed (default)",
+    )
+    p.add_argument(
+        "--split",
+        type=_fractions,
+        default=(0.8, 0.1, 0.1),
+        help="train,val,test fractions of episodes (default 0.8,0.1,0.1)",
+    )
+    p.add_argument(
+        "--holdout",
+        type=float,
+        default=0.0,
+        help="fraction of (colour, relation, colour) triples kept out of training",
+    )
     p.add_argument("--render-quality", choices=("fast", "original"), default="fast")
     p.add_argument("--compression", type=int, default=4, help="gzip level of images (1-9)")
     p.add_argument("--shard", type=_shard, help="write only shard i/n (combine with ane merge)")
@@ -85,7 +109,6 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.errors import CommandError
     from curiosity.io import make_parent
-
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import GenerationError, generate
 

@@ -14,8 +14,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("file", help="the dataset (.h5)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--preview", help="write a PNG grid of frames with questions and answers")
-    p.add_argument("--count", type=positive_int, default=12,
-                   help="frames in the preview (default 12)")
+    p.add_argument(
+        "--count", type=positive_int, default=12, help="frames in the preview (default 12)"
+    )
     p.set_defaults(func=run)
     return p
 

@@ -21,7 +21,6 @@ def run(args: argparse.Namespace) -> int:
     import logging
 
     from curiosity.io import atomic_output, make_parent
-
     from vqa.dataset.merge import merge_files
 
     make_parent(args.out)

@@ -56,7 +56,6 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0, **_: Any)
         seed: Dataset seed.
     """
     from curiosity.bench import BenchConfig, measure_floors
-
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import generate
 
@@ -90,6 +89,7 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0, **_: Any)
             }
     w2 = out["workers_2"]
     out["projected_100k_frames_min_2_workers"] = round(
-        (w2["startup_s"] + w2["merge_s"] * 100_000 / n + 100_000 / w2["steady_frames_per_s"]) / 60, 2
+        (w2["startup_s"] + w2["merge_s"] * 100_000 / n + 100_000 / w2["steady_frames_per_s"]) / 60,
+        2,
     )
     return out

@@ -47,13 +47,14 @@ class GenerateConfig:
 
     def __post_init__(self) -> None:
         from curiosity.lang import FAMILIES
-
         from vqa.policies import POLICIES
 
         if self.frames < 1:
             raise ValueError(f"frames must be at least 1, got {self.frames}")
         if self.questions_per_frame < 1:
-            raise ValueError(f"questions per frame must be at least 1, got {self.questions_per_frame}")
+            raise ValueError(
+                f"questions per frame must be at least 1, got {self.questions_per_frame}"
+            )
         if not self.families:
             raise ValueError("at least one question family is needed")
         for family in self.families:
@@ -79,11 +80,15 @@ class GenerateConfig:
             raise ValueError(f"unknown policy {self.policy!r}; expected one of {tuple(POLICIES)}")
         fractions = self.split_fractions
         if len(fractions) != 3 or min(fractions) < 0 or abs(sum(fractions) - 1.0) > 1e-6:
-            raise ValueError(f"split fractions must be 3 non-negative numbers summing to 1, got {fractions}")
+            raise ValueError(
+                f"split fractions must be 3 non-negative numbers summing to 1, got {fractions}"
+            )
         if not 0.0 <= self.holdout_fraction < 1.0:
             raise ValueError(f"holdout fraction must be in [0, 1), got {self.holdout_fraction}")
         if self.render_quality not in ("fast", "original"):
-            raise ValueError(f"render quality must be 'fast' or 'original', got {self.render_quality!r}")
+            raise ValueError(
+                f"render quality must be 'fast' or 'original', got {self.render_quality!r}"
+            )
         if not 1 <= self.compression_level <= 9:
             raise ValueError(f"compression level must be 1..9, got {self.compression_level}")
 

@@ -101,7 +101,9 @@ def _check(handle: Any, path: Path, check_shard: bool) -> None:
     n = handle["images"].shape[0]
     for name in FRAME_DATASETS:
         if handle[name].shape[0] != n:
-            raise DatasetError(f"{path} is corrupt: {name} has {handle[name].shape[0]} rows, not {n}")
+            raise DatasetError(
+                f"{path} is corrupt: {name} has {handle[name].shape[0]} rows, not {n}"
+            )
     if handle["frame_rows"].shape[0] != n + 1:
         raise DatasetError(f"{path} is corrupt: frame_rows has the wrong length")
     m = handle["qa/frame"].shape[0]

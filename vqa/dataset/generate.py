@@ -41,7 +41,6 @@ def generate_shard(
     from curiosity.env.clevr_env import ClevrRobotEnv
     from curiosity.provenance import git_commit
     from curiosity.provenance import provenance as make_provenance
-
     from vqa.dataset.questions import FrameQuestionSampler
     from vqa.policies import get_policy
     from vqa.vocab import language_vocabulary, max_question_tokens
@@ -75,8 +74,15 @@ def generate_shard(
     return frames
 
 
-def _record_episode(env: Any, policy: Any, sampler: Any, writer: DatasetWriter,
-                    config: GenerateConfig, plan: Plan, episode: int) -> None:
+def _record_episode(
+    env: Any,
+    policy: Any,
+    sampler: Any,
+    writer: DatasetWriter,
+    config: GenerateConfig,
+    plan: Plan,
+    episode: int,
+) -> None:
     rng = episode_rng(config, episode)
     length = int(plan.lengths[episode])
     obs, info = env.reset(seed=int(rng.integers(2**31 - 1)))
@@ -124,8 +130,7 @@ def _exit_with_parent(interval: float = 0.5) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
-def _child_main(index: int, kind: str, payload: tuple[Any, ...], counter: Any,
-                errors: Any) -> None:
+def _child_main(index: int, kind: str, payload: tuple[Any, ...], counter: Any, errors: Any) -> None:
     """Body of a worker process: generate a shard, or merge shards.
 
     On failure the message goes to the parent and the process ends with ``os._exit`` at once:

@@ -25,11 +25,10 @@ def merge_files(shards: Sequence[str | Path], out: str | Path, *,
     """
     import h5py
 
+    from curiosity.io import ensure_room
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.writer import write_attrs
     from vqa.vocab import Vocabulary
-
-    from curiosity.io import ensure_room
 
     handles = [open_dataset(p, check_shard=False) for p in shards]
     try:
@@ -43,7 +42,10 @@ def merge_files(shards: Sequence[str | Path], out: str | Path, *,
             _copy_frames(handles, f, config.compression_level)
             _copy_questions_and_rows(handles, f)
             write_attrs(
-                f, config, vocab, [tuple(t) for t in json.loads(first.attrs["heldout_triples"])],
+                f,
+                config,
+                vocab,
+                [tuple(t) for t in json.loads(first.attrs["heldout_triples"])],
                 shard=(0, 1),
                 provenance=provenance or json.loads(first.attrs["provenance"]),
                 git_commit=str(first.attrs["git_commit"]),

@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 from curiosity.lang import Question, compile_questions, enumerate_questions, make_question
 from curiosity.lang.program import Program
 from curiosity.lang.templates import load_grammar
-
 from vqa.dataset.wording import MAX_DRAWS, random_wording
 
 MATERIAL_CHOICES: tuple[str, ...] = ("", "rubber")
@@ -96,9 +95,7 @@ class FrameQuestionSampler:
         grammar = load_grammar()
         for family in self.families:
             fam = grammar.family(family)
-            self._material_slots.append(
-                tuple(p.name for p in fam.params if p.type == "Material")
-            )
+            self._material_slots.append(tuple(p.name for p in fam.params if p.type == "Material"))
             meanings = enumerate_questions(family, materials=("",))
             self.meanings.append(meanings)
             self.compiled.append(compile_questions(meanings))
@@ -139,24 +136,30 @@ class FrameQuestionSampler:
             n_true = min(want_true, true_ids.size)
             n_false = min(k - n_true, false_ids.size)
             n_true = min(k - n_false, true_ids.size)
-            picks = np.concatenate([
-                rng.choice(true_ids, size=n_true, replace=False),
-                rng.choice(false_ids, size=n_false, replace=False),
-            ]).astype(np.int64)
+            picks = np.concatenate(
+                [
+                    rng.choice(true_ids, size=n_true, replace=False),
+                    rng.choice(false_ids, size=n_false, replace=False),
+                ]
+            ).astype(np.int64)
             for index in rng.permutation(picks):
                 chosen.append(self._dress(f, int(index), answers[f], rng))
         return chosen
 
-    def _dress(self, f: int, index: int, answers: NDArray[np.bool_], rng: np.random.Generator) -> Sampled:
+    def _dress(
+        self, f: int, index: int, answers: NDArray[np.bool_], rng: np.random.Generator
+    ) -> Sampled:
         slots = self._material_slots[f]
         draws = rng.random(len(slots) + MAX_DRAWS)
-        materials = tuple(MATERIAL_CHOICES[int(u * len(MATERIAL_CHOICES))] for u in draws[: len(slots)])
+        materials = tuple(
+            MATERIAL_CHOICES[int(u * len(MATERIAL_CHOICES))] for u in draws[: len(slots)]
+        )
         key = (f, index, materials)
         question = self._dressed.get(key)
         if question is None:
             meaning = self.meanings[f][index]
             values = dict(meaning.params)
-            values.update(zip(slots, materials))
+            values.update(zip(slots, materials, strict=False))
             question = make_question(meaning.family, values)
             self._dressed[key] = question
         question = question.with_text(random_wording(question, draws[len(slots) :]))

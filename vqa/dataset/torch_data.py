@@ -65,7 +65,9 @@ class FrameQADataset(Dataset):
         if families is not None:
             unknown = set(families) - set(self.families)
             if unknown:
-                raise ValueError(f"the file has no rows of {sorted(unknown)}; it has {self.families}")
+                raise ValueError(
+                    f"the file has no rows of {sorted(unknown)}; it has {self.families}"
+                )
             wanted = [self.families.index(x) for x in families]
             keep &= np.isin(self.question_family[row_question], wanted)
         if heldout is not None:
@@ -85,8 +87,10 @@ class FrameQADataset(Dataset):
         self._preloaded: tuple[np.ndarray, np.ndarray] | None = None
         if preload and self.frames.size:
             with open_dataset(path) as f:
-                self._preloaded = (_read_frames(f["images"], self.frames),
-                                   _read_frames(f["positions"], self.frames)[:, :, :2].copy())
+                self._preloaded = (
+                    _read_frames(f["images"], self.frames),
+                    _read_frames(f["positions"], self.frames)[:, :, :2].copy(),
+                )
 
     def __len__(self) -> int:
         return int(self.frames.size)

@@ -8,7 +8,7 @@ program.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +23,7 @@ MAX_DRAWS = 32
 Piece = str | tuple[str, ...]  # a literal, or the surface forms a slot may take
 
 
-@lru_cache(maxsize=None)
+@cache
 def _patterns(family: str) -> tuple[tuple[tuple[str | tuple[str, str, bool], ...], ...]]:
     fam = load_grammar().family(family)
     out = []

@@ -12,7 +12,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.io import ensure_room
-
 from vqa.dataset.config import SPLITS, GenerateConfig
 from vqa.dataset.format import FORMAT_VERSION, KIND, TEXT_BYTES
 from vqa.vocab import Vocabulary
@@ -133,7 +132,9 @@ class DatasetWriter:
         f["frame_rows"][a + 1 : b + 1] = r0 + np.cumsum(counts)
         qa = f["qa"]
         qa["frame"][r0:r1] = np.repeat(np.arange(a, b, dtype=np.int32), counts)
-        qa["question"][r0:r1] = np.fromiter((self._question_id(r) for r in flat), np.int32, len(flat))
+        qa["question"][r0:r1] = np.fromiter(
+            (self._question_id(r) for r in flat), np.int32, len(flat)
+        )
         qa["answer"][r0:r1] = np.fromiter((r.answer for r in flat), np.uint8, len(flat))
         qa["answer_next"][r0:r1] = np.fromiter((r.answer_next for r in flat), np.int8, len(flat))
         self._flush_tables()
@@ -176,8 +177,16 @@ class DatasetWriter:
             raise ValueError(
                 f"wrote {self._frame} of {self.frames} frames and {self._row} of {self.rows} rows"
             )
-        write_attrs(self.file, self.config, self.vocab, self.heldout_triples, shard=shard,
-                    provenance=provenance, git_commit=git_commit, package_version=package_version)
+        write_attrs(
+            self.file,
+            self.config,
+            self.vocab,
+            self.heldout_triples,
+            shard=shard,
+            provenance=provenance,
+            git_commit=git_commit,
+            package_version=package_version,
+        )
         self.file.attrs["complete"] = True
         self.file.close()
 
@@ -218,7 +227,8 @@ def create_tables(f: Any, rows: int, token_length: int) -> None:
     q = f.create_group("questions")
     q.create_dataset("text", (0,), f"S{TEXT_BYTES}", **grow)
     q.create_dataset("tokens", (0, token_length), np.int32, maxshape=(None, token_length),
-                     chunks=(4096, token_length), compression="gzip", compression_opts=4)  # fmt: skip
+                     chunks=(4096, token_length), compression="gzip",
+                     compression_opts=4)  # fmt: skip
     q.create_dataset("family", (0,), np.uint8, **grow)
     q.create_dataset("hops", (0,), np.uint8, **grow)
     q.create_dataset("program", (0,), np.int32, **grow)
@@ -259,9 +269,17 @@ def append_programs(f: Any, programs: Sequence[str]) -> None:
     _append(f["programs"], np.array(list(programs), dtype=object))
 
 
-def write_attrs(handle: Any, config: GenerateConfig, vocab: Vocabulary,
-                heldout_triples: Sequence[tuple[str, str, str]], *, shard: tuple[int, int],
-                provenance: dict[str, Any], git_commit: str, package_version: str) -> None:
+def write_attrs(
+    handle: Any,
+    config: GenerateConfig,
+    vocab: Vocabulary,
+    heldout_triples: Sequence[tuple[str, str, str]],
+    *,
+    shard: tuple[int, int],
+    provenance: dict[str, Any],
+    git_commit: str,
+    package_version: str,
+) -> None:
     """The root attributes of the layout (all but ``complete``)."""
     attrs = handle.attrs
     attrs["format_version"] = FORMAT_VERSION
