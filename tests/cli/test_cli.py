@@ -137,6 +137,7 @@ def test_bench_quick_prints_json(tmp_path: Path) -> None:
     assert set(report["targets_met"]) >= {"pixel_step_within_1.3x_floor", "answer_batch_50x"}
 
 
+@pytest.mark.slow
 def test_demo_quick_runs_every_stage(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     result = ane("demo", "--quick", "--out", str(out))

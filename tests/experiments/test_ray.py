@@ -22,6 +22,7 @@ def _rows(run: Path) -> list[dict[str, str]]:
                 for r in csv.DictReader(f)]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_ray_sweep_end_to_end(tiny_sweep: Path, tmp_path: Path) -> None:
     pytest.importorskip("ray")
     out = tmp_path / "out"

@@ -70,6 +70,7 @@ def test_greedy_look_ahead_takes_the_best_push_and_restores_the_state() -> None:
     env.close()
 
 
+@pytest.mark.slow
 def test_rows_do_not_depend_on_workers_and_greedy_beats_random() -> None:
     settings = [Setting("goal"), Setting("ordering", "r10")]
     counts = {"random": 60, "greedy": 6}

@@ -17,6 +17,7 @@ from tests.training.test_train_runs import _ane
 ARGS = ["--method", "ane", "--obs", "state", "--envs", "2", "--n-steps", "16", "--no-progress"]
 
 
+@pytest.mark.slow
 def test_resume_without_steps_keeps_the_runs_length(tmp_path: Path) -> None:
     run = tmp_path / "run"
     assert _ane("train", *ARGS, "--steps", "64", "--run-dir", str(run)).returncode == 0

@@ -127,6 +127,7 @@ def _ane(*args: str) -> subprocess.CompletedProcess[str]:
                           text=True, timeout=300)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_cli_train_and_evaluate(tmp_path: Path) -> None:
     run = tmp_path / "run"
     result = _ane("train", "--method", "ane", "--obs", "state", "--steps", "64", "--envs", "2",

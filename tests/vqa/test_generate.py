@@ -68,6 +68,7 @@ def test_same_contents_whatever_the_workers(one_worker: Path, tmp_path: Path) ->
     assert not [p for p in tmp_path.iterdir() if p.name != "two.h5"]  # no leftovers
 
 
+@pytest.mark.slow
 def test_shards_merge_into_the_same_file(one_worker: Path, tmp_path: Path) -> None:
     shards = [tmp_path / f"s{i}.h5" for i in range(3)]
     for i, path in enumerate(shards):
@@ -141,6 +142,7 @@ def _wait_until_gone(pids: list[int], timeout: float = 60) -> None:
     assert not any(Path(f"/proc/{pid}").exists() for pid in pids), "a worker outlived its parent"
 
 
+@pytest.mark.slow
 def test_interrupted_run_leaves_nothing(tmp_path: Path) -> None:
     out = tmp_path / "big.h5"
     proc = _ane(*_generate_args(out))
@@ -151,6 +153,7 @@ def test_interrupted_run_leaves_nothing(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_killed_run_leaves_no_file_that_looks_complete(tmp_path: Path) -> None:
     out = tmp_path / "big.h5"
     proc = _ane(*_generate_args(out))
@@ -179,6 +182,7 @@ def _children(pid: int) -> list[int]:
     return found
 
 
+@pytest.mark.slow
 def test_killed_worker_is_a_clear_error(tmp_path: Path) -> None:
     out = tmp_path / "big.h5"
     proc = _ane(*_generate_args(out, frames=6000, workers=2))
