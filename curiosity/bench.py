@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from curiosity.world import NUM_OBJECTS, OBJECT_Z
+
 log = logging.getLogger(__name__)
 
 ORIGINAL = {
@@ -135,7 +137,7 @@ def measure_answering(config: BenchConfig) -> dict[str, float]:
     rng = np.random.default_rng(config.seed)
     one_hop = enumerate_questions("one_hop")
     compiled = compile_questions(one_hop)
-    scene = np.concatenate([sample_positions(rng), np.full((5, 1), -0.191)], axis=1)
+    scene = np.concatenate([sample_positions(rng), np.full((NUM_OBJECTS, 1), OBJECT_Z)], axis=1)
     single = time_per_call(lambda: compiled.answer(scene), config.answer_repeats)
     picks = rng.choice(len(one_hop), size=config.batch_questions, replace=False)
     batch_compiled = compile_questions([one_hop[i] for i in picks])

@@ -29,6 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
+from curiosity.world import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
 from vqa.dataset.torch_data import FrameQADataset, collate_frames
 from vqa.eval_metrics import (
     MARGIN_BINS,
@@ -237,8 +238,8 @@ def _boundary(info: dict[str, Any], frames: np.ndarray, table: np.ndarray) -> di
         g = pair_geometry(info["positions"], frames[ok], table[ok, j, 0], table[ok, j, 1],
                           table[ok, j, 2])  # fmt: skip
         margin[ok] = np.minimum(margin[ok], g["margin"])
-        near_d[ok] |= np.abs(g["dist"] - 0.7) < NEAR_DISTANCE
-        near_c[ok] |= np.abs(g["cos"] - 0.6) < NEAR_COSINE
+        near_d[ok] |= np.abs(g["dist"] - RELATION_MAX_DISTANCE) < NEAR_DISTANCE
+        near_c[ok] |= np.abs(g["cos"] - RELATION_MIN_COSINE) < NEAR_COSINE
     return {"margin": margin, "near_distance": near_d, "near_angle": near_c,
             "near": near_d | near_c}  # fmt: skip
 

@@ -15,11 +15,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.env.actions import DIRECTIONS
-from curiosity.env.scene_xml import WALL_X, WALL_Y_FAR, WALL_Y_NEAR
+from curiosity.world import NUM_OBJECTS, WALL_X, WALL_Y_FAR, WALL_Y_NEAR
 
 Policy = Callable[[NDArray[np.float64], np.random.Generator], int]
 _UNIT = DIRECTIONS / np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
-_N = 5
 
 
 def _closest_direction(vector: NDArray[np.float64]) -> int:
@@ -28,19 +27,19 @@ def _closest_direction(vector: NDArray[np.float64]) -> int:
 
 def random_push(positions: NDArray[np.float64], rng: np.random.Generator) -> int:
     """A uniformly random one of the 40 pushes."""
-    return int(rng.integers(_N * len(DIRECTIONS)))
+    return int(rng.integers(NUM_OBJECTS * len(DIRECTIONS)))
 
 
 def cluster_push(positions: NDArray[np.float64], rng: np.random.Generator) -> int:
     """Push a random object towards another random object."""
-    obj, other = rng.choice(_N, size=2, replace=False)
+    obj, other = rng.choice(NUM_OBJECTS, size=2, replace=False)
     direction = _closest_direction(positions[other, :2] - positions[obj, :2])
     return int(obj) * len(DIRECTIONS) + direction
 
 
 def wall_push(positions: NDArray[np.float64], rng: np.random.Generator) -> int:
     """Push a random object towards its nearest wall."""
-    obj = int(rng.integers(_N))
+    obj = int(rng.integers(NUM_OBJECTS))
     x, y = positions[obj, :2]
     gaps = {0: WALL_X - x, 1: WALL_Y_FAR - y, 2: x + WALL_X, 3: y - WALL_Y_NEAR}
     return obj * len(DIRECTIONS) + min(gaps, key=gaps.__getitem__)

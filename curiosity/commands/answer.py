@@ -81,7 +81,7 @@ class _LineAnswerer:
 
         import numpy as np
 
-        from curiosity.env.physics import NUM_OBJECTS
+        from curiosity.world import NUM_OBJECTS
 
         if not line.strip():
             raise ValueError("empty line")

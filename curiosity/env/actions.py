@@ -12,12 +12,16 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from curiosity.env.physics import NUM_OBJECTS, ClevrPhysics
+from curiosity.world import NUM_OBJECTS
+
+if TYPE_CHECKING:  # the physics (MuJoCo) only where an action is executed
+    from curiosity.env.physics import ClevrPhysics
 
 DIRECTIONS: NDArray[np.float64] = np.array(
     [

@@ -26,9 +26,9 @@ from numpy.typing import NDArray
 
 from curiosity.env import actions
 from curiosity.env.clevr_env import ClevrRobotEnv
-from curiosity.env.physics import NUM_OBJECTS
 from curiosity.env.render import SceneRenderer
 from curiosity.env.tasks import TaskBatch
+from curiosity.world import NUM_OBJECTS
 
 
 @dataclass

@@ -10,12 +10,19 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from curiosity.env import actions
-from curiosity.env.physics import NUM_OBJECTS, ClevrPhysics
+from curiosity.env.physics import ClevrPhysics
 from curiosity.env.placement import sample_positions, validate_positions
 from curiosity.env.render import RENDER_QUALITIES, SceneRenderer
-from curiosity.env.scene_xml import WALL_X, WALL_Y_FAR, WALL_Y_NEAR, SceneOptions
+from curiosity.env.scene_xml import SceneOptions
 from curiosity.env.tasks import GoalTask, Task, make_task
-from curiosity.lang.relations import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
+from curiosity.world import (
+    NUM_OBJECTS,
+    RELATION_MAX_DISTANCE,
+    RELATION_MIN_COSINE,
+    WALL_X,
+    WALL_Y_FAR,
+    WALL_Y_NEAR,
+)
 
 OBS_TYPES: tuple[str, ...] = ("pixels", "state")
 MAX_START_ATTEMPTS = 10_000

@@ -12,15 +12,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from curiosity.env.scene_xml import (
-    OBJECT_COLORS,
-    OBJECT_RADIUS,
-    TABLE_HEIGHT,
-    SceneOptions,
-    scene_xml,
-)
+from curiosity.env.scene_xml import SceneOptions, scene_xml
+from curiosity.world import NUM_OBJECTS, OBJECT_RADIUS, TABLE_HEIGHT
 
-NUM_OBJECTS = len(OBJECT_COLORS)
 _FREE_QPOS = 7
 _FREE_QVEL = 6
 _DEFAULT_OPTIONS = SceneOptions()

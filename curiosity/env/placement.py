@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from curiosity.env.physics import NUM_OBJECTS
-from curiosity.env.scene_xml import ARENA_X, ARENA_Y, OBJECT_RADIUS
+from curiosity.world import ARENA_X, ARENA_Y, NUM_OBJECTS, OBJECT_RADIUS
 
 MIN_SURFACE_GAP = 0.1
 """Minimum gap between two sampled spheres' surfaces (the original's ``min_dist``)."""

@@ -15,8 +15,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-OBJECT_COLORS: tuple[str, ...] = ("red", "blue", "green", "purple", "cyan")
-"""Colour of ``obj0..obj4``; the fixed object order of the whole project."""
+from curiosity.world import (
+    AGENT_HEIGHT,
+    OBJECT_COLORS,
+    OBJECT_RADIUS,
+    TABLE_HEIGHT,
+    WALL_X,
+    WALL_Y_FAR,
+    WALL_Y_NEAR,
+)
 
 OBJECT_RGBA: dict[str, tuple[float, float, float, float]] = {
     "red": (1.0, 0.1, 0.1, 1.0),
@@ -25,25 +32,6 @@ OBJECT_RGBA: dict[str, tuple[float, float, float, float]] = {
     "purple": (0.8, 0.2, 1.0, 1.0),
     "cyan": (0.2, 1.0, 1.0, 1.0),
 }
-
-OBJECT_RADIUS = 0.13
-"""Radius of a "large" sphere."""
-
-TABLE_HEIGHT = -0.325
-"""z of the table plane; sphere bodies are placed at ``TABLE_HEIGHT + radius`` at reset."""
-
-AGENT_HEIGHT = -0.2
-"""z of the point-mass agent (it has no z joint)."""
-
-WALL_X = 0.6
-WALL_Y_NEAR = -0.3
-WALL_Y_FAR = 0.7
-
-ARENA_X = (-WALL_X + OBJECT_RADIUS, WALL_X - OBJECT_RADIUS)
-"""Range of x for an object centre that touches no wall: [-0.47, 0.47]."""
-
-ARENA_Y = (WALL_Y_NEAR + OBJECT_RADIUS, WALL_Y_FAR - OBJECT_RADIUS)
-"""Range of y for an object centre that touches no wall: [-0.17, 0.57]."""
 
 TIMESTEP = 0.01
 

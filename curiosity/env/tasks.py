@@ -28,7 +28,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from curiosity.env.scene_xml import OBJECT_COLORS
 from curiosity.lang import (
     GroundTruthAnswerer,
     Question,
@@ -38,11 +37,10 @@ from curiosity.lang import (
     parse_question,
     relation_tensor,
 )
-from curiosity.lang.relations import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE, RELATIONS
+from curiosity.lang.relations import RELATIONS
+from curiosity.world import OBJECT_COLORS, ORDERING, RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
 
 TASKS: tuple[str, ...] = ("none", "goal", "ordering")
-ORDERING: tuple[str, ...] = ("cyan", "purple", "green", "blue", "red")
-"""The paper's colour order, left to right."""
 
 
 @dataclass(frozen=True)

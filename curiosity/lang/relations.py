@@ -18,6 +18,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from curiosity.world import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
+
 RELATIONS: tuple[str, ...] = ("left", "right", "front", "behind")
 """Relation names, in relation-index order (axis 0 of :func:`relation_tensor`'s output)."""
 
@@ -28,12 +30,6 @@ RELATION_VECTORS: dict[str, tuple[float, float, float]] = {
     "behind": (0.0, -1.0, 0.0),
 }
 """The world direction of each relation."""
-
-RELATION_MIN_COSINE = 0.6
-"""The cosine between d and e_R must be strictly above this (about 53.13 degrees)."""
-
-RELATION_MAX_DISTANCE = 0.7
-"""The centre distance must be strictly below this."""
 
 
 def relation_index(relation: str) -> int:

@@ -12,8 +12,10 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-COLORS: tuple[str, ...] = ("red", "blue", "green", "purple", "cyan")
-"""The colours of the default world, in object order."""
+from curiosity.world import OBJECT_COLORS, OBJECT_MATERIAL, OBJECT_SHAPE, OBJECT_SIZE
+
+COLORS: tuple[str, ...] = OBJECT_COLORS
+"""The colours of the default world, in object order (:data:`curiosity.world.OBJECT_COLORS`)."""
 
 ATTRIBUTES: tuple[str, ...] = ("color", "material", "shape", "size")
 """The attributes a filter node may test."""
@@ -27,9 +29,9 @@ class ObjectAttributes:
     """The fixed, non-geometric attributes of one object."""
 
     color: str
-    shape: str = "sphere"
-    size: str = "large"
-    material: str = "rubber"
+    shape: str = OBJECT_SHAPE
+    size: str = OBJECT_SIZE
+    material: str = OBJECT_MATERIAL
 
 
 DEFAULT_OBJECTS: tuple[ObjectAttributes, ...] = tuple(ObjectAttributes(c) for c in COLORS)

@@ -37,13 +37,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.lang import Question, enumerate_questions, parse_question, sample_balanced
+from curiosity.world import NUM_OBJECTS, OBJECT_Z
 
 RATES: tuple[str, ...] = ("rollouts", "asked")
 DEDUPS: tuple[str, ...] = ("program", "answers")
 SIGNATURE_SCENES = 4096
 """Random scenes on which two questions with the same answers count as one meaning."""
-OBJECT_Z = -0.195
-"""Height of the object centres at rest (what the world reports)."""
 
 
 @dataclass(frozen=True)
@@ -91,7 +90,8 @@ def answer_signatures(questions: Sequence[Question]) -> list[bytes]:
     from curiosity.lang import compile_questions
 
     rng = np.random.default_rng(20260101)  # fixed: the same meanings in every run
-    scenes = np.stack([np.concatenate([sample_positions(rng), np.full((5, 1), OBJECT_Z)], axis=1)
+    z = np.full((NUM_OBJECTS, 1), OBJECT_Z)
+    scenes = np.stack([np.concatenate([sample_positions(rng), z], axis=1)
                        for _ in range(SIGNATURE_SCENES)])  # fmt: skip
     answers = compile_questions(list(questions)).answer(scenes)
     return [np.packbits(answers[:, i]).tobytes() for i in range(answers.shape[1])]
@@ -113,7 +113,7 @@ def build_pool(config: ScheduleConfig, rng: np.random.Generator) -> list[Questio
         if len(pool) >= target:
             break
         xy = sample_positions(rng)
-        positions = np.concatenate([xy, np.full((5, 1), OBJECT_Z)], axis=1)
+        positions = np.concatenate([xy, np.full((NUM_OBJECTS, 1), OBJECT_Z)], axis=1)
         for question, _answer in sample_balanced(positions, rng, families=(config.family,),
                                                  n=per_scene):  # fmt: skip
             pool.setdefault(meaning[question.program.key], question)

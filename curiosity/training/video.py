@@ -37,7 +37,7 @@ def _font(size: int) -> Any:
 def describe_action(action: int) -> str:
     """``push red right`` for a perfect action (object colour, push direction)."""
     from curiosity.env.actions import DIRECTION_NAMES, decode_perfect
-    from curiosity.env.scene_xml import OBJECT_COLORS
+    from curiosity.world import OBJECT_COLORS
 
     obj, direction = decode_perfect(action)
     return f"{OBJECT_COLORS[obj]} {DIRECTION_NAMES[direction]}"

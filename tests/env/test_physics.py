@@ -8,7 +8,7 @@ import pytest
 
 import curiosity
 from curiosity.env.actions import DIRECTIONS
-from curiosity.env.scene_xml import ARENA_X, ARENA_Y
+from curiosity.world import ARENA_X, ARENA_Y
 
 # Four spheres near the corners, green alone in the middle: every push of green is isolated.
 CORNERS = np.array([[-0.45, -0.15], [0.45, -0.15], [0.0, 0.2], [-0.45, 0.55], [0.45, 0.55]])

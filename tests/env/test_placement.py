@@ -11,7 +11,7 @@ from curiosity.env.placement import (
     TRIES_PER_OBJECT,
     sample_positions,
 )
-from curiosity.env.scene_xml import ARENA_X, ARENA_Y, OBJECT_RADIUS
+from curiosity.world import ARENA_X, ARENA_Y, OBJECT_RADIUS
 
 
 def _reference(rng: np.random.Generator, min_gap: float = MIN_SURFACE_GAP,

@@ -99,5 +99,6 @@ def test_no_heavy_dependencies_are_imported() -> None:
             for name in names:
                 root = name.split(".")[0]
                 assert root not in {"mujoco", "gymnasium", "gym", "torch", "dm_control"}, path
-                if root == "curiosity":
-                    assert name.startswith("curiosity.lang"), (path, name)
+                if root == "curiosity":  # itself, and the world's facts (pure constants)
+                    assert name.startswith("curiosity.lang") or name == "curiosity.world", (
+                        path, name)  # fmt: skip
