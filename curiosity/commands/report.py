@@ -47,6 +47,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "in or beside DIR)",
     )
     p.add_argument(
+        "--improvement",
+        metavar="FIELD=VALUE",
+        default="method=ane",
+        help="probability of improvement of this value over the field's other values "
+        "(default method=ane; e.g. gae=non-episodic)",
+    )
+    p.add_argument(
         "--include-unfinished",
         action="store_true",
         help="also use runs that have not finished (partial curves)",
@@ -62,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.errors import CommandError
     from curiosity.experiments import results
+    from curiosity.experiments.report import parse_improvement
+
+    compare = parse_improvement(args.improvement)
     from curiosity.experiments.report import make_report
 
     root = Path(args.sweep_dir)
@@ -73,12 +83,14 @@ def run(args: argparse.Namespace) -> int:
             raise CommandError("--out and --export take one sweep or results directory")
         for study in studies:
             result = make_report(study, last=args.last, resamples=args.resamples,
-                                 seed=args.seed, reference=args.reference)  # fmt: skip
+                                 seed=args.seed, reference=args.reference,
+                                 improvement_of=compare)  # fmt: skip
             print(result["markdown"])
         return 0
     result = make_report(args.sweep_dir, args.out, last=args.last, resamples=args.resamples,
                          seed=args.seed, include_unfinished=args.include_unfinished,
-                         export=args.export, reference=args.reference)  # fmt: skip
+                         export=args.export, reference=args.reference,
+                         improvement_of=compare)  # fmt: skip
     print(result["markdown"])
     for problem in result["problems"]:
         print(f"ane report: warning: {problem['run']}: {problem['problem']}", file=sys.stderr)

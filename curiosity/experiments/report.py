@@ -53,6 +53,11 @@ SCORES = {
 }
 AGGREGATED = ("final_success", "auc_success")
 """Scores on a common 0-1 scale, so comparable across tasks."""
+IMPROVEMENT = ("method", "ane")
+"""The default comparison of the probability of improvement: Ask & Explore against each other
+method."""
+
+
 VQA_SCORES = {"answer_accuracy": "answer accuracy", "flip_precision": "flip precision",
               "flip_recall": "flip recall"}  # fmt: skip
 VQA_REWARD = ("flips_per_step", "int_reward_raw_mean")
@@ -387,7 +392,8 @@ def _csv_number(value: Any) -> Any:
 def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int = LAST,
                 resamples: int = stats.RESAMPLES, seed: int = 0,
                 include_unfinished: bool = False, export: str | Path | None = None,
-                reference: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
+                reference: str | Path | None = None,
+                improvement_of: tuple[str, str] = IMPROVEMENT) -> dict[str, Any]:  # fmt: skip
     """Read a sweep directory (or a results directory) and write its report.
 
     Args:
@@ -401,6 +407,9 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
         export: Also write the sweep's results directory here (runs.csv, curves.csv).
         reference: A CSV of ``ane reference`` drawn into the curves (default: ``reference.csv``
             in or beside the directory, if there is one).
+        improvement_of: ``(field, value)``: the probability of improvement of the groups with
+            that value over each other value of the field (default Ask & Explore over each
+            other method).
 
     Returns:
         The report's content (also in ``report.json``), with ``files`` and ``problems``.
@@ -443,7 +452,7 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
                       "scores": scores})  # fmt: skip
     aggregate = _aggregate(groups, opts)
     vqa = _vqa(groups, opts)
-    improvement = _improvement(groups, opts)
+    improvement = _improvement(groups, opts, improvement_of)
     out.mkdir(parents=True, exist_ok=True)
     title = str(manifest.get("preset", sweep.name))
     files = [plot_curves(groups, m, out / f"curves_{m.replace('_mean', '')}.png", title=title,
@@ -501,34 +510,50 @@ def read_reference(path: Path | None) -> dict[tuple[str, str], float]:
         raise CommandError(f"{path} is not a reference CSV of ane reference: {error}") from None
 
 
-def _improvement(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
-    """Probability of improvement of Ask & Explore over each other method, per setting and
-    over all settings (strata), on the final success and the success AUC."""
-    if not groups or "method" not in groups[0].params:
+def parse_improvement(text: str) -> tuple[str, str]:
+    """``FIELD=VALUE`` (``method=ane``, ``gae=non-episodic``) of ``--improvement``.
+
+    Raises:
+        CommandError: Not of that form.
+    """
+    field_name, sep, value = text.partition("=")
+    if not sep or not field_name or not value:
+        raise CommandError(f"--improvement must be FIELD=VALUE (e.g. method=ane), got {text!r}")
+    return field_name, value
+
+
+def _improvement(groups: list[Group], opts: dict[str, Any],
+                 compare: tuple[str, str] = IMPROVEMENT) -> list[dict[str, Any]]:  # fmt: skip
+    """Probability of improvement of the groups with ``field == value`` over each other value of
+    the field, matched on every other field, per setting and over all settings (strata), on the
+    final success and the success AUC."""
+    key, value = compare
+    if not groups or key not in groups[0].params:
         return []
     by_rest: dict[str, dict[str, dict[str, Group]]] = {}
     for g in groups:
-        rest = _without(g.params, "method", "task", "rung")
-        by_rest.setdefault(rest, {}).setdefault(str(g.params["method"]), {})[
+        rest = _without(g.params, key, "task", "rung")
+        by_rest.setdefault(rest, {}).setdefault(format_value(g.params[key]), {})[
             setting_of(g.config)] = g  # fmt: skip
     rows = []
-    for rest, methods in by_rest.items():
-        ane = methods.get("ane")
-        if ane is None:
+    for rest, values in by_rest.items():
+        ours = values.get(value)
+        if ours is None:
             continue
-        for other, theirs in methods.items():
-            if other == "ane":
+        for other, theirs in values.items():
+            if other == value:
                 continue
-            common = [s for s in ane if s in theirs]
+            common = [s for s in ours if s in theirs]
             for scope in [*([[c] for c in common]), common if len(common) > 1 else []]:
                 if not scope:
                     continue
                 row: dict[str, Any] = {"setting": scope[0] if len(scope) == 1 else "all",
-                                       "rest": rest, "baseline": other, "scores": {}}  # fmt: skip
+                                       "rest": rest, "field": key, "value": value,
+                                       "baseline": other, "scores": {}}  # fmt: skip
                 for score in AGGREGATED:
                     pairs = [
                         (
-                            [r.scores[score] for r in ane[s].runs],
+                            [r.scores[score] for r in ours[s].runs],
                             [r.scores[score] for r in theirs[s].runs],
                         )
                         for s in scope
@@ -649,9 +674,11 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
         lines += _markdown_table(["setting", "tasks", "runs", *(SCORES[s] for s in AGGREGATED)],
                                  rows)  # fmt: skip
     if result["improvement"]:
-        lines += ["", "## Probability of improvement of Ask & Explore", "",
-                  "P(a random Ask & Explore run scores higher than a random run of the baseline; "
-                  "ties count half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
+        first = result["improvement"][0]
+        lines += ["", f"## Probability of improvement of {first['field']}={first['value']}", "",
+                  f"P(a random run with {first['field']}={first['value']} scores higher than a "
+                  "random run with the baseline value, every other field equal; ties count "
+                  "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
                   "settings.", ""]  # fmt: skip
         rows = [[i["setting"], f"`{i['rest']}`", i["baseline"],
                  *(f"{i['scores'][s]['p']:.2f} [{i['scores'][s]['ci'][0]:.2f}, "

@@ -68,6 +68,14 @@ def test_export_and_report_from_the_results_alone(tmp_path: Path) -> None:
     assert r3["p"] == pytest.approx((6 + 0.5 * 3) / 9)
     assert r3["ci"][0] <= r3["p"] <= r3["ci"][1]
     assert ("all", "ppo") in pois
+    # any field and value: ppo over ane is the complement (ties count half on both sides)
+    flipped = make_report(tmp_path / "results" / "fake", tmp_path / "flip", resamples=300,
+                          improvement_of=("method", "ppo"))  # fmt: skip
+    back = {(p["setting"], p["baseline"]): p for p in flipped["improvement"]}
+    assert back[("ordering/r3", "ane")]["scores"]["final_success"]["p"] == pytest.approx(
+        1 - r3["p"]
+    )
+    assert main(["report", str(tmp_path / "results" / "fake"), "--improvement", "gae"]) == 2
     assert "Probability of improvement" in (tmp_path / "again" / "summary.md").read_text()
     for name in ("curves_success_rate.png", "curves_ext_return.png", "summary.csv"):
         assert (tmp_path / "again" / name).stat().st_size > 0
