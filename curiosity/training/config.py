@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Any
+from typing import Any, Literal
 
 METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
 GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic")
@@ -93,30 +93,30 @@ class TrainConfig:
         checkpoint_every: Save a resumable checkpoint every this many rollouts.
     """
 
-    task: str = "goal"
+    task: Literal["goal", "ordering", "none"] = "goal"
     goal: str | None = PAPER_GOAL
     goal_family: str = "one_hop"
-    rung: str = "full"
-    method: str = "ane"
+    rung: Literal["full", "r1", "r3", "r10"] = "full"
+    method: Literal["ppo", "ane", "ane-icm", "icm", "rnd"] = "ane"
     answers: str = "oracle"
     vqa_checkpoint: str | None = None
-    hops: int = 1
+    hops: Literal[1, 2, 3] = 1
     questions_per_step: int = 1
     pool_size: int = 256
     alpha: float = 0.9
-    retire_rate: str = "rollouts"
-    pool_dedup: str = "program"
+    retire_rate: Literal["rollouts", "asked"] = "rollouts"
+    pool_dedup: Literal["program", "answers"] = "program"
     bonus: float | None = None
     int_coef: float = 1.0
     normalize_intrinsic: bool = True
     intrinsic_only: bool = False
-    obs: str = "pixels"
+    obs: Literal["pixels", "state"] = "pixels"
     resolution: int = 64
-    multisamples: int = 4
+    multisamples: Literal[0, 1, 2, 4, 8, 16] = 4
     max_episode_steps: int = 100
     steps: int = 100_000
     envs: int = 8
-    vec_env: str = "batched"
+    vec_env: Literal["batched", "dummy", "subproc"] = "batched"
     workers: int | None = None
     seed: int = 0
     n_steps: int = 128
@@ -129,7 +129,7 @@ class TrainConfig:
     ent_coef: float = 0.001
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
-    gae: str = "episodic"
+    gae: Literal["episodic", "non-episodic"] = "episodic"
     hidden: int = 512
     threads: int | None = None
     device: str = "cpu"

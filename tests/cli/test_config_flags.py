@@ -1,0 +1,75 @@
+"""The configuration dataclasses are their commands' interfaces: one flag per field, named after
+it, with the field's type, choices and documentation."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import pytest
+
+from curiosity.cli import build_parser
+from curiosity.commands.config_args import _plain, attribute_docs
+from curiosity.training.config import PAPER_GOAL, TrainConfig
+
+
+def _subparser(name: str) -> argparse.ArgumentParser:
+    parser = build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return action.choices[name]
+
+
+def _flags(parser: argparse.ArgumentParser) -> dict[str, argparse.Action]:
+    return {a.dest: a for a in parser._actions}
+
+
+def test_every_train_config_field_has_its_flag() -> None:
+    actions = _flags(_subparser("train"))
+    docs = attribute_docs(TrainConfig)
+    for f in dataclasses.fields(TrainConfig):
+        assert f.name in actions, f"TrainConfig.{f.name} has no flag"
+        action = actions[f.name]
+        assert "--" + f.name.replace("_", "-") in action.option_strings
+        assert f.name in docs, f"TrainConfig.{f.name} is not documented"
+        if f.name != "goal":  # the help is the field's documentation (goal's is the CLI's own)
+            assert action.help.startswith(_plain(docs[f.name])), f.name
+    assert actions["method"].choices == ["ppo", "ane", "ane-icm", "icm", "rnd"]
+    assert actions["gae"].choices == ["episodic", "non-episodic"]
+    assert "--lr" in actions["learning_rate"].option_strings  # older spellings still work
+    assert "--vqa" in actions["vqa_checkpoint"].option_strings
+
+
+def test_flags_set_every_field() -> None:
+    from curiosity.commands.train import config_from_args
+
+    parser = _subparser("train")
+    argv = ["--run-dir", "x", "--task", "ordering", "--rung", "r3", "--method", "icm",
+            "--gamma", "0.97", "--gae-lambda", "0.9", "--clip-range", "0.2", "--ent-coef", "0.01",
+            "--vf-coef", "0.4", "--max-grad-norm", "1.0", "--resolution", "48", "--lr", "3e-4",
+            "--no-int-norm", "--intrinsic-only", "--workers", "none", "--n-epochs", "5",
+            "--pool-dedup", "answers", "--multisamples", "0"]  # fmt: skip
+    config = config_from_args(parser.parse_args(argv))
+    assert isinstance(config, TrainConfig)
+    assert (config.task, config.rung, config.method, config.goal) == ("ordering", "r3", "icm", None)
+    assert (config.gamma, config.gae_lambda, config.clip_range, config.ent_coef) == (
+        0.97, 0.9, 0.2, 0.01)  # fmt: skip
+    assert (config.vf_coef, config.max_grad_norm, config.resolution) == (0.4, 1.0, 48)
+    assert config.learning_rate == 3e-4 and not config.normalize_intrinsic
+    assert config.intrinsic_only and config.workers is None and config.n_epochs == 5
+    assert config.pool_dedup == "answers" and config.multisamples == 0
+    default = config_from_args(parser.parse_args(["--run-dir", "x"]))
+    assert default == TrainConfig() and default.goal == PAPER_GOAL
+    family = config_from_args(parser.parse_args(["--run-dir", "x", "--goal-family", "two_hop"]))
+    assert family.goal is None and family.goal_family == "two_hop"
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--method", "dqn"], "invalid choice: 'dqn'"),
+    (["--steps", "0"], "must be a positive integer"),
+    (["--hops", "4"], "invalid choice: 4"),
+])  # fmt: skip
+def test_bad_flags_are_usage_errors(argv: list[str], message: str,
+                                    capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    with pytest.raises(SystemExit) as exit_:
+        _subparser("train").parse_args(["--run-dir", "x", *argv])
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
