@@ -30,7 +30,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import torch
 import torch.nn.functional as F
@@ -106,7 +106,7 @@ class TrainConfig:
     """Adam learning rate (clevr-iep: 5e-4)."""
     weight_decay: float = 0.0
     """Adam weight decay (clevr-iep: 0)."""
-    lr_schedule: str = "constant"
+    lr_schedule: Literal["constant", "cosine"] = "constant"
     """``constant`` (clevr-iep) or ``cosine``: ``lr * (1 + cos(pi * step / total)) / 2`` with
     ``total = epochs * batches per epoch`` (by steps, so a run stays reproducible)."""
     patience: int = 5
@@ -115,7 +115,7 @@ class TrainConfig:
     """Evaluate every this many steps (0: at the end of each epoch)."""
     val_frames: int | None = None
     """Validate on the first this many validation frames only (None: all)."""
-    amp: str = "none"
+    amp: Literal["none", "bf16"] = "none"
     """Mixed precision of the training forward pass: ``none`` (fp32) or ``bf16`` (autocast);
     validation, evaluation and the answerer always run in fp32."""
     seed: int = 0
@@ -133,8 +133,9 @@ class TrainConfig:
     """Write the training loss to TensorBoard every this many steps."""
     coords: bool = False
     """Model: append x/y coordinate channels to the image input."""
-    fusion: str = "concat"
-    """Model: ``concat`` (CNN+LSTM baseline) or ``film`` (the question modulates conv blocks)."""
+    fusion: Literal["concat", "film", "product"] = "concat"
+    """Model: ``concat`` (CNN+LSTM baseline), ``film`` (the question modulates conv blocks) or
+    ``product`` (Hadamard product of question and image projections)."""
     film_layers: int = 1
     """Model: with FiLM, how many of the last conv blocks are modulated."""
     cnn_layers: int = 4
@@ -143,7 +144,7 @@ class TrainConfig:
     """Model: channels of each conv block."""
     cnn_proj_dim: int = 512
     """Model: channels of the 1x1 projection after the conv blocks (0: none)."""
-    image_head: str = "flatten"
+    image_head: Literal["flatten", "keypoints"] = "flatten"
     """Model: ``flatten`` (the baseline) or ``keypoints`` (spatial soft-argmax)."""
     keypoints: int = 16
     """Model: heat maps of the keypoint head."""
@@ -167,7 +168,7 @@ class TrainConfig:
     """Model: LSTM layers."""
     rnn_forget_bias: float = 0.0
     """Model: initial LSTM forget-gate bias (0: PyTorch's default initialisation)."""
-    question_pool: str = "last"
+    question_pool: Literal["last", "max"] = "last"
     """Model: ``last`` (the LSTM output at the last token, clevr-iep) or ``max`` (max over the
     question's outputs)."""
     fc_dims: tuple[int, ...] = (1024,)

@@ -12,8 +12,11 @@ stored config's values on resume, fill in the rest. Older spellings stay as alia
 from __future__ import annotations
 
 import argparse
+import ast
 import dataclasses
+import inspect
 import re
+import textwrap
 import types
 import typing
 from collections.abc import Callable, Iterable
@@ -21,7 +24,23 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 
 def attribute_docs(cls: type) -> dict[str, str]:
-    """The ``Attributes:`` entries of a Google-style class docstring, one line each."""
+    """Each field's documentation, one line each: the string literal right after the field in
+    the class body, or else its entry in the class docstring's ``Attributes:`` section."""
+    docs = _section_docs(cls)
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    except (OSError, TypeError, SyntaxError):
+        return docs
+    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+    for node, after in zip(body, body[1:], strict=False):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                and isinstance(after.value.value, str)):  # fmt: skip
+            docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
+
+
+def _section_docs(cls: type) -> dict[str, str]:
     doc = cls.__doc__ or ""
     match = re.search(r"^\s*Attributes:\s*$", doc, flags=re.M)
     if not match:

@@ -73,3 +73,24 @@ def test_bad_flags_are_usage_errors(argv: list[str], message: str,
     with pytest.raises(SystemExit) as exit_:
         _subparser("train").parse_args(["--run-dir", "x", *argv])
     assert exit_.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_every_vqa_config_field_has_its_flag() -> None:
+    from vqa.commands.train_vqa import run
+    from vqa.train import RECIPES
+    from vqa.train import TrainConfig as VQATrainConfig
+
+    parser = _subparser("train-vqa")
+    actions = _flags(parser)
+    docs = attribute_docs(VQATrainConfig)
+    for f in dataclasses.fields(VQATrainConfig):
+        assert f.name in actions, f"vqa TrainConfig.{f.name} has no flag"
+        assert "--" + f.name.replace("_", "-") in actions[f.name].option_strings
+        assert f.name in docs, f"vqa TrainConfig.{f.name} is not documented"
+    assert actions["fusion"].choices == ["concat", "film", "product"]
+    assert actions["recipe"].choices == tuple(RECIPES)
+    args = parser.parse_args(["--out", "o", "--data", "d.h5", "--recipe", "keypoints",
+                              "--lr-schedule", "constant", "--rnn-layers", "1", "--log-every",
+                              "10", "--fc-dims", "64,32", "--no-preload"])  # fmt: skip
+    assert args.func is run and args.lr_schedule == "constant" and args.rnn_layers == 1
+    assert args.fc_dims == (64, 32) and args.preload is False and not hasattr(args, "epochs")
