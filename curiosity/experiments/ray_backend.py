@@ -14,7 +14,7 @@ import os
 from typing import Any
 
 from curiosity.errors import CommandError
-from curiosity.experiments.sweep import OnResult, execute_run, failed_result
+from curiosity.experiments.local import OnResult, execute_run, failed_result
 
 FORWARDED_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM")
 """Environment variables of the driver that the workers get too (rendering back end)."""

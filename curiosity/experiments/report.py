@@ -36,8 +36,10 @@ import numpy as np
 
 from curiosity.errors import CommandError
 from curiosity.experiments import stats
+from curiosity.experiments.manifest import read_manifest
+from curiosity.experiments.naming import format_value
+from curiosity.experiments.plan import OPERATIONAL
 from curiosity.experiments.presets import merged_grid
-from curiosity.experiments.sweep import OPERATIONAL, format_value, read_manifest
 from curiosity.io import atomic_output
 from curiosity.training import rundir
 

@@ -1,0 +1,113 @@
+"""A sweep directory's manifest (``sweep.json``: study, seeds, steps, each run's state) and
+its lock."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from curiosity.errors import CommandError
+from curiosity.experiments.plan import RunSpec
+from curiosity.experiments.presets import Study, merged_grid
+from curiosity.training import rundir
+
+MANIFEST = "sweep.json"
+KIND = "ane-sweep"
+LOCK = ".sweep.lock"
+STOP = ".sweep.stop"
+"""Made by an interrupted sweep: a run that a worker picks up after it is not started."""
+
+
+def _now() -> str:
+    import datetime as dt
+
+    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def read_manifest(out: Path) -> dict[str, Any]:
+    """The manifest of a sweep directory.
+
+    Raises:
+        CommandError: Not a sweep directory, or its manifest is corrupt.
+    """
+    path = out / MANIFEST
+    if out.exists() and not out.is_dir():
+        raise CommandError(f"{out} is a file, not a sweep directory (give the --out of ane sweep)")
+    if not out.is_dir():
+        raise CommandError(f"{out} does not exist")
+    try:
+        data = rundir.read_json(path)
+    except FileNotFoundError:
+        raise CommandError(f"{out} is not a sweep directory (no {MANIFEST})") from None
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+    if not isinstance(data, dict) or data.get("kind") != KIND:
+        raise CommandError(f"{path} is not the manifest of an ane sweep")
+    return data
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold the sweep directory's lock (one sweep at a time per directory)."""
+    import fcntl
+
+    with (out / LOCK).open("w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise CommandError(f"another sweep is running in {out}") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _previous_manifest(out: Path, study: Study, log: Callable[[str], None]) -> dict[str, Any]:
+    if not out.exists():
+        return {}
+    if not out.is_dir():
+        raise CommandError(f"--out {out} is not a directory")
+    if not (out / MANIFEST).exists():
+        if any(p.name not in (LOCK, STOP) for p in out.iterdir()):
+            raise CommandError(f"{out} exists and is not a sweep directory (no {MANIFEST}); use "
+                               "a new or empty --out")  # fmt: skip
+        return {}
+    try:
+        previous = read_manifest(out)
+    except CommandError as error:
+        log(f"warning: {error}; writing a new manifest (runs are checked one by one)")
+        return {}
+    if previous.get("preset") != study.name:
+        raise CommandError(f"{out} holds the sweep {previous.get('preset')!r}, not "
+                           f"{study.name!r}; use another --out")  # fmt: skip
+    return previous
+
+
+def runs_vqa(runs: list[RunSpec]) -> str | None:
+    """The VQA checkpoint the runs use (None: oracle answers only)."""
+    return next((r.config["vqa_checkpoint"] for r in runs if r.config.get("vqa_checkpoint")),
+                None)  # fmt: skip
+
+
+def _new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dict[str, str],
+                  previous: dict[str, Any], out: Path, *, overrides: dict[str, Any],
+                  backend: str) -> dict[str, Any]:  # fmt: skip
+    manifest = {
+        "kind": KIND, "version": 1, "preset": study.name, "study": study.to_json(),
+        "fields": list(merged_grid(study.grid)),  # the grid's field order (keys get sorted)
+        "seeds": seeds, "steps": runs[0].config["steps"], "overrides": overrides,
+        "backend": backend, "created": previous.get("created", _now()), "updated": _now(),
+        "runs": dict(previous.get("runs", {})),
+    }  # fmt: skip
+    for r in runs:
+        entry = manifest["runs"].get(r.name, {})
+        entry.update(group=r.group, seed=r.seed, params=r.params, action=plan[r.name],
+                     state="pending", error=None)  # fmt: skip
+        if plan[r.name] == "skip":
+            status = rundir.read_json(out / r.name / rundir.STATUS)
+            entry.update(state="finished", timesteps=status.get("timesteps"),
+                         wall_s=status.get("wall_s"))  # fmt: skip
+        manifest["runs"][r.name] = entry
+    return manifest

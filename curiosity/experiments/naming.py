@@ -1,0 +1,54 @@
+"""Names of a sweep's runs: grid values as path-safe text, ``field=value,...`` groups, seeds."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from typing import Any
+
+from curiosity.errors import CommandError
+
+_SAFE = re.compile(r"^[A-Za-z0-9._+-]+$")
+
+
+def format_value(value: Any) -> str:
+    """A grid value as it appears in a run name (path-safe; odd strings get a short hash)."""
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    if isinstance(value, (int, float)):
+        return repr(value)
+    text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+    if _SAFE.match(text) and text not in (".", ".."):
+        return text
+    digest = hashlib.sha1(text.encode()).hexdigest()[:6]
+    slug = re.sub(r"[^A-Za-z0-9._+-]+", "_", text).strip("_.")[:24]
+    return f"{slug}~{digest}"
+
+
+def group_name(params: dict[str, Any]) -> str:
+    """``field=value,...`` in the grid's order (``default`` for an empty grid)."""
+    return ",".join(f"{k}={format_value(v)}" for k, v in params.items()) or "default"
+
+
+def parse_seeds(text: str | int) -> list[int]:
+    """``3`` -> [0, 1, 2]; ``0,4,7`` -> those seeds; ``5-9`` -> 5..9 inclusive.
+
+    Raises:
+        CommandError: Not a count, list or range of non-negative integers.
+    """
+    text = str(text).strip()
+    try:
+        if "," in text:
+            seeds = [int(s) for s in text.split(",") if s.strip()]
+        elif re.fullmatch(r"\d+-\d+", text):
+            low, high = (int(s) for s in text.split("-"))
+            seeds = list(range(low, high + 1))
+        else:
+            seeds = list(range(int(text)))
+    except ValueError:
+        raise CommandError(f"--seeds must be a count (3), a list (0,1,2) or a range (0-4), "
+                           f"got {text!r}") from None  # fmt: skip
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise CommandError(f"--seeds {text!r}: need at least one seed, none negative or repeated")
+    return seeds

@@ -1,0 +1,168 @@
+"""A sweep's plan: a study's grid x seeds as named runs, and what to do with each run
+directory (new, skip, extend, resume, rerun; a run of another configuration is refused)."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from curiosity.errors import CommandError
+from curiosity.experiments.naming import group_name
+from curiosity.experiments.presets import SWEEP_BASE, Study
+from curiosity.training import rundir
+
+OPERATIONAL = ("threads", "device", "vec_env", "workers", "checkpoint_every")
+"""Config fields that do not change what a run learns: ignored when matching a stored run."""
+
+ACTIONS = ("new", "skip", "extend", "resume", "rerun")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep.
+
+    Attributes:
+        name: ``group/seed=S``, also the run directory relative to the sweep directory.
+        group: The configuration's name, ``field=value,...`` over the grid's fields.
+        seed: The run's seed.
+        params: The grid's values of this configuration.
+        config: Every TrainConfig field (unresolved, validated).
+    """
+
+    name: str
+    group: str
+    seed: int
+    params: dict[str, Any]
+    config: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What a sweep does with a run: one of ``ACTIONS``, and why."""
+
+    action: str
+    reason: str = ""
+
+
+class ConfigMismatch(CommandError):
+    """A run directory holds a run of another configuration."""
+
+
+def expand(study: Study, seeds: list[int], *, steps: int | None = None, obs: str | None = None,
+           envs: int | None = None, vqa: str | Path | None = None) -> list[RunSpec]:  # fmt: skip
+    """The study's runs: every grid combination x every seed.
+
+    A run's config is, by priority: seed, grid values, the overrides given here, the study's
+    base, :data:`SWEEP_BASE`, the TrainConfig defaults. ``vqa`` is the checkpoint of runs with
+    learned answers; runs with ``answers="oracle"`` carry none.
+
+    Raises:
+        CommandError: A missing checkpoint, an override of a grid field, an invalid config.
+    """
+    from curiosity.training.config import TrainConfig
+
+    overrides = {k: v for k, v in (("steps", steps), ("obs", obs), ("envs", envs)) if v is not None}
+    clash = sorted(set(overrides) & set(study.fields))
+    if clash:
+        raise CommandError(f"--{clash[0]} sets {clash[0]}, which the grid of {study.name} varies")
+    if vqa is not None:
+        vqa = Path(vqa).expanduser().resolve()
+        if not vqa.is_file():
+            raise CommandError(f"no VQA checkpoint at {vqa}")
+    elif study.needs_vqa:
+        raise CommandError(f"the {study.name} study needs --vqa CHECKPOINT (a learned answerer "
+                           "trained by ane train-vqa)")  # fmt: skip
+    combos = [dict(zip(grid, values, strict=True)) for grid in study.grids
+              for values in itertools.product(*grid.values())]  # fmt: skip
+    runs: list[RunSpec] = []
+    for params in combos:
+        group = group_name(params)
+        for seed in seeds:
+            name = f"{group}/seed={seed}"
+            data = {**SWEEP_BASE, **study.base, **overrides, **params, "seed": seed}
+            if data.get("answers", "oracle") == "oracle":
+                data.pop("vqa_checkpoint", None)
+            elif vqa is not None:
+                data["vqa_checkpoint"] = str(vqa)
+            try:
+                config = asdict(TrainConfig.from_dict(data))
+            except (TypeError, ValueError) as error:
+                raise CommandError(f"run {name}: {error}") from None
+            runs.append(RunSpec(name, group, seed, params, config))
+    names = [r.name for r in runs]
+    if len(set(names)) != len(names):
+        raise CommandError(f"two grid values of {study.name} give the same run name")
+    return runs
+
+
+def _comparable(config: dict[str, Any]) -> dict[str, Any]:
+    """The resolved config as stored in config.json, less steps and operational fields."""
+    from curiosity.training.config import TrainConfig
+    from curiosity.training.run import json_config
+
+    resolved = json_config(TrainConfig.from_dict(config).resolved())
+    return {k: v for k, v in resolved.items() if k not in OPERATIONAL and k != "steps"}
+
+
+def _metrics_ok(path: Path) -> bool:
+    try:
+        with path.open() as f:
+            header = f.readline().strip().split(",")
+    except OSError:
+        return False
+    return "timesteps" in header and "success_rate" in header
+
+
+def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
+    """What to do with the run directory of a run planned with ``config``.
+
+    Raises:
+        ConfigMismatch: The directory holds a run of another configuration (or more steps).
+    """
+    if not run_dir.is_dir() or not any(run_dir.iterdir()):
+        return Decision("new")
+    try:
+        stored = rundir.read_json(run_dir / rundir.CONFIG)
+        if not isinstance(stored, dict):
+            raise ValueError(f"{rundir.CONFIG} is not an object")
+    except (FileNotFoundError, ValueError) as error:
+        return Decision("rerun", str(error))
+    try:
+        have = _comparable(stored)
+    except (TypeError, ValueError) as error:
+        raise ConfigMismatch(f"{run_dir} holds a run this version cannot read ({error}); use "
+                             "another --out or remove it") from None  # fmt: skip
+    want = _comparable(config)
+    diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+    stored_steps = int(stored.get("steps", 0))
+    if diff or stored_steps > config["steps"]:
+        what = ", ".join(f"{k} {have.get(k)!r} -> {want.get(k)!r}" for k in diff[:3]) or (
+            f"steps {stored_steps} -> {config['steps']}")  # fmt: skip
+        raise ConfigMismatch(f"{run_dir} was trained with another configuration ({what}); use "
+                             "another --out or remove that run directory")  # fmt: skip
+    has_checkpoint = (run_dir / rundir.CHECKPOINT / rundir.CHECKPOINT_MARKER).is_file()
+    metrics_ok = _metrics_ok(run_dir / rundir.METRICS)
+    try:
+        status = rundir.read_json(run_dir / rundir.STATUS)
+        state = status.get("state") if isinstance(status, dict) else None
+        reason = f"status {state}"
+    except FileNotFoundError:
+        status, state, reason = {}, None, f"no {rundir.STATUS} (killed?)"
+    except ValueError:
+        status, state, reason = {}, None, f"corrupt {rundir.STATUS}"
+    if state == "finished":
+        missing = [f for f in (rundir.METRICS, rundir.POLICY) if not (run_dir / f).is_file()]
+        if not missing and metrics_ok:
+            if int(status.get("timesteps", 0)) >= config["steps"]:
+                return Decision("skip", "finished")
+            if has_checkpoint:
+                return Decision("extend", f"finished at {status.get('timesteps')} steps")
+            return Decision("rerun", f"finished at {status.get('timesteps')} steps, no checkpoint")
+        reason = f"finished but {', '.join(missing) or 'metrics.csv unreadable'}"
+    elif not metrics_ok:
+        reason += ", no readable metrics.csv"
+    if has_checkpoint and metrics_ok:
+        return Decision("resume", reason)
+    return Decision("rerun", reason + ("" if has_checkpoint else ", no checkpoint"))
