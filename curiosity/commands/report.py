@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.errors import CommandError
     from curiosity.experiments import results
-    from curiosity.experiments.report import parse_improvement
+    from curiosity.experiments.scoring import parse_improvement
 
     compare = parse_improvement(args.improvement)
     from curiosity.experiments.report import make_report

@@ -127,7 +127,7 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
     Raises:
         CommandError: A missing, corrupt or inconsistent file (one line saying which).
     """
-    from curiosity.experiments.report import Run
+    from curiosity.experiments.reading import Run
 
     try:
         study = json.loads((path / STUDY).read_text())

@@ -1,0 +1,167 @@
+"""Reading a sweep directory for ``ane report``: its manifest and every readable run (a
+missing, unfinished or corrupt run is a problem listed, never fatal), and the reference rows."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from curiosity.errors import CommandError
+from curiosity.experiments.manifest import read_manifest
+from curiosity.experiments.plan import OPERATIONAL
+from curiosity.training import rundir
+
+LAST = 10
+
+
+"""Rollouts averaged into the final success rate and return."""
+
+
+IGNORED = ("seed", *OPERATIONAL)
+
+
+def setting_of(config: dict[str, Any]) -> str:
+    """The panel (and stratum) of a run: its task, with the rung of the ordering ladder
+    (``goal``, ``ordering``, ``ordering/r3``)."""
+    task = str(config.get("task"))
+    rung = config.get("rung", "full")
+    return f"{task}/{rung}" if task == "ordering" and rung not in (None, "full") else task
+
+
+@dataclass
+class Run:
+    """A readable run: its config, state and metrics (one array per column)."""
+
+    name: str
+    config: dict[str, Any]
+    state: str
+    metrics: dict[str, np.ndarray]
+    scores: dict[str, float] = field(default_factory=dict)
+    commit: str | None = None
+
+
+@dataclass
+class Group:
+    """The runs of one configuration (all seeds)."""
+
+    key: str
+    config: dict[str, Any]
+    runs: list[Run]
+    label: str = ""
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def _discover(sweep: Path, skip: Path) -> list[str]:
+    """Names (relative paths) of the directories under ``sweep`` holding a run's files."""
+    found: set[str] = set()
+    for marker in (rundir.CONFIG, rundir.STATUS, rundir.METRICS):
+        for path in sweep.rglob(marker):
+            parent = path.parent
+            rel = parent.relative_to(sweep)
+            if parent == sweep or any(p.startswith(".") for p in rel.parts):
+                continue
+            if parent == skip or skip in parent.parents:
+                continue
+            if parent.name == rundir.CHECKPOINT:
+                continue
+            found.add(rel.as_posix())
+    return sorted(found)
+
+
+def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | None, str | None]:
+    """(run, None) or (None, what is wrong); an included unfinished run gives both."""
+    if not path.is_dir():
+        return None, "missing (no run directory)"
+    try:
+        config = rundir.read_json(path / rundir.CONFIG)
+        if not isinstance(config, dict):
+            raise ValueError(f"{rundir.CONFIG} is not an object")
+    except (FileNotFoundError, ValueError) as error:
+        return None, f"unreadable: {error}"
+    try:
+        status = rundir.read_json(path / rundir.STATUS)
+        state = str(status.get("state", "unknown")) if isinstance(status, dict) else "unknown"
+    except FileNotFoundError:
+        state = "no status.json (killed, or still running)"
+    except ValueError:
+        state = "corrupt status.json"
+    note = None
+    if state != "finished":
+        if not include_unfinished:
+            return None, f"not finished ({state})"
+        note = f"not finished ({state}), included"
+    try:
+        rows = rundir.read_metrics(path / rundir.METRICS)
+    except FileNotFoundError:
+        return None, f"no {rundir.METRICS}"
+    except (OSError, ValueError, TypeError, KeyError, UnicodeDecodeError) as error:
+        return None, f"corrupt {rundir.METRICS} ({type(error).__name__})"
+    if not rows:
+        return None, f"{rundir.METRICS} has no rows"
+    if not {"timesteps", "success_rate", "ext_return_mean"} <= set(rows[0]):
+        return None, f"{rundir.METRICS} lacks the timesteps, success_rate or return columns"
+    metrics = {k: np.array([r.get(k, math.nan) for r in rows], dtype=float) for k in rows[0]}
+    if np.isnan(metrics["timesteps"]).any() or np.any(np.diff(metrics["timesteps"]) <= 0):
+        return None, f"{rundir.METRICS} has missing or unordered timesteps"
+    commit = None
+    try:
+        meta = rundir.read_json(path / rundir.METADATA)
+        commit = str(meta.get("git_commit")) if isinstance(meta, dict) else None
+    except (FileNotFoundError, ValueError):
+        pass
+    return Run(name, config, state, metrics, commit=commit), note
+
+
+def collect(sweep: Path, *, skip: Path | None = None, include_unfinished: bool = False,
+            ) -> tuple[dict[str, Any], list[Run], list[dict[str, str]]]:  # fmt: skip
+    """The manifest, the readable runs and the problems of a sweep directory.
+
+    Raises:
+        CommandError: Not a sweep directory (no or a corrupt ``sweep.json``).
+    """
+    manifest = read_manifest(sweep)
+    listed = list(manifest.get("runs") or {})
+    names = listed + [n for n in _discover(sweep, skip or sweep / "report") if n not in listed]
+    runs: list[Run] = []
+    problems: list[dict[str, str]] = []
+    for name in names:
+        run, problem = _read_run(sweep / name, name, include_unfinished)
+        if problem:
+            problems.append({"run": name, "problem": problem})
+        if run is not None:
+            runs.append(run)
+    return manifest, runs, problems
+
+
+def _reference_path(sweep: Path, given: str | Path | None) -> Path | None:
+    if given is not None:
+        path = Path(given)
+        if not path.is_file():
+            raise CommandError(f"--reference {path} does not exist")
+        return path
+    for candidate in (sweep / "reference.csv", sweep.parent / "reference.csv"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def read_reference(path: Path | None) -> dict[tuple[str, str], float]:
+    """``(setting, policy) -> success per episode`` from an ``ane reference`` CSV (empty for
+    None).
+
+    Raises:
+        CommandError: An unreadable CSV.
+    """
+    if path is None:
+        return {}
+    try:
+        with path.open(newline="") as f:
+            return {(setting_of(row), row["policy"]): float(row["success_rate"])
+                    for row in csv.DictReader(f)}  # fmt: skip
+    except (OSError, KeyError, ValueError, csv.Error, UnicodeDecodeError) as error:
+        raise CommandError(f"{path} is not a reference CSV of ane reference: {error}") from None

@@ -1,0 +1,229 @@
+"""Rendering for ``ane report``: learning-curve figures and the CSV and Markdown tables."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from curiosity.experiments import stats
+from curiosity.experiments.reading import Group, setting_of
+from curiosity.experiments.scoring import (
+    AGGREGATED,
+    SCORES,
+    VQA_REWARD,
+    VQA_SCORES,
+    _ffill,
+    _without,
+)
+from curiosity.io import atomic_output
+
+CURVES = {"success_rate": "success rate", "ext_return_mean": "extrinsic return"}
+
+
+TASK_TITLES = {"goal": "goal (dense reward)", "ordering": "ordering (sparse reward)",
+               "none": "no task"}  # fmt: skip
+
+
+def _setting_title(setting: str, reference: dict[tuple[str, str], float]) -> str:
+    task, _, rung = setting.partition("/")
+    title = TASK_TITLES.get(task, task)
+    if rung:
+        title = f"ordering, rung {rung} (sparse reward)"
+    random_rate = reference.get((setting, "random"))
+    if random_rate is not None:
+        title += f"; random {100 * random_rate:.2g}%"
+    return title
+
+
+def group_curve(group: Group, metric: str, *, resamples: int, seed: int) -> dict[str, Any]:
+    """Mean and bootstrap band over the group's seeds, on the shortest run's timesteps."""
+    shortest = min(group.runs, key=lambda r: r.metrics["timesteps"][-1])
+    t = shortest.metrics["timesteps"]
+    rows = []
+    for run in group.runs:
+        values = _ffill(run.metrics.get(metric, np.full(len(run.metrics["timesteps"]), np.nan)))
+        rows.append(np.interp(t, run.metrics["timesteps"], values))
+    centre, low, high = stats.curve_band(np.vstack(rows), resamples=resamples, seed=seed)
+    return {"timesteps": t, "mean": centre, "low": low, "high": high}
+
+
+def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, resamples: int,
+                seed: int, reference: dict[tuple[str, str], float] | None = None,
+                ) -> Path:  # fmt: skip
+    """One panel per task (and rung), one line (mean) and band (bootstrap 95%) per
+    configuration, and the reference policies' success rates as horizontal lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    reference = reference or {}
+    settings = list(dict.fromkeys(setting_of(g.config) for g in groups))
+    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), 3.8), squeeze=False)
+    for ax, setting in zip(axes[0], settings, strict=True):
+        members = [g for g in groups if setting_of(g.config) == setting]
+        for i, g in enumerate(members):
+            curve = group_curve(g, metric, resamples=resamples, seed=seed)
+            colour = f"C{i % 10}"
+            label = f"{_without(g.params, 'task', 'rung')} (n={len(g.runs)})"
+            ax.plot(curve["timesteps"], curve["mean"], color=colour, label=label, lw=1.5)
+            ax.fill_between(curve["timesteps"], curve["low"], curve["high"], color=colour,
+                            alpha=0.2, lw=0)  # fmt: skip
+        if metric == "success_rate":
+            for policy, style in (("random", ":"), ("greedy", "--")):
+                rate = reference.get((setting, policy))
+                if rate is not None:
+                    ax.axhline(rate, color="0.3", ls=style, lw=1, label=f"{policy} policy")
+        ax.set_title(_setting_title(setting, reference), fontsize=10)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(CURVES[metric])
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle(f"{title}: {CURVES[metric]} (mean, bootstrap 95% band over seeds)",
+                 fontsize=10)  # fmt: skip
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _fmt(value: float, score: str) -> str:
+    if value is None or math.isnan(value):
+        return "-"
+    if score == "steps_to_success":
+        return f"{value:,.0f}"
+    return f"{value:.3f}"
+
+
+def _cell(summary: dict[str, Any], score: str) -> str:
+    if not summary["n"]:
+        return "-"
+    low, high = summary["ci"]
+    return f"{_fmt(summary['iqm'], score)} [{_fmt(low, score)}, {_fmt(high, score)}]"
+
+
+def _markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines
+
+
+def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
+    with atomic_output(path) as tmp, tmp.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def _csv_number(value: Any) -> Any:
+    return "" if value is None or (isinstance(value, float) and math.isnan(value)) else value
+
+
+def _write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[str, Any]],
+                  vqa: list[dict[str, Any]]) -> list[Path]:  # fmt: skip
+    fields = list(table[0]["params"]) if table else []
+    header = ["configuration", *fields, "n_seeds", "seeds", "succeeded"]
+    for s in SCORES:
+        header += [f"{s}_iqm", f"{s}_ci_low", f"{s}_ci_high", f"{s}_mean"]
+    rows = []
+    for row in table:
+        line: list[Any] = [row["label"], *(row["params"][k] for k in fields), len(row["seeds"]),
+                           " ".join(map(str, row["seeds"])), row["succeeded"]]  # fmt: skip
+        for s in SCORES:
+            sc = row["scores"][s]
+            line += [_csv_number(sc["iqm"]), _csv_number(sc["ci"][0]), _csv_number(sc["ci"][1]),
+                     _csv_number(sc["mean"])]  # fmt: skip
+        rows.append(line)
+    _write_csv(out / "summary.csv", header, rows)
+    files = [out / "summary.csv"]
+    if aggregate:
+        header = ["configuration", "tasks", "runs"]
+        for s in AGGREGATED:
+            header += [f"{s}_iqm", f"{s}_ci_low", f"{s}_ci_high"]
+        rows = [[a["label"], " ".join(a["tasks"]), a["runs"],
+                 *(_csv_number(x) for s in AGGREGATED
+                   for x in (a["scores"][s]["iqm"], *a["scores"][s]["ci"]))]
+                for a in aggregate]  # fmt: skip
+        _write_csv(out / "aggregate.csv", header, rows)
+        files.append(out / "aggregate.csv")
+    if vqa:
+        header = ["configuration", "oracle_configuration"]
+        header += [f"{s}_{x}" for s in VQA_SCORES for x in ("iqm", "ci_low", "ci_high")]
+        header += [f"{k}_{x}" for k in VQA_REWARD for x in ("learned", "oracle", "ratio")]
+        rows = [[v["label"], v["oracle"] or "",
+                 *(_csv_number(x) for s in VQA_SCORES
+                   for x in (v["scores"][s]["iqm"], *v["scores"][s]["ci"])),
+                 *(_csv_number(v[k][x]) for k in VQA_REWARD
+                   for x in ("learned", "oracle", "ratio"))]
+                for v in vqa]  # fmt: skip
+        _write_csv(out / "vqa.csv", header, rows)
+        files.append(out / "vqa.csv")
+    return files
+
+
+def _markdown(result: dict[str, Any], files: list[str]) -> str:
+    lines = [f"# Sweep report: {result['preset']}", "",
+             f"{result['runs_used']} runs from `{result['sweep']}` in {len(result['groups'])} "
+             f"configurations. Cells: IQM over seeds [bootstrap 95% CI, {result['resamples']} "
+             f"resamples, seed {result['bootstrap_seed']}]. Final = mean of the last "
+             f"{result['last']} rollouts; AUC = mean success over training (step-weighted); "
+             "steps to first success count a seed that never succeeds as its whole budget."
+             + (f" Training time of all runs: {result['wall_s'] / 3600:.2f} h."
+                if result.get("wall_s") else ""),
+             ""]  # fmt: skip
+    header = ["configuration", "seeds", *SCORES.values()]
+    rows = []
+    for row in result["groups"]:
+        cells = [_cell(row["scores"][s], s) for s in SCORES]
+        cells[2] += f" ({row['succeeded']}/{len(row['seeds'])} succeeded)"
+        rows.append([f"`{row['label']}`", str(len(row["seeds"])), *cells])
+    lines += _markdown_table(header, rows)
+    if result["aggregate"]:
+        lines += ["", "## Across tasks (IQM over all runs, bootstrap stratified by task)", ""]
+        rows = [[f"`{a['label']}`", ", ".join(a["tasks"]), str(a["runs"]),
+                 *(_cell(a["scores"][s], s) for s in AGGREGATED)]
+                for a in result["aggregate"]]  # fmt: skip
+        lines += _markdown_table(["setting", "tasks", "runs", *(SCORES[s] for s in AGGREGATED)],
+                                 rows)  # fmt: skip
+    if result["improvement"]:
+        first = result["improvement"][0]
+        lines += ["", f"## Probability of improvement of {first['field']}={first['value']}", "",
+                  f"P(a random run with {first['field']}={first['value']} scores higher than a "
+                  "random run with the baseline value, every other field equal; ties count "
+                  "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
+                  "settings.", ""]  # fmt: skip
+        rows = [[i["setting"], f"`{i['rest']}`", i["baseline"],
+                 *(f"{i['scores'][s]['p']:.2f} [{i['scores'][s]['ci'][0]:.2f}, "
+                   f"{i['scores'][s]['ci'][1]:.2f}]" for s in AGGREGATED)]
+                for i in result["improvement"]]  # fmt: skip
+        lines += _markdown_table(["setting", "other fields", "baseline",
+                                  *(SCORES[s] for s in AGGREGATED)], rows)  # fmt: skip
+    if result["reference"]:
+        lines += ["", "## Reference policies (success per episode, ane reference)", ""]
+        lines += _markdown_table(["setting", "policy", "success per episode"],
+                                 [[r["setting"], r["policy"], f"{r['success_rate']:.4f}"]
+                                  for r in result["reference"]])  # fmt: skip
+    if result["vqa"]:
+        lines += ["", "## Learned answers", "",
+                  "Answer quality against the ground truth (IQM over seeds [95% CI]) and the "
+                  "intrinsic reward against the same configuration with oracle answers (means "
+                  "over rollouts and seeds; ratio = learned / oracle).", ""]  # fmt: skip
+        rows = []
+        for v in result["vqa"]:
+            reward = [f"{_fmt(v[k]['learned'], k)} / {_fmt(v[k]['oracle'], k)} "
+                      f"(x{_fmt(v[k]['ratio'], k)})" for k in VQA_REWARD]  # fmt: skip
+            rows.append([f"`{v['label']}`", str(len(v["seeds"])),
+                         *(_cell(v["scores"][s], s) for s in VQA_SCORES), *reward])  # fmt: skip
+        lines += _markdown_table(["configuration", "seeds", *VQA_SCORES.values(),
+                                  "flips/step learned / oracle",
+                                  "raw int. reward learned / oracle"], rows)  # fmt: skip
+    if result["problems"]:
+        lines += ["", f"## Left out or incomplete ({len(result['problems'])})", ""]
+        lines += [f"* `{p['run']}`: {p['problem']}" for p in result["problems"]]
+    lines += ["", "## Files", ""] + [f"* `{f}`" for f in files] + [""]
+    return "\n".join(lines)

@@ -1,0 +1,238 @@
+"""Scoring for ``ane report``: per-run scores from the curves, runs grouped by configuration,
+IQM with bootstrap intervals, the aggregate over settings, learned answers against the oracle
+and the probability of improvement."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+
+from curiosity.errors import CommandError
+from curiosity.experiments import stats
+from curiosity.experiments.naming import format_value
+from curiosity.experiments.reading import IGNORED, LAST, Group, Run, setting_of
+
+SCORES = {
+    "final_success": "final success rate",
+    "auc_success": "success AUC",
+    "steps_to_success": "steps to first success",
+    "final_return": "final return",
+}
+
+
+AGGREGATED = ("final_success", "auc_success")
+
+
+"""Scores on a common 0-1 scale, so comparable across tasks."""
+
+
+IMPROVEMENT = ("method", "ane")
+
+
+"""The default comparison of the probability of improvement: Ask & Explore against each other
+method."""
+
+
+VQA_SCORES = {"answer_accuracy": "answer accuracy", "flip_precision": "flip precision",
+              "flip_recall": "flip recall"}  # fmt: skip
+
+
+VQA_REWARD = ("flips_per_step", "int_reward_raw_mean")
+
+
+def _ffill(values: np.ndarray) -> np.ndarray:
+    """Carry the last known value over NaNs (rollouts in which no episode ended)."""
+    out = values.astype(float).copy()
+    for i in range(1, len(out)):
+        if math.isnan(out[i]):
+            out[i] = out[i - 1]
+    return out
+
+
+def _nanmean(values: np.ndarray) -> float:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(np.nanmean(values)) if len(values) else math.nan
+
+
+def run_scores(metrics: dict[str, np.ndarray], last: int = LAST) -> dict[str, float]:
+    """A run's scores (see the module's description); ``succeeded`` is 1.0 or 0.0."""
+    t = metrics["timesteps"]
+    success = metrics["success_rate"]
+    filled = np.nan_to_num(_ffill(success), nan=0.0)
+    steps = np.diff(np.concatenate([[0.0], t]))
+    hits = np.flatnonzero(success > 0)
+    return {
+        "final_success": _nanmean(success[-last:]),
+        "auc_success": float((filled * steps).sum() / t[-1]),
+        "steps_to_success": float(t[hits[0]]) if hits.size else float(t[-1]),
+        "succeeded": 1.0 if hits.size else 0.0,
+        "final_return": _nanmean(metrics["ext_return_mean"][-last:]),
+        **{k: _nanmean(metrics[k]) for k in (*VQA_SCORES, *VQA_REWARD) if k in metrics},
+    }
+
+
+def summarize(values: list[float], *, resamples: int, seed: int,
+              strata: list[list[float]] | None = None) -> dict[str, Any]:  # fmt: skip
+    """IQM, bootstrap 95% interval of the IQM, mean and the values (NaNs dropped)."""
+    strata = strata if strata is not None else [values]
+    clean = [[v for v in s if not math.isnan(v)] for s in strata]
+    flat = [v for s in clean for v in s]
+    if not flat:
+        return {"iqm": math.nan, "ci": [math.nan, math.nan], "mean": math.nan, "n": 0,
+                "values": values}  # fmt: skip
+    low, high = stats.stratified_bootstrap_ci(clean, stats.iqm, resamples=resamples, seed=seed)
+    return {"iqm": stats.iqm(flat), "ci": [low, high], "mean": float(np.mean(flat)),
+            "n": len(flat), "values": values}  # fmt: skip
+
+
+def _key(config: dict[str, Any]) -> str:
+    return json.dumps({k: v for k, v in config.items() if k not in IGNORED}, sort_keys=True,
+                      default=str)  # fmt: skip
+
+
+def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> list[Group]:
+    """Runs grouped by configuration, labelled by the fields that differ between groups (in the
+    order of the sweep's ``grid``, then by name) and sorted by the grid's order of values."""
+    grid = grid or {}
+    grid_order = list(grid)
+    groups: dict[str, Group] = {}
+    for run in runs:
+        key = _key(run.config)
+        groups.setdefault(key, Group(key, {k: v for k, v in run.config.items()
+                                           if k not in IGNORED}, []))  # fmt: skip
+        groups[key].runs.append(run)
+    found = list(groups.values())
+    fields_all = sorted({k for g in found for k in g.config})
+    varying = [k for k in fields_all
+               if len({json.dumps(g.config.get(k), default=str) for g in found}) > 1]  # fmt: skip
+    # the grid's fields name a group; other differing fields only where those do not tell two
+    # groups apart (not, e.g., the goal that the task implies)
+    ordered = [k for k in grid_order if k in varying]
+    for k in (k for k in varying if k not in grid_order):
+        if _distinct(found, ordered):
+            break
+        ordered.append(k)
+    for g in found:
+        g.params = {k: g.config.get(k) for k in ordered}
+        g.label = ",".join(f"{k}={format_value(v)}" for k, v in g.params.items()) or "all"
+        g.runs.sort(key=lambda r: int(r.config.get("seed", 0)))
+    first_seen = {k: list(dict.fromkeys([json.dumps(v, default=str) for v in grid.get(k, [])]
+                                        + [json.dumps(g.params[k], default=str) for g in found]))
+                  for k in ordered}  # fmt: skip
+
+    def sort_key(g: Group) -> list[int]:  # the values' order in the sweep's plan
+        return [first_seen[k].index(json.dumps(g.params[k], default=str)) for k in ordered]
+
+    return sorted(found, key=sort_key)
+
+
+def _distinct(groups: list[Group], keys: list[str]) -> bool:
+    labels = {json.dumps([g.config.get(k) for k in keys], default=str) for g in groups}
+    return bool(keys) and len(labels) == len(groups)
+
+
+def _without(params: dict[str, Any], *keys: str) -> str:
+    rest = {k: v for k, v in params.items() if k not in keys}
+    return ",".join(f"{k}={format_value(v)}" for k, v in rest.items()) or "all"
+
+
+def parse_improvement(text: str) -> tuple[str, str]:
+    """``FIELD=VALUE`` (``method=ane``, ``gae=non-episodic``) of ``--improvement``.
+
+    Raises:
+        CommandError: Not of that form.
+    """
+    field_name, sep, value = text.partition("=")
+    if not sep or not field_name or not value:
+        raise CommandError(f"--improvement must be FIELD=VALUE (e.g. method=ane), got {text!r}")
+    return field_name, value
+
+
+def _improvement(groups: list[Group], opts: dict[str, Any],
+                 compare: tuple[str, str] = IMPROVEMENT) -> list[dict[str, Any]]:  # fmt: skip
+    """Probability of improvement of the groups with ``field == value`` over each other value of
+    the field, matched on every other field, per setting and over all settings (strata), on the
+    final success and the success AUC."""
+    key, value = compare
+    if not groups or key not in groups[0].params:
+        return []
+    by_rest: dict[str, dict[str, dict[str, Group]]] = {}
+    for g in groups:
+        rest = _without(g.params, key, "task", "rung")
+        by_rest.setdefault(rest, {}).setdefault(format_value(g.params[key]), {})[
+            setting_of(g.config)] = g  # fmt: skip
+    rows = []
+    for rest, values in by_rest.items():
+        ours = values.get(value)
+        if ours is None:
+            continue
+        for other, theirs in values.items():
+            if other == value:
+                continue
+            common = [s for s in ours if s in theirs]
+            for scope in [*([[c] for c in common]), common if len(common) > 1 else []]:
+                if not scope:
+                    continue
+                row: dict[str, Any] = {"setting": scope[0] if len(scope) == 1 else "all",
+                                       "rest": rest, "field": key, "value": value,
+                                       "baseline": other, "scores": {}}  # fmt: skip
+                for score in AGGREGATED:
+                    pairs = [
+                        (
+                            [r.scores[score] for r in ours[s].runs],
+                            [r.scores[score] for r in theirs[s].runs],
+                        )
+                        for s in scope
+                    ]
+                    est, low, high = stats.probability_of_improvement_ci(pairs, **opts)
+                    row["scores"][score] = {"p": est, "ci": [low, high]}
+                rows.append(row)
+    return rows
+
+
+def _aggregate(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
+    """Success scores across tasks: strata = tasks, for every setting of the other fields."""
+    if not groups or "task" not in groups[0].params:
+        return []
+    settings: dict[str, dict[str, list[Group]]] = {}
+    for g in groups:
+        settings.setdefault(_without(g.params, "task", "rung"), {})[setting_of(g.config)] = [g]
+    rows = []
+    for label, by_task in settings.items():
+        if len(by_task) < 2:
+            continue
+        strata = {s: [[r.scores[s] for r in gs[0].runs] for gs in by_task.values()]
+                  for s in AGGREGATED}  # fmt: skip
+        rows.append({"label": label, "tasks": list(by_task),
+                     "runs": sum(len(gs[0].runs) for gs in by_task.values()),
+                     "scores": {s: summarize([v for st in strata[s] for v in st],
+                                             strata=strata[s], **opts)
+                                for s in AGGREGATED}})  # fmt: skip
+    return rows
+
+
+def _vqa(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
+    """Learned-answer groups: answer quality, and their intrinsic reward against the oracle's."""
+    rows = []
+    for g in groups:
+        if g.config.get("answers", "oracle") == "oracle":
+            continue
+        twin_config = {**g.config, "answers": "oracle", "vqa_checkpoint": None}
+        twin = next((o for o in groups if o.config == twin_config), None)
+        row: dict[str, Any] = {"label": g.label, "seeds": [r.config.get("seed") for r in g.runs],
+                               "oracle": twin.label if twin else None,
+                               "scores": {s: summarize([r.scores.get(s, math.nan) for r in g.runs],
+                                                       **opts) for s in VQA_SCORES}}  # fmt: skip
+        for key in VQA_REWARD:
+            learned = _nanmean(np.array([r.scores.get(key, math.nan) for r in g.runs]))
+            oracle = (_nanmean(np.array([r.scores.get(key, math.nan) for r in twin.runs]))
+                      if twin else math.nan)  # fmt: skip
+            ratio = learned / oracle if oracle and not math.isnan(oracle) else math.nan
+            row[key] = {"learned": learned, "oracle": oracle, "ratio": ratio}
+        rows.append(row)
+    return rows
