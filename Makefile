@@ -1,5 +1,5 @@
-# The README's two commands: `make demo` and `make test` (what CI runs: lint, format, the whole
-# suite). `make test-fast` leaves out the tests marked slow, for edits.
+# The README's two commands: `make demo` and `make test` (what CI runs: lint, format, types, the
+# whole suite). `make test-fast` leaves out the tests marked slow, for edits.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -19,6 +19,7 @@ install: $(STAMP)
 check: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
 
 test: check
 	$(PY) -m pytest -q

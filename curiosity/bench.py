@@ -12,7 +12,7 @@ import platform
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -115,7 +115,8 @@ def measure_env(config: BenchConfig, obs_type: str) -> dict[str, float]:
     )
     env.reset(seed=config.seed)
     rng = np.random.default_rng(config.seed)
-    actions = rng.integers(0, env.action_space.n, size=config.steps * 2)
+    n = cast(gym.spaces.Discrete, env.action_space).n  # the default perfect actions
+    actions = rng.integers(0, n, size=config.steps * 2)
     counter = iter(range(10**9))
 
     def step() -> None:

@@ -21,7 +21,7 @@ import copy
 from collections import OrderedDict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -40,10 +40,16 @@ def fold_batchnorm(block: nn.Sequential) -> nn.Sequential:
     """``conv -> BatchNorm (eval) -> ReLU`` as ``conv' -> ReLU`` (the same function)."""
     conv, norm, relu = block[0], block[1], block[2]
     assert isinstance(conv, nn.Conv2d) and isinstance(norm, nn.BatchNorm2d)
+    assert norm.running_mean is not None and norm.running_var is not None  # tracked statistics
     scale = norm.weight / torch.sqrt(norm.running_var + norm.eps)
-    fused = nn.Conv2d(conv.in_channels, conv.out_channels, conv.kernel_size, conv.stride,
-                      conv.padding, bias=True)  # fmt: skip
+    # torch annotates these on _ConvNd as tuple[int, ...]; a Conv2d's are pairs
+    kernel_size = cast("tuple[int, int]", conv.kernel_size)
+    stride = cast("tuple[int, int]", conv.stride)
+    padding = cast("str | tuple[int, int]", conv.padding)
+    fused = nn.Conv2d(conv.in_channels, conv.out_channels, kernel_size, stride, padding,
+                      bias=True)  # fmt: skip
     with torch.no_grad():
+        assert fused.bias is not None  # made with bias=True
         fused.weight.copy_(conv.weight * scale[:, None, None, None])
         bias = conv.bias if conv.bias is not None else torch.zeros_like(norm.running_mean)
         fused.bias.copy_((bias - norm.running_mean) * scale + norm.bias)
@@ -58,7 +64,8 @@ def fold_stem(stem: nn.Module) -> nn.Module:
         stem.convs = nn.Sequential(*(fold_batchnorm(nn.Sequential(*convs[i : i + 3]))
                                      for i in range(0, len(convs), 3)))  # fmt: skip
         return stem
-    return nn.Sequential(*(fold_batchnorm(b) for b in stem))
+    # the other stem is a Sequential of conv blocks (each a Sequential)
+    return nn.Sequential(*(fold_batchnorm(b) for b in cast("Iterable[nn.Sequential]", stem)))
 
 
 def _question_text(question: Question | str) -> str:
@@ -230,6 +237,7 @@ class VQAAnswerer:
                 return out.view(b, q, -1).float()
             image = self._image_features(array)
             if self._position_features:  # append the predicted positions
+                assert self._position_head is not None  # position features need the head
                 image = torch.cat([image, self._position_head(image)], dim=1)
             image = self._image_proj(image).float()
             if self.product:

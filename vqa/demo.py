@@ -19,11 +19,15 @@ import logging
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 log = logging.getLogger("ane.demo")
 
-RUNS = (("ane-oracle", "ane", "oracle"), ("ane-vqa", "ane", "vqa"), ("ppo", "ppo", "oracle"))
+RUNS: tuple[tuple[str, Literal["ane", "ppo"], str], ...] = (
+    ("ane-oracle", "ane", "oracle"),
+    ("ane-vqa", "ane", "vqa"),
+    ("ppo", "ppo", "oracle"),
+)
 
 
 @dataclass(frozen=True)

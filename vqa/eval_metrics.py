@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -46,7 +46,8 @@ def program_triples(program_json: str) -> list[tuple[str, str, str]]:
         else:
             colour.append(None)
             origin.append(None)
-    return [(a, r, t) for a, r, t in triples.values() if a is not None and t is not None]
+    # the relation (a side input of the relate node) is always set
+    return [(a, cast(str, r), t) for a, r, t in triples.values() if a is not None and t is not None]
 
 
 def sector_margin(d: np.ndarray, axis: np.ndarray) -> np.ndarray:

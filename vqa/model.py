@@ -291,7 +291,7 @@ class CnnLstm(nn.Module):
         # weights): with position features the head first, otherwise the classifier first.
         head = lambda: (position_head(features_dim, position_hidden, position_outputs)  # noqa: E731
                         if position_outputs else None)  # fmt: skip
-        features_dim = self.image_dim
+        features_dim: int = self.image_dim  # read by head() (declared for the type checker)
         if position_features:
             self.position_head = head()
             self.image_dim += position_outputs

@@ -406,9 +406,10 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
     optimizer = torch.optim.Adam(
         model.parameters(), lr=config.lr, weight_decay=config.weight_decay, fused=True
     )
-    state = {"epoch": 0, "batch": 0, "step": 0, "best_val_acc": -1.0, "best_step": -1,
-             "best_epoch": -1, "evals_since_best": 0, "train_time_s": 0.0, "rows_seen": 0,
-             "frames_seen": 0, "history": []}  # fmt: skip
+    state: dict[str, Any] = {"epoch": 0, "batch": 0, "step": 0, "best_val_acc": -1.0,
+                             "best_step": -1, "best_epoch": -1, "evals_since_best": 0,
+                             "train_time_s": 0.0, "rows_seen": 0, "frames_seen": 0,
+                             "history": []}  # fmt: skip
     if stored is not None:
         resume_state = stored["resume"]
         optimizer.load_state_dict(resume_state["optimizer"])

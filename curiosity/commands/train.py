@@ -8,8 +8,12 @@ Ctrl-C saves the policy and exits; the run resumes from its last checkpoint.
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from curiosity.commands.args import positive_int
+
+if TYPE_CHECKING:
+    from curiosity.training.config import TrainConfig
 
 POSITIVE = ("questions_per_step", "pool_size", "max_episode_steps", "steps", "envs", "n_steps",
             "n_epochs", "batch_size", "hidden", "threads", "checkpoint_every")  # fmt: skip
@@ -41,7 +45,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return p
 
 
-def config_from_args(args: argparse.Namespace) -> object:
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """The TrainConfig the arguments describe (given fields over the defaults)."""
     from curiosity.commands.config_args import config_kwargs
     from curiosity.training.config import TrainConfig

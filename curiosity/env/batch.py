@@ -85,12 +85,16 @@ class StepArrays:
             "frames": None if frame_shape is None else (frame_shape, np.uint8),
             "start_frames": None if frame_shape is None else (frame_shape, np.uint8),
         }
-        return cls(**{k: None if v is None else allocator(*v) for k, v in shapes.items()})
+        arrays: dict[str, Any] = {
+            k: None if v is None else allocator(*v) for k, v in shapes.items()
+        }
+        return cls(**arrays)
 
     def rows(self, start: int, stop: int) -> StepArrays:
         """Views of rows ``start:stop`` (a worker's share)."""
         values = {f.name: getattr(self, f.name) for f in fields(self)}
-        return StepArrays(**{k: None if v is None else v[start:stop] for k, v in values.items()})
+        views: dict[str, Any] = {k: None if v is None else v[start:stop] for k, v in values.items()}
+        return StepArrays(**views)
 
 
 def check_actions(action_space: spaces.Space, actions: NDArray[Any], n: int) -> NDArray[Any]:
@@ -105,6 +109,7 @@ def check_actions(action_space: spaces.Space, actions: NDArray[Any], n: int) -> 
                  and bool(np.all((array >= action_space.start)
                                  & (array < action_space.start + action_space.n))))  # fmt: skip
     else:
+        assert action_space.shape is not None  # a Box
         valid = array.shape == (n, *action_space.shape) and all(action_space.contains(
             np.asarray(a, action_space.dtype)) for a in array)  # fmt: skip
     if not valid:

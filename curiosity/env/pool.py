@@ -21,12 +21,15 @@ import multiprocessing as mp
 import os
 import signal
 from dataclasses import fields
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.env.batch import StepArrays, WorldBatch, check_actions
+
+if TYPE_CHECKING:
+    from gymnasium import spaces
 
 
 class WorkerError(RuntimeError):
@@ -85,7 +88,8 @@ class WorldPool:
             return array
 
         allocator = shared if workers else np.zeros
-        self.out = StepArrays.allocate(self.n, probe.observation_space, probe.action_space,
+        observation_space = cast("spaces.Box", probe.observation_space)  # always a Box
+        self.out = StepArrays.allocate(self.n, observation_space, probe.action_space,
                                        resolution, allocator=allocator)  # fmt: skip
         bounds = np.linspace(0, self.n, workers + 2).round().astype(int)
         self.shares = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
@@ -234,7 +238,8 @@ def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start:
             )
             for name, (raw, shape, dtype) in specs.items()
         }
-        out = StepArrays(**{f.name: arrays.get(f.name) for f in fields(StepArrays)})
+        given: dict[str, Any] = {f.name: arrays.get(f.name) for f in fields(StepArrays)}
+        out = StepArrays(**given)
         out = out.rows(start, stop)
         batch = WorldBatch(stop - start, env_kwargs, max_episode_steps, out, frames)
     except Exception as error:  # noqa: BLE001 - reported to the parent as one line

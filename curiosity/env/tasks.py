@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -299,14 +300,16 @@ class TaskBatch:
         if sampled is not None and all(
             t.candidate is not None and t.family == first.family for t in tasks
         ):  # per-episode goals of one family: answer every candidate, pick each world's own
-            return sampled.answer(positions)[rows, [t.candidate for t in tasks]]
+            candidates = cast("list[int]", [t.candidate for t in tasks])  # none is None
+            return sampled.answer(positions)[rows, candidates]
         questions = [t.question for t in tasks]
         if any(q is None for q in questions):
             raise ValueError("start() must be called before evaluate()")
-        by_key = {q.program.key: q for q in questions}  # type: ignore[union-attr]
+        asked = cast("list[Question]", questions)  # none is None
+        by_key = {q.program.key: q for q in asked}
         column = {key: i for i, key in enumerate(by_key)}
         answers = self._answerer.answer(list(by_key.values()), SceneBatch(positions=positions))
-        return answers[rows, [column[q.program.key] for q in questions]]  # type: ignore[union-attr]
+        return answers[rows, [column[q.program.key] for q in asked]]
 
 
 def make_task(

@@ -117,7 +117,7 @@ def run_local(tasks: list[dict[str, Any]], jobs: int, on_result: OnResult) -> No
     if not tasks:
         return
     # one run per worker process (Python 3.10 has no max_tasks_per_child: workers are reused)
-    extra = {"max_tasks_per_child": 1} if sys.version_info >= (3, 11) else {}
+    extra: dict[str, Any] = {"max_tasks_per_child": 1} if sys.version_info >= (3, 11) else {}
     pool = ProcessPoolExecutor(max_workers=max(1, min(jobs, len(tasks))),
                                mp_context=_context(), **extra)  # fmt: skip
     futures = {pool.submit(execute_run, task): task for task in tasks}

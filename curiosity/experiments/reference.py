@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -153,7 +153,10 @@ def env_for(setting: Setting, max_episode_steps: int = 100) -> Any:
     from curiosity.training.config import TrainConfig
     from curiosity.training.envs import env_kwargs
 
-    config = TrainConfig(task=setting.task, rung=setting.rung, obs="state",
+    # parse_settings() and default_settings() give known tasks and rungs only
+    task = cast("Literal['goal', 'ordering']", setting.task)
+    rung = cast("Literal['full', 'r1', 'r3', 'r10']", setting.rung)
+    config = TrainConfig(task=task, rung=rung, obs="state",
                          max_episode_steps=max_episode_steps)  # fmt: skip
     kwargs = env_kwargs(config, False)
     kwargs.pop("frame_in_info", None)

@@ -114,7 +114,7 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
     order = [k for k in manifest.get("fields") or [] if k in grid]
     grid = {k: grid[k] for k in [*order, *(k for k in grid if k not in order)]}
     groups = group_runs(runs, grid)
-    opts = {"resamples": resamples, "seed": seed}
+    opts: dict[str, Any] = {"resamples": resamples, "seed": seed}
     table = []
     for g in groups:
         scores = {s: summarize([r.scores[s] for r in g.runs], **opts) for s in SCORES}

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -36,7 +36,8 @@ def save_tree(path: str | Path, tree: Any) -> None:
     document = {"format": FORMAT, "tree": _encode(tree, arrays)}
     with atomic_output(path.with_suffix(".npz")) as tmp:
         with tmp.open("wb") as f:
-            np.savez(f, **arrays)
+            # as dict[str, Any]: mypy reads a str-keyed ** argument as maybe allow_pickle=
+            np.savez(f, **cast("dict[str, Any]", arrays))
     with atomic_output(path.with_suffix(".json")) as tmp:
         tmp.write_text(json.dumps(document), encoding="utf-8")
 

@@ -138,14 +138,14 @@ class CompiledQuestions:
         for group in self._groups:
             values.append(evaluate(group, self._groups, values, tensor, flat))
         if self._direct is not None:
-            group, index = self._direct
-            value = values[group]
+            source, index = self._direct
+            value = values[source]
             if value.ndim == 1:  # a constant group: the same answers for every scene
                 return np.broadcast_to(value[index], (batch, index.size)).copy()
             return value[:, index]
         out = np.empty((batch, len(self.programs)), dtype=np.bool_)
-        for group, columns, index in self._outputs:
-            out[:, columns] = values[group][..., index]
+        for source, columns, index in self._outputs:
+            out[:, columns] = values[source][..., index]
         return out
 
     def describe(self) -> dict[str, int]:

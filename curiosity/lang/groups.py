@@ -27,6 +27,7 @@ make small matmuls erratic on a busy machine).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -104,7 +105,10 @@ def _take(value: NDArray[np.bool_], index: NDArray[np.intp] | None, is_set: bool
 
 def _gather_any(flat: NDArray[np.bool_], index: NDArray[np.intp]) -> NDArray[np.bool_]:
     gathered = flat[:, index]
-    return gathered[..., 0] if index.shape[-1] == 1 else gathered.any(axis=-1)
+    if index.shape[-1] == 1:
+        return gathered[..., 0]
+    # numpy types any() over an axis as an array or a scalar: here it is an array
+    return cast("NDArray[np.bool_]", gathered.any(axis=-1))
 
 
 def build_groups(
@@ -242,13 +246,13 @@ def evaluate(
         reach = _gather_any(flat, group.flat_index)  # (B, pairs, N)
         if group.pair_index is not None:
             reach = reach[:, group.pair_index]
-        return (args[0] & reach).any(axis=-1)
+        return cast("NDArray[np.bool_]", (args[0] & reach).any(axis=-1))  # see _gather_any
     if kind == EXIST:
-        return args[0].any(axis=-1)
+        return cast("NDArray[np.bool_]", args[0].any(axis=-1))
     if kind == AND:
         return args[0] & args[1]
     if kind == RELATE:
-        assert tensor is not None and group.relation is not None
+        assert tensor is not None and group.relation is not None and group.mask is not None
         gathered = tensor[:, group.relation]  # (B, U, N, N)
         return (args[0][..., :, None] & gathered).any(axis=-2) & group.mask
     if kind == INTERSECT:

@@ -6,7 +6,7 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -118,7 +118,7 @@ def render_text(
     Raises:
         ValueError: For unknown slots, values or families.
     """
-    params = getattr(question_or_params, "params", question_or_params)
+    params = cast(Params, getattr(question_or_params, "params", question_or_params))
     values = dict(params.items() if isinstance(params, Mapping) else params)
     grammar = load_grammar()
     fam_name = getattr(question_or_params, "family", family)

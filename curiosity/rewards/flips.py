@@ -16,7 +16,7 @@ per step, how the learned answers and flips agree with the reference:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -72,18 +72,19 @@ class AnswerFlipVecEnv(VecEnvWrapper):
         return scene
 
     def reset(self) -> NDArray[Any]:
-        obs = self.venv.reset()
+        obs = cast("NDArray[Any]", self.venv.reset())  # a Box observation space: arrays
         infos = list(self.venv.reset_infos)
         self._before = self._scene(infos, obs if self._pixels else None)
         return obs
 
     def step_wait(self) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.bool_], list[dict]]:
-        obs, rewards, dones, infos = self.venv.step_wait()
+        step_obs, rewards, dones, infos = self.venv.step_wait()
+        obs = cast("NDArray[Any]", step_obs)  # a Box observation space: arrays
         frames = None
         if self._pixels and "frames" in self._needs:
             frames = obs.copy()
-            for e in np.flatnonzero(dones):
-                frames[e] = infos[e]["terminal_observation"]
+            for ended in np.flatnonzero(dones):
+                frames[ended] = infos[ended]["terminal_observation"]
         after = self._scene(infos, frames)
         questions = self.schedule.current_questions()
         before_answers, after_answers = self._ask(self.answerer, questions, self._before, after)

@@ -24,6 +24,7 @@ def _orthogonal(module: nn.Module) -> None:
     for layer in module.modules():
         if isinstance(layer, (nn.Conv2d, nn.Linear)):
             nn.init.orthogonal_(layer.weight, gain=np.sqrt(2))
+            assert layer.bias is not None  # every layer here has a bias
             nn.init.zeros_(layer.bias)
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -25,7 +25,8 @@ from curiosity.training import rundir
 from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
 
-METHODS = ("ppo", "ane", "ane-icm", "icm", "rnd")
+_Method = Literal["ppo", "ane", "ane-icm", "icm", "rnd"]  # the values of TrainConfig.method
+METHODS: tuple[_Method, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
 
 
 def _rate(config: TrainConfig, folder: Path) -> tuple[float, float]:
@@ -77,7 +78,7 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
     cores = _cpus()
     rollouts = 3 if quick else 5
     envs = 8
-    methods = ("ppo", "ane") if quick else METHODS
+    methods: tuple[_Method, ...] = ("ppo", "ane") if quick else METHODS
     floor_config = BenchConfig(steps=100, seed=seed)
 
     def floors() -> dict[str, float]:
@@ -90,7 +91,7 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         "frames": measure_frames(100 if quick else 400),
         "runs": {}, "floor": {}, "vs_floor": {}, "startup_s": {},
     }  # fmt: skip
-    variants: list[tuple[str, str]] = [(m, "oracle") for m in methods]
+    variants: list[tuple[_Method, str]] = [(m, "oracle") for m in methods]
     if vqa is not None:  # learned answers: reference path for the state policy only
         variants += [("ane", "vqa"), ("ane", "vqa-positions")]
     with tempfile.TemporaryDirectory(prefix="ane-bench-train-") as tmp:

@@ -17,13 +17,16 @@ At the end of each rollout (SB3 has then filled the buffer and computed GAE):
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from curiosity.rewards.normalize import IntrinsicNormalizer
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 METRIC_FIELDS: tuple[str, ...] = (
     "timesteps", "rollout", "episodes", "ext_return_mean", "success_rate", "episode_length_mean",
@@ -49,6 +52,8 @@ class CuriosityCallback(BaseCallback):
         start_wall: Wall time already spent (when resuming).
         episodic: Whether GAE stops at episode ends (False: non-episodic, as the authors).
     """
+
+    model: OnPolicyAlgorithm  # the PPO it is used with (SB3 types it as any BaseAlgorithm)
 
     def __init__(self, module: Any, bonus: float, int_coef: float,
                  normalizer: IntrinsicNormalizer | None, n_epochs: int, batch_size: int,

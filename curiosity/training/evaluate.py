@@ -45,7 +45,9 @@ def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
     except BaseException:
         venv.close()
         raise
-    returns, lengths, successes = [], [], []
+    returns: list[float] = []
+    lengths: list[int] = []
+    successes: list[float] = []
     obs = venv.reset()
     ep_return, ep_length = 0.0, 0
     while len(returns) < episodes:

@@ -15,13 +15,16 @@ import random
 import shutil
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import torch
 
 from curiosity.training import rundir
 from curiosity.training.config import TrainConfig
+
+if TYPE_CHECKING:
+    from curiosity.training.vec_env import ClevrVecEnv
 
 log = logging.getLogger(__name__)
 
@@ -48,9 +51,11 @@ def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
     """The run's PPO (policy, optimiser, schedules) from its config, on ``venv``."""
     from stable_baselines3 import PPO
 
+    # a resolved() config: its None defaults are filled in
+    batch_size, n_epochs = cast(int, config.batch_size), cast(int, config.n_epochs)
     return PPO(
         "CnnPolicy" if config.obs == "pixels" else "MlpPolicy", venv,
-        n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
+        n_steps=config.n_steps, batch_size=batch_size, n_epochs=n_epochs,
         learning_rate=config.learning_rate, gamma=config.gamma,
         gae_lambda=config.gae_lambda, clip_range=config.clip_range,
         ent_coef=config.ent_coef, vf_coef=config.vf_coef,
@@ -120,6 +125,7 @@ class _Parts:
         needs_frames = answerer is not None and "frames" in answerer.requires
         venv = make_vec_env(config, frame_in_info=needs_frames and config.obs == "state")
         if answerer is not None:
+            assert self.schedule is not None  # made with the answerer
             reference = None if config.answers == "oracle" else GroundTruthAnswerer(
                 cache_size=2 * config.n_steps)  # fmt: skip
             venv = self.flip_env = AnswerFlipVecEnv(venv, self.schedule, answerer, reference)
@@ -234,6 +240,7 @@ def _restore_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
     if parts.normalizer is not None:
         parts.normalizer.load_state_dict(state["normalizer"])
     if parts.schedule is not None:
+        assert parts.flip_env is not None  # made with the schedule
         parts.schedule = QuestionSchedule.from_state_dict(state["schedule"])
         parts.flip_env.schedule = parts.schedule
         parts.flip_env._before = state["flip_env"]["before"]
@@ -314,6 +321,10 @@ def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progre
         rundir.write_json(run_dir / rundir.METADATA, provenance(seed=config.seed))
     bar = tqdm(total=config.steps, unit="step", disable=not progress, dynamic_ncols=True,
                desc=f"{config.method} {config.task}")  # fmt: skip
+    # resolved(): its None defaults are filled in
+    assert (
+        config.bonus is not None and config.n_epochs is not None and config.batch_size is not None
+    )
     callback = CuriosityCallback(
         parts.module, config.bonus if config.uses_questions else 0.0, config.int_coef,
         parts.normalizer, config.n_epochs, config.batch_size, metrics=None,
@@ -342,7 +353,10 @@ def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progre
         remaining = config.steps - parts.model.num_timesteps
         if remaining > 0:
             callbacks: list[Any] = [callback]
-            if config.vec_env == "batched" and base_vec_env(parts.venv).pool.shares[1:]:
+            if (
+                config.vec_env == "batched"
+                and cast("ClevrVecEnv", base_vec_env(parts.venv)).pool.shares[1:]
+            ):
                 # first, so the curiosity updates at the rollout's end already get every thread
                 callbacks.insert(0, CollectionThreads(collect=1, update=threads))
             parts.model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),

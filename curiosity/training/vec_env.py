@@ -19,7 +19,8 @@ same seeds and actions (tested), so training on either gives the same run.
 from __future__ import annotations
 
 import time
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,11 +75,11 @@ class ClevrVecEnv(VecEnv):
         infos: list[dict[str, Any]] = []
         positions = out.positions.copy()
         frames = out.frames.copy() if self._frames and out.frames is not None else None
-        for i in range(self.num_envs):
-            info: dict[str, Any] = {"TimeLimit.truncated": bool(truncated[i]),
-                                    "object_positions": positions[i]}  # fmt: skip
+        for e in range(self.num_envs):
+            info: dict[str, Any] = {"TimeLimit.truncated": bool(truncated[e]),
+                                    "object_positions": positions[e]}  # fmt: skip
             if frames is not None:
-                info["frame"] = frames[i]
+                info["frame"] = frames[e]
             infos.append(info)
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = out.terminal_obs[i].copy()
@@ -117,7 +118,8 @@ class ClevrVecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         if attr_name == "render_mode":
-            return [None] * len(self._get_indices(indices))
+            # SB3 annotates _get_indices as Iterable[int]: a range, a list or the indices given
+            return [None] * len(cast("Sequence[int]", self._get_indices(indices)))
         raise AttributeError(f"ClevrVecEnv has no per-world attribute {attr_name!r}")
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
@@ -128,4 +130,5 @@ class ClevrVecEnv(VecEnv):
         raise AttributeError(f"ClevrVecEnv has no per-world method {method_name!r}")
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False] * len(self._get_indices(indices))
+        # SB3 annotates _get_indices as Iterable[int]: a range, a list or the indices given
+        return [False] * len(cast("Sequence[int]", self._get_indices(indices)))

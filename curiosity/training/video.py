@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import textwrap
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.training import rundir
 from curiosity.training.config import TrainConfig
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
 PANEL_WIDTH = 420
 """Width of the caption panel beside each frame, in pixels."""
@@ -108,11 +111,13 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
     venv = make_vec_env(eval_config, seed=seed)
     display = ClevrRobotEnv(obs_type="pixels", resolution=size, task="none")
     oracle = GroundTruthAnswerer()
-    images, successes = [], []
+    images: list[Any] = []
+    successes: list[bool] = []
     try:
         model = build_model(eval_config, venv, "cpu")
         load_weights(model, run_dir / rundir.POLICY)
-        env = venv.envs[0].unwrapped
+        # vec_env="dummy": a DummyVecEnv of ClevrRobotEnv
+        env = cast(ClevrRobotEnv, cast("DummyVecEnv", venv).envs[0].unwrapped)
         obs = venv.reset()
         positions = env.object_positions
         goal, ret, step = env.task.description, 0.0, 0

@@ -33,7 +33,7 @@ def _fractions(text: str) -> tuple[float, float, float]:
         ) from None
     if len(values) != 3:
         raise argparse.ArgumentTypeError(f"expected three numbers like 0.8,0.1,0.1, got {text!r}")
-    return values  # type: ignore[return-value]
+    return values
 
 
 def _shard(text: str) -> tuple[int, int]:

@@ -68,7 +68,9 @@ def make_plan(config: GenerateConfig) -> Plan:
     splits = _assign_splits(n, config.split_fractions, rng)
     triples = [(a, r, b) for a in COLORS for r in RELATIONS for b in COLORS if a != b]
     count = int(round(config.holdout_fraction * len(triples)))
-    chosen = rng.choice(len(triples), size=count, replace=False) if count else []
+    chosen: NDArray[np.int64] | list[int] = (
+        rng.choice(len(triples), size=count, replace=False) if count else []
+    )
     length_array = np.asarray(lengths, dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(length_array)[:-1]]).astype(np.int64)
     return Plan(length_array, splits, starts, frozenset(triples[int(i)] for i in chosen))

@@ -24,7 +24,7 @@ Piece = str | tuple[str, ...]  # a literal, or the surface forms a slot may take
 
 
 @cache
-def _patterns(family: str) -> tuple[tuple[tuple[str | tuple[str, str, bool], ...], ...]]:
+def _patterns(family: str) -> tuple[tuple[str | tuple[str, str, bool], ...], ...]:
     fam = load_grammar().family(family)
     out = []
     for pattern in fam.patterns:
