@@ -82,10 +82,11 @@ class TrainConfig:
         ent_coef: Entropy bonus.
         vf_coef: Value-loss weight.
         max_grad_norm: Gradient clipping (SB3 default; the authors had none).
-        gae: ``episodic`` (returns and advantages stop at true episode ends, truncation
-            bootstrapped; this project's default) or ``non-episodic`` (the authors' code: every
-            done ignored, so the return runs on into the next episode and ending an episode
-            by success does not end the intrinsic return; docs/training.md).
+        gae: ``non-episodic`` (the default, as the authors' code: every done ignored, so the
+            return runs on into the next episode and ending an episode by success does not end
+            the intrinsic return) or ``episodic`` (returns and advantages stop at true episode
+            ends, truncation bootstrapped). Chosen by the ``defaults`` study for every method
+            (docs/results.md#defaults-decided-by-evidence).
         hidden: Width of the policy and value heads after the NatureCNN / MLP features.
         threads: Torch threads (None: all cores).
         device: ``cpu``, ``cuda`` (``cuda:N``) or ``auto`` (a GPU where one is visible): the
@@ -129,7 +130,7 @@ class TrainConfig:
     ent_coef: float = 0.001
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
-    gae: Literal["episodic", "non-episodic"] = "episodic"
+    gae: Literal["episodic", "non-episodic"] = "non-episodic"
     hidden: int = 512
     threads: int | None = None
     device: str = "cpu"
