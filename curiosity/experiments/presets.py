@@ -64,9 +64,11 @@ LADDER = ["r10", "r3", "r1", "full"]
 SEPARATING_RUNG = "r3"
 """The sparse rung of the defaults study and of the studies beside sparsity (random-policy
 success about 3% per episode)."""
-STUDY_BASE: dict[str, Any] = {"obs": "state", "steps": 300_000}
+STUDY_BASE: dict[str, Any] = {"obs": "state", "steps": 300_000, "batch_size": 16}
 """What the paper's studies share (over :data:`SWEEP_BASE`): state observations, 3 x 10^5 steps
-(``--obs pixels`` and ``--steps`` override them)."""
+(``--obs pixels`` and ``--steps`` override them) and the authors' PPO minibatch of 16 (8x the
+Adam steps per sample of ``ane train``'s default 8 minibatches per rollout; on the r3 rung it
+raised both PPO's and Ask & Explore's success, docs/results.md#defaults-decided-by-evidence)."""
 
 
 def _dense_and(rungs: list[str], **grid: list[Any]) -> list[dict[str, list[Any]]]:

@@ -41,7 +41,8 @@ def test_the_five_studies() -> None:
     assert deviations == {("program", "rollouts", 0.9), ("answers", "rollouts", 0.9),
                           ("program", "asked", 0.05)}  # fmt: skip
     # the studies run on state observations for 3 x 10^5 steps unless told otherwise
-    assert {(r.config["obs"], r.config["steps"]) for r in density} == {("state", 300_000)}
+    assert {(r.config["obs"], r.config["steps"], r.config["batch_size"]) for r in density} == {
+        ("state", 300_000, 16)}  # fmt: skip
     assert {r.config["steps"] for r in expand(PRESETS["sparsity-long"], [0])} == {1_000_000}
     assert {(r.config["task"], r.config["rung"]) for r in complexity} == {
         ("goal", "full"),
@@ -150,5 +151,11 @@ def test_parse_seeds() -> None:
 )
 def test_the_grids_of_the_results_page_load(path: Path) -> None:
     runs = expand(load_grid(path), [0, 1, 2], steps=100_000, obs="state")
-    assert len(runs) == 6 and {r.config["task"] for r in runs} == {"goal"}
-    assert {r.params["method"] for r in runs} == {"icm", "ane"}
+    if path.name.startswith("goal_"):  # the two checks of the dense-goal collapse
+        assert len(runs) == 6 and {r.config["task"] for r in runs} == {"goal"}
+        assert {r.params["method"] for r in runs} == {"icm", "ane"}
+    else:  # the minibatch comparison of the defaults study
+        assert path.name == "defaults_minibatch.json" and len(runs) == 6
+        assert {(r.config["task"], r.config["rung"], r.config["batch_size"]) for r in runs} == {
+            ("ordering", "r3", 16)}  # fmt: skip
+        assert {r.params["method"] for r in runs} == {"ppo", "ane"}
