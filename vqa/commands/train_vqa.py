@@ -46,7 +46,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     it, as in the run's ``config.json``), ``--recipe`` and the run's own options."""
     from curiosity.commands.config_args import add_config_arguments
     from vqa.commands.generate import parse_families
-    from vqa.train import RECIPES, TrainConfig
+    from vqa.config import RECIPES, TrainConfig
 
     p = subparsers.add_parser(
         "train-vqa", help="train the CNN+LSTM VQA model on a dataset file",
@@ -91,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.commands.config_args import config_kwargs
     from curiosity.errors import CommandError
-    from vqa.train import RECIPES, TrainConfig, train
+    from vqa.config import RECIPES, TrainConfig
+    from vqa.train import train
 
     given = config_kwargs(TrainConfig, args)
     check_device(given.get("device"))

@@ -1,0 +1,192 @@
+"""The configuration of ``ane train-vqa`` and its named recipes, importable without torch (the
+command line is generated from it).
+
+The training loop is :mod:`vqa.train`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Literal
+
+RECIPES: dict[str, dict[str, Any]] = {
+    "baseline": {},
+    "keypoints": {
+        "coords": True, "image_head": "keypoints", "cnn_layers": 2, "cnn_channels": 32,
+        "keypoints": 16, "fusion": "product", "wordvec_dim": 64, "rnn_dim": 64,
+        "fc_dims": (256, 256), "aux_positions": 10.0, "batch_frames": 32, "lr": 1e-3,
+        "lr_schedule": "cosine", "epochs": 11, "preload": True, "workers": 0,
+    },
+}  # fmt: skip
+RECIPES["positions"] = {
+    **RECIPES["keypoints"],
+    "aux_hidden": (256, 256),
+    "position_features": True,
+    "position_detach": True,
+    "epochs": 7,
+}
+"""Named training defaults (``ane train-vqa --recipe``): ``baseline`` is clevr-iep's CNN+LSTM
+(the :class:`TrainConfig` defaults); ``keypoints`` is the variant that learns on this project's
+CPU budget; ``positions`` adds an MLP position head whose (detached) output the classifier also
+sees, and reaches the accuracy target in under 30 minutes on 2 cores (docs/vqa_model.md)."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that determines a training run."""
+
+    data: str
+    """The dataset file (``ane generate``); trains on its ``train`` split, validates on ``val``."""
+    out: str
+    """The run folder, e.g. ``data/checkpoints/NAME``."""
+    families: tuple[str, ...] | None = None
+    """Question families to train on (None: all the file has)."""
+    epochs: int = 30
+    """Most passes over the training frames."""
+    time_limit_s: float | None = None
+    """Stop (evaluate and save) after this much wall time of this invocation; None: no limit."""
+    batch_frames: int = 64
+    """Frames per batch; every row of each frame is used (clevr-iep: 64 questions)."""
+    lr: float = 5e-4
+    """Adam learning rate (clevr-iep: 5e-4)."""
+    weight_decay: float = 0.0
+    """Adam weight decay (clevr-iep: 0)."""
+    lr_schedule: Literal["constant", "cosine"] = "constant"
+    """``constant`` (clevr-iep) or ``cosine``: ``lr * (1 + cos(pi * step / total)) / 2`` with
+    ``total = epochs * batches per epoch`` (by steps, so a run stays reproducible)."""
+    patience: int = 5
+    """Stop after this many evaluations without a better validation accuracy (0: never)."""
+    eval_every: int = 0
+    """Evaluate every this many steps (0: at the end of each epoch)."""
+    val_frames: int | None = None
+    """Validate on the first this many validation frames only (None: all)."""
+    amp: Literal["none", "bf16"] = "none"
+    """Mixed precision of the training forward pass: ``none`` (fp32) or ``bf16`` (autocast);
+    validation, evaluation and the answerer always run in fp32."""
+    seed: int = 0
+    """The one seed: weight initialisation and frame order."""
+    threads: int | None = None
+    """torch intra-op threads (None: every CPU core)."""
+    workers: int = 1
+    """DataLoader worker processes reading frames (0: read in the training process)."""
+    preload: bool = False
+    """Read the training and validation frames into memory at the start (H*W*3 bytes per
+    frame); reading per item from the file (with ``workers``) is the default."""
+    device: str = "cpu"
+    """``cpu`` or ``cuda`` (``cuda:N``)."""
+    log_every: int = 50
+    """Write the training loss to TensorBoard every this many steps."""
+    coords: bool = False
+    """Model: append x/y coordinate channels to the image input."""
+    fusion: Literal["concat", "film", "product"] = "concat"
+    """Model: ``concat`` (CNN+LSTM baseline), ``film`` (the question modulates conv blocks) or
+    ``product`` (Hadamard product of question and image projections)."""
+    film_layers: int = 1
+    """Model: with FiLM, how many of the last conv blocks are modulated."""
+    cnn_layers: int = 4
+    """Model: stride-2 conv blocks (4: 64 -> 4 pixels)."""
+    cnn_channels: int = 128
+    """Model: channels of each conv block."""
+    cnn_proj_dim: int = 512
+    """Model: channels of the 1x1 projection after the conv blocks (0: none)."""
+    image_head: Literal["flatten", "keypoints"] = "flatten"
+    """Model: ``flatten`` (the baseline) or ``keypoints`` (spatial soft-argmax)."""
+    keypoints: int = 16
+    """Model: heat maps of the keypoint head."""
+    aux_positions: float = 0.0
+    """Weight of the auxiliary loss: mean squared error of the objects' table (x, y) predicted
+    from the per-frame image features (0: off; answers alone, as the baseline)."""
+    aux_hidden: tuple[int, ...] = ()
+    """Model: hidden sizes of the position head (empty: one Linear layer on the image
+    features)."""
+    position_features: bool = False
+    """Model: the classifier also sees the position head's predicted positions (needs
+    ``aux_positions`` > 0)."""
+    position_detach: bool = False
+    """Model: with ``position_features``, the classifier's copy of the predicted positions
+    carries no gradient, so only the auxiliary loss trains the position head."""
+    wordvec_dim: int = 300
+    """Model: word embedding size."""
+    rnn_dim: int = 256
+    """Model: LSTM hidden size."""
+    rnn_layers: int = 2
+    """Model: LSTM layers."""
+    rnn_forget_bias: float = 0.0
+    """Model: initial LSTM forget-gate bias (0: PyTorch's default initialisation)."""
+    question_pool: Literal["last", "max"] = "last"
+    """Model: ``last`` (the LSTM output at the last token, clevr-iep) or ``max`` (max over the
+    question's outputs)."""
+    fc_dims: tuple[int, ...] = (1024,)
+    """Model: hidden sizes of the classifier MLP."""
+    classifier_dropout: float = 0.0
+    """Model: dropout in the classifier MLP."""
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_frames", "log_every", "cnn_layers", "cnn_channels",
+                     "wordvec_dim", "rnn_dim", "rnn_layers"):  # fmt: skip
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.aux_positions < 0:
+            raise ValueError(f"aux_positions must not be negative, got {self.aux_positions}")
+        if (self.position_features or self.aux_hidden) and not self.aux_positions:
+            raise ValueError("position_features and aux_hidden need the auxiliary position loss "
+                             "(aux_positions > 0)")  # fmt: skip
+        if any(int(d) < 1 for d in self.aux_hidden):
+            raise ValueError(f"aux_hidden sizes must be at least 1, got {list(self.aux_hidden)}")
+        if self.lr <= 0:
+            raise ValueError(f"lr must be positive, got {self.lr}")
+        if self.lr_schedule not in ("constant", "cosine"):
+            raise ValueError(
+                f"lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}"
+            )
+        if self.amp not in ("none", "bf16"):
+            raise ValueError(f"amp must be 'none' or 'bf16', got {self.amp!r}")
+        if self.workers < 0 or self.patience < 0 or self.eval_every < 0:
+            raise ValueError("workers, patience and eval_every must not be negative")
+        if self.threads is not None and self.threads < 1:
+            raise ValueError(f"threads must be at least 1, got {self.threads}")
+        if self.time_limit_s is not None and self.time_limit_s <= 0:
+            raise ValueError(f"time limit must be positive, got {self.time_limit_s}")
+        if self.families is not None:
+            object.__setattr__(self, "families", tuple(self.families))
+        object.__setattr__(self, "fc_dims", tuple(int(d) for d in self.fc_dims))
+        object.__setattr__(self, "aux_hidden", tuple(int(d) for d in self.aux_hidden))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready types (tuples become lists)."""
+        out = asdict(self)
+        out["families"] = list(self.families) if self.families is not None else None
+        out["fc_dims"] = list(self.fc_dims)
+        out["aux_hidden"] = list(self.aux_hidden)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Inverse of :meth:`to_dict` (unknown keys are an error)."""
+        names = {f.name for f in fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ValueError(f"unknown training config fields: {sorted(unknown)}")
+        values = dict(data)
+        if values.get("families") is not None:
+            values["families"] = tuple(values["families"])
+        for name in ("fc_dims", "aux_hidden"):
+            if name in values:
+                values[name] = tuple(values[name])
+        return cls(**values)
+
+    def model_kwargs(self, vocab_size: int, image_size: int, objects: int = 0) -> dict[str, Any]:
+        """The :class:`CnnLstm` constructor arguments (``objects``: for the position head)."""
+        return {
+            "image_head": self.image_head, "keypoints": self.keypoints,
+            "position_outputs": 2 * objects if self.aux_positions else 0,
+            "position_hidden": list(self.aux_hidden), "position_features": self.position_features,
+            "position_detach": self.position_detach,
+            "vocab_size": vocab_size, "image_size": image_size, "wordvec_dim": self.wordvec_dim,
+            "rnn_dim": self.rnn_dim, "rnn_layers": self.rnn_layers,
+            "rnn_forget_bias": self.rnn_forget_bias, "question_pool": self.question_pool,
+            "cnn_layers": self.cnn_layers,
+            "cnn_channels": self.cnn_channels, "cnn_proj_dim": self.cnn_proj_dim,
+            "coords": self.coords, "fusion": self.fusion, "film_layers": self.film_layers,
+            "fc_dims": list(self.fc_dims), "classifier_dropout": self.classifier_dropout,
+        }  # fmt: skip
