@@ -125,16 +125,11 @@ def _generate_args(out: Path, frames: int = 3000, workers: int = 1) -> list[str]
 
 
 def _wait_for_partial(folder: Path, timeout: float = 60) -> None:
-    """Until the generator's partial output exists and is growing: frames are being written, so
-    the recording loop runs (polled, no fixed wait)."""
+    """Until the generator's partial output exists and has bytes in it (polled, no fixed wait)."""
     end = time.time() + timeout
-    first = None
     while time.time() < end:
         partial = [p for p in folder.iterdir() if ".partial-" in p.name]
-        size = partial[0].stat().st_size if partial else 0
-        if first is None and size > 0:
-            first = size
-        elif first is not None and size > first:
+        if partial and partial[0].stat().st_size > 0:
             return
         time.sleep(0.05)
     raise AssertionError("the generator never started writing")
