@@ -125,13 +125,12 @@ def _generate_args(out: Path, frames: int = 3000, workers: int = 1) -> list[str]
 
 
 def _wait_for_partial(folder: Path, timeout: float = 60) -> None:
-    """Until the generator's partial output exists and has bytes in it (polled, no fixed wait)."""
     end = time.time() + timeout
     while time.time() < end:
-        partial = [p for p in folder.iterdir() if ".partial-" in p.name]
-        if partial and partial[0].stat().st_size > 0:
+        if any(".partial-" in p.name for p in folder.iterdir()):
+            time.sleep(1.0)  # the workers start after the output file (see the closing note)
             return
-        time.sleep(0.05)
+        time.sleep(0.1)
     raise AssertionError("the generator never started writing")
 
 
