@@ -46,11 +46,6 @@ class Setting:
     task: str
     rung: str = "full"
 
-    @property
-    def label(self) -> str:
-        """``goal`` or ``ordering/r3``."""
-        return self.task if self.task != "ordering" else f"ordering/{self.rung}"
-
 
 def default_settings() -> list[Setting]:
     """The dense goal task and the ordering task on every rung (easiest first)."""
