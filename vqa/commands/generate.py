@@ -79,7 +79,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--policy",
         default="mixed",
-        help="behaviour policy: random, cluster, wall or mixed (default)",
+        help="behaviour policy: random, cluster, wall, mixed (default), or an ane train run "
+        "directory whose trained agent pushes (the states that agent visits)",
     )
     p.add_argument(
         "--split",
@@ -111,12 +112,20 @@ def run(args: argparse.Namespace) -> int:
     from curiosity.io import make_parent
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import GenerationError, generate
+    from vqa.policies import POLICIES, run_policy_digest
 
+    digest = ""
+    if args.policy not in POLICIES:
+        try:
+            digest = run_policy_digest(args.policy, resolution=args.resolution,
+                                       render_quality=args.render_quality)  # fmt: skip
+        except (FileNotFoundError, ValueError) as error:
+            raise CommandError(f"--policy: {error}") from None
     config = GenerateConfig(
         frames=args.frames, questions_per_frame=args.questions_per_frame,
         families=args.families, resolution=args.resolution, seed=args.seed,
         min_pushes=args.min_pushes, max_pushes=args.max_pushes, policy=args.policy,
-        split_fractions=args.split, holdout_fraction=args.holdout,
+        policy_digest=digest, split_fractions=args.split, holdout_fraction=args.holdout,
         render_quality=args.render_quality, compression_level=args.compression,
     )  # fmt: skip
     make_parent(args.out)

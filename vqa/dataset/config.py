@@ -9,6 +9,17 @@ from typing import Any
 SPLITS: tuple[str, ...] = ("train", "val", "test")
 
 
+def _check_policy(policy: str, digest: str) -> None:
+    """A named policy without digest, or a run directory with one."""
+    from vqa.policies import POLICIES
+
+    if policy in POLICIES and digest:
+        raise ValueError(f"policy {policy!r} is a named policy; it takes no digest")
+    if policy not in POLICIES and not digest:
+        raise ValueError(f"unknown policy {policy!r}; expected one of {tuple(POLICIES)} or a run "
+                         "directory (with its policy's digest)")  # fmt: skip
+
+
 @dataclass(frozen=True)
 class GenerateConfig:
     """What ``ane generate`` makes. Two runs with equal configs write equal datasets.
@@ -23,7 +34,10 @@ class GenerateConfig:
         min_pushes: Fewest pushes in an episode (an episode records ``pushes + 1`` frames:
             the start and the state after each push).
         max_pushes: Most pushes in an episode.
-        policy: Behaviour policy: ``random``, ``cluster``, ``wall`` or ``mixed``.
+        policy: Behaviour policy: ``random``, ``cluster``, ``wall`` or ``mixed``; or a run
+            directory of ``ane train``, whose trained agent pushes (then ``policy_digest``).
+        policy_digest: With a run directory as ``policy``: the SHA-256 of its ``policy.zip``
+            (the weights the dataset was recorded with; generation checks it).
         split_fractions: Fractions of episodes in train / val / test.
         holdout_fraction: Fraction of the 80 (anchor colour, relation, target colour) triples
             that never appear in a training question (0 disables the held-out split).
@@ -39,6 +53,7 @@ class GenerateConfig:
     min_pushes: int = 4
     max_pushes: int = 16
     policy: str = "mixed"
+    policy_digest: str = ""
     split_fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)
     holdout_fraction: float = 0.0
     render_quality: str = "fast"
@@ -47,7 +62,6 @@ class GenerateConfig:
 
     def __post_init__(self) -> None:
         from curiosity.lang import FAMILIES
-        from vqa.policies import POLICIES
 
         if self.frames < 1:
             raise ValueError(f"frames must be at least 1, got {self.frames}")
@@ -76,8 +90,7 @@ class GenerateConfig:
             raise ValueError(
                 f"need 0 <= min_pushes <= max_pushes, got {self.min_pushes}, {self.max_pushes}"
             )
-        if self.policy not in POLICIES:
-            raise ValueError(f"unknown policy {self.policy!r}; expected one of {tuple(POLICIES)}")
+        _check_policy(self.policy, self.policy_digest)
         fractions = self.split_fractions
         if len(fractions) != 3 or min(fractions) < 0 or abs(sum(fractions) - 1.0) > 1e-6:
             raise ValueError(

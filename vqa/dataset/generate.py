@@ -48,10 +48,11 @@ def generate_shard(
     plan = make_plan(config)
     episodes = plan.shard(*shard)
     frames = int(plan.lengths[episodes.start : episodes.stop].sum())
+    # The policy first: a trained agent's imports torch, which must not load after a GL context.
+    policy = get_policy(config.policy, config.policy_digest)
     env = ClevrRobotEnv(
         obs_type="pixels", resolution=config.resolution, render_quality=config.render_quality
     )
-    policy = get_policy(config.policy)
     sampler = FrameQuestionSampler(config.families, plan.heldout)
     writer = DatasetWriter(path, config, language_vocabulary(), max_question_tokens(), frames,
                            sorted(plan.heldout))  # fmt: skip
@@ -71,6 +72,9 @@ def generate_shard(
         raise
     finally:
         env.close()
+        close = getattr(policy, "close", None)
+        if close is not None:
+            close()
     return frames
 
 
@@ -89,7 +93,11 @@ def _record_episode(
     images = [obs]
     positions = [info["object_positions"]]
     for _ in range(length - 1):
-        obs, _, _, _, info = env.step(policy(positions[-1], rng))
+        if getattr(policy, "needs_frame", False):  # a trained agent on pixels
+            action = policy(positions[-1], rng, frame=images[-1])
+        else:
+            action = policy(positions[-1], rng)
+        obs, _, _, _, info = env.step(action)
         images.append(obs)
         positions.append(info["object_positions"])
     # Answers are computed on the positions exactly as stored (float32), so the file is
@@ -193,6 +201,8 @@ def generate(
 
     Raises:
         FileExistsError: ``out`` exists and ``overwrite`` is False.
+        FileNotFoundError: ``config.policy`` is a run directory that is gone.
+        ValueError: Its policy is not the one of ``config.policy_digest``.
         GenerationError: A worker failed or was killed.
     """
     from curiosity.io import atomic_output
@@ -201,6 +211,10 @@ def generate(
     out = Path(out)
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
+    if config.policy_digest:  # a trained agent drives: are its weights still the recorded ones?
+        from vqa.policies import check_run_policy
+
+        check_run_policy(config.policy, config.policy_digest)
     plan = make_plan(config)
     index, count = shard if shard is not None else (0, 1)
     episodes = plan.shard(index, count)

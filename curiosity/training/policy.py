@@ -1,0 +1,106 @@
+"""A run's saved policy, loaded for acting outside training (evaluation, videos, datasets)."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from curiosity.training import rundir
+from curiosity.training.config import TrainConfig
+
+
+def policy_digest(run_dir: str | Path) -> str:
+    """SHA-256 of the run's ``policy.zip`` (which weights a dataset or report used).
+
+    Raises:
+        FileNotFoundError: The run has no saved policy.
+    """
+    path = Path(run_dir) / rundir.POLICY
+    if not path.is_file():
+        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_run_config(run_dir: str | Path) -> TrainConfig:
+    """The ``config.json`` of a run directory that has a saved policy.
+
+    Raises:
+        FileNotFoundError: Not a run directory, or no saved policy.
+        ValueError: The config is not one of this version's.
+    """
+    run_dir = Path(run_dir)
+    if not (run_dir / rundir.CONFIG).is_file():
+        raise FileNotFoundError(f"{run_dir} is not a run directory (no {rundir.CONFIG})")
+    if not (run_dir / rundir.POLICY).is_file():
+        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
+    return TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
+
+
+class TrainedPolicy:
+    """The policy of a run directory, rebuilt from its ``config.json`` with the weights of its
+    ``policy.zip`` (nothing in the file is unpickled, so a run directory from elsewhere cannot
+    run code).
+
+    Args:
+        run_dir: A run directory with ``config.json`` and ``policy.zip``.
+        seed: Seed of the one evaluation env the policy is built on (its observation and action
+            spaces; :meth:`make_env` returns it).
+
+    Raises:
+        FileNotFoundError: Not a run directory or no saved policy.
+        ValueError: The file is not a policy of the run's configuration.
+    """
+
+    def __init__(self, run_dir: str | Path, seed: int | None = None) -> None:
+        from curiosity.training.envs import make_vec_env
+        from curiosity.training.run import build_model, load_weights
+
+        self.run_dir = Path(run_dir)
+        self.config = read_run_config(self.run_dir)
+        self.seed = self.config.seed + 10_000 if seed is None else int(seed)
+        one_env = {**self.config.__dict__, "envs": 1, "vec_env": "dummy", "workers": None}
+        self.eval_config = TrainConfig.from_dict(one_env).resolved()
+        self.venv = make_vec_env(self.eval_config, seed=self.seed)
+        try:
+            self.model = build_model(self.eval_config, self.venv, "cpu")
+            load_weights(self.model, self.run_dir / rundir.POLICY)
+        except BaseException:
+            self.venv.close()
+            raise
+
+    @property
+    def obs_type(self) -> str:
+        """``"state"`` or ``"pixels"``: what :meth:`probabilities` takes."""
+        return self.config.obs
+
+    def predict(self, obs: Any, deterministic: bool = False) -> NDArray[np.int64]:
+        """SB3's ``predict`` on a batch of observations (torch's global RNG samples)."""
+        action, _ = self.model.predict(obs, deterministic=deterministic)
+        return np.asarray(action)
+
+    def probabilities(self, obs: NDArray[Any]) -> NDArray[np.float64]:
+        """``(B, actions)`` probabilities of each discrete action for ``(B, ...)`` observations
+        (state vectors, or ``(H, W, 3)`` uint8 frames), so a caller can sample with its own
+        generator.
+
+        Raises:
+            ValueError: The run's action space is not discrete.
+        """
+        import torch
+
+        policy = self.model.policy
+        tensor, _ = policy.obs_to_tensor(np.asarray(obs))
+        with torch.no_grad():
+            distribution = policy.get_distribution(tensor).distribution
+        probs = getattr(distribution, "probs", None)
+        if probs is None:
+            raise ValueError(f"{self.run_dir}: the policy's actions are not discrete")
+        return probs.double().cpu().numpy()
+
+    def close(self) -> None:
+        """Close the evaluation env."""
+        self.venv.close()
