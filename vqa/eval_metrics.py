@@ -1,11 +1,13 @@
-"""Metric helpers of ``ane eval-vqa``: the object pairs a question is about, their distance to
-the relation thresholds, grouped accuracies, confusion counts and precision/recall/F1."""
+"""Metric helpers of ``ane eval-vqa``: the distance of a question's object pairs to the
+relation thresholds, grouped accuracies, confusion counts and precision/recall/F1.
+
+The object pairs a question is about are its program's relation triples
+(:meth:`curiosity.lang.program.Program.relation_triples`)."""
 
 from __future__ import annotations
 
-import json
 import math
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -15,39 +17,6 @@ NEAR_COSINE = 0.03
 """A pair is *near the angle threshold* when ``|cos - 0.6| < NEAR_COSINE``."""
 MARGIN_BINS = (0.0, 0.005, 0.01, 0.02, 0.05, 0.1, math.inf)
 """Bins (metres) of the accuracy-versus-margin table."""
-
-
-def program_triples(program_json: str) -> list[tuple[str, str, str]]:
-    """The (anchor colour, relation, target colour) triples of a program.
-
-    The anchor is the colour filtered on the set a ``relate`` starts from; the target is the
-    first colour filtered on the set it produces (through the filter chain).
-    """
-    from curiosity.lang.program import FILTER_ATTRIBUTE
-
-    nodes = json.loads(program_json)
-    colour: list[str | None] = []
-    origin: list[int | None] = []  # the relate node the node's filter chain starts at
-    triples: dict[int, list[str | None]] = {}
-    for k, node in enumerate(nodes):
-        kind, inputs = node["type"], node["inputs"]
-        if kind == "relate":
-            triples[k] = [colour[inputs[0]], node["side_inputs"][0], None]
-            colour.append(None)
-            origin.append(k)
-        elif kind in FILTER_ATTRIBUTE:
-            parent = inputs[0]
-            value = node["side_inputs"][0] if kind == "filter_color" else colour[parent]
-            colour.append(value)
-            origin.append(origin[parent])
-            start = origin[parent]
-            if kind == "filter_color" and start is not None and triples[start][2] is None:
-                triples[start][2] = value
-        else:
-            colour.append(None)
-            origin.append(None)
-    # the relation (a side input of the relate node) is always set
-    return [(a, cast(str, r), t) for a, r, t in triples.values() if a is not None and t is not None]
 
 
 def sector_margin(d: np.ndarray, axis: np.ndarray) -> np.ndarray:

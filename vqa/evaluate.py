@@ -40,7 +40,6 @@ from vqa.eval_metrics import (
     grouped,
     pair_geometry,
     precision_recall_f1,
-    program_triples,
 )
 
 
@@ -213,13 +212,14 @@ def _majority(info: dict[str, Any]) -> dict[int, int]:
 def _triple_arrays(programs: Sequence[str]) -> tuple[np.ndarray, list[str], list[str]]:
     """Per program: ``(P, 2, 3)`` object/relation indices of up to two triples (-1: none), the
     relation-set key and the colour pair of its first triple."""
+    from curiosity.lang.program import Program
     from curiosity.lang.relations import RELATIONS
     from curiosity.lang.scene import COLORS
 
     table = np.full((len(programs), 2, 3), -1, dtype=np.int64)
     relsets, pairs = [], []
     for p, text in enumerate(programs):
-        triples = program_triples(text)
+        triples = Program.from_json(text).relation_triples()
         for j, (a, r, t) in enumerate(triples[:2]):
             table[p, j] = (COLORS.index(a), RELATIONS.index(r), COLORS.index(t))
         relsets.append("+".join(sorted({r for _, r, _ in triples})) or "none")

@@ -6,7 +6,8 @@ import json
 
 import pytest
 
-from curiosity.lang import NODE_TYPES, Node, Program
+from curiosity.lang import NODE_TYPES, Node, Program, enumerate_questions, parse_question
+from curiosity.lang.templates import load_grammar
 
 
 def _one_hop_nodes() -> list[Node]:
@@ -126,3 +127,57 @@ def test_programs_differ_by_any_node() -> None:
 def test_live_nodes_skip_dangling_exist() -> None:
     program = Program(tuple(_one_hop_nodes()))
     assert program.live_nodes() == (0, 1, 2, 4, 5, 6, 7, 8)
+
+
+def test_relation_triples_of_each_family() -> None:
+    one = parse_question("There is a red sphere; are there any blue balls left of it?")
+    assert one.program.relation_triples() == [("red", "left", "blue")]
+    two = parse_question(
+        "Are there any purple rubber balls that are on the left side of the "
+        "red sphere that is behind the blue matte ball?"
+    )
+    assert sorted(two.program.relation_triples()) == [
+        ("blue", "behind", "red"),
+        ("red", "left", "purple"),
+    ]
+    three = parse_question(
+        "There is a green rubber ball behind the red sphere; are there any "
+        "blue balls in front of the purple matte sphere?"
+    )
+    assert sorted(three.program.relation_triples()) == [
+        ("purple", "front", "blue"),
+        ("red", "behind", "green"),
+    ]
+
+
+def _triples_of_json(text: str) -> list[tuple[str, str, str]]:
+    return Program.from_json(parse_question(text).program.key).relation_triples()
+
+
+def test_relation_triples_of_the_json_form_in_program_order() -> None:
+    assert _triples_of_json("There is a purple sphere; are there any red spheres behind it?") == [
+        ("purple", "behind", "red")
+    ]
+    assert _triples_of_json(
+        "There is a cyan rubber sphere behind the blue sphere, are there any green matte "
+        "spheres in front of the purple ball?"
+    ) == [("blue", "behind", "cyan"), ("purple", "front", "green")]
+    assert _triples_of_json(
+        "Are there any red rubber spheres that are left of the green rubber sphere that is to "
+        "the left of the purple sphere?"
+    ) == [("purple", "left", "green"), ("green", "left", "red")]
+
+
+@pytest.mark.parametrize(
+    ("family", "count"), [("zero_hop", 0), ("one_hop", 1), ("two_hop", 2), ("three_hop", 2)]
+)
+def test_every_program_of_a_family_relates_its_slot_colours(family: str, count: int) -> None:
+    """One triple per relation slot, made of the question's colour and relation slot values."""
+    fam = load_grammar().family(family)
+    for question in enumerate_questions(family):
+        triples = question.program.relation_triples()
+        assert len(triples) == count
+        colours = {v for k, v in question.params if fam.param_type(k) == "Color"}
+        relations = [v for k, v in question.params if fam.param_type(k) == "Relation"]
+        assert all({a, t} <= colours and a != t for a, _, t in triples)
+        assert sorted(r for _, r, _ in triples) == sorted(relations)

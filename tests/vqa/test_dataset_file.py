@@ -12,7 +12,6 @@ from curiosity.lang import Program, Scene, execute, parse_question
 from tests.vqa.conftest import SMALL
 from vqa.dataset.config import GenerateConfig
 from vqa.dataset.format import FORMAT_VERSION, open_dataset
-from vqa.dataset.questions import relation_triples
 from vqa.vocab import Vocabulary, tokenize
 
 
@@ -108,27 +107,6 @@ def test_heldout_triples_never_in_training(small_dataset: Path) -> None:
         row_split = f["split"][()][f["qa/frame"][()]]
     assert len(heldout) == 20  # a quarter of the 80 triples
     for q in range(q_program.size):
-        assert q_heldout[q] == bool(set(relation_triples(programs[q_program[q]])) & heldout)
+        assert q_heldout[q] == bool(set(programs[q_program[q]].relation_triples()) & heldout)
     assert not q_heldout[row_q[row_split == 0]].any()
     assert q_heldout[row_q[row_split != 0]].any()
-
-
-def test_relation_triples_of_each_family() -> None:
-    one = parse_question("There is a red sphere; are there any blue balls left of it?")
-    assert relation_triples(one.program) == [("red", "left", "blue")]
-    two = parse_question(
-        "Are there any purple rubber balls that are on the left side of the "
-        "red sphere that is behind the blue matte ball?"
-    )
-    assert sorted(relation_triples(two.program)) == [
-        ("blue", "behind", "red"),
-        ("red", "left", "purple"),
-    ]
-    three = parse_question(
-        "There is a green rubber ball behind the red sphere; are there any "
-        "blue balls in front of the purple matte sphere?"
-    )
-    assert sorted(relation_triples(three.program)) == [
-        ("purple", "front", "blue"),
-        ("red", "behind", "green"),
-    ]

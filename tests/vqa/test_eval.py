@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 import torch
 
-from curiosity.lang import parse_question, relation_holds
+from curiosity.lang import Program, parse_question, relation_holds
 from curiosity.lang.scene import COLORS
 from tests.vqa.test_model_fixtures import TINY_MODEL, trained_run
 from vqa.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
 from vqa.dataset.config import GenerateConfig
 from vqa.dataset.generate import generate
-from vqa.eval_metrics import precision_recall_f1, program_triples, sector_margin
+from vqa.eval_metrics import precision_recall_f1, sector_margin
 from vqa.evaluate import evaluate, write_report
 from vqa.model import CnnLstm
 from vqa.vocab import VocabularyError, build_vocabulary, language_vocabulary
@@ -31,28 +31,6 @@ def run_dir(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
     return trained_run(small_dataset, tmp_path_factory.getbasetemp())
 
 
-def _key(text: str) -> str:
-    return parse_question(text).program.key
-
-
-def test_program_triples() -> None:
-    assert program_triples(
-        _key("There is a purple sphere; are there any red spheres behind it?")
-    ) == [("purple", "behind", "red")]
-    assert program_triples(
-        _key(
-            "There is a cyan rubber sphere behind the blue sphere, are there any green matte "
-            "spheres in front of the purple ball?"
-        )
-    ) == [("blue", "behind", "cyan"), ("purple", "front", "green")]
-    assert program_triples(
-        _key(
-            "Are there any red rubber spheres that are left of the green rubber sphere that is to "
-            "the left of the purple sphere?"
-        )
-    ) == [("purple", "left", "green"), ("green", "left", "red")]
-
-
 def test_answers_are_the_and_of_the_triples(small_dataset: Path) -> None:
     """What the boundary analysis relies on: one object per colour, answer = AND of triples."""
     with h5py.File(small_dataset, "r") as f:
@@ -61,7 +39,7 @@ def test_answers_are_the_and_of_the_triples(small_dataset: Path) -> None:
         for r in rows:
             frame, q = int(f["qa/frame"][r]), int(f["qa/question"][r])
             positions = f["positions"][frame].astype(np.float64)
-            triples = program_triples(programs[f["questions/program"][q]])
+            triples = Program.from_json(programs[f["questions/program"][q]]).relation_triples()
             assert triples
             expected = all(relation_holds(positions[COLORS.index(a)], positions[COLORS.index(t)],
                                           rel) for a, rel, t in triples)  # fmt: skip

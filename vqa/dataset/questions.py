@@ -17,53 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.lang import Question, compile_questions, enumerate_questions, make_question
-from curiosity.lang.program import Program
 from curiosity.lang.templates import load_grammar
 from vqa.dataset.wording import MAX_DRAWS, random_wording
 
 MATERIAL_CHOICES: tuple[str, ...] = ("", "rubber")
-
-
-def relation_triples(program: Program) -> list[tuple[str, str, str]]:
-    """The (anchor colour, relation, target colour) triples a program relates.
-
-    For each ``relate[R]`` node, the anchor is the colour filter its input set went through and
-    the target is the colour filter applied to its output.
-    """
-    nodes = program.nodes
-    consumers: dict[int, list[int]] = {}
-    for index, node in enumerate(nodes):
-        for source in node.inputs:
-            consumers.setdefault(source, []).append(index)
-
-    def colour_upstream(index: int) -> str | None:
-        while True:
-            node = nodes[index]
-            if node.type == "filter_color":
-                return node.side_inputs[0]
-            if not node.type.startswith("filter_") or not node.inputs:
-                return None
-            index = node.inputs[0]
-
-    def colour_downstream(index: int) -> str | None:
-        frontier = list(consumers.get(index, []))
-        while frontier:
-            j = frontier.pop(0)
-            node = nodes[j]
-            if node.type == "filter_color":
-                return node.side_inputs[0]
-            if node.type.startswith("filter_"):
-                frontier.extend(consumers.get(j, []))
-        return None
-
-    triples = []
-    for index, node in enumerate(nodes):
-        if node.type == "relate":
-            anchor = colour_upstream(node.inputs[0])
-            target = colour_downstream(index)
-            if anchor is not None and target is not None:
-                triples.append((anchor, node.side_inputs[0], target))
-    return triples
 
 
 @dataclass(frozen=True)
@@ -100,7 +57,7 @@ class FrameQuestionSampler:
             self.meanings.append(meanings)
             self.compiled.append(compile_questions(meanings))
             self.heldout_masks.append(
-                np.array([bool(set(relation_triples(q.program)) & heldout) for q in meanings])
+                np.array([bool(set(q.program.relation_triples()) & heldout) for q in meanings])
             )
 
     def answers(self, positions: NDArray[np.float64]) -> list[NDArray[np.bool_]]:
