@@ -30,7 +30,7 @@ from curiosity.lang.relations import (
 )
 from curiosity.lang.sampling import sample_balanced
 from curiosity.lang.scene import COLORS, DEFAULT_OBJECTS, ObjectAttributes, Scene
-from curiosity.lang.text import render_text
+from curiosity.lang.text import render_text, render_uniforms
 
 __all__ = [
     "COLORS",
@@ -61,5 +61,6 @@ __all__ = [
     "relation_holds",
     "relation_tensor",
     "render_text",
+    "render_uniforms",
     "sample_balanced",
 ]

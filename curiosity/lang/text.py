@@ -1,14 +1,22 @@
-"""Rendering questions as text from the family patterns and surface forms."""
+"""Rendering questions as text from the family patterns and surface forms.
+
+A wording is a choice of one of the family's text patterns and, for each slot of it from left
+to right, one of the surface forms its value may take. :func:`pattern_forms` lists those
+choices, :func:`compose` writes the text of one; :func:`render_text` chooses with a generator
+(or canonically), :func:`render_uniforms` with given uniform numbers (the dataset generator's
+batched draws).
+"""
 
 from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from curiosity.lang.templates import SLOT_RE, Family, load_grammar
 
@@ -16,6 +24,9 @@ if TYPE_CHECKING:
     from curiosity.lang.question import Question
 
 Params = Mapping[str, str] | Sequence[tuple[str, str]]
+
+Piece = str | tuple[str, ...]
+"""A piece of a pattern with its slots resolved: a literal, or the forms a slot may take."""
 
 _SPACE_BEFORE_PUNCT = re.compile(r"\s+([,;?])")
 
@@ -60,6 +71,56 @@ def family_for_params(names: set[str]) -> Family:
     raise ValueError(f"no question family has exactly the slots {sorted(names)}")
 
 
+def pattern_forms(family: Family, pattern: int, values: Mapping[str, str]) -> tuple[Piece, ...]:
+    """Pattern number ``pattern`` of ``family`` with each slot resolved to the forms of its value.
+
+    Args:
+        family: The family.
+        pattern: Index into ``family.patterns`` (0 is canonical).
+        values: Canonical value of every slot.
+
+    Returns:
+        The literals of the pattern (strings) and, for each slot in it, the surface forms its
+        value may take (a tuple, the first canonical; plural forms for a plural slot).
+
+    Raises:
+        ValueError: If a slot's value has no surface form.
+    """
+    surface = load_grammar().surface
+    pieces: list[Piece] = []
+    for piece in _pieces(family.name, pattern):
+        if isinstance(piece, str):
+            pieces.append(piece)
+            continue
+        try:
+            pieces.append(tuple(surface[piece.type][values[piece.name]].rendered(piece.plural)))
+        except KeyError:
+            raise ValueError(
+                f"no surface form for slot {piece.name}={values.get(piece.name)!r} "
+                f"of family {family.name!r}"
+            ) from None
+    return tuple(pieces)
+
+
+def compose(pieces: Sequence[Piece], choices: Sequence[int]) -> str:
+    """The text of ``pieces`` (from :func:`pattern_forms`) with form ``choices[k]`` for the
+    k-th slot from the left, tidied (:func:`tidy`).
+
+    Example:
+        >>> compose(("Are there any ", ("red", "crimson"), " balls?"), [1])
+        'Are there any crimson balls?'
+    """
+    words: list[str] = []
+    k = 0
+    for piece in pieces:
+        if isinstance(piece, str):
+            words.append(piece)
+        else:
+            words.append(piece[choices[k]])
+            k += 1
+    return tidy("".join(words))
+
+
 def render_params(
     family: Family,
     values: Mapping[str, str],
@@ -73,28 +134,53 @@ def render_params(
         family: The family.
         values: Canonical value of every slot.
         rng: With a generator: a random pattern and a random surface form per slot (draws in
-            this order: pattern, then slots left to right). Without: the canonical text (first
-            pattern, first form of each value).
+            this order: pattern, then slots left to right, none for a slot with one form).
+            Without: the canonical text (first pattern, first form of each value).
         synonyms: If False, always use the first (canonical) form of each value, even with
             ``rng`` (the pattern is still random).
+
+    Raises:
+        ValueError: If a slot's value has no surface form.
     """
-    surface = load_grammar().surface
     index = 0 if rng is None else int(rng.integers(len(family.patterns)))
-    words: list[str] = []
-    for piece in _pieces(family.name, index):
-        if isinstance(piece, str):
-            words.append(piece)
-            continue
-        try:
-            forms = surface[piece.type][values[piece.name]].rendered(piece.plural)
-        except KeyError:
-            raise ValueError(
-                f"no surface form for slot {piece.name}={values.get(piece.name)!r} "
-                f"of family {family.name!r}"
-            ) from None
-        choice = 0 if rng is None or not synonyms or len(forms) == 1 else rng.integers(len(forms))
-        words.append(forms[int(choice)])
-    return tidy("".join(words))
+    pieces = pattern_forms(family, index, values)
+    choices = [
+        0 if rng is None or not synonyms or len(forms) == 1 else int(rng.integers(len(forms)))
+        for forms in pieces
+        if not isinstance(forms, str)
+    ]
+    return compose(pieces, choices)
+
+
+@lru_cache(maxsize=200_000)
+def _all_pattern_forms(question: Question) -> tuple[tuple[Piece, ...], ...]:
+    """:func:`pattern_forms` of every pattern of the question's family (cached per program)."""
+    family = load_grammar().family(question.family)
+    values = dict(question.params)
+    return tuple(pattern_forms(family, k, values) for k in range(len(family.patterns)))
+
+
+def render_uniforms(question: Question, uniforms: NDArray[np.float64] | Sequence[float]) -> str:
+    """A wording of ``question`` chosen by uniform numbers in [0, 1).
+
+    ``uniforms[0]`` picks the pattern (``int(u * patterns)``) and ``uniforms[1 + k]`` the form
+    of the k-th slot of that pattern from the left (``int(u * forms)``): the same distribution
+    as :func:`render_text` with a generator, from numbers drawn in one batch.
+
+    Args:
+        question: The question (its family and slot values are worded; the cache of resolved
+            patterns is keyed by its program).
+        uniforms: At least one number more than the question has slots, each in [0, 1).
+    """
+    patterns = _all_pattern_forms(question)
+    pieces = patterns[int(uniforms[0] * len(patterns))]
+    choices = []
+    k = 1
+    for forms in pieces:
+        if not isinstance(forms, str):
+            choices.append(int(uniforms[k] * len(forms)) if len(forms) > 1 else 0)
+            k += 1
+    return compose(pieces, choices)
 
 
 def render_text(

@@ -13,8 +13,10 @@ from curiosity.lang import (
     enumerate_questions,
     parse_question,
     render_text,
+    render_uniforms,
 )
 from curiosity.lang.templates import SLOT_RE, load_grammar
+from curiosity.lang.text import pattern_forms
 
 
 def _all_wordings(question) -> list[str]:
@@ -68,6 +70,22 @@ def test_renderer_only_produces_enumerated_wordings() -> None:
         allowed = set(_all_wordings(question))
         for _ in range(20):
             assert render_text(question, rng) in allowed
+
+
+def test_uniform_renderer_reaches_exactly_the_enumerated_wordings() -> None:
+    """``render_uniforms`` (the dataset's wording) covers every wording and nothing else."""
+    grammar = load_grammar()
+    for question in enumerate_questions("one_hop")[::16]:
+        family = grammar.family(question.family)
+        reached = set()
+        for p in range(len(family.patterns)):
+            pieces = pattern_forms(family, p, dict(question.params))
+            slots = [forms for forms in pieces if not isinstance(forms, str)]
+            for combo in itertools.product(*(range(len(forms)) for forms in slots)):
+                uniforms = [(p + 0.5) / len(family.patterns)]
+                uniforms += [(c + 0.5) / len(forms) for c, forms in zip(combo, slots, strict=True)]
+                reached.add(render_uniforms(question, uniforms))
+        assert reached == set(_all_wordings(question))
 
 
 @pytest.mark.parametrize(

@@ -14,8 +14,10 @@ from curiosity.lang import (
     family_for_hops,
     make_question,
     render_text,
+    render_uniforms,
 )
 from curiosity.lang.templates import load_grammar
+from curiosity.lang.text import pattern_forms
 
 COUNTS = {
     "zero_hop": (10, 5),
@@ -163,6 +165,26 @@ def test_render_text_canonical_and_random() -> None:
     assert plain == {q.text, q.text.replace(";", ",")}
     with pytest.raises(ValueError, match="no question family has exactly the slots"):
         render_text({"C1": "red"})
+
+
+def test_render_text_and_render_uniforms_word_alike_for_the_same_choices() -> None:
+    """Both renderers compose the language's pattern forms: the same pattern and form choices
+    give the same text, canonical at zero."""
+    for family in ("zero_hop", "one_hop", "two_hop", "three_hop"):
+        questions = enumerate_questions(family)
+        for index in range(0, len(questions), max(1, len(questions) // 40)):
+            q = questions[index]
+            assert render_uniforms(q, np.zeros(32)) == q.text
+            patterns = load_grammar().family(family).patterns
+            rng, replay = np.random.default_rng(index), np.random.default_rng(index)
+            text = render_text(q, rng)
+            pattern = int(replay.integers(len(patterns)))
+            uniforms = [(pattern + 0.5) / len(patterns)]
+            for forms in pattern_forms(load_grammar().family(family), pattern, dict(q.params)):
+                if not isinstance(forms, str):
+                    choice = int(replay.integers(len(forms))) if len(forms) > 1 else 0
+                    uniforms.append((choice + 0.5) / len(forms))
+            assert render_uniforms(q, uniforms) == text
 
 
 def test_render_collapses_empty_material() -> None:

@@ -18,9 +18,14 @@ from numpy.typing import NDArray
 
 from curiosity.lang import Question, compile_questions, enumerate_questions, make_question
 from curiosity.lang.templates import load_grammar
-from vqa.dataset.wording import MAX_DRAWS, random_wording
+from curiosity.lang.text import render_uniforms
 
 MATERIAL_CHOICES: tuple[str, ...] = ("", "rubber")
+"""The values a sampled question's material slots take, uniformly."""
+
+MAX_DRAWS = 32
+"""Uniform numbers reserved per question for its wording (one for the pattern, one per slot;
+:func:`curiosity.lang.text.render_uniforms`), after one per material slot."""
 
 
 @dataclass(frozen=True)
@@ -119,5 +124,5 @@ class FrameQuestionSampler:
             values.update(zip(slots, materials, strict=False))
             question = make_question(meaning.family, values)
             self._dressed[key] = question
-        question = question.with_text(random_wording(question, draws[len(slots) :]))
+        question = question.with_text(render_uniforms(question, draws[len(slots) :]))
         return Sampled(question, f, index, bool(answers[index]), bool(self.heldout_masks[f][index]))
