@@ -13,7 +13,7 @@ from curiosity.lang.answerer import (
 from curiosity.lang.compiled import CompiledQuestions, compile_questions
 from curiosity.lang.executor import execute
 from curiosity.lang.parser import QuestionParseError, parse_question
-from curiosity.lang.program import NODE_TYPES, Node, Program
+from curiosity.lang.program import NODE_TYPES, Node, Program, relation_triples
 from curiosity.lang.question import (
     FAMILIES,
     Question,
@@ -60,6 +60,7 @@ __all__ = [
     "parse_question",
     "relation_holds",
     "relation_tensor",
+    "relation_triples",
     "render_text",
     "render_uniforms",
     "sample_balanced",

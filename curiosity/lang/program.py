@@ -229,13 +229,8 @@ class Program:
         return tuple(sorted(live))
 
     def relation_triples(self) -> list[tuple[str, str, str]]:
-        """The (anchor colour, relation, target colour) triples the program relates.
-
-        For each ``relate[R]`` node, in program order: the anchor is the colour filtered on the
-        set it starts from (the last colour of that set's filter chain), the target is the first
-        colour filtered on the set it produces (through the filter chain that follows it). A
-        relate without both colours gives no triple. In this world every colour names one
-        object, so each triple is one pair relation and an answer is the AND of its triples.
+        """The (anchor colour, relation, target colour) triples the program relates: see
+        :func:`relation_triples`.
 
         Example:
             >>> from curiosity.lang import parse_question
@@ -243,27 +238,50 @@ class Program:
             >>> q.program.relation_triples()
             [('red', 'left', 'blue')]
         """
-        colour: list[str | None] = []  # per node: the colour its filter chain filtered on last
-        origin: list[int | None] = []  # per node: the relate node its filter chain starts at
-        found: dict[int, tuple[str | None, str, str | None]] = {}  # relate node -> triple
-        for index, node in enumerate(self.nodes):
-            if node.type == "relate":
-                found[index] = (colour[node.inputs[0]], node.side_inputs[0], None)
-                colour.append(None)
-                origin.append(index)
-            elif node.type in FILTER_ATTRIBUTE:
-                parent = node.inputs[0]
-                is_colour = node.type == "filter_color"
-                colour.append(node.side_inputs[0] if is_colour else colour[parent])
-                start = origin[parent]
-                origin.append(start)
-                if is_colour and start is not None and found[start][2] is None:
-                    anchor, relation, _ = found[start]
-                    found[start] = (anchor, relation, node.side_inputs[0])
-            else:
-                colour.append(None)
-                origin.append(None)
-        return [(a, r, t) for a, r, t in found.values() if a is not None and t is not None]
+        return relation_triples(self)
+
+
+def relation_triples(program: Program | str) -> list[tuple[str, str, str]]:
+    """The (anchor colour, relation, target colour) triples a program relates.
+
+    For each ``relate[R]`` node, in program order: the anchor is the colour filtered on the
+    set it starts from (the last colour of that set's filter chain), the target is the first
+    colour filtered on the set it produces (through the filter chain that follows it). A
+    relate without both colours gives no triple. In this world every colour names one
+    object, so each triple is one pair relation and an answer is the AND of its triples.
+
+    Args:
+        program: A program, or the JSON of a valid one (:attr:`Program.key`, a dataset's
+            ``/programs``), read as it is: not validated, several times faster than
+            :meth:`Program.from_json` for the thousands of programs of a file.
+    """
+    if isinstance(program, Program):
+        steps = [(n.type, n.inputs, n.side_inputs) for n in program.nodes]
+    else:
+        steps = [
+            (d["type"], d.get("inputs", ()), d.get("side_inputs", ())) for d in json.loads(program)
+        ]
+    colour: list[str | None] = []  # per node: the colour its filter chain filtered on last
+    origin: list[int | None] = []  # per node: the relate node its filter chain starts at
+    found: dict[int, tuple[str | None, str, str | None]] = {}  # relate node -> triple
+    for index, (kind, inputs, sides) in enumerate(steps):
+        if kind == "relate":
+            found[index] = (colour[inputs[0]], sides[0], None)
+            colour.append(None)
+            origin.append(index)
+        elif kind in FILTER_ATTRIBUTE:
+            parent = inputs[0]
+            is_colour = kind == "filter_color"
+            colour.append(sides[0] if is_colour else colour[parent])
+            start = origin[parent]
+            origin.append(start)
+            if is_colour and start is not None and found[start][2] is None:
+                anchor, relation, _ = found[start]
+                found[start] = (anchor, relation, sides[0])
+        else:
+            colour.append(None)
+            origin.append(None)
+    return [(a, r, t) for a, r, t in found.values() if a is not None and t is not None]
 
 
 _JSON_KEYS = frozenset({"type", "inputs", "side_inputs"})

@@ -6,7 +6,14 @@ import json
 
 import pytest
 
-from curiosity.lang import NODE_TYPES, Node, Program, enumerate_questions, parse_question
+from curiosity.lang import (
+    NODE_TYPES,
+    Node,
+    Program,
+    enumerate_questions,
+    parse_question,
+    relation_triples,
+)
 from curiosity.lang.templates import load_grammar
 
 
@@ -151,7 +158,7 @@ def test_relation_triples_of_each_family() -> None:
 
 
 def _triples_of_json(text: str) -> list[tuple[str, str, str]]:
-    return Program.from_json(parse_question(text).program.key).relation_triples()
+    return relation_triples(parse_question(text).program.key)
 
 
 def test_relation_triples_of_the_json_form_in_program_order() -> None:
@@ -176,6 +183,7 @@ def test_every_program_of_a_family_relates_its_slot_colours(family: str, count: 
     fam = load_grammar().family(family)
     for question in enumerate_questions(family):
         triples = question.program.relation_triples()
+        assert relation_triples(question.program.key) == triples  # the JSON form
         assert len(triples) == count
         colours = {v for k, v in question.params if fam.param_type(k) == "Color"}
         relations = [v for k, v in question.params if fam.param_type(k) == "Relation"]
