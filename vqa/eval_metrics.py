@@ -1,58 +1,12 @@
-"""Metric helpers of ``ane eval-vqa``: the distance of a question's object pairs to the
-relation thresholds, grouped accuracies, confusion counts and precision/recall/F1.
-
-The object pairs a question is about are its program's relation triples
-(:meth:`curiosity.lang.program.Program.relation_triples`)."""
+"""Counting metrics of ``ane eval-vqa``: accuracies (overall and grouped), confusion counts
+and precision/recall/F1. The distances to the relation thresholds are in
+:mod:`vqa.eval_boundary`."""
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
-
-NEAR_DISTANCE = 0.02
-"""A pair is *near the distance threshold* when ``|distance - 0.7| < NEAR_DISTANCE``."""
-NEAR_COSINE = 0.03
-"""A pair is *near the angle threshold* when ``|cos - 0.6| < NEAR_COSINE``."""
-MARGIN_BINS = (0.0, 0.005, 0.01, 0.02, 0.05, 0.1, math.inf)
-"""Bins (metres) of the accuracy-versus-margin table."""
-
-
-def sector_margin(d: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Distance (2-D) from points ``d`` (``(n, 2)``, target minus anchor) to the boundary of
-    the sector ``{|d| <= 0.7, cos(d, axis) >= 0.6}`` around the origin; ``axis`` is ``(n, 2)``."""
-    from curiosity.lang.relations import RELATION_MAX_DISTANCE as R
-    from curiosity.lang.relations import RELATION_MIN_COSINE as C
-
-    sin = math.sqrt(1 - C * C)
-    r = np.linalg.norm(d, axis=1)
-    cos = np.einsum("ij,ij->i", d, axis) / np.maximum(r, 1e-12)
-    best = np.full(len(d), np.inf)
-    for sign in (1.0, -1.0):
-        edge = np.stack([axis[:, 0] * C - sign * axis[:, 1] * sin,
-                         sign * axis[:, 0] * sin + axis[:, 1] * C], axis=1) * R  # fmt: skip
-        t = np.clip(np.einsum("ij,ij->i", d, edge) / (R * R), 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(d - t[:, None] * edge, axis=1))
-    return np.where(cos >= C, np.minimum(best, np.abs(r - R)), best)
-
-
-def pair_geometry(
-    positions: np.ndarray,
-    frames: np.ndarray,
-    anchor: np.ndarray,
-    relation: np.ndarray,
-    target: np.ndarray,
-) -> dict[str, np.ndarray]:
-    """For each (frame, anchor object, relation index, target object): the 3-D centre distance
-    and cosine exactly as the relation rule computes them, and the 2-D :func:`sector_margin`."""
-    from curiosity.lang.relations import RELATION_VECTORS, RELATIONS
-
-    axes = np.array([RELATION_VECTORS[r] for r in RELATIONS])[relation]
-    d = positions[frames, target].astype(np.float64) - positions[frames, anchor]
-    dist = np.linalg.norm(d, axis=1)
-    cos = np.einsum("ij,ij->i", d, axes) / np.maximum(dist, 1e-12)
-    return {"dist": dist, "cos": cos, "margin": sector_margin(d[:, :2], axes[:, :2])}
 
 
 def accuracy(correct: np.ndarray) -> dict[str, Any]:

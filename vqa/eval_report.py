@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from curiosity.world import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
+
 
 def _f(x: Any, digits: int = 4) -> str:
     return "-" if x is None else f"{x:.{digits}f}"
@@ -60,9 +62,9 @@ def format_report(report: dict[str, Any]) -> str:
             cells = [pairs.get(f"{a}/{t}", {}).get("acc") for t in COLORS]
             lines.append(f"{a:<8}" + "".join(f"{_f(x, 3):>8}" for x in cells))
     near = report["boundary"]
-    lines += ["", f"errors near a threshold (|dist-0.7| < {near['near_distance']} or "
-              f"|cos-0.6| < {near['near_cosine']}; margin = distance to the relation region's "
-              "edge, metres)",
+    lines += ["", f"errors near a threshold (|dist-{RELATION_MAX_DISTANCE}| < "
+              f"{near['near_distance']} or |cos-{RELATION_MIN_COSINE}| < {near['near_cosine']}; "
+              "margin = distance to the relation region's edge, metres)",
               f"{'family':<12}{'errors':>7}{'near-d':>8}{'near-a':>8}{'near':>7}{'rows-near':>10}"
               f"{'acc-near':>9}{'acc-far':>9}{'err m<.02':>10}{'rows m<.02':>11}"]  # fmt: skip
     for family, b in near["per_family"].items():

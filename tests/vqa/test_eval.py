@@ -14,13 +14,14 @@ import numpy as np
 import pytest
 import torch
 
-from curiosity.lang import Program, parse_question, relation_holds
+from curiosity.lang import parse_question, relation_holds, relation_triples
 from curiosity.lang.scene import COLORS
 from tests.vqa.test_model_fixtures import TINY_MODEL, trained_run
 from vqa.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
 from vqa.dataset.config import GenerateConfig
 from vqa.dataset.generate import generate
-from vqa.eval_metrics import precision_recall_f1, sector_margin
+from vqa.eval_boundary import sector_margin
+from vqa.eval_metrics import precision_recall_f1
 from vqa.evaluate import evaluate, write_report
 from vqa.model import CnnLstm
 from vqa.vocab import VocabularyError, build_vocabulary, language_vocabulary
@@ -39,7 +40,7 @@ def test_answers_are_the_and_of_the_triples(small_dataset: Path) -> None:
         for r in rows:
             frame, q = int(f["qa/frame"][r]), int(f["qa/question"][r])
             positions = f["positions"][frame].astype(np.float64)
-            triples = Program.from_json(programs[f["questions/program"][q]]).relation_triples()
+            triples = relation_triples(programs[f["questions/program"][q]])
             assert triples
             expected = all(relation_holds(positions[COLORS.index(a)], positions[COLORS.index(t)],
                                           rel) for a, rel, t in triples)  # fmt: skip
