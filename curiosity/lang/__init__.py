@@ -13,7 +13,7 @@ from curiosity.lang.answerer import (
 from curiosity.lang.compiled import CompiledQuestions, compile_questions
 from curiosity.lang.executor import execute
 from curiosity.lang.parser import QuestionParseError, parse_question
-from curiosity.lang.program import NODE_TYPES, Node, Program
+from curiosity.lang.program import NODE_TYPES, Node, Program, relation_triples
 from curiosity.lang.question import (
     FAMILIES,
     Question,
@@ -30,7 +30,7 @@ from curiosity.lang.relations import (
 )
 from curiosity.lang.sampling import sample_balanced
 from curiosity.lang.scene import COLORS, DEFAULT_OBJECTS, ObjectAttributes, Scene
-from curiosity.lang.text import render_text
+from curiosity.lang.text import render_text, render_uniforms
 
 __all__ = [
     "COLORS",
@@ -60,6 +60,8 @@ __all__ = [
     "parse_question",
     "relation_holds",
     "relation_tensor",
+    "relation_triples",
     "render_text",
+    "render_uniforms",
     "sample_balanced",
 ]
