@@ -5,67 +5,26 @@ SceneBatch(frames=(B, H, W, 3) uint8)) -> (B, Q) bool``, so a caller can swap it
 :class:`~curiosity.lang.answerer.GroundTruthAnswerer` (which reads ``positions`` instead; a
 caller that fills both fields of the SceneBatch serves either).
 
-Speed: question features do not depend on the frame, so each question's LSTM state -- and its
-half of the first classifier layer -- is computed once and kept in an LRU cache keyed by the
-question's text (what the model reads). Each call encodes each frame once, with BatchNorm folded
-into the convolutions and channels-last memory (the same function up to float rounding), under
-``torch.inference_mode``; the B x Q answers are then one broadcast add (a product with
-``fusion="product"``) and a small matrix product. ``dtype="bfloat16"`` runs the image branch in
-bf16 (faster on CPUs with AMX/AVX-512 bf16, answers may differ on rows at the decision
-boundary).
+The computation is the model's own inference path (:meth:`vqa.model.CnnLstm.for_inference`:
+BatchNorm folded, question encodings and frame features cached, an optional bf16 image
+branch); the answerer adds the vocabulary (question text -> tokens, with errors that name the
+unknown words) and the checks of the frames.
 """
 
 from __future__ import annotations
 
-import copy
-from collections import OrderedDict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import torch
 from numpy.typing import NDArray
-from torch import nn
 
 from curiosity.lang.answerer import CacheInfo, SceneBatch
 from curiosity.lang.question import Question
-from vqa.model import CnnLstm, KeypointEncoder
+from vqa.model import CnnLstm
 from vqa.vocab import Vocabulary, VocabularyError
-
-DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
-
-
-def fold_batchnorm(block: nn.Sequential) -> nn.Sequential:
-    """``conv -> BatchNorm (eval) -> ReLU`` as ``conv' -> ReLU`` (the same function)."""
-    conv, norm, relu = block[0], block[1], block[2]
-    assert isinstance(conv, nn.Conv2d) and isinstance(norm, nn.BatchNorm2d)
-    assert norm.running_mean is not None and norm.running_var is not None  # tracked statistics
-    scale = norm.weight / torch.sqrt(norm.running_var + norm.eps)
-    # torch annotates these on _ConvNd as tuple[int, ...]; a Conv2d's are pairs
-    kernel_size = cast("tuple[int, int]", conv.kernel_size)
-    stride = cast("tuple[int, int]", conv.stride)
-    padding = cast("str | tuple[int, int]", conv.padding)
-    fused = nn.Conv2d(conv.in_channels, conv.out_channels, kernel_size, stride, padding,
-                      bias=True)  # fmt: skip
-    with torch.no_grad():
-        assert fused.bias is not None  # made with bias=True
-        fused.weight.copy_(conv.weight * scale[:, None, None, None])
-        bias = conv.bias if conv.bias is not None else torch.zeros_like(norm.running_mean)
-        fused.bias.copy_((bias - norm.running_mean) * scale + norm.bias)
-    return nn.Sequential(fused, relu)
-
-
-def fold_stem(stem: nn.Module) -> nn.Module:
-    """A copy of the model's conv stem (eval mode) with every BatchNorm folded into its conv."""
-    stem = copy.deepcopy(stem).eval()
-    if isinstance(stem, KeypointEncoder):
-        convs = list(stem.convs)
-        stem.convs = nn.Sequential(*(fold_batchnorm(nn.Sequential(*convs[i : i + 3]))
-                                     for i in range(0, len(convs), 3)))  # fmt: skip
-        return stem
-    # the other stem is a Sequential of conv blocks (each a Sequential)
-    return nn.Sequential(*(fold_batchnorm(b) for b in cast("Iterable[nn.Sequential]", stem)))
 
 
 def _question_text(question: Question | str) -> str:
@@ -76,7 +35,8 @@ class VQAAnswerer:
     """Answers yes/no questions about frames with a trained :class:`~vqa.model.CnnLstm`.
 
     Args:
-        model: The trained model (put in eval mode; not modified).
+        model: The trained model (put in eval mode on ``device``; answers come from its
+            frozen inference copy, :attr:`inference`).
         vocab: Its question vocabulary.
         device: Where to run.
         dtype: ``"float32"`` (default) or ``"bfloat16"`` for the image branch.
@@ -85,6 +45,10 @@ class VQAAnswerer:
             Ask & Explore asks about the state after step t and again, with new questions,
             about the same state before step t + 1: with a cache each frame goes through the
             image branch once. Answers are the same as without it.
+
+    Raises:
+        ValueError: A bad ``dtype``, ``cache_size`` or ``frame_cache``, or a vocabulary of
+            another size than the model's.
     """
 
     requires: frozenset[str] = frozenset({"frames"})
@@ -99,44 +63,34 @@ class VQAAnswerer:
         cache_size: int = 4096,
         frame_cache: int = 0,
     ) -> None:
-        if dtype not in DTYPES:
-            raise ValueError(f"dtype must be one of {tuple(DTYPES)}, got {dtype!r}")
-        if cache_size < 1:
-            raise ValueError(f"cache_size must be at least 1, got {cache_size}")
-        if frame_cache < 0:
-            raise ValueError(f"frame_cache must be at least 0, got {frame_cache}")
-        if len(vocab) != model.kwargs["vocab_size"]:
-            raise ValueError(f"the vocabulary has {len(vocab)} tokens; the model expects "
-                             f"{model.kwargs['vocab_size']}")  # fmt: skip
         self.device = torch.device(device)
+        self.inference = model.for_inference(
+            device=self.device, dtype=dtype, cache_size=cache_size, frame_cache=frame_cache
+        )
+        """The model's fast path (:class:`~vqa.model.InferenceModel`): caches, folded copy."""
+        vocab_size = model.config.question.vocab_size
+        if len(vocab) != vocab_size:
+            raise ValueError(
+                f"the vocabulary has {len(vocab)} tokens; the model expects {vocab_size}"
+            )
         self.model = model.to(self.device).eval()
         self.vocab = vocab
-        self.dtype = DTYPES[dtype]
+        self.dtype = self.inference.dtype
         self.image_size = model.image_size
-        self.film = model.fusion == "film"
-        self.product = model.fusion == "product"
-        stem = fold_stem(model.stem)
-        tail = copy.deepcopy(model.proj).eval()
-        self._stem = stem.to(self.device, self.dtype).to(memory_format=torch.channels_last)
-        self._proj = tail.to(self.device, self.dtype).to(memory_format=torch.channels_last)
-        self._image_proj = copy.deepcopy(model.classifier.image_proj).to(self.device, self.dtype)
-        self._position_head = (copy.deepcopy(model.position_head).to(self.device, self.dtype)
-                               if model.position_head is not None else None)  # fmt: skip
-        self._position_features = model.position_features
-        self._rest = model.classifier.rest
         self.checkpoint: dict[str, Any] | None = None
         """The loaded checkpoint dict (set by :meth:`from_checkpoint`)."""
-        self._maxsize = int(cache_size)
-        self._cache: OrderedDict[str, tuple[torch.Tensor, torch.Tensor]] = OrderedDict()
-        self._hits = 0
-        self._misses = 0
-        self._frame_max = int(frame_cache)
-        self._frame_cache: OrderedDict[bytes, torch.Tensor] = OrderedDict()
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, device: str = "cpu", threads: int | None = None,
-                        *, dtype: str = "float32", cache_size: int = 4096,
-                        frame_cache: int = 0) -> VQAAnswerer:  # fmt: skip
+    def from_checkpoint(
+        cls,
+        path: str | Path,
+        device: str = "cpu",
+        threads: int | None = None,
+        *,
+        dtype: str = "float32",
+        cache_size: int = 4096,
+        frame_cache: int = 0,
+    ) -> VQAAnswerer:
         """Load ``best.pt`` (or a run folder holding one).
 
         Args:
@@ -157,8 +111,14 @@ class VQAAnswerer:
             torch.set_num_threads(int(threads))
         data = load_checkpoint(path)
         model = model_from_checkpoint(data, device)
-        answerer = cls(model, Vocabulary.from_json(data["vocab"]), device=device, dtype=dtype,
-                       cache_size=cache_size, frame_cache=frame_cache)  # fmt: skip
+        answerer = cls(
+            model,
+            Vocabulary.from_json(data["vocab"]),
+            device=device,
+            dtype=dtype,
+            cache_size=cache_size,
+            frame_cache=frame_cache,
+        )
         answerer.checkpoint = data
         return answerer
 
@@ -178,36 +138,19 @@ class VQAAnswerer:
                 "train it on a dataset of this question language or ask other questions"
             )
 
-    def _encode(self, texts: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(Q, rnn_dim)`` LSTM states and ``(Q, hidden)`` question halves of the first
-        classifier layer, from the cache where possible."""
-        missing = [t for t in dict.fromkeys(texts) if t not in self._cache]
-        if missing:
-            self.check_questions(missing)
-            tokens = torch.from_numpy(self.vocab.encode_many(missing).astype(np.int64))
-            with torch.inference_mode():
-                states = self.model.encode_questions(tokens.to(self.device))
-                first = self.model.classifier.q_proj(states)
-            for i, text in enumerate(missing):
-                self._cache[text] = (states[i].clone(), first[i].clone())
-        self._misses += len(missing)
-        self._hits += len(texts) - len(missing)
-        pairs = [self._cache[t] for t in texts]
-        for text in texts:
-            self._cache.move_to_end(text)
-        while len(self._cache) > self._maxsize:
-            self._cache.popitem(last=False)
-        return torch.stack([p[0] for p in pairs]), torch.stack([p[1] for p in pairs])
-
-    def _to_tensor(self, array: NDArray[np.uint8]) -> torch.Tensor:
-        return torch.from_numpy(np.ascontiguousarray(array)).to(self.device)
+    def _tokens(self, texts: list[str]) -> torch.Tensor:
+        """Checked ``(R, L)`` int64 tokens of question texts."""
+        self.check_questions(texts)
+        return torch.from_numpy(self.vocab.encode_many(texts).astype(np.int64))
 
     def _frame_array(self, scenes: SceneBatch) -> NDArray[np.uint8]:
         """The checked ``(B, H, W, 3)`` uint8 frames of ``scenes``."""
         frames = scenes.frames
         if frames is None:
-            raise ValueError("VQAAnswerer needs scenes.frames ((B, H, W, 3) uint8 images); got a "
-                             "SceneBatch without frames")  # fmt: skip
+            raise ValueError(
+                "VQAAnswerer needs scenes.frames ((B, H, W, 3) uint8 images); got a "
+                "SceneBatch without frames"
+            )
         array = np.asarray(frames)
         if array.ndim == 3:
             array = array[None]
@@ -225,52 +168,8 @@ class VQAAnswerer:
     def logits(self, questions: Sequence[Question | str], scenes: SceneBatch) -> torch.Tensor:
         """``(B, Q, num_answers)`` float32 logits (0 = no, 1 = yes)."""
         array = self._frame_array(scenes)
-        b, q = array.shape[0], len(questions)
-        if q == 0:
-            return torch.zeros((b, 0, self.model.kwargs["num_answers"]))
-        states, first = self._encode([_question_text(x) for x in questions])
-        with torch.inference_mode():
-            if self.film:
-                x = self._stem_features(self._to_tensor(array))
-                rows = torch.arange(b, device=self.device).repeat_interleave(q)
-                out = self.model.classify(x.float().contiguous(), states.repeat(b, 1), rows)
-                return out.view(b, q, -1).float()
-            image = self._image_features(array)
-            if self._position_features:  # append the predicted positions
-                assert self._position_head is not None  # position features need the head
-                image = torch.cat([image, self._position_head(image)], dim=1)
-            image = self._image_proj(image).float()
-            if self.product:
-                hidden = image[:, None, :] * first[None, :, :]
-            else:
-                hidden = image[:, None, :] + first[None, :, :]
-            return self._rest(hidden).float()
-
-    def _image_features(self, array: NDArray[np.uint8]) -> torch.Tensor:
-        """``(B, F)`` flattened image-branch features of checked uint8 frames (the non-FiLM
-        models), each frame through the branch at most once while it is in the frame cache."""
-        if not self._frame_max:
-            return self._proj(self._stem_features(self._to_tensor(array))).flatten(1)
-        keys = [frame.tobytes() for frame in array]
-        missing = list(dict.fromkeys(k for k in keys if k not in self._frame_cache))
-        if missing:
-            index = {k: i for i, k in enumerate(keys)}
-            fresh = array[[index[k] for k in missing]]
-            features = self._proj(self._stem_features(self._to_tensor(fresh))).flatten(1)
-            for key, row in zip(missing, features, strict=True):
-                self._frame_cache[key] = row
-        for key in keys:
-            self._frame_cache.move_to_end(key)
-        out = torch.stack([self._frame_cache[k] for k in keys])
-        while len(self._frame_cache) > self._frame_max:
-            self._frame_cache.popitem(last=False)
-        return out
-
-    def _stem_features(self, frames: torch.Tensor) -> torch.Tensor:
-        x = frames.permute(0, 3, 1, 2).to(self.dtype).div_(255.0)
-        if self.model.coords:
-            x = self.model.prepare_images(x.float()).to(self.dtype)
-        return self._stem(x.contiguous(memory_format=torch.channels_last))
+        texts = [_question_text(x) for x in questions]
+        return self.inference.logits(array, texts, self._tokens)
 
     def positions(self, scenes: SceneBatch) -> NDArray[np.float64]:
         """``(B, N, 2)`` table (x, y) of the objects, predicted by the position head.
@@ -279,12 +178,12 @@ class VQAAnswerer:
             ValueError: The model has no position head (trained without ``--aux-positions``),
                 or bad frames.
         """
-        if self._position_head is None:
-            raise ValueError("this VQA model has no position head (it was trained without "
-                             "--aux-positions)")  # fmt: skip
+        if self.model.position_head is None:
+            raise ValueError(
+                "this VQA model has no position head (it was trained without --aux-positions)"
+            )
         array = self._frame_array(scenes)
-        with torch.inference_mode():
-            out = self._position_head(self._image_features(array)).double()
+        out = self.inference.positions(array).double()
         return out.view(array.shape[0], -1, 2).cpu().numpy()
 
     def probabilities(
@@ -306,11 +205,11 @@ class VQAAnswerer:
 
     def cache_info(self) -> CacheInfo:
         """Hits, misses and size of the question cache (per question, not per call)."""
-        return CacheInfo(self._hits, self._misses, len(self._cache), self._maxsize)
+        return self.inference.cache_info()
 
     def clear_cache(self) -> None:
         """Forget the cached question encodings."""
-        self._cache.clear()
+        self.inference.clear_cache()
 
 
 class PositionAnswerer:

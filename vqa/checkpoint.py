@@ -5,7 +5,9 @@ A checkpoint is a dict::
 
     format            "ask-and-explore/vqa-checkpoint"
     format_version    1
-    model_kwargs      the CnnLstm constructor arguments (ints, floats, bools, str, lists)
+    model_kwargs      the CnnLstm constructor arguments (ints, floats, bools, str, lists): the
+                      flat form of a vqa.model.ModelConfig (ModelConfig.from_kwargs; missing
+                      arguments take their defaults)
     state_dict        the model weights (and BatchNorm statistics)
     vocab             clevr-iep vocab dict (question_token_to_idx, answer_token_to_idx)
     train_config      the TrainConfig as a dict
@@ -118,10 +120,10 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
 
 def model_from_checkpoint(data: Mapping[str, Any], device: str | torch.device = "cpu") -> Any:
     """The :class:`~vqa.model.CnnLstm` of a loaded checkpoint, in eval mode on ``device``."""
-    from vqa.model import CnnLstm
+    from vqa.model import CnnLstm, ModelConfig
 
     try:
-        model = CnnLstm(**data["model_kwargs"])
+        model = CnnLstm(ModelConfig.from_kwargs(data["model_kwargs"]))
         model.load_state_dict(data["state_dict"])
     except (TypeError, RuntimeError, ValueError) as error:
         raise CheckpointError(f"the checkpoint's model does not load: {error}") from None

@@ -7,7 +7,10 @@ The training loop is :mod:`vqa.train`.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
+
+if TYPE_CHECKING:
+    from vqa.model.config import ModelConfig
 
 RECIPES: dict[str, dict[str, Any]] = {
     "baseline": {},
@@ -175,8 +178,15 @@ class TrainConfig:
                 values[name] = tuple(values[name])
         return cls(**values)
 
+    def model_config(self, vocab_size: int, image_size: int, objects: int = 0) -> ModelConfig:
+        """The model's :class:`~vqa.model.ModelConfig` (of :meth:`model_kwargs`)."""
+        from vqa.model.config import ModelConfig
+
+        return ModelConfig.from_kwargs(self.model_kwargs(vocab_size, image_size, objects))
+
     def model_kwargs(self, vocab_size: int, image_size: int, objects: int = 0) -> dict[str, Any]:
-        """The :class:`CnnLstm` constructor arguments (``objects``: for the position head)."""
+        """The flat :class:`~vqa.model.CnnLstm` constructor arguments, as the checkpoint stores
+        them (``objects``: for the position head; the other arguments take their defaults)."""
         return {
             "image_head": self.image_head, "keypoints": self.keypoints,
             "position_outputs": 2 * objects if self.aux_positions else 0,

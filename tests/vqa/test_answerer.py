@@ -120,8 +120,9 @@ def test_variants_and_folded_batchnorm_agree(variant: dict, scenes: dict) -> Non
 def test_question_cache(run_dir: Path, scenes: dict) -> None:
     answerer = VQAAnswerer.from_checkpoint(run_dir, cache_size=3)
     calls = []
-    encode = answerer.model.encode_questions
-    answerer.model.encode_questions = lambda tokens: calls.append(len(tokens)) or encode(tokens)
+    model = answerer.inference.model  # the copy the answers come from
+    encode = model.encode_questions
+    model.encode_questions = lambda tokens: calls.append(len(tokens)) or encode(tokens)
     questions = scenes["questions"][:3]
     batch = SceneBatch(frames=scenes["frames"])
     first = answerer.answer(questions, batch)
@@ -207,8 +208,7 @@ def test_frame_cache_same_answers_each_frame_encoded_once(run_dir: Path, scenes:
     plain = VQAAnswerer.from_checkpoint(run_dir, threads=1)
     cached = VQAAnswerer.from_checkpoint(run_dir, threads=1, frame_cache=3)
     seen: list[int] = []
-    stem = cached._stem
-    cached._stem = lambda x: (seen.append(x.shape[0]), stem(x))[1]  # type: ignore[assignment]
+    cached.inference.model.stem.register_forward_hook(lambda _, x, __: seen.append(len(x[0])))
     questions = scenes["questions"]
     frames = scenes["frames"]
     for batch in (frames[[0, 1, 0]], frames[[1, 2]], frames[[2, 3, 1]], frames[[0]]):
