@@ -6,32 +6,54 @@ The training loop is :mod:`vqa.train`.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Literal
 
 if TYPE_CHECKING:
     from vqa.model.config import ModelConfig
 
-RECIPES: dict[str, dict[str, Any]] = {
-    "baseline": {},
-    "keypoints": {
-        "coords": True, "image_head": "keypoints", "cnn_layers": 2, "cnn_channels": 32,
-        "keypoints": 16, "fusion": "product", "wordvec_dim": 64, "rnn_dim": 64,
-        "fc_dims": (256, 256), "aux_positions": 10.0, "batch_frames": 32, "lr": 1e-3,
-        "lr_schedule": "cosine", "epochs": 11, "preload": True, "workers": 0,
-    },
-}  # fmt: skip
-RECIPES["positions"] = {
-    **RECIPES["keypoints"],
+_KEYPOINTS: dict[str, Any] = {
+    "coords": True,
+    "image_head": "keypoints",
+    "cnn_layers": 2,
+    "cnn_channels": 32,
+    "keypoints": 16,
+    "fusion": "product",
+    "wordvec_dim": 64,
+    "rnn_dim": 64,
+    "fc_dims": (256, 256),
+    "aux_positions": 10.0,
+    "batch_frames": 32,
+    "lr": 1e-3,
+    "lr_schedule": "cosine",
+    "epochs": 11,
+    "preload": True,
+    "workers": 0,
+}
+_POSITIONS: dict[str, Any] = {
+    **_KEYPOINTS,
     "aux_hidden": (256, 256),
     "position_features": True,
     "position_detach": True,
     "epochs": 7,
 }
-"""Named training defaults (``ane train-vqa --recipe``): ``baseline`` is clevr-iep's CNN+LSTM
-(the :class:`TrainConfig` defaults); ``keypoints`` is the variant that learns on this project's
-CPU budget; ``positions`` adds an MLP position head whose (detached) output the classifier also
-sees, and reaches the accuracy target in under 30 minutes on 2 cores (docs/vqa_model.md)."""
+
+RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
+    {
+        "baseline": MappingProxyType({}),
+        "keypoints": MappingProxyType(_KEYPOINTS),
+        "positions": MappingProxyType(_POSITIONS),
+    }
+)
+"""Named presets of training fields (``ane train-vqa --recipe``), each applied over a
+:class:`TrainConfig` with ``dataclasses.replace`` (:meth:`TrainConfig.with_recipe`; read-only):
+``baseline`` is clevr-iep's CNN+LSTM (the :class:`TrainConfig` defaults); ``keypoints`` is the
+variant that learns on this project's CPU budget; ``positions`` is ``keypoints`` plus an MLP
+position head whose (detached) output the classifier also sees, and reaches the accuracy target
+in under 30 minutes on 2 cores (docs/vqa_model.md)."""
 
 
 @dataclass(frozen=True)
@@ -177,6 +199,16 @@ class TrainConfig:
             if name in values:
                 values[name] = tuple(values[name])
         return cls(**values)
+
+    def with_recipe(self, name: str) -> TrainConfig:
+        """This config with the fields of recipe ``name`` (:data:`RECIPES`) replaced.
+
+        Raises:
+            ValueError: An unknown recipe, or a config the recipe makes invalid.
+        """
+        if name not in RECIPES:
+            raise ValueError(f"unknown recipe {name!r}; expected one of {tuple(RECIPES)}")
+        return dataclasses.replace(self, **RECIPES[name])
 
     def model_config(self, vocab_size: int, image_size: int, objects: int = 0) -> ModelConfig:
         """The model's :class:`~vqa.model.ModelConfig` (of :meth:`model_kwargs`)."""

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -77,7 +77,6 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     from vqa.dataset.inspect import summarize
     from vqa.evaluate import evaluate as evaluate_vqa
     from vqa.evaluate import write_report
-    from vqa.train import RECIPES
     from vqa.train import TrainConfig as VQATrainConfig
     from vqa.train import train as train_vqa
 
@@ -100,12 +99,20 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     timings["dataset"] = time.perf_counter() - timings["dataset"]
 
     stage("vqa")
-    recipe = dict(RECIPES["keypoints"])  # the recipe of docs/vqa_model.md
-    if config.tiny_models:
-        recipe.update(cnn_channels=8, keypoints=6, wordvec_dim=16, rnn_dim=16, fc_dims=(32,))
-    recipe.update(epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s, seed=config.seed)
     vqa_dir = out / "vqa"
-    train_vqa(VQATrainConfig(data=str(data), out=str(vqa_dir), **recipe), force=True)
+    # the recipe of docs/vqa_model.md
+    vqa_config = VQATrainConfig(data=str(data), out=str(vqa_dir)).with_recipe("keypoints")
+    if config.tiny_models:
+        vqa_config = replace(
+            vqa_config, cnn_channels=8, keypoints=6, wordvec_dim=16, rnn_dim=16, fc_dims=(32,)
+        )
+    vqa_config = replace(
+        vqa_config,
+        epochs=config.vqa_epochs,
+        time_limit_s=config.vqa_time_limit_s,
+        seed=config.seed,
+    )
+    train_vqa(vqa_config, force=True)
     vqa_report = evaluate_vqa(vqa_dir / "best.pt", data, split="test")
     write_report(vqa_report, out / "vqa_eval")
     timings["vqa"] = time.perf_counter() - timings["vqa"]

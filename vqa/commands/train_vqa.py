@@ -85,13 +85,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Train and print the summary."""
+    import dataclasses
     import json
     import logging
     from pathlib import Path
 
     from curiosity.commands.config_args import config_kwargs
     from curiosity.errors import CommandError
-    from vqa.config import RECIPES, TrainConfig
+    from vqa.config import TrainConfig
     from vqa.train import train
 
     given = config_kwargs(TrainConfig, args)
@@ -114,7 +115,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         if "data" not in given:
             raise CommandError("--data is required (except with --resume)")
-        config = TrainConfig.from_dict({**RECIPES[args.recipe or "baseline"], **given})
+        preset = TrainConfig(data=given["data"], out=given["out"]).with_recipe(
+            args.recipe or "baseline"
+        )
+        config = dataclasses.replace(preset, **given)  # the options given win over the recipe
     summary = train(config, resume=args.resume, force=args.force,
                     show_progress=not args.no_progress)  # fmt: skip
     logging.getLogger("ane.train-vqa").info(
