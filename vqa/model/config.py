@@ -8,8 +8,8 @@ each validated on construction, the checks that span parts in :class:`ModelConfi
 Checkpoints store the flat keyword arguments of :class:`~vqa.model.CnnLstm`
 (``model_kwargs``: ``vocab_size``, ``image_size``, ..., ``num_answers``);
 :meth:`ModelConfig.to_kwargs` and :meth:`ModelConfig.from_kwargs` convert, and
-:data:`FLAT_NAMES` is the one table of which flat name is which part's field. Pure Python (no
-torch), so configs can be built and checked without loading the model code.
+:data:`FLAT_NAMES` is the one table of which flat name is which part's field. This module itself
+uses no torch.
 """
 
 from __future__ import annotations
