@@ -6,29 +6,54 @@ The training loop is :mod:`vqa.train`.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
-from typing import Any, Literal
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, Literal
 
-RECIPES: dict[str, dict[str, Any]] = {
-    "baseline": {},
-    "keypoints": {
-        "coords": True, "image_head": "keypoints", "cnn_layers": 2, "cnn_channels": 32,
-        "keypoints": 16, "fusion": "product", "wordvec_dim": 64, "rnn_dim": 64,
-        "fc_dims": (256, 256), "aux_positions": 10.0, "batch_frames": 32, "lr": 1e-3,
-        "lr_schedule": "cosine", "epochs": 11, "preload": True, "workers": 0,
-    },
-}  # fmt: skip
-RECIPES["positions"] = {
-    **RECIPES["keypoints"],
+if TYPE_CHECKING:
+    from vqa.model.config import ModelConfig
+
+_KEYPOINTS: dict[str, Any] = {
+    "coords": True,
+    "image_head": "keypoints",
+    "cnn_layers": 2,
+    "cnn_channels": 32,
+    "keypoints": 16,
+    "fusion": "product",
+    "wordvec_dim": 64,
+    "rnn_dim": 64,
+    "fc_dims": (256, 256),
+    "aux_positions": 10.0,
+    "batch_frames": 32,
+    "lr": 1e-3,
+    "lr_schedule": "cosine",
+    "epochs": 11,
+    "preload": True,
+    "workers": 0,
+}
+_POSITIONS: dict[str, Any] = {
+    **_KEYPOINTS,
     "aux_hidden": (256, 256),
     "position_features": True,
     "position_detach": True,
     "epochs": 7,
 }
-"""Named training defaults (``ane train-vqa --recipe``): ``baseline`` is clevr-iep's CNN+LSTM
-(the :class:`TrainConfig` defaults); ``keypoints`` is the variant that learns on this project's
-CPU budget; ``positions`` adds an MLP position head whose (detached) output the classifier also
-sees, and reaches the accuracy target in under 30 minutes on 2 cores (docs/vqa_model.md)."""
+
+RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
+    {
+        "baseline": MappingProxyType({}),
+        "keypoints": MappingProxyType(_KEYPOINTS),
+        "positions": MappingProxyType(_POSITIONS),
+    }
+)
+"""Named presets of training fields (``ane train-vqa --recipe``), each applied over a
+:class:`TrainConfig` with ``dataclasses.replace`` (:meth:`TrainConfig.with_recipe`; read-only):
+``baseline`` is clevr-iep's CNN+LSTM (the :class:`TrainConfig` defaults); ``keypoints`` is the
+variant that learns on this project's CPU budget; ``positions`` is ``keypoints`` plus an MLP
+position head whose (detached) output the classifier also sees, and reaches the accuracy target
+in under 30 minutes on 2 cores (docs/vqa_model.md)."""
 
 
 @dataclass(frozen=True)
@@ -175,8 +200,25 @@ class TrainConfig:
                 values[name] = tuple(values[name])
         return cls(**values)
 
+    def with_recipe(self, name: str) -> TrainConfig:
+        """This config with the fields of recipe ``name`` (:data:`RECIPES`) replaced.
+
+        Raises:
+            ValueError: An unknown recipe, or a config the recipe makes invalid.
+        """
+        if name not in RECIPES:
+            raise ValueError(f"unknown recipe {name!r}; expected one of {tuple(RECIPES)}")
+        return dataclasses.replace(self, **RECIPES[name])
+
+    def model_config(self, vocab_size: int, image_size: int, objects: int = 0) -> ModelConfig:
+        """The model's :class:`~vqa.model.ModelConfig` (of :meth:`model_kwargs`)."""
+        from vqa.model.config import ModelConfig
+
+        return ModelConfig.from_kwargs(self.model_kwargs(vocab_size, image_size, objects))
+
     def model_kwargs(self, vocab_size: int, image_size: int, objects: int = 0) -> dict[str, Any]:
-        """The :class:`CnnLstm` constructor arguments (``objects``: for the position head)."""
+        """The flat :class:`~vqa.model.CnnLstm` constructor arguments, as the checkpoint stores
+        them (``objects``: for the position head; the other arguments take their defaults)."""
         return {
             "image_head": self.image_head, "keypoints": self.keypoints,
             "position_outputs": 2 * objects if self.aux_positions else 0,
