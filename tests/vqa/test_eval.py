@@ -327,3 +327,29 @@ def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
     plugin = make_answerer("vqa-positions", str(path), threads=1)  # what `ane train` builds
     assert isinstance(plugin, PositionAnswerer)
     assert (plugin.answer(questions, SceneBatch(frames=frames)) == truth).all()
+
+
+def test_train_vqa_without_recipe_trains_the_positions_recipe(
+    small_dataset: Path, tmp_path: Path
+) -> None:
+    from curiosity.cli import main
+    from vqa.config import RECIPES
+
+    tiny = ["--cnn-channels", "8", "--keypoints", "4", "--rnn-dim", "16", "--wordvec-dim", "16",
+            "--fc-dims", "16", "--aux-hidden", "8", "--epochs", "1", "--threads", "1",
+            "--no-progress"]  # fmt: skip
+    assert main(["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "d"),
+                 *tiny]) == 0  # fmt: skip
+    config = json.loads((tmp_path / "d" / "config.json").read_text())
+    recipe = RECIPES["positions"]
+    assert config["image_head"] == recipe["image_head"] == "keypoints"
+    assert config["position_features"] and config["position_detach"] and config["preload"]
+    assert config["lr_schedule"] == "cosine" and config["cnn_channels"] == 8
+    # --recipe baseline is clevr-iep's CNN+LSTM: the TrainConfig defaults.
+    base = ["--epochs", "1", "--threads", "1", "--cnn-channels", "8", "--cnn-proj-dim", "8",
+            "--rnn-dim", "16", "--wordvec-dim", "16", "--fc-dims", "16", "--no-progress"]  # fmt: skip
+    assert main(["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "b"),
+                 "--recipe", "baseline", *base]) == 0  # fmt: skip
+    config = json.loads((tmp_path / "b" / "config.json").read_text())
+    assert config["image_head"] == "flatten" and config["fusion"] == "concat"
+    assert config["aux_positions"] == 0.0 and config["lr_schedule"] == "constant"

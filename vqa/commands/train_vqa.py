@@ -24,6 +24,11 @@ def _dims(text: str) -> tuple[int, ...]:
         ) from None
 
 
+DEFAULT_RECIPE = "positions"
+"""The recipe of a new run without ``--recipe``: the one that learns best in this project's CPU
+budget (docs/vqa_model.md); ``--recipe baseline`` is clevr-iep's CNN+LSTM, the TrainConfig
+defaults."""
+
 POSITIVE = (
     "epochs",
     "batch_frames",
@@ -55,10 +60,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--recipe",
         choices=tuple(RECIPES),
-        help="a named set of defaults, applied before the options given: baseline (the "
-        "clevr-iep CNN+LSTM, default), keypoints (coordinates, keypoint head, product fusion, "
-        "auxiliary position loss) or positions (keypoints with an MLP position head whose "
-        "detached output the classifier also sees); docs/vqa_model.md",
+        help="a named set of defaults, applied before the options given: positions (default: "
+        "keypoints with an MLP position head whose detached output the classifier also sees, "
+        "the most accurate in a CPU budget), keypoints (coordinates, keypoint head, product "
+        "fusion, auxiliary position loss) or baseline (the faithful clevr-iep CNN+LSTM, which "
+        "does not learn in a CPU budget); docs/vqa_model.md",
     )
     p.add_argument(
         "--time-limit",
@@ -66,8 +72,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         metavar="MINUTES",
         help="stop (evaluate, save) after this many minutes (--time-limit-s in seconds)",
     )
-    config = p.add_argument_group("configuration (vqa.train.TrainConfig; the baseline's "
-                                  "defaults, before a recipe)")  # fmt: skip
+    config = p.add_argument_group("configuration (vqa.train.TrainConfig; the defaults shown "
+                                  "are the baseline's, before the recipe)")  # fmt: skip
     add_config_arguments(
         config, TrainConfig,
         aliases={"classifier_dropout": ["--dropout"]},
@@ -116,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         if "data" not in given:
             raise CommandError("--data is required (except with --resume)")
         preset = TrainConfig(data=given["data"], out=given["out"]).with_recipe(
-            args.recipe or "baseline"
+            args.recipe or DEFAULT_RECIPE
         )
         config = dataclasses.replace(preset, **given)  # the options given win over the recipe
     summary = train(config, resume=args.resume, force=args.force,
