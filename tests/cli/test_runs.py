@@ -1,0 +1,91 @@
+"""The run-directory layer shared by ane train and ane train-vqa (curiosity.runs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from curiosity.runs import CsvLog, compact, prepare, read_json, replace_folder, write_json
+
+
+def _no_resume(run_dir: Path) -> None:
+    raise FileNotFoundError(f"cannot resume {run_dir}")
+
+
+def test_metrics_log_appends_and_a_resumed_run_cuts_it_back(tmp_path: Path) -> None:
+    path = tmp_path / "metrics.csv"
+    log = CsvLog(path, ("step", "loss", "note"), step="step", format=compact)
+    for step in (1, 2, 3):
+        log.append({"step": step, "loss": 1 / 3 / step})
+    log.append({"step": 4, "loss": float("nan"), "note": "x"})
+    lines = ["step,loss,note", "1,0.333333,", "2,0.166667,", "3,0.111111,", "4,,x"]
+    assert path.read_text().splitlines() == lines
+    resumed = CsvLog(path, ("step", "loss", "note"), step="step", truncate_after=2)
+    assert path.read_text().splitlines() == ["step,loss,note", "1,0.333333,", "2,0.166667,"]
+    resumed.append({"step": 3, "loss": 0.5})
+    assert path.read_text().splitlines()[-1] == "3,0.5,"
+    with pytest.raises(ValueError, match="no column extra"):
+        resumed.append({"step": 4, "extra": 1})
+    CsvLog(tmp_path / "none.csv", ("step",), step="step", truncate_after=0)  # nothing to cut
+
+
+def test_a_run_directory_is_never_overwritten_without_force(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    prepare(run, resume=False, force=False, check_resumable=_no_resume)
+    (run / "anything").write_text("x")
+    with pytest.raises(FileExistsError, match="--force to overwrite it or --resume"):
+        prepare(run, resume=False, force=False, check_resumable=_no_resume)
+    prepare(run, resume=False, force=True, check_resumable=_no_resume)
+    assert run.is_dir() and not any(run.iterdir())
+    with pytest.raises(FileNotFoundError, match="cannot resume"):
+        prepare(run, resume=True, force=False, check_resumable=_no_resume)
+
+
+def test_a_run_of_named_files_replaces_only_them(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "notes.txt").write_text("mine")
+    (run / "tb").mkdir()
+    layout: dict[str, Any] = {
+        "check_resumable": _no_resume,
+        "files": ("last.pt", "metrics.csv"),
+        "folders": ("tb",),
+    }
+    prepare(run, resume=False, force=False, **layout)  # other files are no run
+    assert not (run / "tb").exists()
+    (run / "last.pt").write_text("x")
+    (run / "tb").mkdir()
+    with pytest.raises(FileExistsError, match=r"already holds a training run \(last.pt\)"):
+        prepare(run, resume=False, force=False, **layout)
+    prepare(run, resume=False, force=True, **layout)
+    assert sorted(p.name for p in run.iterdir()) == ["notes.txt"]
+
+
+def test_a_checkpoint_folder_is_replaced_only_when_complete(tmp_path: Path) -> None:
+    target = tmp_path / "checkpoint"
+    with replace_folder(target) as tmp:
+        (tmp / "state.json").write_text("1")
+    assert (target / "state.json").read_text() == "1"
+    with pytest.raises(RuntimeError), replace_folder(target) as tmp:
+        (tmp / "state.json").write_text("2")
+        raise RuntimeError("killed while writing")
+    assert (target / "state.json").read_text() == "1"
+    with replace_folder(target) as tmp:
+        assert not any(tmp.iterdir())  # the failed attempt's files are gone
+        (tmp / "state.json").write_text("3")
+    assert (target / "state.json").read_text() == "3"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint"]
+
+
+def test_json_files_keep_or_sort_their_keys(tmp_path: Path) -> None:
+    write_json(tmp_path / "a.json", {"b": 1, "a": Path("x")})
+    assert (tmp_path / "a.json").read_text() == '{\n  "a": "x",\n  "b": 1\n}\n'
+    write_json(tmp_path / "b.json", {"b": 1, "a": 2}, sort_keys=False)
+    assert list(read_json(tmp_path / "b.json")) == ["b", "a"]
+    (tmp_path / "c.json").write_text("{")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        read_json(tmp_path / "c.json")
+    with pytest.raises(FileNotFoundError, match="missing"):
+        read_json(tmp_path / "d.json")
