@@ -4,7 +4,8 @@
 questions about the state before and after the transition, in every parallel env at once, with
 whichever :class:`~curiosity.lang.answerer.Answerer` it is given (the ground truth, or a learned
 VQA model that reads frames). It does not change the reward; it writes the flip count into
-``info["ane_flips"]`` for the training callback, which adds it to the intrinsic reward.
+``info["ane_flips"]`` for the training callback that adds it to the intrinsic reward
+(:class:`~curiosity.training.callbacks.IntrinsicReward`).
 
 At an episode boundary the "after" state is the episode's last state (``terminal_observation``
 / the step's info), and the next "before" state is the new episode's first (``reset_infos``).

@@ -25,8 +25,9 @@ def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
     Raises:
         FileNotFoundError: Not a run directory or no saved policy.
     """
+    from curiosity.training.checkpoint import load_weights
     from curiosity.training.envs import make_vec_env
-    from curiosity.training.run import build_model, load_weights
+    from curiosity.training.run import build_model
 
     run_dir = Path(run_dir)
     config = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))

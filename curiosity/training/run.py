@@ -14,6 +14,7 @@ import os
 import random
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -21,9 +22,12 @@ import numpy as np
 import torch
 
 from curiosity.training import rundir
+from curiosity.training.checkpoint import load_weights as load_weights
+from curiosity.training.checkpoint import restore_checkpoint, save_checkpoint
 from curiosity.training.config import TrainConfig
 
 if TYPE_CHECKING:
+    from curiosity.training.callbacks import RolloutMetrics
     from curiosity.training.vec_env import ClevrVecEnv
 
 log = logging.getLogger(__name__)
@@ -64,26 +68,6 @@ def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
                        "optimizer_kwargs": {"fused": True}},  # fused Adam: much faster on CPU
         seed=config.seed, device=device, verbose=0,
     )  # fmt: skip
-
-
-def load_weights(model: Any, path: Path) -> None:
-    """Load a ``policy.zip``'s policy and optimiser weights into ``model`` without unpickling
-    anything (SB3's ``set_parameters`` reads only its tensors, with ``weights_only=True``).
-
-    Raises:
-        FileNotFoundError: No such file.
-        ValueError: The file is not a policy of this run's shape.
-    """
-    if not path.is_file():
-        raise FileNotFoundError(f"no saved policy at {path}")
-    try:
-        model.set_parameters(str(path), exact_match=True, device=model.device)
-    except (RuntimeError, ValueError, KeyError, OSError) as error:
-        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise ValueError(f"{path} is not a policy of this run's configuration: {first}") from None
-    except Exception as error:  # noqa: BLE001 - e.g. a zip error or a refused unpickle
-        raise ValueError(f"{path} cannot be read as a policy: {type(error).__name__}: "
-                         f"{error}") from None  # fmt: skip
 
 
 class _Parts:
@@ -157,100 +141,6 @@ def _curiosity_module(config: TrainConfig, model: Any) -> Any:
     return None
 
 
-STATE = "state"
-"""Stem of the checkpoint's state files: ``state.json`` (written last: it marks a complete
-checkpoint) and ``state.npz``; no pickles (see :mod:`curiosity.io.tree`)."""
-
-
-def _save_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
-    """Everything needed to continue exactly, written to ``checkpoint/`` atomically: the
-    policy's weights (``policy.zip``) and the rest as JSON and arrays."""
-    from curiosity.io.tree import save_tree
-    from curiosity.training.envs import snapshot_envs
-
-    tmp = run_dir / f".{rundir.CHECKPOINT}.partial"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    model = parts.model
-    model.save(tmp / "policy.zip")
-    state = {
-        "format": CHECKPOINT_FORMAT,
-        "timesteps": model.num_timesteps,
-        "ppo": {"n_updates": model._n_updates, "last_obs": model._last_obs,
-                "last_episode_starts": model._last_episode_starts,
-                "progress_remaining": model._current_progress_remaining,
-                "episode_num": model._episode_num,
-                "ep_info_buffer": [dict(e) for e in model.ep_info_buffer or []],
-                "ep_success_buffer": [bool(e) for e in model.ep_success_buffer or []]},
-        "callback": callback.state_dict(),
-        "module": None if parts.module is None else parts.module.state_dict(),
-        "module_extra": None if parts.module is None else parts.module.extra_state(),
-        "normalizer": None if parts.normalizer is None else parts.normalizer.state_dict(),
-        "schedule": None if parts.schedule is None else parts.schedule.state_dict(),
-        "flip_env": None if parts.flip_env is None else {"before": parts.flip_env._before},
-        "envs": snapshot_envs(parts.venv),
-        "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
-                "python": random.getstate()},
-    }  # fmt: skip
-    save_tree(tmp / STATE, state)
-    final = run_dir / rundir.CHECKPOINT
-    old = run_dir / f".{rundir.CHECKPOINT}.old"
-    shutil.rmtree(old, ignore_errors=True)
-    if final.exists():
-        final.rename(old)
-    tmp.rename(final)
-    shutil.rmtree(old, ignore_errors=True)
-
-
-CHECKPOINT_FORMAT = 2
-"""Version of the checkpoint's layout (1: the pickled ``state.pkl`` of earlier versions)."""
-
-
-def _restore_checkpoint(parts: _Parts, callback: Any, run_dir: Path) -> None:
-    from collections import deque
-
-    from curiosity.io.tree import TreeError, load_tree
-    from curiosity.rewards.questions import QuestionSchedule
-    from curiosity.training.envs import restore_envs
-
-    folder = run_dir / rundir.CHECKPOINT
-    try:
-        state = load_tree(folder / STATE)
-    except TreeError as error:
-        raise ValueError(f"the checkpoint of {run_dir} cannot be read: {error}") from None
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"the checkpoint of {run_dir} has another format than this version's "
-                         f"({CHECKPOINT_FORMAT}); start a new run")  # fmt: skip
-    model = parts.model
-    load_weights(model, folder / "policy.zip")
-    ppo = state["ppo"]
-    model.num_timesteps = int(state["timesteps"])
-    model._n_updates = int(ppo["n_updates"])
-    model._last_obs = ppo["last_obs"]  # keep the saved last observation: no reset
-    model._last_episode_starts = ppo["last_episode_starts"]
-    model._current_progress_remaining = float(ppo["progress_remaining"])
-    model._episode_num = int(ppo["episode_num"])
-    window = model._stats_window_size
-    model.ep_info_buffer = deque(ppo["ep_info_buffer"], maxlen=window)
-    model.ep_success_buffer = deque(ppo["ep_success_buffer"], maxlen=window)
-    restore_envs(parts.venv, state["envs"])
-    if parts.module is not None:
-        parts.module.load_state_dict(state["module"])
-        parts.module.load_extra_state(state["module_extra"])
-    if parts.normalizer is not None:
-        parts.normalizer.load_state_dict(state["normalizer"])
-    if parts.schedule is not None:
-        assert parts.flip_env is not None  # made with the schedule
-        parts.schedule = QuestionSchedule.from_state_dict(state["schedule"])
-        parts.flip_env.schedule = parts.schedule
-        parts.flip_env._before = state["flip_env"]["before"]
-    callback.load_state_dict(state["callback"])
-    rng = state["rng"]
-    torch.set_rng_state(rng["torch"])
-    np.random.set_state(rng["numpy"])
-    random.setstate(rng["python"])
-
-
 def _save_outputs(parts: _Parts, run_dir: Path) -> None:
     parts.model.save(run_dir / rundir.POLICY)
     if parts.module is not None:
@@ -259,8 +149,14 @@ def _save_outputs(parts: _Parts, run_dir: Path) -> None:
         rundir.write_json(run_dir / "questions.json", parts.schedule.state_dict())
 
 
-def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
-          force: bool = False, progress: bool = True) -> dict[str, Any]:  # fmt: skip
+def train(
+    config: TrainConfig,
+    run_dir: str | Path,
+    *,
+    resume: bool = False,
+    force: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Train (or continue) a run; returns its final status.
 
     Args:
@@ -275,32 +171,27 @@ def train(config: TrainConfig, run_dir: str | Path, *, resume: bool = False,
         FileExistsError, FileNotFoundError, ValueError: With one-line messages.
         LockedError: Another process is writing the run directory.
     """
-    from curiosity.io.lock import exclusive
+    from curiosity.runs import writer_lock
 
     called = time.perf_counter()
     run_dir = Path(run_dir)
-    run_dir.parent.mkdir(parents=True, exist_ok=True)
     # One writer per run directory: a second `ane train` (or --force) on it is refused at once.
-    with exclusive(run_dir.parent / f".{run_dir.name}.lock", f"run directory {run_dir}"):
+    with writer_lock(run_dir):
         return _train(config, run_dir, resume, force, progress, called)
 
 
-def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progress: bool,
-           called: float) -> dict[str, Any]:  # fmt: skip
-    from stable_baselines3.common.callbacks import CallbackList
-    from tqdm import tqdm
-
-    from curiosity.provenance import provenance
-    from curiosity.training.callback import CollectionThreads, CuriosityCallback
-    from curiosity.training.envs import base_vec_env
-
-    rundir.prepare(run_dir, resume=resume, force=force)
+def _resolve(config: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
+    """The config to run: a resumed run's own (with ``steps`` raised if asked), resolved."""
     if resume:
         stored = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
         config = TrainConfig.from_dict(
             {**stored.__dict__, "steps": max(stored.steps, config.steps)}
         )
-    config = config.resolved()
+    return config.resolved()
+
+
+def _set_up_torch(config: TrainConfig) -> int:
+    """Threads, numerics and every global seed of a run; returns the number of threads."""
     threads = config.threads or os.cpu_count() or 1
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)  # tiny Adam moments otherwise slow CPU training 10x
@@ -310,6 +201,76 @@ def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progre
     random.seed(config.seed)
     np.random.seed(config.seed)
     torch.manual_seed(config.seed)
+    return threads
+
+
+def _callbacks(
+    config: TrainConfig,
+    parts: _Parts,
+    *,
+    write: Callable[[dict[str, Any]], None],
+    save: Callable[[dict[str, Any]], None],
+    bar: Any,
+    threads: int,
+    counters: dict[str, Any] | None,
+) -> tuple[list[Any], RolloutMetrics]:
+    """The run's callbacks in the order they run (:mod:`curiosity.training.callbacks`), and
+    the metrics callback among them, which holds the run's counters.
+
+    Args:
+        config: The resolved config.
+        parts: The run's parts.
+        write: Receives each row of metrics.
+        save: Writes a checkpoint holding the counters it is given.
+        bar: The progress bar.
+        threads: Torch threads of the updates.
+        counters: The counters of the checkpoint a resumed run continues from (None: new run).
+    """
+    from curiosity.training import callbacks as cb
+    from curiosity.training.envs import base_vec_env
+
+    # resolved(): its None defaults are filled in
+    assert config.bonus is not None and config.n_epochs is not None
+    assert config.batch_size is not None
+    episodic = config.gae == "episodic"
+    bonus = config.bonus if config.uses_questions else 0.0
+    reward = cb.IntrinsicReward(parts.module, bonus, config.int_coef, parts.normalizer)
+    training = None
+    if parts.module is not None:
+        training = cb.TrainModule(parts.module, reward, config.n_epochs, config.batch_size)
+    metrics = cb.RolloutMetrics(write, reward, training, flip_env=parts.flip_env)
+    if counters is not None:
+        metrics.load_state_dict(counters)
+    checkpoints = cb.PeriodicCheckpoint(
+        config.checkpoint_every,
+        save=lambda: save(metrics.state_dict()),
+        rollouts=lambda: metrics.rollouts,
+        saved=None if counters is None else metrics.rollouts,  # a resumed run's checkpoint
+    )
+    callbacks: list[Any] = [checkpoints, reward]
+    if reward.adds_reward or not episodic:
+        callbacks.append(cb.RecomputeReturns(episodic))
+    if training is not None:
+        callbacks.append(training)
+    callbacks += [metrics, cb.ProgressBar(bar, metrics)]
+    batched = config.vec_env == "batched"
+    if batched and cast("ClevrVecEnv", base_vec_env(parts.venv)).pool.shares[1:]:
+        # first, so the curiosity updates at the rollout's end already get every thread
+        callbacks.insert(0, cb.CollectionThreads(collect=1, update=threads))
+    return callbacks, metrics
+
+
+def _train(
+    config: TrainConfig, run_dir: Path, resume: bool, force: bool, progress: bool, called: float
+) -> dict[str, Any]:
+    from stable_baselines3.common.callbacks import CallbackList
+    from tqdm import tqdm
+
+    from curiosity.provenance import provenance
+
+    rundir.prepare(run_dir, resume=resume, force=force)
+    config = _resolve(config, run_dir, resume)
+    threads = _set_up_torch(config)
     try:  # everything that can refuse the run (e.g. a VQA vocabulary) before anything is saved
         parts = _Parts(config, run_dir)
     except BaseException:
@@ -321,47 +282,29 @@ def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progre
         rundir.write_json(run_dir / rundir.METADATA, provenance(seed=config.seed))
     bar = tqdm(total=config.steps, unit="step", disable=not progress, dynamic_ncols=True,
                desc=f"{config.method} {config.task}")  # fmt: skip
-    # resolved(): its None defaults are filled in
-    assert (
-        config.bonus is not None and config.n_epochs is not None and config.batch_size is not None
-    )
-    callback = CuriosityCallback(
-        parts.module, config.bonus if config.uses_questions else 0.0, config.int_coef,
-        parts.normalizer, config.n_epochs, config.batch_size, metrics=None,
-        flip_env=parts.flip_env, progress=bar, episodic=config.gae == "episodic",
-    )  # fmt: skip
+    counters = None
     start_steps = 0
     if resume:
-        _restore_checkpoint(parts, callback, run_dir)
+        counters = restore_checkpoint(parts, run_dir)
         start_steps = parts.model.num_timesteps
         bar.update(start_steps)
-    callback.metrics = rundir.MetricsWriter(
-        run_dir / rundir.METRICS, truncate_after=start_steps if resume else None
+    log_file = rundir.metrics_log(run_dir, truncate_after=start_steps if resume else None)
+    callbacks, metrics = _callbacks(
+        config,
+        parts,
+        write=log_file.append,
+        save=lambda state: save_checkpoint(parts, state, run_dir),
+        bar=bar,
+        threads=threads,
+        counters=counters,
     )
-
-    saved = [callback.rollouts if resume else None]  # the rollout of the last checkpoint
-
-    def checkpoint() -> None:
-        # Also before the first rollout, so a run stopped at any time (Ctrl-C) can resume.
-        if callback.rollouts % config.checkpoint_every == 0 and callback.rollouts != saved[0]:
-            _save_checkpoint(parts, callback, run_dir)
-            saved[0] = callback.rollouts
-
-    callback.on_checkpoint = checkpoint
     status: dict[str, Any] = {"state": "running"}
     try:
         remaining = config.steps - parts.model.num_timesteps
         if remaining > 0:
-            callbacks: list[Any] = [callback]
-            if (
-                config.vec_env == "batched"
-                and cast("ClevrVecEnv", base_vec_env(parts.venv)).pool.shares[1:]
-            ):
-                # first, so the curiosity updates at the rollout's end already get every thread
-                callbacks.insert(0, CollectionThreads(collect=1, update=threads))
             parts.model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
                               reset_num_timesteps=not resume)  # fmt: skip
-        _save_checkpoint(parts, callback, run_dir)
+        save_checkpoint(parts, metrics.state_dict(), run_dir)
         status = {"state": "finished"}
     except KeyboardInterrupt:
         status = {"state": "interrupted",
@@ -374,9 +317,9 @@ def _train(config: TrainConfig, run_dir: Path, resume: bool, force: bool, progre
         bar.close()
         _save_outputs(parts, run_dir)
         status.update(timesteps=int(parts.model.num_timesteps),
-                      rollouts=callback.rollouts, wall_s=round(callback.wall, 2))  # fmt: skip
-        if callback.started_at is not None:  # set-up before the first environment step
-            status["startup_s"] = round(callback.started_at - called, 2)
+                      rollouts=metrics.rollouts, wall_s=round(metrics.wall, 2))  # fmt: skip
+        if metrics.started_at is not None:  # set-up before the first environment step
+            status["startup_s"] = round(metrics.started_at - called, 2)
         rundir.write_json(run_dir / rundir.STATUS, status)
         parts.venv.close()
     return status

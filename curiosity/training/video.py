@@ -88,8 +88,9 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
     from curiosity.io import atomic_output
     from curiosity.lang import GroundTruthAnswerer, SceneBatch
     from curiosity.rewards.questions import QuestionSchedule
+    from curiosity.training.checkpoint import load_weights
     from curiosity.training.envs import make_vec_env
-    from curiosity.training.run import build_model, load_weights
+    from curiosity.training.run import build_model
 
     run_dir, path = Path(run_dir), Path(path)
     if path.suffix.lower() != ".gif":

@@ -10,8 +10,8 @@ from typing import Any
 
 import pytest
 
-from curiosity.training.callback import METRIC_FIELDS
 from curiosity.training.config import TrainConfig
+from curiosity.training.rundir import METRIC_FIELDS
 
 # The TINY runs of tests/training/test_train_runs.py, on state observations.
 TINY = {"obs": "state", "envs": 2, "n_steps": 16, "max_episode_steps": 20, "hidden": 16,

@@ -11,7 +11,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
 
-from curiosity.training.callback import recompute_returns
+from curiosity.training.callbacks import recompute_returns
 from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
 

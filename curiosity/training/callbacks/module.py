@@ -1,0 +1,52 @@
+"""Training the curiosity module (ICM or RND) on each rollout."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+
+from curiosity.training.callbacks.rewards import IntrinsicReward
+
+
+class TrainModule(BaseCallback):
+    """Trains the module for ``n_epochs`` passes of shuffled minibatches over the rollout's
+    transitions, after :class:`IntrinsicReward` computed their rewards with it.
+
+    Args:
+        module: ICM or RND (its ``update`` returns a dict of losses).
+        reward: The callback that assembled the rollout's transitions (it runs before this one).
+        n_epochs: Training epochs per rollout.
+        batch_size: Minibatch size.
+
+    Attributes:
+        loss: Mean summed loss of the last rollout's minibatches (NaN before the first).
+    """
+
+    def __init__(self, module: Any, reward: IntrinsicReward, n_epochs: int, batch_size: int):
+        super().__init__()
+        self.module = module
+        self.reward = reward
+        self.n_epochs = int(n_epochs)
+        self.batch_size = int(batch_size)
+        self.loss = float("nan")
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        assert self.reward.transitions is not None  # assembled for the module
+        obs, next_obs, actions = self.reward.transitions
+        losses = []
+        n = obs.shape[0]
+        for _ in range(self.n_epochs):
+            order = torch.randperm(n)
+            for i in range(0, n, self.batch_size):
+                idx = order[i : i + self.batch_size]
+                stats = self.module.update(obs[idx], next_obs[idx], actions[idx])
+                losses.append(sum(stats.values()))
+        for key, value in stats.items():
+            self.logger.record(key, value)
+        self.loss = float(np.mean(losses))
