@@ -37,8 +37,7 @@ class TrainModule(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
-        assert self.reward.transitions is not None  # assembled for the module
-        obs, next_obs, actions = self.reward.transitions
+        obs, next_obs, actions = self.reward.take_transitions()
         losses = []
         n = obs.shape[0]
         for _ in range(self.n_epochs):

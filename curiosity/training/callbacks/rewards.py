@@ -38,7 +38,8 @@ class IntrinsicReward(BaseCallback):
         flips: Answer flips of the last rollout, (steps, envs).
         raw: Its raw intrinsic reward, (steps, envs).
         scaled: The normalised one (what ``int_coef`` multiplies), (steps, envs).
-        transitions: Its (s, s', a) when there is a module (for its training), else None.
+        transitions: Its (s, s', a) when there is a module, until the module's training
+            takes them (:meth:`take_transitions`); else None.
     """
 
     model: OnPolicyAlgorithm  # the PPO it is used with (SB3 types it as any BaseAlgorithm)
@@ -57,6 +58,7 @@ class IntrinsicReward(BaseCallback):
         self.transitions: Transitions | None = None
 
     def _on_rollout_start(self) -> None:
+        self.transitions = None  # not kept while collecting, had nobody taken them
         self._t = 0
         self.flips = np.zeros((self.model.n_steps, self.model.n_envs))
         self._terminal: dict[tuple[int, int], np.ndarray] = {}
@@ -80,6 +82,18 @@ class IntrinsicReward(BaseCallback):
             scaled = self.normalizer(raw) if self.normalizer is not None else raw
             self.model.rollout_buffer.rewards += (self.int_coef * scaled).astype(np.float32)
         self.raw, self.scaled = raw, scaled
+
+    def take_transitions(self) -> Transitions:
+        """The last rollout's (s, s', a), handed over once (their copy is not kept here while
+        PPO trains on the rollout).
+
+        Raises:
+            RuntimeError: None were assembled since they were last taken (no module).
+        """
+        transitions, self.transitions = self.transitions, None
+        if transitions is None:
+            raise RuntimeError("no transitions: there is no module, or they were taken")
+        return transitions
 
     def _transitions(self) -> Transitions:
         buffer = self.model.rollout_buffer
