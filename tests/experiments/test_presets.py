@@ -155,7 +155,8 @@ def test_the_grids_of_the_results_page_load(path: Path) -> None:
         assert len(runs) == 6 and {r.config["task"] for r in runs} == {"goal"}
         assert {r.params["method"] for r in runs} == {"icm", "ane"}
     else:  # the minibatch comparison of the defaults study
-        assert path.name == "defaults_minibatch.json" and len(runs) == 6
-        assert {(r.config["task"], r.config["rung"], r.config["batch_size"]) for r in runs} == {
-            ("ordering", "r3", 16)}  # fmt: skip
-        assert {r.params["method"] for r in runs} == {"ppo", "ane"}
+        assert path.name == "defaults_minibatch.json" and len(runs) == 8 * 3
+        settings = {(r.config["task"], r.config["rung"] if r.config["task"] == "ordering" else "",
+                     r.config["batch_size"]) for r in runs}  # fmt: skip
+        assert settings == {("ordering", "r3", 16), ("goal", "", 16)}
+        assert {r.params["method"] for r in runs} == {"ppo", "icm", "rnd", "ane"}

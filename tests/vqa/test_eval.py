@@ -347,7 +347,8 @@ def test_train_vqa_without_recipe_trains_the_positions_recipe(
     assert config["lr_schedule"] == "cosine" and config["cnn_channels"] == 8
     # --recipe baseline is clevr-iep's CNN+LSTM: the TrainConfig defaults.
     base = ["--epochs", "1", "--threads", "1", "--cnn-channels", "8", "--cnn-proj-dim", "8",
-            "--rnn-dim", "16", "--wordvec-dim", "16", "--fc-dims", "16", "--no-progress"]  # fmt: skip
+            "--rnn-dim", "16", "--wordvec-dim", "16", "--fc-dims", "16",
+            "--no-progress"]  # fmt: skip
     assert main(["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "b"),
                  "--recipe", "baseline", *base]) == 0  # fmt: skip
     config = json.loads((tmp_path / "b" / "config.json").read_text())
