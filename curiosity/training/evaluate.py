@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 
 from curiosity.training import rundir
-from curiosity.training.config import TrainConfig
 
 
 def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
@@ -25,27 +24,11 @@ def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
     Raises:
         FileNotFoundError: Not a run directory or no saved policy.
     """
-    from curiosity.training.checkpoint import load_weights
-    from curiosity.training.envs import make_vec_env
-    from curiosity.training.run import build_model
+    from curiosity.training.policy import TrainedPolicy
 
     run_dir = Path(run_dir)
-    config = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
-    policy_path = run_dir / rundir.POLICY
-    if not policy_path.is_file():
-        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
-    seed = config.seed + 10_000 if seed is None else seed
-    eval_config = TrainConfig.from_dict({**config.__dict__, "envs": 1, "vec_env": "dummy",
-                                         "workers": None}).resolved()  # fmt: skip
-    venv = make_vec_env(eval_config, seed=seed)
-    # The policy is rebuilt from config.json and only its weights are read from policy.zip:
-    # nothing in the file is unpickled, so a run directory from elsewhere cannot run code.
-    try:
-        model = build_model(eval_config, venv, "cpu")
-        load_weights(model, policy_path)
-    except BaseException:
-        venv.close()
-        raise
+    trained = TrainedPolicy(run_dir, seed)
+    venv, model, seed = trained.venv, trained.model, trained.seed
     returns: list[float] = []
     lengths: list[int] = []
     successes: list[float] = []

@@ -18,7 +18,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.training import rundir
-from curiosity.training.config import TrainConfig
 
 if TYPE_CHECKING:
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -88,9 +87,7 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
     from curiosity.io import atomic_output
     from curiosity.lang import GroundTruthAnswerer, SceneBatch
     from curiosity.rewards.questions import QuestionSchedule
-    from curiosity.training.checkpoint import load_weights
-    from curiosity.training.envs import make_vec_env
-    from curiosity.training.run import build_model
+    from curiosity.training.policy import TrainedPolicy, read_run_config
 
     run_dir, path = Path(run_dir), Path(path)
     if path.suffix.lower() != ".gif":
@@ -99,24 +96,18 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
         raise ValueError(f"the video size must be between 64 and 1024 pixels, got {size}")
     if not path.parent.is_dir():
         raise FileNotFoundError(f"--video: directory {path.parent} does not exist")
-    config = TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
-    if not (run_dir / rundir.POLICY).is_file():
-        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
-    seed = config.seed + 10_000 if seed is None else seed
-    eval_config = TrainConfig.from_dict({**config.__dict__, "envs": 1, "vec_env": "dummy",
-                                         "workers": None}).resolved()  # fmt: skip
+    config = read_run_config(run_dir)
     schedule = None
     if config.uses_questions and (run_dir / "questions.json").is_file():
         schedule = QuestionSchedule.from_state_dict(rundir.read_json(run_dir / "questions.json"))
         schedule.n_envs = 1
-    venv = make_vec_env(eval_config, seed=seed)
+    trained = TrainedPolicy(run_dir, seed)
+    venv, model, seed = trained.venv, trained.model, trained.seed
     display = ClevrRobotEnv(obs_type="pixels", resolution=size, task="none")
     oracle = GroundTruthAnswerer()
     images: list[Any] = []
     successes: list[bool] = []
     try:
-        model = build_model(eval_config, venv, "cpu")
-        load_weights(model, run_dir / rundir.POLICY)
         # vec_env="dummy": a DummyVecEnv of ClevrRobotEnv
         env = cast(ClevrRobotEnv, cast("DummyVecEnv", venv).envs[0].unwrapped)
         obs = venv.reset()
