@@ -1,9 +1,9 @@
 """``ane sweep``: train a study (a paper preset or a JSON grid) over seeds, resumably.
 
-Presets: sparsity (task x ppo/icm/rnd/ane), complexity (task x 1/2/3 hops), density (task x
-1/2/4/8 questions per step), vqa (task x oracle/learned answers; needs --vqa), exploration
-(intrinsic reward only: task x icm/rnd/ane). A grid file is {"base": {...}, "grid": {field:
-[values]}} over the fields of ane train's configuration.
+The presets (listed below) are the paper's studies; each sets its observations and steps in its
+base (state observations, 3 x 10^5 steps for the paper's studies). A grid file is {"base":
+{...}, "grid": {field: [values]}} (or a list of such grids) over the fields of ane train's
+configuration.
 
 Runs go to OUT/FIELD=VALUE,.../seed=S. Rerunning the same command skips finished runs, resumes
 interrupted ones from their checkpoint and retrains broken ones; OUT/sweep.json records the
@@ -19,13 +19,20 @@ from curiosity.commands.args import positive_int
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane sweep``."""
+    import textwrap
+
+    from curiosity.experiments.presets import PRESETS
+
+    listing = "\n".join(textwrap.fill(f"{name}: {study.description}", 96, initial_indent="  ",
+                                      subsequent_indent="      ")
+                        for name, study in PRESETS.items())  # fmt: skip
     p = subparsers.add_parser("sweep", help="train a study over seeds (local processes or Ray)",
-                              description=__doc__,
+                              description=__doc__, epilog=f"presets:\n{listing}",
                               formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument(
         "study",
         metavar="PRESET|GRID.json",
-        help="sparsity, complexity, density, vqa, exploration, or a grid file",
+        help=f"a preset ({', '.join(PRESETS)}) or a grid file",
     )
     p.add_argument("--seeds", default="3", help="a count (3: seeds 0-2), a list (0,1,2) or a "
                    "range (0-4); default 3")  # fmt: skip
@@ -40,7 +47,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="run as Ray tasks: auto (this node's cluster), HOST:6379 / "
         "ray://HOST:10001, or local (start one here)",
     )
-    p.add_argument("--obs", choices=("state", "pixels"), help="observations (default pixels)")
+    p.add_argument(
+        "--obs",
+        choices=("state", "pixels"),
+        help="observations of every run (default: the study's base, else pixels)",
+    )
     p.add_argument("--envs", type=positive_int, help="parallel envs per run (default 8)")
     p.add_argument("--vqa", metavar="CKPT", help="VQA checkpoint for runs with learned answers")
     p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")

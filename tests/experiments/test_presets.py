@@ -160,3 +160,14 @@ def test_the_grids_of_the_results_page_load(path: Path) -> None:
                      r.config["batch_size"]) for r in runs}  # fmt: skip
         assert settings == {("ordering", "r3", 16), ("goal", "", 16)}
         assert {r.params["method"] for r in runs} == {"ppo", "icm", "rnd", "ane"}
+
+
+def test_sweep_help_lists_every_preset(capsys: pytest.CaptureFixture[str]) -> None:
+    from curiosity.cli import main
+    from curiosity.experiments.presets import PRESETS
+
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    out = capsys.readouterr().out
+    for name, study in PRESETS.items():
+        assert f"  {name}: {study.description[:40]}" in out.replace("\n      ", " "), name
