@@ -39,12 +39,10 @@ class VQAAnswerer:
             frozen inference copy, :attr:`inference`).
         vocab: Its question vocabulary.
         device: Where to run.
-        dtype: ``"float32"`` (default) or ``"bfloat16"`` for the image branch.
-        cache_size: How many question encodings to keep (least recently used first out).
-        frame_cache: How many frames' image features to keep, by frame content (0: none).
-            Ask & Explore asks about the state after step t and again, with new questions,
-            about the same state before step t + 1: with a cache each frame goes through the
-            image branch once. Answers are the same as without it.
+        dtype: The image branch's dtype (:class:`~vqa.model.inference.InferenceModel`).
+        cache_size: Question encodings kept (:class:`~vqa.model.inference.InferenceModel`).
+        frame_cache: Frames' image features kept, by content (0: none; see
+            :class:`~vqa.model.inference.InferenceModel`).
 
     Raises:
         ValueError: A bad ``dtype``, ``cache_size`` or ``frame_cache``, or a vocabulary of
