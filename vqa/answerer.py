@@ -61,16 +61,16 @@ class VQAAnswerer:
         cache_size: int = 4096,
         frame_cache: int = 0,
     ) -> None:
+        vocab_size = model.config.question.vocab_size
+        if len(vocab) != vocab_size:  # checked before the model is copied and folded
+            raise ValueError(
+                f"the vocabulary has {len(vocab)} tokens; the model expects {vocab_size}"
+            )
         self.device = torch.device(device)
         self.inference = model.for_inference(
             device=self.device, dtype=dtype, cache_size=cache_size, frame_cache=frame_cache
         )
         """The model's fast path (:class:`~vqa.model.InferenceModel`): caches, folded copy."""
-        vocab_size = model.config.question.vocab_size
-        if len(vocab) != vocab_size:
-            raise ValueError(
-                f"the vocabulary has {len(vocab)} tokens; the model expects {vocab_size}"
-            )
         self.model = model.to(self.device).eval()
         self.vocab = vocab
         self.dtype = self.inference.dtype

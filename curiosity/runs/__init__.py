@@ -12,11 +12,12 @@ created, written and read:
 * :mod:`~curiosity.runs.jsonfile`: JSON written atomically, read with one-line errors;
 * :mod:`~curiosity.runs.csvlog`: the append-only metrics CSV (cut back to a step on resume);
 * :mod:`~curiosity.runs.board`: TensorBoard scalars (tensorboard imported on first use);
-* :mod:`~curiosity.runs.checkpoint`: checkpoint files and folders replaced atomically.
+* :mod:`~curiosity.runs.checkpoint`: checkpoint folders replaced atomically (single files:
+  :func:`curiosity.io.atomic_output`).
 """
 
 from curiosity.runs.board import Board
-from curiosity.runs.checkpoint import replace_folder, save_file
+from curiosity.runs.checkpoint import replace_folder
 from curiosity.runs.csvlog import CsvLog, compact, read_metrics
 from curiosity.runs.folder import prepare, writer_lock
 from curiosity.runs.jsonfile import read_json, write_json
@@ -29,7 +30,6 @@ __all__ = [
     "read_json",
     "read_metrics",
     "replace_folder",
-    "save_file",
     "write_json",
     "writer_lock",
 ]

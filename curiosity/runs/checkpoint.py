@@ -1,25 +1,13 @@
-"""Checkpoints written so that an interrupted run never leaves one that looks complete: a file
-renamed into place once written, or a folder swapped in once every file of it is written."""
+"""Checkpoint folders written so that an interrupted run never leaves one that looks complete:
+a folder swapped in once every file of it is written (single files:
+:func:`curiosity.io.atomic_output`)."""
 
 from __future__ import annotations
 
 import contextlib
 import shutil
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
-
-from curiosity.io import atomic_output
-
-
-def save_file(path: Path, write: Callable[[Path], None]) -> None:
-    """Write a checkpoint file: ``write(tmp)`` writes a temporary file beside ``path``, which
-    then replaces ``path`` (see :func:`curiosity.io.atomic_output`).
-
-    Raises:
-        LockedError: Another process is writing ``path``.
-    """
-    with atomic_output(path) as tmp:
-        write(tmp)
 
 
 @contextlib.contextmanager

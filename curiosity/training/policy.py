@@ -47,8 +47,8 @@ class TrainedPolicy:
 
     Args:
         run_dir: A run directory with ``config.json`` and ``policy.zip``.
-        seed: Seed of the one evaluation env the policy is built on (its observation and action
-            spaces; :meth:`make_env` returns it).
+        seed: Seed of the one evaluation env the policy is built on (``venv``: its observation
+            and action spaces, and where evaluation plays); default the run's seed + 10,000.
 
     Raises:
         FileNotFoundError: Not a run directory or no saved policy.
@@ -64,10 +64,10 @@ class TrainedPolicy:
         self.config = read_run_config(self.run_dir)
         self.seed = self.config.seed + 10_000 if seed is None else int(seed)
         one_env = {**self.config.__dict__, "envs": 1, "vec_env": "dummy", "workers": None}
-        self.eval_config = TrainConfig.from_dict(one_env).resolved()
-        self.venv = make_vec_env(self.eval_config, seed=self.seed)
+        eval_config = TrainConfig.from_dict(one_env).resolved()
+        self.venv = make_vec_env(eval_config, seed=self.seed)
         try:
-            self.model = build_model(self.eval_config, self.venv, "cpu")
+            self.model = build_model(eval_config, self.venv, "cpu")
             load_weights(self.model, self.run_dir / rundir.POLICY)
         except BaseException:
             self.venv.close()
@@ -77,11 +77,6 @@ class TrainedPolicy:
     def obs_type(self) -> str:
         """``"state"`` or ``"pixels"``: what :meth:`probabilities` takes."""
         return self.config.obs
-
-    def predict(self, obs: Any, deterministic: bool = False) -> NDArray[np.int64]:
-        """SB3's ``predict`` on a batch of observations (torch's global RNG samples)."""
-        action, _ = self.model.predict(obs, deterministic=deterministic)
-        return np.asarray(action)
 
     def probabilities(self, obs: NDArray[Any]) -> NDArray[np.float64]:
         """``(B, actions)`` probabilities of each discrete action for ``(B, ...)`` observations
