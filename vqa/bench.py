@@ -29,6 +29,9 @@ POSITIONS: dict[str, Any] = {
 }
 """The model of ``ane train-vqa --recipe positions`` (tests check it matches the recipe)."""
 
+RELATIONAL: dict[str, Any] = {**POSITIONS, "fusion": "relational", "fc_dims": [64, 64]}
+"""The model of ``ane train-vqa --recipe relational`` (tests check it matches the recipe)."""
+
 ARCHITECTURES: dict[str, dict[str, Any]] = {
     "default": {},
     "coords": {"coords": True},
@@ -36,6 +39,7 @@ ARCHITECTURES: dict[str, dict[str, Any]] = {
     "small (64 ch, proj 128)": {"cnn_channels": 64, "cnn_proj_dim": 128},
     "keypoints recipe": KEYPOINTS,
     "positions recipe": POSITIONS,
+    "relational recipe": RELATIONAL,
 }
 """Architectures measured (CnnLstm keyword arguments)."""
 
@@ -140,7 +144,7 @@ def training_throughput(
 def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         vqa: str | None = None) -> dict[str, Any]:  # fmt: skip
     """Latency of every architecture (fp32 and bf16) and training throughput of the default
-    and the two recipes.
+    and the recipes.
 
     Args:
         quick: Fewer repeats and steps (rougher figures).
@@ -182,6 +186,7 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
             ("default", {}),
             ("keypoints recipe", KEYPOINTS),
             ("positions recipe", POSITIONS),
+            ("relational recipe", RELATIONAL),
         ):
             try:
                 figures = training_throughput(kwargs, steps=2 if quick else 8, amp=amp,

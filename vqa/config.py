@@ -41,11 +41,19 @@ _POSITIONS: dict[str, Any] = {
     "epochs": 7,
 }
 
+_RELATIONAL: dict[str, Any] = {
+    **_POSITIONS,
+    "fusion": "relational",
+    "fc_dims": (64, 64),
+    "aux_parse": 1.0,
+}
+
 RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
     {
         "baseline": MappingProxyType({}),
         "keypoints": MappingProxyType(_KEYPOINTS),
         "positions": MappingProxyType(_POSITIONS),
+        "relational": MappingProxyType(_RELATIONAL),
     }
 )
 """Named presets of training fields (``ane train-vqa --recipe``), each applied over a
@@ -53,7 +61,9 @@ RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
 ``baseline`` is clevr-iep's CNN+LSTM (the :class:`TrainConfig` defaults); ``keypoints`` is the
 variant that learns on this project's CPU budget; ``positions`` is ``keypoints`` plus an MLP
 position head whose (detached) output the classifier also sees, and reaches the accuracy target
-in under 30 minutes on 2 cores (docs/vqa_model.md)."""
+in under 30 minutes on 2 cores; ``relational`` is ``positions`` with the classifier MLP replaced
+by a learned parser and pair-relation module on those positions (:mod:`vqa.model.relational`;
+docs/vqa_model.md)."""
 
 
 @dataclass(frozen=True)
@@ -103,9 +113,11 @@ class TrainConfig:
     """Write the training loss to TensorBoard every this many steps."""
     coords: bool = False
     """Model: append x/y coordinate channels to the image input."""
-    fusion: Literal["concat", "film", "product"] = "concat"
-    """Model: ``concat`` (CNN+LSTM baseline), ``film`` (the question modulates conv blocks) or
-    ``product`` (Hadamard product of question and image projections)."""
+    fusion: Literal["concat", "film", "product", "relational"] = "concat"
+    """Model: ``concat`` (CNN+LSTM baseline), ``film`` (the question modulates conv blocks),
+    ``product`` (Hadamard product of question and image projections) or ``relational`` (a
+    learned parser and pair-relation module on the predicted positions; needs
+    ``position_features``)."""
     film_layers: int = 1
     """Model: with FiLM, how many of the last conv blocks are modulated."""
     cnn_layers: int = 4
@@ -121,6 +133,10 @@ class TrainConfig:
     aux_positions: float = 0.0
     """Weight of the auxiliary loss: mean squared error of the objects' table (x, y) predicted
     from the per-frame image features (0: off; answers alone, as the baseline)."""
+    aux_parse: float = 0.0
+    """Weight of the auxiliary parse loss of ``fusion relational``: cross-entropy of its parser
+    against each question's program (anchor, relation and target of each hop; 0: off, the
+    parse is learned from the answers alone)."""
     aux_hidden: tuple[int, ...] = ()
     """Model: hidden sizes of the position head (empty: one Linear layer on the image
     features)."""
@@ -142,7 +158,8 @@ class TrainConfig:
     """Model: ``last`` (the LSTM output at the last token, clevr-iep) or ``max`` (max over the
     question's outputs)."""
     fc_dims: tuple[int, ...] = (1024,)
-    """Model: hidden sizes of the classifier MLP."""
+    """Model: hidden sizes of the classifier MLP (with ``relational``: of the pair-relation
+    MLP)."""
     classifier_dropout: float = 0.0
     """Model: dropout in the classifier MLP."""
 
@@ -156,6 +173,12 @@ class TrainConfig:
         if (self.position_features or self.aux_hidden) and not self.aux_positions:
             raise ValueError("position_features and aux_hidden need the auxiliary position loss "
                              "(aux_positions > 0)")  # fmt: skip
+        if self.fusion == "relational" and not self.position_features:
+            raise ValueError("fusion relational answers from the predicted positions: it needs "
+                             "position_features (e.g. --recipe relational)")  # fmt: skip
+        if self.aux_parse < 0 or (self.aux_parse and self.fusion != "relational"):
+            raise ValueError(f"aux_parse must be >= 0 and needs fusion relational, got "
+                             f"{self.aux_parse} with fusion {self.fusion}")  # fmt: skip
         if any(int(d) < 1 for d in self.aux_hidden):
             raise ValueError(f"aux_hidden sizes must be at least 1, got {list(self.aux_hidden)}")
         if self.lr <= 0:

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader
@@ -23,6 +24,7 @@ from vqa.checkpoint import save_checkpoint
 from vqa.config import TrainConfig
 from vqa.dataset.torch_data import FrameQADataset, collate_frames
 from vqa.model import CnnLstm
+from vqa.model.relational import RelationalHead
 
 log = logging.getLogger("vqa.train")
 
@@ -130,6 +132,12 @@ class TrainLoop:
         self.running = {"loss": 0.0, "correct": 0, "rows": 0}
         batches = (len(train_set) + config.batch_frames - 1) // config.batch_frames
         self.total_steps = config.epochs * batches
+        self.parse_targets: torch.Tensor | None = None
+        if config.aux_parse:
+            from vqa.model.relational import parse_targets
+
+            programs = train_set.question_programs()
+            self.parse_targets = torch.from_numpy(np.stack([parse_targets(p) for p in programs]))
 
     def learning_rate(self, step: int) -> float:
         """The learning rate of training step ``step`` (0-based)."""
@@ -201,9 +209,8 @@ class TrainLoop:
         answers = batch["answer"].to(device, non_blocking=True)
         with _autocast(self.config, device):
             features = model.encode_images(images)
-            logits = model.classify(
-                features, model.encode_questions(tokens), batch["row_image"].to(device)
-            )
+            questions = model.encode_questions(tokens)
+            logits = model.classify(features, questions, batch["row_image"].to(device))
         for group in self.optimizer.param_groups:
             group["lr"] = self.learning_rate(self.state["step"])
         loss = F.cross_entropy(logits.float(), answers)
@@ -211,6 +218,10 @@ class TrainLoop:
             predicted = model.predict_positions(features.float())
             target = batch["positions"].to(device).flatten(1)
             loss = loss + self.config.aux_positions * F.mse_loss(predicted.float(), target)
+        if self.parse_targets is not None:
+            assert isinstance(model.classifier, RelationalHead)  # checked by the config
+            targets = self.parse_targets[batch["question"]].to(device)
+            loss = loss + self.config.aux_parse * model.classifier.parse_loss(questions, targets)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()

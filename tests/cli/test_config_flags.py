@@ -87,7 +87,7 @@ def test_every_vqa_config_field_has_its_flag() -> None:
         assert f.name in actions, f"vqa TrainConfig.{f.name} has no flag"
         assert "--" + f.name.replace("_", "-") in actions[f.name].option_strings
         assert f.name in docs, f"vqa TrainConfig.{f.name} is not documented"
-    assert actions["fusion"].choices == ["concat", "film", "product"]
+    assert actions["fusion"].choices == ["concat", "film", "product", "relational"]
     assert actions["recipe"].choices == tuple(RECIPES)
     args = parser.parse_args(["--out", "o", "--data", "d.h5", "--recipe", "keypoints",
                               "--lr-schedule", "constant", "--rnn-layers", "1", "--log-every",

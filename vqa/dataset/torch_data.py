@@ -95,6 +95,12 @@ class FrameQADataset(Dataset):
     def __len__(self) -> int:
         return int(self.frames.size)
 
+    def question_programs(self) -> list[str]:
+        """The program JSON of every question of the file (indexed like ``tokens``)."""
+        with open_dataset(self.path) as f:
+            programs = [p.decode() if isinstance(p, bytes) else str(p) for p in f["programs"][()]]
+            return [programs[i] for i in f["questions/program"][()]]
+
     @property
     def num_rows(self) -> int:
         """Question/answer rows over all frames."""

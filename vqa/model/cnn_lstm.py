@@ -20,7 +20,9 @@ positions, for the auxiliary loss of ``ane train-vqa --aux-positions``: linear b
 MLP with ``position_hidden`` hidden sizes. By default answering never uses it; with
 ``position_features`` the predicted positions are appended to the image features the
 classifier sees (a supervised bottleneck: the answer still comes from pixels and the question
-alone, end to end, but the network is told which intermediate quantity to compute).
+alone, end to end, but the network is told which intermediate quantity to compute). Fusion
+``relational`` answers from those positions alone, with a learned parser and pair-relation
+module in place of the MLP (:mod:`vqa.model.relational`).
 
 Exactness-preserving speed-ups (results equal the plain computation up to float rounding):
 each image is encoded once for all the questions asked about it (``row_image``); identical
@@ -44,6 +46,7 @@ from vqa.model.image import build_stem, coordinate_channels
 from vqa.model.inference import InferenceModel
 from vqa.model.positions import position_head
 from vqa.model.question import QuestionEncoder
+from vqa.model.relational import RelationalHead
 
 
 def _config_of(config: ModelConfig | int | None, kwargs: dict[str, Any]) -> ModelConfig:
@@ -104,14 +107,20 @@ class CnnLstm(nn.Module):
         if positions.features:
             self.position_head = self._position_head(features_dim)
             self.image_dim += positions.outputs
-        self.classifier = FusionMLP(
-            config.question.rnn_dim,
-            self.image_dim,
-            fusion.fc_dims,
-            fusion.answers,
-            fusion.dropout,
-            product=fusion.kind == "product",
-        )
+        self.classifier: FusionMLP | RelationalHead
+        if fusion.kind == "relational":
+            self.classifier = RelationalHead(
+                config.question.rnn_dim, positions.outputs // 2, fusion.fc_dims
+            )
+        else:
+            self.classifier = FusionMLP(
+                config.question.rnn_dim,
+                self.image_dim,
+                fusion.fc_dims,
+                fusion.answers,
+                fusion.dropout,
+                product=fusion.kind == "product",
+            )
         if not positions.features:
             self.position_head = self._position_head(features_dim)
 
@@ -193,6 +202,9 @@ class CnnLstm(nn.Module):
             flat = self.project(x)
             rows = torch.arange(flat.shape[0], device=flat.device)
             return self.classifier(question_features, flat, rows)
+        if isinstance(self.classifier, RelationalHead):
+            positions = image_features[:, -self.config.positions.outputs :]
+            return self.classifier(question_features, positions, row_image)
         return self.classifier(question_features, image_features, row_image)
 
     def classify_grid(
@@ -208,7 +220,8 @@ class CnnLstm(nn.Module):
             question_features: ``(Q, rnn_dim)`` (:meth:`encode_questions`).
             question_part: The questions' half of the first classifier layer
                 (``classifier.question_half(question_features)``, which a caller may have
-                cached); computed when None. Unused with FiLM.
+                cached; with ``relational``, the parsed programs); computed when None. Unused
+                with FiLM.
         """
         b, q = image_features.shape[0], question_features.shape[0]
         if self.fusion == "film":  # the image features depend on the question: B x Q rows
@@ -218,6 +231,9 @@ class CnnLstm(nn.Module):
             )
         c = self.classifier
         q_part = c.question_half(question_features) if question_part is None else question_part
+        if isinstance(c, RelationalHead):
+            positions = image_features[:, -self.config.positions.outputs :]
+            return c.grid(q_part, c.image_half(positions))
         image_part = c.image_half(image_features).to(q_part.dtype)
         return c.output(c.combine(q_part[None, :, :], image_part[:, None, :]))
 

@@ -18,7 +18,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-FUSIONS: tuple[str, ...] = ("concat", "film", "product")
+FUSIONS: tuple[str, ...] = ("concat", "film", "product", "relational")
 IMAGE_HEADS: tuple[str, ...] = ("flatten", "keypoints")
 QUESTION_POOLS: tuple[str, ...] = ("last", "max")
 
@@ -104,13 +104,16 @@ class ImageConfig:
 class FusionConfig:
     """How the question meets the image, and the classifier MLP after it."""
 
-    kind: Literal["concat", "film", "product"] = "concat"
-    """``concat`` (the baseline), ``film`` (the question modulates the last conv blocks) or
-    ``product`` (Hadamard product of the question and image projections)."""
+    kind: Literal["concat", "film", "product", "relational"] = "concat"
+    """``concat`` (the baseline), ``film`` (the question modulates the last conv blocks),
+    ``product`` (Hadamard product of the question and image projections) or ``relational``
+    (a learned parser and pair-relation module on the predicted positions,
+    :mod:`vqa.model.relational`; needs the position head with ``features``)."""
     film_layers: int = 1
     """With ``film``: how many of the last conv blocks the question modulates."""
     fc_dims: tuple[int, ...] = (1024,)
-    """Hidden sizes of the classifier MLP ((1024,))."""
+    """Hidden sizes of the classifier MLP ((1024,)); with ``relational``, of the pair-relation
+    MLP."""
     dropout: float = 0.0
     """Dropout before each hidden layer of the MLP (0)."""
     answers: int = 2
@@ -174,6 +177,13 @@ class ModelConfig:
             raise ValueError(f"film_layers must be in 1..{layers}, got {self.fusion.film_layers}")
         if self.positions.outputs and self.fusion.kind == "film":
             raise ValueError("the position head needs per-frame image features (not FiLM fusion)")
+        if self.fusion.kind == "relational" and not (
+            self.positions.features and self.positions.outputs % 2 == 0
+        ):
+            raise ValueError(
+                "relational fusion answers from the predicted positions: it needs "
+                "position_features (and an even number of position outputs)"
+            )
 
     def to_kwargs(self) -> dict[str, Any]:
         """The flat :class:`~vqa.model.CnnLstm` keyword arguments (plain types, tuples as

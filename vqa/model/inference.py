@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from curiosity.lang.answerer import CacheInfo
 from vqa.model.folding import fold_stem
+from vqa.model.fusion import FusionMLP
 
 if TYPE_CHECKING:
     from vqa.model.cnn_lstm import CnnLstm
@@ -122,7 +123,8 @@ class InferenceModel:
         frozen.stem.to(memory_format=channels_last)
         if frozen.fusion != "film":  # the per-frame image branch (FiLM's tail sees B x Q rows)
             frozen.proj.to(self.device, self.dtype).to(memory_format=channels_last)
-            frozen.classifier.image_proj.to(self.device, self.dtype)
+            if isinstance(frozen.classifier, FusionMLP):  # relational runs in float32
+                frozen.classifier.image_proj.to(self.device, self.dtype)
             if frozen.position_head is not None:
                 frozen.position_head.to(self.device, self.dtype)
         return frozen
