@@ -1,7 +1,8 @@
 """The checkpoint of a training run (``checkpoint/``), from which ``--resume`` continues
 exactly: the policy and its optimiser (``policy.zip``), the PPO's position, the curiosity
-module, the intrinsic normaliser, the question schedule, snapshots of every env and every RNG
-state, as JSON and plain arrays (no pickles: :mod:`curiosity.io.tree`).
+module, the intrinsic normaliser, the intrinsic critic and its optimiser (``--gae
+two-stream``), the question schedule, snapshots of every env and every RNG state, as JSON and
+plain arrays (no pickles: :mod:`curiosity.io.tree`).
 """
 
 from __future__ import annotations
@@ -84,6 +85,8 @@ def save_checkpoint(parts: Parts, counters: dict[str, Any], run_dir: Path) -> No
                 "python": random.getstate(),
             },
         }
+        if parts.critic is not None:  # two-stream GAE's V_int (no key otherwise, as before)
+            state["int_critic"] = parts.critic.checkpoint_state()
         save_tree(tmp / STATE, state)
 
 
@@ -122,6 +125,10 @@ def restore_checkpoint(parts: Parts, run_dir: Path) -> dict[str, Any]:
         parts.module.load_extra_state(state["module_extra"])
     if parts.normalizer is not None:
         parts.normalizer.load_state_dict(state["normalizer"])
+    if parts.critic is not None:  # two-stream GAE's V_int
+        if state.get("int_critic") is None:
+            raise ValueError(f"the checkpoint of {run_dir} holds no intrinsic critic")
+        parts.critic.load_checkpoint_state(state["int_critic"])
     if parts.schedule is not None:
         assert parts.flip_env is not None  # made with the schedule
         parts.schedule = QuestionSchedule.from_state_dict(state["schedule"])

@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Literal
 
 METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
-GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic")
+GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic", "two-stream")
 RUNGS: tuple[str, ...] = ("full", "r1", "r3", "r10")
 """The ordering ladder's rungs (the same as :data:`curiosity.env.tasks.RUNGS`, tested; kept here
 so that reading a config imports no world code)."""
@@ -84,9 +84,12 @@ class TrainConfig:
         max_grad_norm: Gradient clipping (SB3 default; the authors had none).
         gae: ``non-episodic`` (the default, as the authors' code: every done ignored, so the
             return runs on into the next episode and ending an episode by success does not end
-            the intrinsic return) or ``episodic`` (returns and advantages stop at true episode
-            ends, truncation bootstrapped). Chosen by the ``defaults`` study for every method
-            (docs/results.md#defaults-decided-by-evidence).
+            the intrinsic return), ``episodic`` (returns and advantages stop at true episode
+            ends, truncation bootstrapped) or ``two-stream`` (an option, RND's: the extrinsic
+            reward's GAE episodic on SB3's value head, the intrinsic reward's non-episodic on
+            a second critic, the advantage their sum; with no intrinsic reward, e.g. ``ppo``, the
+            same as ``episodic``). The default was chosen by the ``defaults`` study for every
+            method (docs/results.md#defaults-decided-by-evidence).
         hidden: Width of the policy and value heads after the NatureCNN / MLP features.
         threads: Torch threads (None: all cores).
         device: ``cpu``, ``cuda`` (``cuda:N``) or ``auto`` (a GPU where one is visible): the
@@ -130,7 +133,7 @@ class TrainConfig:
     ent_coef: float = 0.001
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
-    gae: Literal["episodic", "non-episodic"] = "non-episodic"
+    gae: Literal["episodic", "non-episodic", "two-stream"] = "non-episodic"
     hidden: int = 512
     threads: int | None = None
     device: str = "cpu"

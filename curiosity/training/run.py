@@ -28,6 +28,7 @@ from curiosity.training.config import TrainConfig
 
 if TYPE_CHECKING:
     from curiosity.training.callbacks import RolloutMetrics
+    from curiosity.training.critic import IntrinsicCritic
     from curiosity.training.vec_env import ClevrVecEnv
 
 log = logging.getLogger(__name__)
@@ -124,6 +125,27 @@ class _Parts:
         self.normalizer = (
             IntrinsicNormalizer(config.envs, config.gamma) if config.normalize_intrinsic else None
         )
+        self.critic = _intrinsic_critic(config, self.model, self.module is not None, self.device)
+
+
+def _has_intrinsic_reward(config: TrainConfig, module: bool) -> bool:
+    """Whether a run of the (resolved) config has an intrinsic reward: a curiosity module, or
+    a positive bonus per answer flip."""
+    return module or (config.uses_questions and (config.bonus or 0.0) > 0)
+
+
+def _intrinsic_critic(
+    config: TrainConfig, model: Any, module: bool, device: str
+) -> IntrinsicCritic | None:
+    """V_int of two-stream GAE, or None (another mode; or no intrinsic reward, where two-stream
+    is episodic GAE and no critic is built)."""
+    if config.gae != "two-stream" or not _has_intrinsic_reward(config, module):
+        return None
+    from curiosity.training.critic import IntrinsicCritic
+
+    return IntrinsicCritic(model.observation_space, config.hidden, lr=config.learning_rate,
+                           max_grad_norm=config.max_grad_norm, device=device,
+                           seed=config.seed + 2)  # fmt: skip
 
 
 def _curiosity_module(config: TrainConfig, model: Any) -> Any:
@@ -232,9 +254,10 @@ def _callbacks(
     # resolved(): its None defaults are filled in
     assert config.bonus is not None and config.n_epochs is not None
     assert config.batch_size is not None
-    episodic = config.gae == "episodic"
+    episodic = config.gae in ("episodic", "two-stream")  # two-stream's extrinsic stream
     bonus = config.bonus if config.uses_questions else 0.0
-    reward = cb.IntrinsicReward(parts.module, bonus, config.int_coef, parts.normalizer)
+    reward = cb.IntrinsicReward(parts.module, bonus, config.int_coef, parts.normalizer,
+                                add_to_buffer=parts.critic is None)  # fmt: skip
     training = None
     if parts.module is not None:
         training = cb.TrainModule(parts.module, reward, config.n_epochs, config.batch_size)
@@ -248,7 +271,10 @@ def _callbacks(
         saved=None if counters is None else metrics.rollouts,  # a resumed run's checkpoint
     )
     callbacks: list[Any] = [checkpoints, reward]
-    if reward.adds_reward or not episodic:
+    if parts.critic is not None:  # two-stream GAE with an intrinsic reward
+        callbacks.append(cb.TwoStreamReturns(parts.critic, reward, config.n_epochs,
+                                             config.batch_size))  # fmt: skip
+    elif reward.adds_reward or not episodic:
         callbacks.append(cb.RecomputeReturns(episodic))
     if training is not None:
         callbacks.append(training)

@@ -34,7 +34,7 @@ def test_every_train_config_field_has_its_flag() -> None:
         if f.name != "goal":  # the help is the field's documentation (goal's is the CLI's own)
             assert action.help.startswith(_plain(docs[f.name])), f.name
     assert actions["method"].choices == ["ppo", "ane", "ane-icm", "icm", "rnd"]
-    assert actions["gae"].choices == ["episodic", "non-episodic"]
+    assert actions["gae"].choices == ["episodic", "non-episodic", "two-stream"]
     assert "--lr" in actions["learning_rate"].option_strings  # older spellings still work
     assert "--vqa" in actions["vqa_checkpoint"].option_strings
 

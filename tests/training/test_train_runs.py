@@ -9,6 +9,7 @@ import subprocess
 import sys
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -80,16 +81,36 @@ def test_same_seed_same_run(tmp_path: Path) -> None:
     assert not all(torch.equal(pa[k], pc[k]) for k in pa)
 
 
-@pytest.mark.parametrize("method", ["ane", "rnd"])
-def test_resume_continues_the_same_curve(method: str, tmp_path: Path) -> None:
-    long = {**TINY, "steps": 128}
+@pytest.mark.parametrize(("method", "gae"),
+                         [("ane", "non-episodic"), ("rnd", "non-episodic"), ("ane", "two-stream"),
+                          ("rnd", "two-stream")])  # fmt: skip
+def test_resume_continues_the_same_curve(method: str, gae: str, tmp_path: Path) -> None:
+    from curiosity.io.tree import load_tree
+
+    long = {**TINY, "steps": 128, "gae": gae}
     train(TrainConfig(method=method, obs="state", **long), tmp_path / "whole", progress=False)
-    train(TrainConfig(method=method, obs="state", **TINY), tmp_path / "half", progress=False)
+    train(TrainConfig(method=method, obs="state", **{**TINY, "gae": gae}), tmp_path / "half",
+          progress=False)  # fmt: skip
     train(TrainConfig(method=method, obs="state", **long), tmp_path / "half", resume=True,
           progress=False)  # fmt: skip
     assert _rows(tmp_path / "whole") == _rows(tmp_path / "half")
     pa, pb = _params(tmp_path / "whole"), _params(tmp_path / "half")
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
+    if gae == "two-stream":  # and the intrinsic critic: weights and Adam state
+        whole, half = (load_tree(tmp_path / run / "checkpoint" / "state")["int_critic"]
+                       for run in ("whole", "half"))  # fmt: skip
+        assert whole["optimizer"]["state"] and _equal(whole, half)
+
+
+def _equal(a: Any, b: Any) -> bool:
+    """Whether two nested states (dicts, lists, tensors, numbers) are bitwise equal."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, torch.Tensor):
+        return isinstance(b, torch.Tensor) and torch.equal(a, b)
+    return bool(a == b)
 
 
 @pytest.mark.parametrize(("method", "obs"), [("ane", "state"), ("icm", "pixels")])

@@ -14,7 +14,11 @@
 4. :class:`RecomputeReturns` (when rewards were added, or GAE is non-episodic): returns and
    advantages are recomputed from the new rewards: episodic by default, or with every done
    ignored (``episodic=False``, the authors' code; SB3's bootstrap of truncated episodes is then
-   taken back out of the rewards, since the return runs on into the next episode);
+   taken back out of the rewards, since the return runs on into the next episode). With
+   ``--gae two-stream`` :class:`TwoStreamReturns` takes its place: the intrinsic reward was kept
+   out of the buffer, the advantages become episodic A_ext (SB3's value head) + continuing A_int
+   (a separate critic, :class:`~curiosity.training.critic.IntrinsicCritic`), and that critic is
+   trained on the intrinsic returns;
 5. :class:`TrainModule` (ICM/RND): the module is trained on the rollout for ``n_epochs`` x
    minibatches, after its rewards were computed;
 6. :class:`RolloutMetrics`: one row per rollout to ``metrics.csv`` and TensorBoard; it holds
@@ -28,9 +32,15 @@ returns use the new rewards, and the metrics see them all.
 from curiosity.training.callbacks.metrics import RolloutMetrics
 from curiosity.training.callbacks.module import TrainModule
 from curiosity.training.callbacks.progress import PeriodicCheckpoint, ProgressBar
-from curiosity.training.callbacks.returns import RecomputeReturns, recompute_returns
+from curiosity.training.callbacks.returns import (
+    RecomputeReturns,
+    continuing_gae,
+    recompute_returns,
+    two_stream_returns,
+)
 from curiosity.training.callbacks.rewards import IntrinsicReward
 from curiosity.training.callbacks.threads import CollectionThreads
+from curiosity.training.callbacks.two_stream import TwoStreamReturns
 
 __all__ = [
     "CollectionThreads",
@@ -40,5 +50,8 @@ __all__ = [
     "RecomputeReturns",
     "RolloutMetrics",
     "TrainModule",
+    "TwoStreamReturns",
+    "continuing_gae",
     "recompute_returns",
+    "two_stream_returns",
 ]

@@ -88,3 +88,69 @@ def recompute_returns(
     buffer.episode_starts[:] = 0.0
     buffer.compute_returns_and_advantage(last_values=last_values, dones=np.zeros_like(dones))
     buffer.episode_starts[:] = starts
+
+
+def continuing_gae(
+    rewards: np.ndarray,
+    values: np.ndarray,
+    last_values: np.ndarray,
+    gamma: float,
+    gae_lambda: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """GAE of a continuing stream (no episode ends): advantages and lambda-returns.
+
+    Args:
+        rewards: Rewards, (steps, envs).
+        values: Values of each step's observation, (steps, envs).
+        last_values: Values of the observations after the last step, (envs,).
+        gamma: Discount.
+        gae_lambda: GAE lambda.
+
+    Returns:
+        (advantages, returns), each (steps, envs) float32; returns = advantages + values.
+    """
+    rewards = np.asarray(rewards, np.float32)
+    values = np.asarray(values, np.float32)
+    advantages = np.zeros_like(rewards)
+    next_values = np.asarray(last_values, np.float32).reshape(rewards.shape[1:])
+    last = np.zeros_like(next_values)
+    for t in reversed(range(rewards.shape[0])):
+        delta = rewards[t] + gamma * next_values - values[t]
+        last = delta + gamma * gae_lambda * last
+        advantages[t] = last
+        next_values = values[t]
+    return advantages, advantages + values
+
+
+def two_stream_returns(
+    buffer: Any,
+    last_values: torch.Tensor,
+    dones: np.ndarray,
+    int_rewards: np.ndarray,
+    int_values: np.ndarray,
+    int_last_values: np.ndarray,
+) -> np.ndarray:
+    """Two-stream GAE (RND): the buffer's advantages become A_ext + A_int, its returns R_ext.
+
+    The extrinsic stream is SB3's own episodic GAE on the buffer's rewards (true dones; SB3's
+    bootstrap of truncated steps kept) and its values (V_ext); the intrinsic stream is
+    continuing (:func:`continuing_gae`: every done ignored and no truncation bootstrap, since the
+    intrinsic return runs on into the next episode) on the intrinsic critic's values.
+
+    Args:
+        buffer: SB3's ``RolloutBuffer`` (extrinsic rewards, values, episode_starts filled in).
+        last_values: V_ext of the observations after the rollout's last step.
+        dones: Dones of the rollout's last step.
+        int_rewards: The intrinsic rewards (``int_coef`` x normalised), (steps, envs).
+        int_values: V_int of each step's observation, (steps, envs).
+        int_last_values: V_int of the observations after the last step, (envs,).
+
+    Returns:
+        The intrinsic returns R_int (V_int's regression targets), (steps, envs).
+    """
+    buffer.compute_returns_and_advantage(last_values=last_values, dones=dones)
+    int_advantages, int_returns = continuing_gae(
+        int_rewards, int_values, int_last_values, buffer.gamma, buffer.gae_lambda
+    )
+    buffer.advantages += int_advantages
+    return int_returns

@@ -21,7 +21,8 @@ CHUNK = 1024
 
 
 class IntrinsicReward(BaseCallback):
-    """Adds ``int_coef`` x the normalised intrinsic reward to the rollout's rewards.
+    """Adds ``int_coef`` x the normalised intrinsic reward to the rollout's rewards (or, for
+    two-stream GAE, keeps it apart in :attr:`weighted`).
 
     The raw intrinsic reward of a transition is ``bonus`` x its answer flips
     (``info["ane_flips"]``, from ``AnswerFlipVecEnv``) plus the curiosity module's reward of
@@ -33,11 +34,16 @@ class IntrinsicReward(BaseCallback):
         bonus: Intrinsic reward per answer flip (0 when no questions are asked).
         int_coef: Weight of the normalised intrinsic reward.
         normalizer: The intrinsic normaliser (None: no normalisation).
+        add_to_buffer: Add the weighted reward to the buffer's rewards (False: two-stream GAE,
+            whose intrinsic stream :class:`~curiosity.training.callbacks.TwoStreamReturns`
+            reads it from :attr:`weighted`; the buffer keeps the extrinsic rewards).
 
     Attributes:
         flips: Answer flips of the last rollout, (steps, envs).
         raw: Its raw intrinsic reward, (steps, envs).
         scaled: The normalised one (what ``int_coef`` multiplies), (steps, envs).
+        weighted: ``int_coef`` x ``scaled`` as float32 (what is added to the buffer, or kept
+            apart), (steps, envs); zeros when there is no intrinsic reward.
         transitions: Its (s, s', a) when there is a module, until the module's training
             takes them (:meth:`take_transitions`); else None.
     """
@@ -45,16 +51,24 @@ class IntrinsicReward(BaseCallback):
     model: OnPolicyAlgorithm  # the PPO it is used with (SB3 types it as any BaseAlgorithm)
 
     def __init__(
-        self, module: Any, bonus: float, int_coef: float, normalizer: IntrinsicNormalizer | None
+        self,
+        module: Any,
+        bonus: float,
+        int_coef: float,
+        normalizer: IntrinsicNormalizer | None,
+        *,
+        add_to_buffer: bool = True,
     ) -> None:
         super().__init__()
         self.module = module
         self.bonus = float(bonus)
         self.int_coef = float(int_coef)
         self.normalizer = normalizer
+        self.add_to_buffer = bool(add_to_buffer)
         self.adds_reward = module is not None or bonus > 0
         self.flips = np.zeros((0, 0))
         self.raw = self.scaled = self.flips
+        self.weighted: np.ndarray = self.flips.astype(np.float32)
         self.transitions: Transitions | None = None
 
     def _on_rollout_start(self) -> None:
@@ -78,10 +92,13 @@ class IntrinsicReward(BaseCallback):
             self.transitions = self._transitions()
             raw = raw + self._module_rewards(*self.transitions)
         scaled = raw
+        weighted: np.ndarray = np.zeros(raw.shape, np.float32)
         if self.adds_reward:
             scaled = self.normalizer(raw) if self.normalizer is not None else raw
-            self.model.rollout_buffer.rewards += (self.int_coef * scaled).astype(np.float32)
-        self.raw, self.scaled = raw, scaled
+            weighted = (self.int_coef * scaled).astype(np.float32)
+            if self.add_to_buffer:
+                self.model.rollout_buffer.rewards += weighted
+        self.raw, self.scaled, self.weighted = raw, scaled, weighted
 
     def take_transitions(self) -> Transitions:
         """The last rollout's (s, s', a), handed over once (their copy is not kept here while
