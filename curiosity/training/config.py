@@ -12,6 +12,8 @@ RUNGS: tuple[str, ...] = ("full", "r1", "r3", "r10")
 """The ordering ladder's rungs (the same as :data:`curiosity.env.tasks.RUNGS`, tested; kept here
 so that reading a config imports no world code)."""
 VEC_ENVS: tuple[str, ...] = ("batched", "dummy", "subproc")
+AUTHORS_MINIBATCH = 16
+"""PPO minibatch of the authors' code (128 steps x 1 env / 8 minibatches): the default."""
 PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front of it?"
 """The dense goal of the paper's figure 2."""
 
@@ -74,7 +76,9 @@ class TrainConfig:
         seed: The one seed: envs, policy, schedule, curiosity modules.
         n_steps: Rollout length per env (the paper's 128; also K of Algorithm 1).
         n_epochs: PPO epochs per rollout; None = 3 (AnE, ICM, PPO) or 4 (RND), as the paper.
-        batch_size: PPO minibatch; None = n_steps * envs / 8 (the authors' 8 minibatches).
+        batch_size: PPO minibatch; None = 16 (:data:`AUTHORS_MINIBATCH`, the authors' size,
+            capped at n_steps * envs), which the minibatch study measured better than 8
+            minibatches per rollout for every method (docs/results.md).
         learning_rate: Adam learning rate (authors: 1e-4).
         gamma: Discount.
         gae_lambda: GAE lambda.
@@ -191,7 +195,7 @@ class TrainConfig:
     def resolved(self) -> TrainConfig:
         """The config with every None default filled in (what the run actually uses)."""
         n_epochs = self.n_epochs or (4 if self.method == "rnd" else 3)
-        batch = self.batch_size or max(2, self.n_steps * self.envs // 8)
+        batch = self.batch_size or min(AUTHORS_MINIBATCH, self.n_steps * self.envs)
         default_bonus = 10.0 if self.method == "ane-icm" else 1.0
         bonus = self.bonus if self.bonus is not None else default_bonus
         goal = self.goal if self.task == "goal" else None
