@@ -39,13 +39,14 @@ from numpy.typing import NDArray
 from torch import Tensor, nn
 
 from curiosity.lang.program import relation_triples
+from curiosity.lang.relations import RELATIONS as RELATION_NAMES
 from curiosity.lang.relations import relation_index
 from curiosity.world import OBJECT_COLORS
 
 HOPS = 3
 """Most hops a question may have (the language's families go up to three)."""
-RELATIONS = 4
-"""Relations of the language (``curiosity.lang.relations.RELATIONS``)."""
+RELATIONS = len(RELATION_NAMES)
+"""Relations of the language (4: ``curiosity.lang.relations.RELATIONS``, in that order)."""
 DISPLACEMENT_SCALE = 4.0
 """Table metres -> the relation MLP's input scale (the arena is about 1.2 m wide)."""
 _EPS = 1e-6
