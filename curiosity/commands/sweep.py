@@ -8,6 +8,11 @@ configuration.
 Runs go to OUT/FIELD=VALUE,.../seed=S. Rerunning the same command skips finished runs, resumes
 interrupted ones from their checkpoint and retrains broken ones; OUT/sweep.json records the
 state of every run. Runs execute in fresh local processes (--jobs) or as Ray tasks (--ray).
+
+A study longer than one sitting goes on in a later clone from its committed results: export
+what finished (ane report OUT --export docs/results/STUDY), commit it, and in the next clone
+run the same sweep with --results docs/results/STUDY: runs held there are kept, the rest are
+trained, and the next export holds them all.
 """
 
 from __future__ import annotations
@@ -54,6 +59,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--envs", type=positive_int, help="parallel envs per run (default 8)")
     p.add_argument("--vqa", metavar="CKPT", help="VQA checkpoint for runs with learned answers")
+    p.add_argument("--results", metavar="RESULTS_DIR", help="a results directory of this "
+                   "study (ane report --export, e.g. docs/results/sparsity): runs it holds "
+                   "finished with the same config are kept, not trained again")  # fmt: skip
     p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -68,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     study = resolve_study(args.study)
     summary = run_sweep(study, parse_seeds(args.seeds), args.out, steps=args.steps, obs=args.obs,
                         envs=args.envs, vqa=args.vqa, jobs=args.jobs, ray=args.ray,
-                        dry_run=args.dry_run, progress=not args.no_progress)  # fmt: skip
+                        dry_run=args.dry_run, progress=not args.no_progress,
+                        results=args.results)  # fmt: skip
     if args.dry_run:
         width = max(len(a) for a in summary["plan"].values())
         for name, action in summary["plan"].items():

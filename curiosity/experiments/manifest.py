@@ -93,12 +93,13 @@ def runs_vqa(runs: list[RunSpec]) -> str | None:
 
 def _new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dict[str, str],
                   previous: dict[str, Any], out: Path, *, overrides: dict[str, Any],
-                  backend: str) -> dict[str, Any]:  # fmt: skip
+                  backend: str, results: Path | None = None) -> dict[str, Any]:  # fmt: skip
     manifest = {
         "kind": KIND, "version": 1, "preset": study.name, "study": study.to_json(),
         "fields": list(merged_grid(study.grid)),  # the grid's field order (keys get sorted)
         "seeds": seeds, "steps": runs[0].config["steps"], "overrides": overrides,
         "backend": backend, "created": previous.get("created", _now()), "updated": _now(),
+        "results": str(results) if results is not None else None,
         "runs": dict(previous.get("runs", {})),
     }  # fmt: skip
     for r in runs:
@@ -109,5 +110,7 @@ def _new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dic
             status = rundir.read_json(out / r.name / rundir.STATUS)
             entry.update(state="finished", timesteps=status.get("timesteps"),
                          wall_s=status.get("wall_s"))  # fmt: skip
+        elif plan[r.name] == "kept":
+            entry.update(state="kept", timesteps=r.config["steps"])
         manifest["runs"][r.name] = entry
     return manifest

@@ -1,5 +1,6 @@
 """A sweep's plan: a study's grid x seeds as named runs, and what to do with each run
-directory (new, skip, extend, resume, rerun; a run of another configuration is refused)."""
+directory (new, skip, extend, resume, rerun; a run of another configuration is refused), and
+which new runs a committed results directory already holds (kept)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,9 @@ from curiosity.training import rundir
 OPERATIONAL = ("threads", "device", "vec_env", "workers", "checkpoint_every")
 """Config fields that do not change what a run learns: ignored when matching a stored run."""
 
-ACTIONS = ("new", "skip", "extend", "resume", "rerun")
+ACTIONS = ("new", "skip", "kept", "extend", "resume", "rerun")
+"""``kept``: no run directory, but the results directory given to the sweep holds the run
+finished (:func:`kept_runs`); it is not trained again and reports read it from there."""
 
 
 @dataclass(frozen=True)
@@ -166,3 +169,46 @@ def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
     if has_checkpoint and metrics_ok:
         return Decision("resume", reason)
     return Decision("rerun", reason + ("" if has_checkpoint else ", no checkpoint"))
+
+
+def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
+    """The planned runs that a results directory (``ane report --export``) holds finished.
+
+    A run is kept when the results directory has a row of the same name whose stored config
+    matches the planned one (less operational fields), at the planned steps; a row with fewer
+    steps is trained again (its exported curve cannot be continued).
+
+    Raises:
+        CommandError: An unreadable results directory.
+        ConfigMismatch: A row of the same name from another configuration.
+    """
+    from curiosity.experiments import results
+
+    if not results.is_results_dir(results_dir):
+        raise CommandError(f"--results {results_dir} is not a results directory (no "
+                           f"{results.RUNS}: ane report --export writes one)")  # fmt: skip
+    _, stored = results.read_results(results_dir)
+    by_name = {r.name: r for r in stored}
+    kept: dict[str, Decision] = {}
+    for spec in runs:
+        row = by_name.get(spec.name)
+        if row is None:
+            continue
+        try:
+            have = _comparable(row.config)
+        except (TypeError, ValueError) as error:
+            raise ConfigMismatch(f"{results_dir} holds run {spec.name} in a form this version "
+                                 f"cannot read ({error})") from None  # fmt: skip
+        want = _comparable(spec.config)
+        diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+        if diff:
+            what = ", ".join(f"{k} {have.get(k)!r} -> {want.get(k)!r}" for k in diff[:3])
+            raise ConfigMismatch(f"{results_dir} holds run {spec.name} of another configuration "
+                                 f"({what}); give another --results or none")  # fmt: skip
+        stored_steps = int(row.config.get("steps", 0))
+        if stored_steps > spec.config["steps"]:
+            raise ConfigMismatch(f"{results_dir} holds run {spec.name} at {stored_steps} steps, "
+                                 f"more than the {spec.config['steps']} planned")  # fmt: skip
+        if stored_steps == spec.config["steps"]:
+            kept[spec.name] = Decision("kept", f"finished in {results_dir}")
+    return kept

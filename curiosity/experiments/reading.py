@@ -117,9 +117,28 @@ def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | No
     return Run(name, config, state, metrics, commit=commit), note
 
 
+def _kept(sweep: Path, manifest: dict[str, Any]) -> dict[str, Run | str]:
+    """The runs the manifest says are kept in a results directory: each run as stored there
+    (scores and down-sampled curves), or what is wrong."""
+    from curiosity.experiments import results
+
+    names = [n for n, e in (manifest.get("runs") or {}).items()
+             if isinstance(e, dict) and e.get("state") == "kept"]  # fmt: skip
+    if not names:
+        return {}
+    where = Path(str(manifest.get("results") or ""))
+    try:
+        _, stored = results.read_results(where)
+    except CommandError as error:
+        return {n: f"kept in {where}, which is not readable: {error}" for n in names}
+    by_name = {r.name: r for r in stored}
+    return {n: by_name.get(n) or f"kept in {where}, which no longer holds it" for n in names}
+
+
 def collect(sweep: Path, *, skip: Path | None = None, include_unfinished: bool = False,
             ) -> tuple[dict[str, Any], list[Run], list[dict[str, str]]]:  # fmt: skip
-    """The manifest, the readable runs and the problems of a sweep directory.
+    """The manifest, the readable runs and the problems of a sweep directory (runs it keeps
+    in a results directory are read from there, with their stored scores).
 
     Raises:
         CommandError: Not a sweep directory (no or a corrupt ``sweep.json``).
@@ -129,7 +148,15 @@ def collect(sweep: Path, *, skip: Path | None = None, include_unfinished: bool =
     names = listed + [n for n in _discover(sweep, skip or sweep / "report") if n not in listed]
     runs: list[Run] = []
     problems: list[dict[str, str]] = []
+    kept = _kept(sweep, manifest)
     for name in names:
+        if name in kept and not (sweep / name).is_dir():
+            found = kept[name]
+            if isinstance(found, Run):
+                runs.append(found)
+            else:
+                problems.append({"run": name, "problem": found})
+            continue
         run, problem = _read_run(sweep / name, name, include_unfinished)
         if problem:
             problems.append({"run": name, "problem": problem})

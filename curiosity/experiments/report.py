@@ -107,8 +107,8 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
             hint = "" if include_unfinished else " (--include-unfinished uses unfinished ones)"
             raise CommandError(f"no usable run in {sweep}: {len(problems)} runs are missing, "
                                f"unfinished or corrupt{hint}")  # fmt: skip
-        for run in runs:
-            run.scores = run_scores(run.metrics, last)
+        for run in runs:  # kept runs come with the scores of their export
+            run.scores = run.scores or run_scores(run.metrics, last)
     refs = read_reference(_reference_path(sweep, reference))
     grid = merged_grid((manifest.get("study") or {}).get("grid") or {})
     order = [k for k in manifest.get("fields") or [] if k in grid]

@@ -15,7 +15,12 @@ Every run is decided from its own directory, so a sweep can be rerun at any time
   missing or corrupt file: reported, then continued from its checkpoint (``resume``) when it has
   one and its metrics are readable, else trained again from scratch (``rerun``);
 * a run trained with a different configuration (other than the steps and operational fields such
-  as threads) is refused: the sweep stops before anything runs.
+  as threads) is refused: the sweep stops before anything runs;
+* with ``results`` (a results directory of ``ane report --export``, e.g. committed in
+  ``docs/results/STUDY``): a run with no directory that the results hold finished, with the same
+  configuration and steps, is ``kept``: not trained, and ``ane report OUT`` reads it from there.
+  This is how a study too long for one sitting goes on in another clone: commit the export,
+  then rerun the sweep with ``results`` and export again (the export holds every run).
 
 Runs execute in fresh processes (a spawn-context process pool, one run per process) or as Ray
 tasks (:mod:`curiosity.experiments.ray_backend`); both call :func:`execute_run`.
@@ -51,13 +56,14 @@ from curiosity.experiments.plan import (
     RunSpec,
     expand,
     inspect_run,
+    kept_runs,
 )
 from curiosity.experiments.presets import Study
 from curiosity.training import rundir
 
 __all__ = ["ACTIONS", "KIND", "LOCK", "MANIFEST", "OPERATIONAL", "STOP", "TRACEBACK",
            "ConfigMismatch", "Decision", "OnResult", "RunSpec", "execute_run", "expand",
-           "failed_result", "format_value", "group_name", "inspect_run", "parse_seeds",
+           "failed_result", "format_value", "group_name", "inspect_run", "kept_runs", "parse_seeds",
            "read_manifest", "run_local", "run_sweep", "runs_vqa"]  # fmt: skip
 
 
@@ -73,8 +79,9 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
 
     stop = out / STOP
     stop.unlink(missing_ok=True)
+    done = ("skip", "kept")
     tasks = [{"name": r.name, "run_dir": str(out / r.name), "config": r.config,
-              "stop_file": str(stop)} for r in runs if plan[r.name] != "skip"]  # fmt: skip
+              "stop_file": str(stop)} for r in runs if plan[r.name] not in done]  # fmt: skip
     save()
     bar = tqdm(
         total=len(runs),
@@ -120,7 +127,7 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
               obs: str | None = None, envs: int | None = None, vqa: str | Path | None = None,
               jobs: int | None = None, ray: str | None = None, dry_run: bool = False,
               progress: bool = True, log: Callable[[str], None] | None = None,
-              ) -> dict[str, Any]:  # fmt: skip
+              results: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
     """Plan, check and run a sweep into ``out``.
 
     Args:
@@ -135,16 +142,20 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
         dry_run: Only plan and report what would be done.
         progress: Show a progress bar over runs.
         log: Where one-line messages go (default: stderr).
+        results: A results directory whose finished runs are kept, not trained (see above).
 
     Returns:
         ``{"out", "plan": {name: action}, "results": {name: result}, "counts": {state: n}}``.
 
     Raises:
-        CommandError: Bad inputs, a run of another configuration in ``out``, a busy ``out``.
+        CommandError: Bad inputs, a run of another configuration in ``out`` or ``results``, a
+            busy ``out``.
     """
     log = log or (lambda text: print(text, file=sys.stderr))
     out = Path(out).expanduser().resolve()
     runs = expand(study, seeds, steps=steps, obs=obs, envs=envs, vqa=vqa)
+    results_dir = Path(results).expanduser().resolve() if results is not None else None
+    kept = kept_runs(results_dir, runs) if results_dir is not None else {}
     previous = _previous_manifest(out, study, log)
     if ray and not dry_run:
         from curiosity.experiments.ray_backend import preflight
@@ -155,6 +166,7 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
             out.mkdir(parents=True, exist_ok=True)
             stack.enter_context(_locked(out))
         decisions = {r.name: inspect_run(out / r.name, r.config) for r in runs}
+        decisions.update({n: d for n, d in kept.items() if decisions[n].action == "new"})
         plan = {name: d.action for name, d in decisions.items()}
         for name, d in decisions.items():
             if d.action in ("resume", "rerun", "extend") and d.reason:
@@ -168,9 +180,8 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
             return summary
         overrides = {"steps": steps, "obs": obs, "envs": envs, "vqa_checkpoint": runs_vqa(runs)}
         backend = f"ray {ray}" if ray else f"local, {jobs or 1} jobs"
-        manifest = _new_manifest(
-            study, seeds, runs, plan, previous, out, overrides=overrides, backend=backend
-        )
+        manifest = _new_manifest(study, seeds, runs, plan, previous, out, overrides=overrides,
+                                 backend=backend, results=results_dir)  # fmt: skip
         _execute(runs, plan, manifest, summary, out, study, jobs=jobs, ray=ray,
                  progress=progress, log=log)  # fmt: skip
     states = [manifest["runs"][r.name].get("state") for r in runs]

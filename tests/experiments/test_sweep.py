@@ -138,3 +138,50 @@ def test_a_failing_run_is_reported_not_fatal(tmp_path: Path) -> None:
     assert result["state"] == "failed" and "not a readable VQA checkpoint" in result["error"]
     manifest = json.loads((tmp_path / "out" / "sweep.json").read_text())
     assert manifest["runs"]["answers=vqa/seed=0"]["state"] == "failed"
+
+
+def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: Path) -> None:
+    """A sitting exports what finished; the next clone keeps those runs and trains the rest."""
+    results_dir = tmp_path / "docs" / "results" / "tiny"
+    make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=results_dir)
+    study = load_grid(write_grid(tmp_path / "grid.json"))
+    out = tmp_path / "next-clone"  # no run directories: only the committed results
+    plan = run_sweep(study, [0, 1, 2], out, steps=STEPS, dry_run=True, results=results_dir,
+                     log=lambda _: None)["plan"]  # fmt: skip
+    assert plan == {**{n: "kept" for n in NAMES}, "method=ppo/seed=2": "new",
+                    "method=ane/seed=2": "new"}  # fmt: skip
+    summary = run_sweep(study, [0, 1, 2], out, steps=STEPS, jobs=2, progress=False,
+                        results=results_dir, log=lambda _: None)  # fmt: skip
+    assert sorted(summary["results"]) == ["method=ane/seed=2", "method=ppo/seed=2"]
+    assert summary["counts"] == {"finished": 2, "kept": 4}
+    assert not any((out / n).exists() for n in NAMES)  # kept runs were not trained again
+    report = make_report(out, resamples=100, export=results_dir)
+    assert not report["problems"]
+    assert all(g["seeds"] == [0, 1, 2] for g in report["groups"])
+    first = json.loads((tmp_path / "first-report" / "report.json").read_text())
+    kept_scores = {g["label"]: g["scores"]["final_success"]["values"][:2] for g in first["groups"]}
+    assert {g["label"]: g["scores"]["final_success"]["values"][:2]
+            for g in report["groups"]} == kept_scores  # fmt: skip
+    with (results_dir / "runs.csv").open() as f:
+        assert sorted(r["run"] for r in csv.DictReader(f)) == sorted(
+            [*NAMES, "method=ppo/seed=2", "method=ane/seed=2"]
+        )
+    # the next sitting keeps all six; another configuration or more steps are refused
+    plan = run_sweep(study, [0, 1, 2], tmp_path / "third", steps=STEPS, dry_run=True,
+                     results=results_dir, log=lambda _: None)["plan"]  # fmt: skip
+    assert set(plan.values()) == {"kept"}
+    other = load_grid(write_grid(tmp_path / "other.json", hidden=32))
+    with pytest.raises(CommandError, match=r"another configuration \(hidden 16 -> 32\)"):
+        run_sweep(other, SEEDS, tmp_path / "x", steps=STEPS, dry_run=True, results=results_dir,
+                  log=lambda _: None)  # fmt: skip
+    with pytest.raises(CommandError, match="more than the 32 planned"):
+        run_sweep(study, SEEDS, tmp_path / "x", steps=32, dry_run=True, results=results_dir,
+                  log=lambda _: None)  # fmt: skip
+    with pytest.raises(CommandError, match="is not a results directory"):
+        run_sweep(study, SEEDS, tmp_path / "x", steps=STEPS, dry_run=True,
+                  results=tmp_path / "nowhere", log=lambda _: None)  # fmt: skip
+    # a kept run its results directory no longer holds is a problem listed, not a crash
+    shutil.rmtree(results_dir)
+    broken = make_report(out, tmp_path / "broken-report", resamples=100)
+    assert len(broken["problems"]) == 4 and "not readable" in broken["problems"][0]["problem"]
+    assert all(g["seeds"] == [2] for g in broken["groups"])
