@@ -175,8 +175,9 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
     """The planned runs that a results directory (``ane report --export``) holds finished.
 
     A run is kept when the results directory has a row of the same name whose stored config
-    matches the planned one (less operational fields), at the planned steps; a row with fewer
-    steps is trained again (its exported curve cannot be continued).
+    matches the planned one (less operational fields), at the planned steps, and whose curve
+    reaches them; a row with fewer steps, or a partial curve (``--include-unfinished``), is
+    trained again (an exported curve cannot be continued).
 
     Raises:
         CommandError: An unreadable results directory.
@@ -209,6 +210,7 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         if stored_steps > spec.config["steps"]:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} at {stored_steps} steps, "
                                  f"more than the {spec.config['steps']} planned")  # fmt: skip
-        if stored_steps == spec.config["steps"]:
+        reached = row.metrics["timesteps"][-1] >= spec.config["steps"]  # not a partial export
+        if stored_steps == spec.config["steps"] and reached:
             kept[spec.name] = Decision("kept", f"finished in {results_dir}")
     return kept
