@@ -62,6 +62,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--results", metavar="RESULTS_DIR", help="a results directory of this "
                    "study (ane report --export, e.g. docs/results/sparsity): runs it holds "
                    "finished with the same config are kept, not trained again")  # fmt: skip
+    p.add_argument("--only", action="append", metavar="FIELD=VALUE[,VALUE]", help="train only "
+                   "the runs with these values (repeatable, all must hold; e.g. rung=full,r1): "
+                   "the rest are left for another sitting")  # fmt: skip
     p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -70,6 +73,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Plan and run the sweep; exit 1 when a run did not finish."""
+    from curiosity.experiments.naming import parse_only
     from curiosity.experiments.presets import resolve_study
     from curiosity.experiments.sweep import parse_seeds, run_sweep
 
@@ -77,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     summary = run_sweep(study, parse_seeds(args.seeds), args.out, steps=args.steps, obs=args.obs,
                         envs=args.envs, vqa=args.vqa, jobs=args.jobs, ray=args.ray,
                         dry_run=args.dry_run, progress=not args.no_progress,
-                        results=args.results)  # fmt: skip
+                        results=args.results, only=parse_only(args.only))  # fmt: skip
     if args.dry_run:
         width = max(len(a) for a in summary["plan"].values())
         for name, action in summary["plan"].items():

@@ -52,3 +52,24 @@ def parse_seeds(text: str | int) -> list[int]:
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise CommandError(f"--seeds {text!r}: need at least one seed, none negative or repeated")
     return seeds
+
+
+def parse_only(items: list[str] | None) -> dict[str, set[str]]:
+    """``["rung=full,r1", "method=ane"]`` -> ``{"rung": {"full", "r1"}, "method": {"ane"}}``.
+
+    Raises:
+        CommandError: An item that is not ``FIELD=VALUE[,VALUE...]``.
+    """
+    only: dict[str, set[str]] = {}
+    for item in items or []:
+        field, sep, values = item.partition("=")
+        names = {v.strip() for v in values.split(",") if v.strip()}
+        if not sep or not field.strip() or not names:
+            raise CommandError(f"--only takes FIELD=VALUE[,VALUE...], got {item!r}")
+        only.setdefault(field.strip(), set()).update(names)
+    return only
+
+
+def matches(config: dict[str, Any], only: dict[str, set[str]]) -> bool:
+    """Whether a run's config has one of the given values (as in run names) of every field."""
+    return all(format_value(config.get(k)) in values for k, values in only.items())

@@ -17,9 +17,10 @@ from curiosity.training import rundir
 OPERATIONAL = ("threads", "device", "vec_env", "workers", "checkpoint_every")
 """Config fields that do not change what a run learns: ignored when matching a stored run."""
 
-ACTIONS = ("new", "skip", "kept", "extend", "resume", "rerun")
+ACTIONS = ("new", "skip", "kept", "extend", "resume", "rerun", "left")
 """``kept``: no run directory, but the results directory given to the sweep holds the run
-finished (:func:`kept_runs`); it is not trained again and reports read it from there."""
+finished (:func:`kept_runs`); it is not trained again and reports read it from there.
+``left``: a run that ``--only`` leaves for another sitting (it stays pending)."""
 
 
 @dataclass(frozen=True)

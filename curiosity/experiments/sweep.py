@@ -20,7 +20,8 @@ Every run is decided from its own directory, so a sweep can be rerun at any time
   ``docs/results/STUDY``): a run with no directory that the results hold finished, with the same
   configuration and steps, is ``kept``: not trained, and ``ane report OUT`` reads it from there.
   This is how a study too long for one sitting goes on in another clone: commit the export,
-  then rerun the sweep with ``results`` and export again (the export holds every run).
+  then rerun the sweep with ``results`` and export again (the export holds every run);
+* with ``only`` (``{field: values}``): runs of other values are ``left`` for another sitting.
 
 Runs execute in fresh processes (a spawn-context process pool, one run per process) or as Ray
 tasks (:mod:`curiosity.experiments.ray_backend`); both call :func:`execute_run`.
@@ -34,6 +35,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from curiosity.errors import CommandError
 from curiosity.experiments.local import TRACEBACK, OnResult, execute_run, failed_result, run_local
 from curiosity.experiments.manifest import (
     KIND,
@@ -47,7 +49,7 @@ from curiosity.experiments.manifest import (
     read_manifest,
     runs_vqa,
 )
-from curiosity.experiments.naming import format_value, group_name, parse_seeds
+from curiosity.experiments.naming import format_value, group_name, matches, parse_seeds
 from curiosity.experiments.plan import (
     ACTIONS,
     OPERATIONAL,
@@ -79,7 +81,7 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
 
     stop = out / STOP
     stop.unlink(missing_ok=True)
-    done = ("skip", "kept")
+    done = ("skip", "kept", "left")
     tasks = [{"name": r.name, "run_dir": str(out / r.name), "config": r.config,
               "stop_file": str(stop)} for r in runs if plan[r.name] not in done]  # fmt: skip
     save()
@@ -127,7 +129,8 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
               obs: str | None = None, envs: int | None = None, vqa: str | Path | None = None,
               jobs: int | None = None, ray: str | None = None, dry_run: bool = False,
               progress: bool = True, log: Callable[[str], None] | None = None,
-              results: str | Path | None = None) -> dict[str, Any]:  # fmt: skip
+              results: str | Path | None = None, only: dict[str, set[str]] | None = None,
+              ) -> dict[str, Any]:  # fmt: skip
     """Plan, check and run a sweep into ``out``.
 
     Args:
@@ -143,6 +146,7 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
         progress: Show a progress bar over runs.
         log: Where one-line messages go (default: stderr).
         results: A results directory whose finished runs are kept, not trained (see above).
+        only: Train only the runs with these values (``naming.parse_only``); others are left.
 
     Returns:
         ``{"out", "plan": {name: action}, "results": {name: result}, "counts": {state: n}}``.
@@ -156,6 +160,13 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
     runs = expand(study, seeds, steps=steps, obs=obs, envs=envs, vqa=vqa)
     results_dir = Path(results).expanduser().resolve() if results is not None else None
     kept = kept_runs(results_dir, runs) if results_dir is not None else {}
+    if only:
+        unknown = sorted(set(only) - set(runs[0].config))
+        if unknown:
+            raise CommandError(f"--only {unknown[0]}: not a field of ane train's configuration")
+        if not any(matches(r.config, only) for r in runs):
+            wanted = " ".join(f"{k}={','.join(sorted(v))}" for k, v in only.items())
+            raise CommandError(f"--only {wanted} selects no run of {study.name}")
     previous = _previous_manifest(out, study, log)
     if ray and not dry_run:
         from curiosity.experiments.ray_backend import preflight
@@ -167,6 +178,10 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
             stack.enter_context(_locked(out))
         decisions = {r.name: inspect_run(out / r.name, r.config) for r in runs}
         decisions.update({n: d for n, d in kept.items() if decisions[n].action == "new"})
+        if only:
+            decisions.update({r.name: Decision("left", "not selected by --only") for r in runs
+                              if not matches(r.config, only)
+                              and decisions[r.name].action not in ("skip", "kept")})  # fmt: skip
         plan = {name: d.action for name, d in decisions.items()}
         for name, d in decisions.items():
             if d.action in ("resume", "rerun", "extend") and d.reason:

@@ -34,6 +34,9 @@ def test_dry_run_of_a_preset(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     (["sweep", "BAD", "--out", "X"], "not valid JSON"),
     (["sweep", "vqa", "--out", "X"], "needs --vqa"),
     (["sweep", "density", "--out", "X", "--seeds", "two"], "--seeds must be"),
+    (["sweep", "sparsity", "--out", "X", "--only", "rung"], "--only takes FIELD=VALUE"),
+    (["sweep", "sparsity", "--out", "X", "--only", "rung=r7"], "selects no run of sparsity"),
+    (["sweep", "sparsity", "--out", "X", "--results", "NOTSWEEP"], "is not a results directory"),
     (["report", "X"], "x does not exist"),
     (["report", "NOTSWEEP"], "is not a sweep directory"),
 ])  # fmt: skip

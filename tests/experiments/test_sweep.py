@@ -185,3 +185,25 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
     broken = make_report(out, tmp_path / "broken-report", resamples=100)
     assert len(broken["problems"]) == 4 and "not readable" in broken["problems"][0]["problem"]
     assert all(g["seeds"] == [2] for g in broken["groups"])
+
+
+def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
+    study = load_grid(write_grid(tmp_path / "grid.json"))
+    plan = run_sweep(study, [0, 1, 2], out, steps=STEPS, dry_run=True, only={"method": {"ane"}},
+                     log=lambda _: None)["plan"]  # fmt: skip
+    assert plan == {"method=ppo/seed=0": "skip", "method=ppo/seed=1": "skip",
+                    "method=ppo/seed=2": "left", "method=ane/seed=0": "skip",
+                    "method=ane/seed=1": "skip", "method=ane/seed=2": "new"}  # fmt: skip
+    summary = run_sweep(study, [0, 1, 2], out, steps=STEPS, jobs=1, progress=False,
+                        only={"method": {"ane"}, "seed": {"2"}}, log=lambda _: None)  # fmt: skip
+    assert sorted(summary["results"]) == ["method=ane/seed=2"]
+    assert summary["counts"] == {"finished": 5, "pending": 1}
+    assert not (out / "method=ppo/seed=2").exists()
+    with pytest.raises(CommandError, match="selects no run"):
+        run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, only={"method": {"icm"}},
+                  log=lambda _: None)  # fmt: skip
+    with pytest.raises(CommandError, match="not a field"):
+        run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, only={"colour": {"red"}},
+                  log=lambda _: None)  # fmt: skip
