@@ -23,8 +23,10 @@ Every run is decided from its own directory, so a sweep can be rerun at any time
   then rerun the sweep with ``results`` and export again (the export holds every run);
 * with ``only`` (``{field: values}``): runs of other values are ``left`` for another sitting.
 
-Runs execute in fresh processes (a spawn-context process pool, one run per process) or as Ray
-tasks (:mod:`curiosity.experiments.ray_backend`); both call :func:`execute_run`.
+Runs execute seed by seed (every configuration's seed 0, then seed 1, ...: a sitting cut
+short leaves every configuration with the same seeds) in fresh processes (a spawn-context
+process pool, one run per process) or as Ray tasks
+(:mod:`curiosity.experiments.ray_backend`); both call :func:`execute_run`.
 """
 
 from __future__ import annotations
@@ -82,8 +84,9 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
     stop = out / STOP
     stop.unlink(missing_ok=True)
     done = ("skip", "kept", "left")
+    order = sorted(runs, key=lambda r: r.seed)  # seed by seed: a cut-off sitting is balanced
     tasks = [{"name": r.name, "run_dir": str(out / r.name), "config": r.config,
-              "stop_file": str(stop)} for r in runs if plan[r.name] not in done]  # fmt: skip
+              "stop_file": str(stop)} for r in order if plan[r.name] not in done]  # fmt: skip
     save()
     bar = tqdm(
         total=len(runs),
