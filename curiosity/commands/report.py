@@ -23,9 +23,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "sweep_dir",
         metavar="DIR",
+        nargs="+",
         help="a sweep directory written by ane sweep, a results directory (runs.csv "
         "+ curves.csv, e.g. docs/results/sparsity), or a folder of results "
-        "directories (docs/results: every study's report)",
+        "directories (docs/results: every study's report); several sweep or results "
+        "directories make one report of all their runs (with --out)",
     )
     p.add_argument("--out", help="report directory (default DIR/report)")
     p.add_argument(
@@ -74,9 +76,15 @@ def run(args: argparse.Namespace) -> int:
     compare = parse_improvement(args.improvement)
     from curiosity.experiments.report import make_report
 
-    root = Path(args.sweep_dir)
+    root = Path(args.sweep_dir[0])
     studies = []
-    if root.is_dir() and not (root / "sweep.json").exists() and not results.is_results_dir(root):
+    single = len(args.sweep_dir) == 1
+    if (
+        single
+        and root.is_dir()
+        and not (root / "sweep.json").exists()
+        and not results.is_results_dir(root)
+    ):
         studies = sorted(p for p in root.iterdir() if results.is_results_dir(p))
     if studies:  # every study of a results folder, each into its own report/
         if args.out or args.export:
@@ -87,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
                                  improvement_of=compare)  # fmt: skip
             print(result["markdown"])
         return 0
-    result = make_report(args.sweep_dir, args.out, last=args.last, resamples=args.resamples,
+    dirs = args.sweep_dir if len(args.sweep_dir) > 1 else args.sweep_dir[0]
+    result = make_report(dirs, args.out, last=args.last, resamples=args.resamples,
                          seed=args.seed, include_unfinished=args.include_unfinished,
                          export=args.export, reference=args.reference,
                          improvement_of=compare)  # fmt: skip

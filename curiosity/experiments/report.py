@@ -62,16 +62,65 @@ __all__ = ["Group", "Run", "collect", "group_runs", "make_report", "parse_improv
            "read_reference", "run_scores", "setting_of", "summarize"]  # fmt: skip
 
 
-def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int = LAST,
+Loaded = tuple[dict[str, Any], list[Run], list[dict[str, str]]]
+"""A directory's manifest (or study), scored runs and problems."""
+
+
+def _load(path: Path, out: Path, *, last: int, include_unfinished: bool,
+          export: str | Path | None) -> Loaded:  # fmt: skip
+    """The manifest (or study), the scored runs and the problems of one directory."""
+    from curiosity.experiments import results
+
+    if results.is_results_dir(path):
+        if export is not None:
+            raise CommandError(f"{path} is already a results directory; --export needs a sweep")
+        manifest, runs = results.read_results(path)
+        return manifest, runs, []
+    manifest, runs, problems = collect(path, skip=out, include_unfinished=include_unfinished)
+    if not runs:
+        hint = "" if include_unfinished else " (--include-unfinished uses unfinished ones)"
+        raise CommandError(f"no usable run in {path}: {len(problems)} runs are missing, "
+                           f"unfinished or corrupt{hint}")  # fmt: skip
+    for run in runs:  # kept runs come with the scores of their export
+        run.scores = run.scores or run_scores(run.metrics, last)
+    return manifest, runs, problems
+
+
+def _combine(paths: list[Path], loaded: list[Loaded]) -> Loaded:
+    """Several studies as one: runs named ``STUDY/RUN``, grids and fields concatenated."""
+    names = [str(m.get("preset") or p.name) for p, (m, _, _) in zip(paths, loaded, strict=True)]
+    if len(set(names)) != len(names):
+        raise CommandError(f"the study {names[0]!r} is given twice")
+    grids: list[Any] = []
+    fields: list[str] = []
+    runs: list[Run] = []
+    problems: list[dict[str, str]] = []
+    for name, (manifest, these, trouble) in zip(names, loaded, strict=True):
+        grid = (manifest.get("study") or {}).get("grid") or {}
+        grids += grid if isinstance(grid, list) else [grid]
+        fields += [f for f in manifest.get("fields") or [] if f not in fields]
+        for run in these:
+            run.name = f"{name}/{run.name}"
+            runs.append(run)
+        problems += [{**p, "run": f"{name}/{p['run']}"} for p in trouble]
+    manifest = {"preset": " + ".join(names), "study": {"grid": grids}, "fields": fields}
+    return manifest, runs, problems
+
+
+def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = None, *,
+                last: int = LAST,
                 resamples: int = stats.RESAMPLES, seed: int = 0,
                 include_unfinished: bool = False, export: str | Path | None = None,
                 reference: str | Path | None = None,
                 improvement_of: tuple[str, str] = IMPROVEMENT) -> dict[str, Any]:  # fmt: skip
-    """Read a sweep directory (or a results directory) and write its report.
+    """Read a sweep directory (or a results directory, or several) and write its report.
 
     Args:
         sweep: The sweep directory (with ``sweep.json``), or a results directory (with
-            ``runs.csv``: :mod:`curiosity.experiments.results`), read without its runs.
+            ``runs.csv``: :mod:`curiosity.experiments.results`), read without its runs; or a
+            list of such directories, reported together as one study (runs named
+            ``STUDY/RUN``; needs ``out``, no ``export``), e.g. to compare an option measured
+            in one study with the default measured in another.
         out: Where the report goes (default ``SWEEP/report``).
         last: Rollouts averaged into the final success rate and return (sweep directories).
         resamples: Bootstrap resamples.
@@ -90,26 +139,19 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
     Raises:
         CommandError: Not a sweep or results directory, or no usable run in it.
     """
-    from curiosity.experiments import results
-
-    sweep = Path(sweep)
-    out = Path(out) if out is not None else sweep / "report"
+    paths = [Path(p) for p in sweep] if isinstance(sweep, (list, tuple)) else [Path(sweep)]
+    if not paths:
+        raise CommandError("no directory to report")
+    if len(paths) > 1 and (out is None or export is not None):
+        raise CommandError("several directories make one report: give --out, and no --export")
+    first, source = paths[0], " + ".join(str(p) for p in paths)
+    out = Path(out) if out is not None else first / "report"
     if last <= 0 or resamples <= 0:
         raise CommandError("--last and --resamples must be positive")
-    if results.is_results_dir(sweep):
-        if export is not None:
-            raise CommandError(f"{sweep} is already a results directory; --export needs a sweep")
-        manifest, runs = results.read_results(sweep)
-        problems: list[dict[str, str]] = []
-    else:
-        manifest, runs, problems = collect(sweep, skip=out, include_unfinished=include_unfinished)
-        if not runs:
-            hint = "" if include_unfinished else " (--include-unfinished uses unfinished ones)"
-            raise CommandError(f"no usable run in {sweep}: {len(problems)} runs are missing, "
-                               f"unfinished or corrupt{hint}")  # fmt: skip
-        for run in runs:  # kept runs come with the scores of their export
-            run.scores = run.scores or run_scores(run.metrics, last)
-    refs = read_reference(_reference_path(sweep, reference))
+    loaded = [_load(p, out, last=last, include_unfinished=include_unfinished, export=export)
+              for p in paths]  # fmt: skip
+    manifest, runs, problems = loaded[0] if len(loaded) == 1 else _combine(paths, loaded)
+    refs = read_reference(_reference_path(first, reference))
     grid = merged_grid((manifest.get("study") or {}).get("grid") or {})
     order = [k for k in manifest.get("fields") or [] if k in grid]
     grid = {k: grid[k] for k in [*order, *(k for k in grid if k not in order)]}
@@ -127,12 +169,12 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
     vqa = _vqa(groups, opts)
     improvement = _improvement(groups, opts, improvement_of)
     out.mkdir(parents=True, exist_ok=True)
-    title = str(manifest.get("preset", sweep.name))
+    title = str(manifest.get("preset", first.name))
     files = [plot_curves(groups, m, out / f"curves_{m.replace('_mean', '')}.png", title=title,
                          reference=refs, **opts) for m in CURVES]  # fmt: skip
     files += _write_tables(out, table, aggregate, vqa)
     wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
-    result = {"sweep": str(sweep), "preset": title, "last": last, "resamples": resamples,
+    result = {"sweep": source, "preset": title, "last": last, "resamples": resamples,
               "bootstrap_seed": seed, "groups": table, "aggregate": aggregate, "vqa": vqa,
               "improvement": improvement, "problems": problems, "runs_used": len(runs),
               "reference": [{"setting": k[0], "policy": k[1], "success_rate": v}
@@ -144,9 +186,10 @@ def make_report(sweep: str | Path, out: str | Path | None = None, *, last: int =
     files.append(out / "summary.md")
     if export is not None:
         from curiosity import provenance
+        from curiosity.experiments import results
 
         files += results.export_results(manifest, runs, Path(export), provenance={
-            "sweep": str(sweep), "last": last, "git_commit": provenance.git_commit(),
+            "sweep": source, "last": last, "git_commit": provenance.git_commit(),
             "versions": provenance.versions(), "problems": problems})  # fmt: skip
     result["files"] = [str(f) for f in [*files, out / "report.json"]]
     result["markdown"] = md

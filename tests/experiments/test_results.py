@@ -150,3 +150,30 @@ def test_video_of_a_trained_run(tiny_sweep: Path, tmp_path: Path,
     assert "only animated GIFs" in capsys.readouterr().err
     assert main(["evaluate", str(tmp_path), "--video", str(out)]) == 2
     assert not (tmp_path / "config.json").exists()
+
+
+def test_two_studies_in_one_report(tmp_path: Path) -> None:
+    """An option measured in one study against the default measured in another: the runs share
+    names, and one report holds both, told apart by the field that differs."""
+    base = {"task=goal,method=ane": {"task": "goal", "method": "ane"}}
+    default = fake_sweep(tmp_path / "a", base, {"task=goal,method=ane": [[0, 0, 0, 0]] * 3},
+                         grid={"method": ["ane"]}, preset="defaults")  # fmt: skip
+    option = fake_sweep(tmp_path / "b", {k: {**v, "gae": "two-stream"} for k, v in base.items()},
+                        {"task=goal,method=ane": [[0, 1, 1, 1]] * 3},
+                        grid={"method": ["ane"]}, preset="two-stream")  # fmt: skip
+    make_report(default, last=2, resamples=100, export=tmp_path / "results" / "defaults")
+    result = make_report([tmp_path / "results" / "defaults", option], tmp_path / "both",
+                         last=2, resamples=100, improvement_of=("gae", "two-stream"))  # fmt: skip
+    assert result["preset"] == "defaults + two-stream" and result["runs_used"] == 6
+    assert sorted(g["label"] for g in result["groups"]) == ["gae=non-episodic", "gae=two-stream"]
+    runs = {g["label"]: g["runs"] for g in result["groups"]}
+    assert runs["gae=two-stream"][0] == "two-stream/task=goal,method=ane/seed=0"
+    poi = [p for p in result["improvement"] if p["baseline"] == "non-episodic"]
+    assert poi and poi[0]["scores"]["final_success"]["p"] == 1.0
+    with pytest.raises(CommandError, match="give --out"):
+        make_report([default, option])
+    with pytest.raises(CommandError, match="given twice"):
+        make_report([default, default], tmp_path / "twice")
+    assert main(["report", str(default), str(option), "--out", str(tmp_path / "cli"),
+                 "--resamples", "100"]) == 0  # fmt: skip
+    assert (tmp_path / "cli" / "summary.md").is_file()
