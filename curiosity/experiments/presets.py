@@ -106,6 +106,10 @@ PRESETS: dict[str, Study] = {
         Study("exploration", "appendix C.3: pure exploration (intrinsic reward only) with ICM, "
               "RND and Ask & Explore", {**STUDY_BASE, "intrinsic_only": True},
               _dense_and(_SETTINGS, method=["icm", "rnd", "ane"])),
+        Study("pixels", "spot check of the headline comparison from pixels: the four methods on "
+              "the separating rung, 64x64 frames, 10^5 steps (a pixel run costs about 5x a "
+              "state run)", {**STUDY_BASE, "obs": "pixels", "steps": 100_000},
+              {"task": ["ordering"], "rung": [SEPARATING_RUNG], "method": METHODS}),
     )
 }  # fmt: skip
 

@@ -14,7 +14,11 @@ from curiosity.experiments.sweep import expand, format_value, parse_seeds
 
 def test_the_five_studies() -> None:
     assert set(PRESETS) == {"defaults", "sparsity", "sparsity-long", "complexity", "density",
-                            "vqa", "exploration"}  # fmt: skip
+                            "vqa", "exploration", "pixels"}  # fmt: skip
+    pixels = expand(PRESETS["pixels"], [0])
+    assert [r.config["method"] for r in pixels] == ["ppo", "icm", "rnd", "ane"]
+    assert {(r.config["obs"], r.config["steps"], r.config["rung"]) for r in pixels} == {
+        ("pixels", 100_000, "r3")}  # fmt: skip
     runs = expand(PRESETS["sparsity"], [0, 1, 2], steps=1000, obs="state")
     assert len(runs) == (1 + 4) * 4 * 3  # (dense + every rung) x methods x seeds
     assert runs[0].name == "task=goal,method=ppo/seed=0"
