@@ -146,6 +146,11 @@ class TrainConfig:
     position_detach: bool = False
     """Model: with ``position_features``, the classifier's copy of the predicted positions
     carries no gradient, so only the auxiliary loss trains the position head."""
+    position_refine: int = 0
+    """Model: side in pixels of a glimpse around each predicted position from which a small
+    net regresses its correction (0: none; :mod:`vqa.model.refine`); trained by the same
+    auxiliary loss on the refined positions, which the classifier then reads (needs
+    ``position_features``)."""
     wordvec_dim: int = 300
     """Model: word embedding size."""
     rnn_dim: int = 256
@@ -173,6 +178,7 @@ class TrainConfig:
         if (self.position_features or self.aux_hidden) and not self.aux_positions:
             raise ValueError("position_features and aux_hidden need the auxiliary position loss "
                              "(aux_positions > 0)")  # fmt: skip
+        self._check_refine()
         if self.fusion == "relational" and not self.position_features:
             raise ValueError("fusion relational answers from the predicted positions: it needs "
                              "position_features (e.g. --recipe relational)")  # fmt: skip
@@ -233,6 +239,22 @@ class TrainConfig:
             raise ValueError(f"unknown recipe {name!r}; expected one of {tuple(RECIPES)}")
         return dataclasses.replace(self, **RECIPES[name])
 
+    def _check_refine(self) -> None:
+        refine = self.position_refine
+        if refine and not self.position_features:
+            raise ValueError("position_refine refines the positions the classifier reads: it "
+                             "needs position_features (e.g. --recipe positions)")  # fmt: skip
+        if refine and (refine < 3 or refine % 2 == 0):
+            raise ValueError(f"position_refine must be odd and at least 3, got {refine}")
+
+    def _refiner_kwargs(self) -> dict[str, Any]:
+        if not self.position_refine:
+            return {}
+        from curiosity.env.render import object_plane_homography
+
+        camera = [float(c) for c in object_plane_homography().ravel()]
+        return {"position_refine": self.position_refine, "position_camera": camera}
+
     def model_config(self, vocab_size: int, image_size: int, objects: int = 0) -> ModelConfig:
         """The model's :class:`~vqa.model.ModelConfig` (of :meth:`model_kwargs`)."""
         from vqa.model.config import ModelConfig
@@ -246,7 +268,7 @@ class TrainConfig:
             "image_head": self.image_head, "keypoints": self.keypoints,
             "position_outputs": 2 * objects if self.aux_positions else 0,
             "position_hidden": list(self.aux_hidden), "position_features": self.position_features,
-            "position_detach": self.position_detach,
+            "position_detach": self.position_detach, **self._refiner_kwargs(),
             "vocab_size": vocab_size, "image_size": image_size, "wordvec_dim": self.wordvec_dim,
             "rnn_dim": self.rnn_dim, "rnn_layers": self.rnn_layers,
             "rnn_forget_bias": self.rnn_forget_bias, "question_pool": self.question_pool,

@@ -149,7 +149,7 @@ def predict_pairs_from_positions(
     with torch.inference_mode():
         chunks = _encoded_frames(model, images, needed, batch_frames, device, progress)
         predicted = np.concatenate(
-            [model.predict_positions(features).double().cpu().numpy() for _, features in chunks]
+            [model.classifier_positions(features).double().cpu().numpy() for _, features in chunks]
         )
     predicted = predicted.reshape(len(needed), -1, 2)
     q_ids, q_index = np.unique(questions, return_inverse=True)
@@ -164,4 +164,36 @@ def predict_pairs_from_positions(
         used, inverse = np.unique(pos[sel], return_inverse=True)
         answers = compiled.answer(predicted[used])  # (frames used, questions of the chunk)
         out[sel] = answers[inverse, q_index[sel] - start]
+    return out
+
+
+def position_errors(model: Any, images: Any, frames: np.ndarray, truth: np.ndarray, *,
+                    batch_frames: int = 256, device: torch.device | str = "cpu",
+                    progress: bool = False) -> dict[str, Any]:  # fmt: skip
+    """How far the model's predicted positions are from the true ones on ``frames`` (sorted
+    frame ids), in centimetres over every object of every frame: of the positions the
+    classifier reads (refined, with a glimpse refiner) and, with a refiner, of the coarse head.
+
+    Args:
+        truth: ``(frames in the file, objects, >= 2)`` true positions (the file's
+            ``positions``; metres).
+    """
+    device = torch.device(device)
+    model.eval()
+    read, coarse = [], []
+    with torch.inference_mode():
+        for _, features in _encoded_frames(model, images, frames, batch_frames, device, progress):
+            read.append(model.classifier_positions(features).double().cpu().numpy())
+            coarse.append(model.predict_positions(features).double().cpu().numpy())
+    true_xy = np.asarray(truth)[frames][..., :2]
+
+    def summary(predicted: list[np.ndarray]) -> dict[str, float]:
+        xy = np.concatenate(predicted).reshape(true_xy.shape)
+        cm = 100.0 * np.linalg.norm(xy - true_xy, axis=-1).ravel()
+        return {"mean_cm": round(float(cm.mean()), 4), "median_cm": round(float(np.median(cm)), 4),
+                "p99_cm": round(float(np.percentile(cm, 99)), 4)}  # fmt: skip
+
+    out: dict[str, Any] = {"frames": int(len(frames)), **summary(read)}
+    if getattr(model, "refiner", None) is not None:
+        out["coarse"] = summary(coarse)
     return out

@@ -45,6 +45,14 @@ def format_report(report: dict[str, Any]) -> str:
                  f"; flip errors with a pair near a threshold (t or t+1): "
                  f"{_f(report['flip']['errors_near_any'], 3)} "
                  f"(all transitions: {_f(report['flip']['transitions_near_any'], 3)})")  # fmt: skip
+    located = report.get("positions")
+    if located:
+        line = (f"position error of the head over {located['frames']} frames (cm): mean "
+                f"{located['mean_cm']:.3f}, median {located['median_cm']:.3f}, p99 "
+                f"{located['p99_cm']:.3f}")  # fmt: skip
+        if "coarse" in located:
+            line += f" (refined; before the refiner: mean {located['coarse']['mean_cm']:.3f})"
+        lines.append(line)
     lines += ["", f"{'confusion (yes = +)':<22}{'tp':>8}{'fp':>8}{'fn':>8}{'tn':>8}"]
     confusions = {"overall": report["confusion"]["overall"], **report["confusion"]["per_family"]}
     for name, c in confusions.items():

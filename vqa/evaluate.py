@@ -33,6 +33,7 @@ from vqa.eval_boundary import (
 from vqa.eval_metrics import accuracy, confusion, grouped, precision_recall_f1
 from vqa.eval_predict import (
     EXECUTORS,
+    position_errors,
     predict_pairs,
     predict_pairs_from_positions,
     predict_rows,
@@ -42,6 +43,7 @@ __all__ = [
     "EXECUTORS",
     "evaluate",
     "predict_pairs",
+    "position_errors",
     "predict_pairs_from_positions",
     "predict_rows",
     "write_report",
@@ -178,6 +180,10 @@ def evaluate(
                 progress=show_progress,
             )
             pred_all = logits.argmax(1)
+        located = None
+        if model.position_head is not None:
+            located = position_errors(model, f["images"], np.unique(row_frame), info["positions"],
+                                      batch_frames=batch_frames, device=device)  # fmt: skip
     m = ds.num_rows
     pred, pred_next = pred_all[:m], pred_all[m:]
     answer = ds.row_answer
@@ -237,6 +243,8 @@ def evaluate(
     }  # fmt: skip
     report["boundary"] = {"near_distance": NEAR_DISTANCE, "near_cosine": NEAR_COSINE,
                           "per_family": per_boundary}  # fmt: skip
+    if located is not None:
+        report["positions"] = located
     elapsed = time.perf_counter() - start
     report["timing"] = {"seconds": round(elapsed, 2), "questions_answered": int(len(jobs_q)),
                         "answers_per_s": round(len(jobs_q) / elapsed, 1),

@@ -218,6 +218,9 @@ class TrainLoop:
             predicted = model.predict_positions(features.float())
             target = batch["positions"].to(device).flatten(1)
             loss = loss + self.config.aux_positions * F.mse_loss(predicted.float(), target)
+            if model.refiner is not None:  # the refined positions, under the same loss
+                refined = model.classifier_positions(features.float())
+                loss = loss + self.config.aux_positions * F.mse_loss(refined.float(), target)
         if self.parse_targets is not None:
             assert isinstance(model.classifier, RelationalHead)  # checked by the config
             targets = self.parse_targets[batch["question"]].to(device)

@@ -47,6 +47,57 @@ def make_camera(top_down: bool = False) -> mujoco.MjvCamera:
     return camera
 
 
+def plane_homography(model: mujoco.MjModel, height: float,
+                     top_down: bool = False) -> NDArray[np.float64]:  # fmt: skip
+    """The observation camera's map from the horizontal plane ``z = height`` to the image.
+
+    ``H @ (x, y, 1)`` is ``w * (u, v, 1)`` with ``(u, v)`` the point's image position in
+    normalised coordinates: -1 and 1 are the left and right (top and bottom) edges of the
+    frame, as ``torch.nn.functional.grid_sample`` reads them with ``align_corners=False``;
+    the same at every square resolution. The pose is MuJoCo's own (``mjv_updateScene`` with
+    :func:`make_camera`; mono rendering looks from between the two stereo eyes), so no GL
+    context is needed.
+
+    Args:
+        model: The compiled scene.
+        height: The plane's height (object centres: table height plus radius).
+        top_down: The top-down camera instead of the observation camera.
+    """
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    scene = mujoco.MjvScene(model, maxgeom=100)
+    everything = int(mujoco.mjtCatBit.mjCAT_ALL)
+    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), mujoco.MjvPerturb(),
+                           make_camera(top_down), everything, scene)  # fmt: skip
+    eyes = [scene.camera[0], scene.camera[1]]
+    centre = np.mean([np.asarray(e.pos, dtype=np.float64) for e in eyes], axis=0)
+    forward = np.asarray(eyes[0].forward, dtype=np.float64)
+    up = np.asarray(eyes[0].up, dtype=np.float64)
+    right = np.cross(forward, up)
+    cam = eyes[0]
+    half_h = (cam.frustum_top - cam.frustum_bottom) / 2
+    mid_v = (cam.frustum_top + cam.frustum_bottom) / 2
+    half_w = cam.frustum_width or half_h  # 0: from the (square) aspect ratio
+
+    def row(axis: NDArray[np.float64]) -> NDArray[np.float64]:  # axis . (p - centre), p on z=h
+        return np.array([axis[0], axis[1], axis[2] * height - axis @ centre])
+
+    depth = row(forward)
+    u = (cam.frustum_near * row(right) - cam.frustum_center * depth) / half_w
+    v = -(cam.frustum_near * row(up) - mid_v * depth) / half_h
+    return np.stack([u, v, depth])
+
+
+def object_plane_homography() -> NDArray[np.float64]:
+    """:func:`plane_homography` of the observation camera on the plane of the objects' centres
+    (table height plus radius), for the default scene: where an object at table (x, y) is
+    drawn."""
+    from curiosity.env.physics import ClevrPhysics
+    from curiosity.world import OBJECT_RADIUS, TABLE_HEIGHT
+
+    return plane_homography(ClevrPhysics().model, TABLE_HEIGHT + OBJECT_RADIUS)
+
+
 def _gl_help(error: BaseException) -> str:
     backend = os.environ.get("MUJOCO_GL", "<unset>")
     return (

@@ -106,3 +106,37 @@ def test_a_gl_context_made_elsewhere_first_does_not_crash_training(tmp_path) -> 
                             timeout=300)  # fmt: skip
     assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
     assert "ok (64, 64, 3)" in result.stdout
+
+
+def test_plane_homography_puts_each_sphere_where_it_is_drawn() -> None:
+    """The projection of each object's centre lands on the centroid of its pixels in MuJoCo's
+    segmentation rendering (within the perspective bias of a sphere's outline, ~0.4 px at 300)."""
+    import mujoco
+
+    from curiosity.env.physics import ClevrPhysics
+    from curiosity.env.render import SceneRenderer, plane_homography
+    from curiosity.world import OBJECT_RADIUS, TABLE_HEIGHT
+
+    physics = ClevrPhysics()
+    xy = np.array([[-0.3, 0.2], [0.4, -0.1], [0.0, 0.5], [-0.5, -0.4], [0.3, 0.45]])
+    physics.reset(xy)
+    size = 300
+    renderer = SceneRenderer(physics.model, size)
+    renderer.render(physics.data)
+    gl = renderer._ensure()
+    gl.enable_segmentation_rendering()
+    gl.update_scene(physics.data, camera=renderer.camera)
+    seg = gl.render()
+    gl.disable_segmentation_rendering()
+    renderer.close()
+    h = plane_homography(physics.model, TABLE_HEIGHT + OBJECT_RADIUS)
+    projected = np.c_[xy, np.ones(5)] @ h.T
+    uv = (projected[:, :2] / projected[:, 2:] + 1) / 2 * size  # pixels from the top-left corner
+    for i in range(5):
+        gid = physics.model.geom(f"obj{i}_geom").id
+        ys, xs = np.nonzero((seg[..., 0] == gid) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM))
+        assert len(xs) > 500, i
+        centroid = np.array([xs.mean() + 0.5, ys.mean() + 0.5])
+        assert np.abs(uv[i] - centroid).max() < 0.6, (i, uv[i], centroid)
+    # +x is image-right and +y image-up (the camera looks along +y)
+    assert uv[1, 0] > uv[0, 0] and uv[2, 1] < uv[1, 1]

@@ -296,6 +296,13 @@ def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
                                               "tn": int((~predicted & ~yes).sum())}  # fmt: skip
     flips = report["flip"]["overall"]
     assert flips["tp"] == flips["fp"] == 0  # the same positions on every frame: never a flip
+    with h5py.File(small_dataset, "r") as f:  # the error of a constant prediction, exactly
+        every = f["positions"][()]  # split "all": every frame has rows
+        cm = 100 * np.linalg.norm(every[:, :, :2] - fixed, axis=-1)
+    located = report["positions"]
+    assert located["frames"] == len(every) and "coarse" not in located
+    assert located["mean_cm"] == pytest.approx(cm.mean(), abs=1e-3)
+    assert located["median_cm"] == pytest.approx(np.median(cm), abs=1e-3)
 
     plain = CnnLstm(len(vocab), **TINY_MODEL)
     bare = tmp_path / "bare.pt"

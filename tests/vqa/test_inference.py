@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from curiosity.env.render import object_plane_homography
 from tests.vqa.test_model_fixtures import TINY_MODEL
 from vqa.model import CnnLstm, InferenceModel
 
@@ -23,12 +24,24 @@ VARIANTS = [
         "position_features": True,
         "position_detach": True,
     },
+    {  # a glimpse refiner on the predicted positions (the real camera's homography)
+        "image_head": "keypoints",
+        "coords": True,
+        "position_outputs": 10,
+        "position_hidden": [16],
+        "position_features": True,
+        "position_detach": True,
+        "position_refine": 5,
+        "position_camera": [float(c) for c in object_plane_homography().ravel()],
+    },
 ]
 
 
 def _model(variant: dict) -> CnnLstm:
     torch.manual_seed(0)
     model = CnnLstm(30, image_size=16, cnn_layers=2, **{**TINY_MODEL, **variant})
+    if model.refiner is not None:  # a correction that is not zero, to be computed the same
+        torch.nn.init.normal_(model.refiner.mlp[-1].weight, std=0.1)
     for module in model.modules():  # non-trivial BatchNorm statistics to fold
         if isinstance(module, torch.nn.BatchNorm2d):
             module.running_mean.uniform_(-0.5, 0.5)
@@ -77,7 +90,7 @@ def test_for_inference_is_a_frozen_copy_that_agrees_with_the_model(variant: dict
     assert inference.logits(frames, [], lambda missing: tokens).shape == (3, 0, 2)
     if model.position_head is not None:
         with torch.no_grad():
-            positions = model.predict_positions(model.encode_images(images))
+            positions = model.classifier_positions(model.encode_images(images))
         torch.testing.assert_close(inference.positions(frames), positions, rtol=1e-4, atol=1e-4)
 
 

@@ -46,6 +46,7 @@ from vqa.model.image import build_stem, coordinate_channels
 from vqa.model.inference import InferenceModel
 from vqa.model.positions import position_head
 from vqa.model.question import QuestionEncoder
+from vqa.model.refine import GlimpseRefiner
 from vqa.model.relational import RelationalHead
 
 
@@ -123,6 +124,11 @@ class CnnLstm(nn.Module):
             )
         if not positions.features:
             self.position_head = self._position_head(features_dim)
+        self.refiner: GlimpseRefiner | None = None
+        if positions.refine:
+            self.refiner = GlimpseRefiner(
+                positions.refine, positions.outputs // 2, positions.camera, image.size
+            )
 
     def _position_head(self, in_dim: int) -> nn.Module | None:
         positions = self.config.positions
@@ -151,22 +157,47 @@ class CnnLstm(nn.Module):
 
     def encode_images(self, images: Tensor) -> Tensor:
         """Per-frame image features: ``(B, image_dim)`` for concat; the stem's maps for FiLM."""
-        x = self.stem(self.prepare_images(images))
+        x = self.prepare_images(images)
+        maps = self.stem(x)
         if self.fusion == "film":
-            return x
-        return self.readout(self.project(x))
+            return maps
+        return self.readout(self.project(maps), x)
 
     def project(self, maps: Tensor) -> Tensor:
         """The stem's output -> flattened per-frame features (through the projection)."""
         return self.proj(maps).flatten(1)
 
-    def readout(self, features: Tensor) -> Tensor:
+    def readout(self, features: Tensor, images: Tensor | None = None) -> Tensor:
         """Flattened stem features -> the classifier's image features (with ``position_features``:
-        the predicted positions appended; otherwise unchanged)."""
+        the predicted positions appended; otherwise unchanged).
+
+        Args:
+            features: The flattened stem features.
+            images: The prepared frames (:meth:`prepare_images`), needed by a model with a
+                glimpse refiner: the appended positions are then the refined ones (with their
+                gradient; :meth:`classify` detaches them with ``position_detach``).
+
+        Raises:
+            ValueError: A refiner and no ``images``.
+        """
         if not self.position_features:
             return features
         positions = self.locate(features)
+        if self.refiner is not None:
+            if images is None:
+                raise ValueError("this model refines its positions from the frames: readout "
+                                 "needs the prepared images")  # fmt: skip
+            refined = self.refiner(images, positions.detach()).to(features.dtype)
+            return torch.cat([features, refined], 1)
         return torch.cat([features, positions.detach() if self.position_detach else positions], 1)
+
+    def _classifier_view(self, image_features: Tensor) -> Tensor:
+        """The image features as the classifier takes them: a refiner's positions detached
+        with ``position_detach`` (so only the position losses train the refiner)."""
+        if self.refiner is None or not self.position_detach or self.fusion == "film":
+            return image_features
+        n = self.config.positions.outputs
+        return torch.cat([image_features[:, :-n], image_features[:, -n:].detach()], 1)
 
     def locate(self, features: Tensor) -> Tensor:
         """The position head on flattened stem features: ``(B, position_outputs)``."""
@@ -175,15 +206,25 @@ class CnnLstm(nn.Module):
         return self.position_head(features)
 
     def predict_positions(self, image_features: Tensor) -> Tensor:
-        """The auxiliary head: per-frame image features -> ``(B, position_outputs)``."""
+        """The auxiliary head: per-frame image features -> ``(B, position_outputs)`` (the coarse
+        positions, before any refiner)."""
         if self.position_head is None:
             raise ValueError("this model has no position head (position_outputs=0)")
+        if self.refiner is not None:
+            return self.locate(image_features[:, : -self.config.positions.outputs])
         if self.position_features:
             n = self.config.positions.outputs
             if self.position_detach:  # the readout's copy carries no gradient: recompute
                 return self.locate(image_features[:, :-n])
             return image_features[:, -n:]  # already computed by the readout
         return self.locate(image_features)
+
+    def classifier_positions(self, image_features: Tensor) -> Tensor:
+        """The positions the classifier reads: ``(B, position_outputs)``, refined where the
+        model has a refiner (what ``--executor positions`` answers from)."""
+        if self.position_features:
+            return image_features[:, -self.config.positions.outputs :]
+        return self.predict_positions(image_features)
 
     def encode_questions(self, tokens: Tensor) -> Tensor:
         """``(R, L)`` tokens -> ``(R, rnn_dim)`` question features (frame independent)."""
@@ -193,6 +234,7 @@ class CnnLstm(nn.Module):
         self, image_features: Tensor, question_features: Tensor, row_image: Tensor
     ) -> Tensor:
         """Logits ``(R, num_answers)`` of row r = question r on image ``row_image[r]``."""
+        image_features = self._classifier_view(image_features)
         if self.fusion == "film":
             x = image_features[row_image]
             assert self.film is not None
@@ -223,6 +265,7 @@ class CnnLstm(nn.Module):
                 cached; with ``relational``, the parsed programs); computed when None. Unused
                 with FiLM.
         """
+        image_features = self._classifier_view(image_features)
         b, q = image_features.shape[0], question_features.shape[0]
         if self.fusion == "film":  # the image features depend on the question: B x Q rows
             rows = torch.arange(b, device=image_features.device).repeat_interleave(q)

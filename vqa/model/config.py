@@ -146,10 +146,25 @@ class PositionConfig:
     detach: bool = False
     """With ``features``: append them without gradient, so only the auxiliary loss trains the
     position head."""
+    refine: int = 0
+    """Side in pixels of the glimpse that refines each predicted position (0: no refiner;
+    :mod:`vqa.model.refine`); the classifier then reads the refined positions."""
+    camera: tuple[float, ...] = ()
+    """With ``refine``: the camera's plane homography (9 numbers, row-major), table (x, y) of
+    the object centres -> normalised image coordinates."""
 
     def __post_init__(self) -> None:
         if self.features and not self.outputs:
             raise ValueError("position_features needs a position head (position_outputs > 0)")
+        if self.refine and not (self.features and self.outputs % 2 == 0):
+            raise ValueError("position_refine refines the positions the classifier reads: it "
+                             "needs position_features (and (x, y) outputs)")  # fmt: skip
+        if self.refine and (self.refine < 3 or self.refine % 2 == 0):
+            raise ValueError(f"position_refine must be odd and at least 3, got {self.refine}")
+        if self.refine and len(self.camera) != 9:
+            raise ValueError("position_refine needs the camera's homography (9 numbers)")
+        _set(self, "refine", int(self.refine))
+        _set(self, "camera", tuple(float(c) for c in self.camera))
         _set(self, "outputs", int(self.outputs))
         _set(self, "hidden", tuple(int(d) for d in self.hidden))
         _set(self, "features", bool(self.features))
@@ -242,6 +257,8 @@ FLAT_NAMES: dict[str, tuple[str, str]] = {
     "position_hidden": ("positions", "hidden"),
     "position_features": ("positions", "features"),
     "position_detach": ("positions", "detach"),
+    "position_refine": ("positions", "refine"),
+    "position_camera": ("positions", "camera"),
     "coords": ("image", "coords"),
     "fusion": ("fusion", "kind"),
     "film_layers": ("fusion", "film_layers"),

@@ -197,17 +197,28 @@ class InferenceModel:
             if self.model.fusion == "film":
                 maps = self._maps(self._to_tensor(frames)).float().contiguous()
                 return self.model.classify_grid(maps, states).float()
-            image = self.model.readout(self.frame_features(frames))
+            image = self.model.readout(self.frame_features(frames), self._refiner_input(frames))
             return self.model.classify_grid(image, states, first).float()
 
     def positions(self, frames: NDArray[np.uint8]) -> torch.Tensor:
-        """``(B, position_outputs)`` outputs of the position head (in ``dtype``).
+        """``(B, position_outputs)`` outputs of the position head (in ``dtype``), refined by the
+        model's glimpse refiner where it has one.
 
         Raises:
             ValueError: The model has no position head.
         """
         with torch.inference_mode():
-            return self.model.locate(self.frame_features(frames))
+            features = self.frame_features(frames)
+            if self.model.refiner is None:
+                return self.model.locate(features)
+            image = self.model.readout(features, self._refiner_input(frames))
+            return self.model.classifier_positions(image)
+
+    def _refiner_input(self, frames: NDArray[np.uint8]) -> torch.Tensor | None:
+        """The float frames a glimpse refiner samples (None: the model has none)."""
+        if self.model.refiner is None:
+            return None
+        return self._to_tensor(frames).permute(0, 3, 1, 2).float().div_(255.0)
 
     def cache_info(self) -> CacheInfo:
         """Hits, misses and size of the question cache (per question, not per call)."""
