@@ -32,6 +32,13 @@ POSITIONS: dict[str, Any] = {
 RELATIONAL: dict[str, Any] = {**POSITIONS, "fusion": "relational", "fc_dims": [64, 64]}
 """The model of ``ane train-vqa --recipe relational`` (tests check it matches the recipe)."""
 
+def _refined(glimpse: int) -> dict[str, Any]:
+    from curiosity.env.render import object_plane_homography
+
+    camera = [float(c) for c in object_plane_homography().ravel()]
+    return {**POSITIONS, "position_refine": glimpse, "position_camera": camera}
+
+
 ARCHITECTURES: dict[str, dict[str, Any]] = {
     "default": {},
     "coords": {"coords": True},
@@ -40,6 +47,7 @@ ARCHITECTURES: dict[str, dict[str, Any]] = {
     "keypoints recipe": KEYPOINTS,
     "positions recipe": POSITIONS,
     "relational recipe": RELATIONAL,
+    "positions + glimpse refiner 15": _refined(15),
 }
 """Architectures measured (CnnLstm keyword arguments)."""
 
