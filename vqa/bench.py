@@ -32,6 +32,7 @@ POSITIONS: dict[str, Any] = {
 RELATIONAL: dict[str, Any] = {**POSITIONS, "fusion": "relational", "fc_dims": [64, 64]}
 """The model of ``ane train-vqa --recipe relational`` (tests check it matches the recipe)."""
 
+
 def _refined(glimpse: int) -> dict[str, Any]:
     from curiosity.env.render import object_plane_homography
 

@@ -88,9 +88,10 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
     tasks = [{"name": r.name, "run_dir": str(out / r.name), "config": r.config,
               "stop_file": str(stop)} for r in order if plan[r.name] not in done]  # fmt: skip
     save()
+    planned = sum(1 for r in runs if plan[r.name] != "left")  # this sitting's share
     bar = tqdm(
-        total=len(runs),
-        initial=len(runs) - len(tasks),
+        total=planned,
+        initial=planned - len(tasks),
         unit="run",
         disable=not progress,
         dynamic_ncols=True,
