@@ -48,7 +48,7 @@ ARCHITECTURES: dict[str, dict[str, Any]] = {
     "keypoints recipe": KEYPOINTS,
     "positions recipe": POSITIONS,
     "relational recipe": RELATIONAL,
-    "positions + glimpse refiner 15": _refined(15),
+    "refined recipe (positions + glimpse refiner 15)": _refined(15),
 }
 """Architectures measured (CnnLstm keyword arguments)."""
 

@@ -22,6 +22,7 @@ def test_recipes_name_fields_and_are_read_only() -> None:
         "position_detach": True,
         "epochs": 7,
     }
+    assert dict(RECIPES["refined"]) == {**RECIPES["positions"], "position_refine": 15}
 
 
 @pytest.mark.parametrize("name", list(RECIPES))

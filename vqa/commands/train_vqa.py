@@ -24,7 +24,7 @@ def _dims(text: str) -> tuple[int, ...]:
         ) from None
 
 
-DEFAULT_RECIPE = "positions"
+DEFAULT_RECIPE = "refined"
 """The recipe of a new run without ``--recipe``: the one that learns best in this project's CPU
 budget (docs/vqa_model.md); ``--recipe baseline`` is clevr-iep's CNN+LSTM, the TrainConfig
 defaults."""
@@ -60,11 +60,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--recipe",
         choices=tuple(RECIPES),
-        help="a named set of defaults, applied before the options given: positions (default: "
-        "keypoints with an MLP position head whose detached output the classifier also sees, "
-        "the most accurate in a CPU budget), keypoints (coordinates, keypoint head, product "
-        "fusion, auxiliary position loss) or baseline (the faithful clevr-iep CNN+LSTM, which "
-        "does not learn in a CPU budget); docs/vqa_model.md",
+        help="a named set of defaults, applied before the options given: refined (default: "
+        "positions plus a glimpse refiner of the predicted positions, the most accurate), "
+        "positions (keypoints with an MLP position head whose detached output the classifier "
+        "also sees), relational (positions with a learned parser and pair-relation head), "
+        "keypoints (coordinates, keypoint head, product fusion, auxiliary position loss) or "
+        "baseline (the faithful clevr-iep CNN+LSTM, which does not learn in a CPU budget); "
+        "docs/vqa_model.md",
     )
     p.add_argument(
         "--time-limit",
