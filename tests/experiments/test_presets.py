@@ -158,10 +158,10 @@ def test_the_grids_of_the_results_page_load(path: Path) -> None:
     if path.name.startswith("goal_"):  # the two checks of the dense-goal collapse
         assert len(runs) == 6 and {r.config["task"] for r in runs} == {"goal"}
         assert {r.params["method"] for r in runs} == {"icm", "ane"}
-    elif path.name == "defaults_two_stream.json":  # two-stream GAE, methods with a bonus
-        assert len(runs) == 6 * 3 and {r.config["gae"] for r in runs} == {"two-stream"}
+    elif path.name == "defaults_two_stream.json":  # two-stream GAE (PPO's: episodic)
+        assert len(runs) == 8 * 3 and {r.config["gae"] for r in runs} == {"two-stream"}
         assert {r.config["batch_size"] for r in runs} == {16}
-        assert {r.params["method"] for r in runs} == {"icm", "rnd", "ane"}
+        assert {r.params["method"] for r in runs} == {"icm", "rnd", "ane", "ppo"}
     else:  # the minibatch comparison of the defaults study
         assert path.name == "defaults_minibatch.json" and len(runs) == 8 * 3
         settings = {(r.config["task"], r.config["rung"] if r.config["task"] == "ordering" else "",
