@@ -144,7 +144,7 @@ def _wait_until_gone(pids: list[int], timeout: float = 60) -> None:
 @pytest.mark.slow
 def test_interrupted_run_leaves_nothing(tmp_path: Path) -> None:
     out = tmp_path / "big.h5"
-    proc = _ane(*_generate_args(out))
+    proc = _ane(*_generate_args(out, frames=30000))  # long enough not to finish before SIGINT
     _wait_for_partial(tmp_path)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
