@@ -110,6 +110,13 @@ def _comparable(config: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in resolved.items() if k not in OPERATIONAL and k != "steps"}
 
 
+def _differences(have: dict[str, Any], want: dict[str, Any]) -> str:
+    """The first three fields on which two comparable configs differ, ``field old -> new``
+    (empty: none)."""
+    diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+    return ", ".join(f"{k} {have.get(k)!r} -> {want.get(k)!r}" for k in diff[:3])
+
+
 def _metrics_ok(path: Path) -> bool:
     try:
         with path.open() as f:
@@ -138,12 +145,10 @@ def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
     except (TypeError, ValueError) as error:
         raise ConfigMismatch(f"{run_dir} holds a run this version cannot read ({error}); use "
                              "another --out or remove it") from None  # fmt: skip
-    want = _comparable(config)
-    diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+    what = _differences(have, _comparable(config))
     stored_steps = int(stored.get("steps", 0))
-    if diff or stored_steps > config["steps"]:
-        what = ", ".join(f"{k} {have.get(k)!r} -> {want.get(k)!r}" for k in diff[:3]) or (
-            f"steps {stored_steps} -> {config['steps']}")  # fmt: skip
+    if what or stored_steps > config["steps"]:
+        what = what or f"steps {stored_steps} -> {config['steps']}"
         raise ConfigMismatch(f"{run_dir} was trained with another configuration ({what}); use "
                              "another --out or remove that run directory")  # fmt: skip
     has_checkpoint = (run_dir / rundir.CHECKPOINT / rundir.CHECKPOINT_MARKER).is_file()
@@ -201,10 +206,8 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         except (TypeError, ValueError) as error:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} in a form this version "
                                  f"cannot read ({error})") from None  # fmt: skip
-        want = _comparable(spec.config)
-        diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
-        if diff:
-            what = ", ".join(f"{k} {have.get(k)!r} -> {want.get(k)!r}" for k in diff[:3])
+        what = _differences(have, _comparable(spec.config))
+        if what:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} of another configuration "
                                  f"({what}); give another --results or none")  # fmt: skip
         stored_steps = int(row.config.get("steps", 0))
