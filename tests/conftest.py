@@ -3,8 +3,16 @@
 from __future__ import annotations
 
 import os
+import signal
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+# A shell without job control starts background commands (`make test &`, nohup) with SIGINT
+# ignored, and an ignored signal stays ignored across exec: the `ane` processes the interrupt
+# tests start would then never see their SIGINT (Python installs its KeyboardInterrupt handler
+# only where SIGINT is at its default). A handler set here is reset to the default in every child.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

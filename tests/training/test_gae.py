@@ -1,5 +1,5 @@
-"""Returns and advantages after the intrinsic reward is added: episodic (default) and the
-authors' non-episodic GAE."""
+"""Returns and advantages after the intrinsic reward is added: episodic and the authors'
+non-episodic GAE (two-stream, the default, is tested in test_two_stream.py)."""
 
 from __future__ import annotations
 

@@ -155,7 +155,9 @@ def test_interrupted_run_leaves_nothing(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_killed_run_leaves_no_file_that_looks_complete(tmp_path: Path) -> None:
     out = tmp_path / "big.h5"
-    proc = _ane(*_generate_args(out))
+    # Long enough that the kill lands mid-run, not in the moment between the writer marking
+    # its partial file complete and renaming it (a partial name that does not look complete).
+    proc = _ane(*_generate_args(out, frames=30000))
     _wait_for_partial(tmp_path)
     workers = _children(proc.pid)
     proc.kill()
