@@ -86,14 +86,15 @@ class TrainConfig:
         ent_coef: Entropy bonus.
         vf_coef: Value-loss weight.
         max_grad_norm: Gradient clipping (SB3 default; the authors had none).
-        gae: ``non-episodic`` (the default, as the authors' code: every done ignored, so the
-            return runs on into the next episode and ending an episode by success does not end
-            the intrinsic return), ``episodic`` (returns and advantages stop at true episode
-            ends, truncation bootstrapped) or ``two-stream`` (an option, RND's: the extrinsic
-            reward's GAE episodic on SB3's value head, the intrinsic reward's non-episodic on
-            a second critic, the advantage their sum; with no intrinsic reward, e.g. ``ppo``, the
-            same as ``episodic``). The default was chosen by the ``defaults`` study for every
-            method (docs/results.md#defaults-decided-by-evidence).
+        gae: ``two-stream`` (the default, RND's: the extrinsic reward's GAE episodic on SB3's
+            value head, the intrinsic reward's non-episodic on a second critic, the advantage
+            their sum; with no intrinsic reward, e.g. ``ppo``, the same as ``episodic``),
+            ``non-episodic`` (as the authors' code: every done ignored, so the return runs on
+            into the next episode and ending an episode by success does not end the intrinsic
+            return) or ``episodic`` (returns and advantages stop at true episode ends,
+            truncation bootstrapped). The default, a deviation from the authors' code, was
+            chosen by the ``defaults`` study and its two-stream check, every method measured
+            (docs/results.md#defaults-decided-by-evidence).
         hidden: Width of the policy and value heads after the NatureCNN / MLP features.
         threads: Torch threads (None: all cores).
         device: ``cpu``, ``cuda`` (``cuda:N``) or ``auto`` (a GPU where one is visible): the
@@ -137,7 +138,7 @@ class TrainConfig:
     ent_coef: float = 0.001
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
-    gae: Literal["episodic", "non-episodic", "two-stream"] = "non-episodic"
+    gae: Literal["episodic", "non-episodic", "two-stream"] = "two-stream"
     hidden: int = 512
     threads: int | None = None
     device: str = "cpu"
