@@ -39,3 +39,15 @@ def trained_run(data: Path, root: Path) -> Path:
     out = root / "tiny-run"
     train(tiny_config(data, out, lr=2e-3), show_progress=False)
     return out
+
+
+def answer_blank_frames(answerer: Any, question: str, size: int = 64) -> Any:
+    """A learned answerer's answers to one question on two blank frames, checked to be one
+    boolean per frame (the end-to-end check of a trained run's checkpoint)."""
+    import numpy as np
+
+    from curiosity.lang.answerer import SceneBatch
+
+    answers = answerer.answer([question], SceneBatch(frames=np.zeros((2, size, size, 3), np.uint8)))
+    assert answers.shape == (2, 1) and answers.dtype == bool
+    return answers

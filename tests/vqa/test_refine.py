@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from curiosity.env.render import object_plane_homography
-from tests.vqa.test_model_fixtures import TINY_MODEL, tiny_config
+from tests.vqa.test_model_fixtures import TINY_MODEL, answer_blank_frames, tiny_config
 from vqa.config import TrainConfig
 from vqa.model import CnnLstm
 from vqa.model.refine import GlimpseRefiner
@@ -90,7 +90,6 @@ def test_refine_options_are_checked() -> None:
 def test_a_run_with_a_refiner_answers_from_its_refined_positions(
     small_dataset: Path, tmp_path: Path
 ) -> None:
-    from curiosity.lang.answerer import SceneBatch
     from vqa.answerer import PositionAnswerer, VQAAnswerer
     from vqa.checkpoint import load_checkpoint
     from vqa.train import train
@@ -107,9 +106,8 @@ def test_a_run_with_a_refiner_answers_from_its_refined_positions(
     model.load_state_dict(load_checkpoint(tmp_path / "refine" / "best.pt")["state_dict"])
     assert model.refiner is not None and bool(model.refiner.mlp[-1].weight.detach().any())
     # (the correction moved off its zero start)
-    question = ["There is a red sphere; are there any blue spheres left of it?"]
     for cls in (VQAAnswerer, PositionAnswerer):
-        answerer = cls.from_checkpoint(tmp_path / "refine", threads=1)
-        frames = np.zeros((2, 64, 64, 3), np.uint8)
-        answers = answerer.answer(question, SceneBatch(frames=frames))
-        assert answers.shape == (2, 1) and answers.dtype == bool
+        answer_blank_frames(
+            cls.from_checkpoint(tmp_path / "refine", threads=1),
+            "There is a red sphere; are there any blue spheres left of it?",
+        )

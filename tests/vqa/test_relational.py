@@ -166,12 +166,11 @@ def test_the_parse_loss_teaches_the_parser() -> None:
 def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkpoint(
     small_dataset: Path, tmp_path: Path
 ) -> None:
-    from curiosity.lang.answerer import SceneBatch
     from vqa.answerer import VQAAnswerer
     from vqa.checkpoint import load_checkpoint
     from vqa.train import train
 
-    from .test_model_fixtures import tiny_config
+    from .test_model_fixtures import answer_blank_frames, tiny_config
 
     config = tiny_config(
         small_dataset, tmp_path / "rel", image_head="keypoints", keypoints=4, coords=True,
@@ -184,10 +183,10 @@ def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkp
     assert data["model_kwargs"]["fusion"] == "relational"
     assert data["train_config"]["aux_parse"] == 1.0
     answerer = VQAAnswerer.from_checkpoint(tmp_path / "rel", threads=1)
-    size = answerer.model.image_size
-    frames = np.zeros((2, size, size, 3), np.uint8)
-    answers = answerer.answer(["Are there any red spheres left of the blue sphere?"],
-                              SceneBatch(frames=frames))  # fmt: skip
-    assert answers.shape == (2, 1) and answers.dtype == bool
+    answer_blank_frames(
+        answerer,
+        "Are there any red spheres left of the blue sphere?",
+        size=answerer.model.image_size,
+    )
     with pytest.raises(ValueError, match="needs fusion relational"):
         TrainConfig(data="d.h5", out="o", aux_parse=1.0)
