@@ -155,7 +155,7 @@ def test_video_of_a_trained_run(tiny_sweep: Path, tmp_path: Path,
 def test_two_studies_in_one_report(tmp_path: Path) -> None:
     """An option measured in one study against the default measured in another: the runs share
     names, and one report holds both, told apart by the field that differs."""
-    base = {"task=goal,method=ane": {"task": "goal", "method": "ane"}}
+    base = {"task=goal,method=ane": {"task": "goal", "method": "ane", "gae": "non-episodic"}}
     default = fake_sweep(tmp_path / "a", base, {"task=goal,method=ane": [[0, 0, 0, 0]] * 3},
                          grid={"method": ["ane"]}, preset="defaults")  # fmt: skip
     option = fake_sweep(tmp_path / "b", {k: {**v, "gae": "two-stream"} for k, v in base.items()},

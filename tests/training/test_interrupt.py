@@ -14,7 +14,10 @@ import pytest
 
 from tests.training.test_train_runs import _ane
 
-ARGS = ["--method", "ane", "--obs", "state", "--envs", "2", "--n-steps", "16", "--no-progress"]
+# One torch thread: with all cores' threads beside other jobs OpenMP oversubscribes the cores and
+# a run here went 8x slower (20 against 172 steps/s), past the resume's time limit.
+ARGS = ["--method", "ane", "--obs", "state", "--envs", "2", "--n-steps", "16", "--threads", "1",
+        "--no-progress"]  # fmt: skip
 
 
 @pytest.mark.slow
@@ -33,7 +36,7 @@ def test_resume_without_steps_keeps_the_runs_length(tmp_path: Path) -> None:
 def test_ctrl_c_before_the_first_periodic_checkpoint_resumes(tmp_path: Path) -> None:
     run = tmp_path / "run"
     process = subprocess.Popen(
-        [sys.executable, "-m", "curiosity.cli", "train", *ARGS, "--steps", "32768",
+        [sys.executable, "-m", "curiosity.cli", "train", *ARGS, "--steps", "8192",
          "--checkpoint-every", "1000", "--run-dir", str(run)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -58,4 +61,4 @@ def test_ctrl_c_before_the_first_periodic_checkpoint_resumes(tmp_path: Path) -> 
     resumed = _ane("train", "--resume", "--run-dir", str(run))
     assert resumed.returncode == 0, resumed.stderr
     assert json.loads((run / "status.json").read_text())["state"] == "finished"
-    assert json.loads((run / "status.json").read_text())["timesteps"] == 32768
+    assert json.loads((run / "status.json").read_text())["timesteps"] == 8192
