@@ -124,11 +124,11 @@ def _generate_args(out: Path, frames: int = 3000, workers: int = 1) -> list[str]
     ]
 
 
-def _wait_for_partial(folder: Path, timeout: float = 60) -> None:
+def _wait_for_partial(folder: Path, timeout: float = 60, settle: float = 1.0) -> None:
     end = time.time() + timeout
     while time.time() < end:
         if any(".partial-" in p.name for p in folder.iterdir()):
-            time.sleep(1.0)  # the workers start after the output file (see the closing note)
+            time.sleep(settle)  # the workers start after the output file (see the closing note)
             return
         time.sleep(0.1)
     raise AssertionError("the generator never started writing")
@@ -144,7 +144,7 @@ def _wait_until_gone(pids: list[int], timeout: float = 60) -> None:
 @pytest.mark.slow
 def test_interrupted_run_leaves_nothing(tmp_path: Path) -> None:
     out = tmp_path / "big.h5"
-    proc = _ane(*_generate_args(out, frames=30000))  # long enough not to finish before SIGINT
+    proc = _ane(*_generate_args(out))
     _wait_for_partial(tmp_path)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -153,12 +153,14 @@ def test_interrupted_run_leaves_nothing(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_killed_run_leaves_no_file_that_looks_complete(tmp_path: Path) -> None:
+@pytest.mark.parametrize("settle", [0.2, 1.0], ids=["while-the-worker-starts", "while-it-writes"])
+def test_killed_run_leaves_no_file_that_looks_complete(tmp_path: Path, settle: float) -> None:
+    # Killed 0.2 s after the output file appears, the parent dies while its spawned worker is
+    # still importing: that worker once took its new parent (the reaper) for a live one and
+    # finished the partial file, marked complete.
     out = tmp_path / "big.h5"
-    # Long enough that the kill lands mid-run, not in the moment between the writer marking
-    # its partial file complete and renaming it (a partial name that does not look complete).
-    proc = _ane(*_generate_args(out, frames=30000))
-    _wait_for_partial(tmp_path)
+    proc = _ane(*_generate_args(out))
+    _wait_for_partial(tmp_path, settle=settle)
     workers = _children(proc.pid)
     proc.kill()
     proc.communicate(timeout=60)

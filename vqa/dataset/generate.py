@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing as mp
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -121,13 +122,12 @@ def _record_episode(
     writer.write_episode(episode, split, np.stack(images), stacked, rows)
 
 
-def _exit_with_parent(interval: float = 0.5) -> None:
-    """End this process as soon as its parent is gone (killed parents leave no orphans that go
-    on writing)."""
-    import os
+def _exit_with_parent(parent: int, interval: float = 0.5) -> None:
+    """End this process as soon as its parent (pid ``parent``, as the parent itself gave it) is
+    gone: killed parents leave no orphans that go on writing. The pid comes from the parent, not
+    from ``os.getppid()`` here: a parent killed while this process was still starting has
+    already been replaced by the reaper, whose pid would look like a live parent."""
     import threading
-
-    parent = os.getppid()
 
     def watch() -> None:
         while True:
@@ -138,19 +138,19 @@ def _exit_with_parent(interval: float = 0.5) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
-def _child_main(index: int, kind: str, payload: tuple[Any, ...], counter: Any, errors: Any) -> None:
+def _child_main(index: int, kind: str, payload: tuple[Any, ...], counter: Any, errors: Any,
+                parent: int) -> None:  # fmt: skip
     """Body of a worker process: generate a shard, or merge shards.
 
     On failure the message goes to the parent and the process ends with ``os._exit`` at once:
     after an I/O error (a full disk) HDF5's finalisers would otherwise keep writing and can
     crash, and a dead worker's partial file is removed by the parent anyway.
     """
-    import os
     import sys
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     sys.unraisablehook = lambda unraisable: None
-    _exit_with_parent()
+    _exit_with_parent(parent)
     try:
         if kind == "generate":
             config_json, path, shard, prov = payload
@@ -254,8 +254,9 @@ def _run_children(jobs: list[tuple[str, tuple[Any, ...]]], total: int, show: boo
     ctx = mp.get_context("spawn")
     counter = ctx.Value("q", 0)
     errors = ctx.Queue()
-    procs = [ctx.Process(target=_child_main, args=(i, kind, payload, counter, errors), daemon=True)
-             for i, (kind, payload) in enumerate(jobs)]  # fmt: skip
+    parent = os.getpid()
+    procs = [ctx.Process(target=_child_main, args=(i, kind, payload, counter, errors, parent),
+                         daemon=True) for i, (kind, payload) in enumerate(jobs)]  # fmt: skip
     for proc in procs:
         proc.start()
     bar = _progress_bar(total, show and total > 0)
