@@ -64,7 +64,7 @@ LADDER: dict[str, Rung] = {
     r.name: r
     for r in (
         Rung("full", RELATION_MIN_COSINE, "<0.3%"),  # the world's relation: 53 degrees
-        Rung("r1", 0.35, "1%"),  # 69.5 degrees
+        Rung("r1", 0.4, "1%"),  # 66.4 degrees
         Rung("r3", 0.2, "3%"),  # 78.5 degrees
         Rung("r10", 0.0, "10%"),  # 90 degrees: strictly to the right, within 0.7
     )
