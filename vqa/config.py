@@ -142,6 +142,10 @@ class TrainConfig:
     """Weight of the auxiliary parse loss of ``fusion relational``: cross-entropy of its parser
     against each question's program (anchor, relation and target of each hop; 0: off, the
     parse is learned from the answers alone)."""
+    aux_relations: float = 0.0
+    """Weight of the auxiliary relation loss of ``fusion relational``: binary cross-entropy of
+    its pair-relation module on the frame's true positions against the world's relation rule
+    (0: off, the rule is learned from the answers alone; a deviation, as ``aux_parse``)."""
     aux_hidden: tuple[int, ...] = ()
     """Model: hidden sizes of the position head (empty: one Linear layer on the image
     features)."""
@@ -184,12 +188,7 @@ class TrainConfig:
             raise ValueError("position_features and aux_hidden need the auxiliary position loss "
                              "(aux_positions > 0)")  # fmt: skip
         self._check_refine()
-        if self.fusion == "relational" and not self.position_features:
-            raise ValueError("fusion relational answers from the predicted positions: it needs "
-                             "position_features (e.g. --recipe relational)")  # fmt: skip
-        if self.aux_parse < 0 or (self.aux_parse and self.fusion != "relational"):
-            raise ValueError(f"aux_parse must be >= 0 and needs fusion relational, got "
-                             f"{self.aux_parse} with fusion {self.fusion}")  # fmt: skip
+        self._check_relational()
         if any(int(d) < 1 for d in self.aux_hidden):
             raise ValueError(f"aux_hidden sizes must be at least 1, got {list(self.aux_hidden)}")
         if self.lr <= 0:
@@ -243,6 +242,16 @@ class TrainConfig:
         if name not in RECIPES:
             raise ValueError(f"unknown recipe {name!r}; expected one of {tuple(RECIPES)}")
         return dataclasses.replace(self, **RECIPES[name])
+
+    def _check_relational(self) -> None:
+        if self.fusion == "relational" and not self.position_features:
+            raise ValueError("fusion relational answers from the predicted positions: it needs "
+                             "position_features (e.g. --recipe relational)")  # fmt: skip
+        for name in ("aux_parse", "aux_relations"):
+            weight = getattr(self, name)
+            if weight < 0 or (weight and self.fusion != "relational"):
+                raise ValueError(f"{name} must be >= 0 and needs fusion relational, got "
+                                 f"{weight} with fusion {self.fusion}")  # fmt: skip
 
     def _check_refine(self) -> None:
         refine = self.position_refine

@@ -225,6 +225,10 @@ class TrainLoop:
             assert isinstance(model.classifier, RelationalHead)  # checked by the config
             targets = self.parse_targets[batch["question"]].to(device)
             loss = loss + self.config.aux_parse * model.classifier.parse_loss(questions, targets)
+        if self.config.aux_relations:
+            assert isinstance(model.classifier, RelationalHead)  # checked by the config
+            truth = batch["positions"].to(device).flatten(1)
+            loss = loss + self.config.aux_relations * model.classifier.relation_loss(truth)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()

@@ -122,6 +122,34 @@ def test_it_learns_the_relation_rule_and_the_parse_from_answers() -> None:
     assert accuracy > 0.93 and accuracy > majority + 0.08, (accuracy, majority)
 
 
+def test_the_relation_loss_teaches_the_rule() -> None:
+    """``aux_relations``: the pair-relation module, trained only on the rule's labels of true
+    positions, answers every ordered pair as the world's rule does on fresh positions."""
+    rng = np.random.default_rng(0)
+    torch.manual_seed(0)
+
+    def positions(n: int) -> np.ndarray:
+        return np.stack([rng.uniform(*ARENA_X, (n, 5)), rng.uniform(*ARENA_Y, (n, 5))], -1)
+
+    head = RelationalHead(8, objects=5, hidden=(32, 32))
+    optimizer = torch.optim.Adam(head.relation.parameters(), lr=1e-2)
+    before = None
+    for _ in range(400):
+        pos = torch.from_numpy(positions(256).reshape(256, 10).astype(np.float32))
+        loss = head.relation_loss(pos)
+        before = float(loss) if before is None else before
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    pos = positions(2000)
+    with torch.no_grad():
+        probs = head.image_half(torch.from_numpy(pos.reshape(2000, 10).astype(np.float32)))
+    truth = relation_tensor(pos).transpose(0, 2, 3, 1)  # (n, a, b, r): "b is r of a"
+    off = ~np.eye(5, dtype=bool)
+    accuracy = ((probs.numpy() > 0.5) == truth)[:, off].mean()
+    assert float(loss) < before / 4 and accuracy > 0.97, (before, float(loss), accuracy)
+
+
 def test_parse_targets_follow_the_programs_relations() -> None:
     from curiosity.lang import enumerate_questions
     from curiosity.lang.program import relation_triples
@@ -175,13 +203,14 @@ def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkp
     config = tiny_config(
         small_dataset, tmp_path / "rel", image_head="keypoints", keypoints=4, coords=True,
         aux_positions=1.0, aux_hidden=(16,), position_features=True, position_detach=True,
-        fusion="relational", fc_dims=(16,), aux_parse=1.0, epochs=1,
+        fusion="relational", fc_dims=(16,), aux_parse=1.0, aux_relations=1.0, epochs=1,
     )  # fmt: skip
     summary = train(config, show_progress=False)
     assert summary["steps"] > 0
     data = load_checkpoint(tmp_path / "rel" / "best.pt")
     assert data["model_kwargs"]["fusion"] == "relational"
     assert data["train_config"]["aux_parse"] == 1.0
+    assert data["train_config"]["aux_relations"] == 1.0
     answerer = VQAAnswerer.from_checkpoint(tmp_path / "rel", threads=1)
     answer_blank_frames(
         answerer,
@@ -190,3 +219,5 @@ def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkp
     )
     with pytest.raises(ValueError, match="needs fusion relational"):
         TrainConfig(data="d.h5", out="o", aux_parse=1.0)
+    with pytest.raises(ValueError, match="needs fusion relational"):
+        TrainConfig(data="d.h5", out="o", aux_relations=1.0)

@@ -3,8 +3,8 @@ position head's predicted positions (``fusion="relational"``).
 
 In this world every colour names one object, so a one-, two- or three-hop question is the AND
 of up to three pair relations "object b is R of object a" (:func:`curiosity.lang.program.
-relation_triples`). The head mirrors that structure, and learns both halves from the answers
-alone (no programs are used in training):
+relation_triples`). The head mirrors that structure, and can learn both halves from the
+answers alone (the auxiliary losses below supervise them where that is too slow):
 
 * **relations**: a small MLP on the displacement ``p_b - p_a`` of every ordered pair of the
   predicted table positions (and its length) gives the probability of each of the 4 relations
@@ -22,7 +22,11 @@ the answers alone. The parser can too in principle, but from scratch, beside a p
 is still learning, the two stay at chance (measured: validation accuracy 0.52 after 1 000 steps
 of the recipe), so training may supervise the parse, as clevr-iep trains its program generator on
 the generator's programs: ``ane train-vqa --aux-parse W`` adds ``W x`` :meth:`RelationalHead.
-parse_loss` against :func:`parse_targets` of each question's program. At inference the model
+parse_loss` against :func:`parse_targets` of each question's program. Learned from the answers
+alone, the relation module places the distance limit loosely (measured: 9 of 10 of its false
+"holds" on true positions are pairs farther apart than the limit), so training may also
+supervise it: ``--aux-relations W`` adds ``W x`` :meth:`RelationalHead.relation_loss`, the rule's
+labels of every ordered pair of the frame's true positions. At inference the model
 answers from pixels and the question alone. The model needs the position head with
 ``position_features`` (it reads the positions the readout appends); ``fc_dims`` are the
 relation MLP's hidden sizes.
@@ -40,7 +44,7 @@ from torch import Tensor, nn
 
 from curiosity.lang.program import relation_triples
 from curiosity.lang.relations import RELATIONS as RELATION_NAMES
-from curiosity.lang.relations import relation_index
+from curiosity.lang.relations import relation_index, relation_tensor
 from curiosity.world import OBJECT_COLORS
 
 HOPS = 3
@@ -107,6 +111,16 @@ class RelationalHead(nn.Module):
             + F.cross_entropy(z[:, n : 2 * n], t[:, 2])
         )
 
+    def relation_loss(self, positions: Tensor) -> Tensor:
+        """Binary cross-entropy of the pair-relation module on ``(B, 2 * objects)`` true
+        positions against the world's rule (:func:`curiosity.lang.relations.relation_tensor`),
+        over every ordered pair of distinct objects and every relation."""
+        truth = relation_tensor(positions.detach().float().cpu().view(-1, self.objects, 2).numpy())
+        target = torch.from_numpy(truth.transpose(0, 2, 3, 1).astype(np.float32)).to(positions)
+        off = ~torch.eye(self.objects, dtype=torch.bool, device=positions.device)
+        logits = self._relation_logits(positions)
+        return F.binary_cross_entropy_with_logits(logits[:, off], target[:, off])
+
     def question_half(self, q: Tensor) -> Tensor:
         """The parsed program of each question: ``(R, HOPS, slot)`` probabilities (anchor,
         target and relation softmaxes, then the gate), what inference caches per question."""
@@ -125,12 +139,17 @@ class RelationalHead(nn.Module):
     def image_half(self, positions: Tensor) -> Tensor:
         """``(B, 2 * objects)`` positions -> ``(B, objects, objects, RELATIONS)``: the
         probability that b (axis 2) is R of a (axis 1)."""
+        probs = torch.sigmoid(self._relation_logits(positions))
+        eye = torch.eye(self.objects, dtype=torch.bool, device=positions.device)
+        return probs.masked_fill(eye[None, :, :, None], 0.0)
+
+    def _relation_logits(self, positions: Tensor) -> Tensor:
+        """``(B, 2 * objects)`` -> ``(B, objects, objects, RELATIONS)`` logits of the relation
+        MLP (b on axis 2 relative to a on axis 1; the diagonal is not masked)."""
         p = positions.float().view(positions.shape[0], self.objects, 2)
         d = p[:, None, :, :] - p[:, :, None, :]
         x = torch.cat([d, d.norm(dim=-1, keepdim=True)], dim=-1) * DISPLACEMENT_SCALE
-        probs = torch.sigmoid(self.relation(x))
-        eye = torch.eye(self.objects, dtype=torch.bool, device=p.device)
-        return probs.masked_fill(eye[None, :, :, None], 0.0)
+        return self.relation(x)
 
     def _logits(self, log_yes: Tensor) -> Tensor:
         log_no = torch.log1p(-log_yes.exp().clamp(max=1 - _EPS))
