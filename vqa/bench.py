@@ -33,11 +33,11 @@ RELATIONAL: dict[str, Any] = {**POSITIONS, "fusion": "relational", "fc_dims": [6
 """The model of ``ane train-vqa --recipe relational`` (tests check it matches the recipe)."""
 
 
-def _refined(glimpse: int) -> dict[str, Any]:
+def _refined(glimpse: int, base: dict[str, Any] = POSITIONS) -> dict[str, Any]:
     from curiosity.env.render import object_plane_homography
 
     camera = [float(c) for c in object_plane_homography().ravel()]
-    return {**POSITIONS, "position_refine": glimpse, "position_camera": camera}
+    return {**base, "position_refine": glimpse, "position_camera": camera}
 
 
 ARCHITECTURES: dict[str, dict[str, Any]] = {
@@ -49,6 +49,7 @@ ARCHITECTURES: dict[str, dict[str, Any]] = {
     "positions recipe": POSITIONS,
     "relational recipe": RELATIONAL,
     "refined recipe (positions + glimpse refiner 15)": _refined(15),
+    "grounded recipe (relational + glimpse refiner 15)": _refined(15, RELATIONAL),
 }
 """Architectures measured (CnnLstm keyword arguments)."""
 

@@ -50,6 +50,9 @@ _RELATIONAL: dict[str, Any] = {
     "aux_parse": 1.0,
 }
 
+_GROUNDED: dict[str, Any] = {**_RELATIONAL, "position_refine": 15, "aux_relations": 1.0,
+                              "epochs": 5}  # fmt: skip
+
 RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
     {
         "baseline": MappingProxyType({}),
@@ -57,6 +60,7 @@ RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
         "positions": MappingProxyType(_POSITIONS),
         "refined": MappingProxyType(_REFINED),
         "relational": MappingProxyType(_RELATIONAL),
+        "grounded": MappingProxyType(_GROUNDED),
     }
 )
 """Named presets of training fields (``ane train-vqa --recipe``), each applied over a
@@ -68,7 +72,9 @@ in under 30 minutes on 2 cores; ``refined`` is ``positions`` with a 15 x 15 glim
 the predicted positions (:mod:`vqa.model.refine`: position error 0.73 -> 0.31 cm, the exact
 executor on them 99.7 % one-hop, flip F1 0.95); ``relational`` is ``positions`` with the
 classifier MLP replaced by a learned parser and pair-relation module on those positions
-(:mod:`vqa.model.relational`; docs/vqa_model.md)."""
+(:mod:`vqa.model.relational`; docs/vqa_model.md); ``grounded`` is ``relational`` with the
+glimpse refiner, the relation module supervised by the rule (``aux_relations``) and 5 epochs:
+the network itself answers one-, two- and three-hop questions at 99.6 %."""
 
 
 @dataclass(frozen=True)

@@ -336,7 +336,7 @@ def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
     assert (plugin.answer(questions, SceneBatch(frames=frames)) == truth).all()
 
 
-def test_train_vqa_without_recipe_trains_the_refined_recipe(
+def test_train_vqa_without_recipe_trains_the_grounded_recipe(
     small_dataset: Path, tmp_path: Path
 ) -> None:
     from curiosity.cli import main
@@ -348,10 +348,11 @@ def test_train_vqa_without_recipe_trains_the_refined_recipe(
     assert main(["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "d"),
                  *tiny]) == 0  # fmt: skip
     config = json.loads((tmp_path / "d" / "config.json").read_text())
-    recipe = RECIPES["refined"]
+    recipe = RECIPES["grounded"]
     assert config["image_head"] == recipe["image_head"] == "keypoints"
     assert config["position_features"] and config["position_detach"] and config["preload"]
-    assert config["position_refine"] == 15
+    assert config["position_refine"] == 15 and config["fusion"] == "relational"
+    assert config["aux_relations"] == 1.0 and config["aux_parse"] == 1.0
     assert config["lr_schedule"] == "cosine" and config["cnn_channels"] == 8
     # --recipe baseline is clevr-iep's CNN+LSTM: the TrainConfig defaults.
     base = ["--epochs", "1", "--threads", "1", "--cnn-channels", "8", "--cnn-proj-dim", "8",

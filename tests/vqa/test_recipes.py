@@ -23,6 +23,12 @@ def test_recipes_name_fields_and_are_read_only() -> None:
         "epochs": 7,
     }
     assert dict(RECIPES["refined"]) == {**RECIPES["positions"], "position_refine": 15}
+    assert dict(RECIPES["grounded"]) == {
+        **RECIPES["relational"],
+        "position_refine": 15,
+        "aux_relations": 1.0,
+        "epochs": 5,
+    }
 
 
 @pytest.mark.parametrize("name", list(RECIPES))

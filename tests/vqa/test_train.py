@@ -175,14 +175,15 @@ def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
         TrainConfig(data="x", out="y", aux_positions=1.0, aux_hidden=(0,))
 
 
-@pytest.mark.parametrize("name", ["keypoints", "positions", "refined", "relational"])
+@pytest.mark.parametrize("name", ["keypoints", "positions", "refined", "relational", "grounded"])
 def test_the_benchmark_measures_the_recipe_models(name: str) -> None:
     from vqa.bench import ARCHITECTURES, KEYPOINTS, POSITIONS, RELATIONAL
     from vqa.train import RECIPES
 
     refined = ARCHITECTURES["refined recipe (positions + glimpse refiner 15)"]
+    grounded = ARCHITECTURES["grounded recipe (relational + glimpse refiner 15)"]
     expected = {"keypoints": KEYPOINTS, "positions": POSITIONS, "refined": refined,
-                "relational": RELATIONAL}[name]  # fmt: skip
+                "relational": RELATIONAL, "grounded": grounded}[name]  # fmt: skip
     kwargs = TrainConfig(data="x", out="y", **RECIPES[name]).model_kwargs(47, 64, 5)
     assert {k: kwargs[k] for k in expected} == expected
     defaults = TrainConfig(data="x", out="y").model_kwargs(47, 64, 5)

@@ -24,7 +24,7 @@ def _dims(text: str) -> tuple[int, ...]:
         ) from None
 
 
-DEFAULT_RECIPE = "refined"
+DEFAULT_RECIPE = "grounded"
 """The recipe of a new run without ``--recipe``: the one that learns best in this project's CPU
 budget (docs/vqa_model.md); ``--recipe baseline`` is clevr-iep's CNN+LSTM, the TrainConfig
 defaults."""
@@ -60,8 +60,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--recipe",
         choices=tuple(RECIPES),
-        help="a named set of defaults, applied before the options given: refined (default: "
-        "positions plus a glimpse refiner of the predicted positions, the most accurate), "
+        help="a named set of defaults, applied before the options given: grounded (default: "
+        "relational with a glimpse refiner and the relation module supervised by the rule, the "
+        "most accurate on every hop count), refined (positions plus a glimpse refiner of the "
+        "predicted positions), "
         "positions (keypoints with an MLP position head whose detached output the classifier "
         "also sees), relational (positions with a learned parser and pair-relation head), "
         "keypoints (coordinates, keypoint head, product fusion, auxiliary position loss) or "
