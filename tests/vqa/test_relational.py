@@ -3,6 +3,7 @@ learns the world's relation rule from answers alone."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,17 @@ TINY = {
 
 
 STEPS = 600
+
+
+@pytest.fixture(autouse=True)
+def one_thread() -> Iterator[None]:
+    """These tests run thousands of tiny ops: with every core's OpenMP threads beside any other
+    job on the machine they run 20x slower (measured: 53 s against 2.2 s for the relation-loss
+    test beside one busy core), so they take one thread."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
 def _model() -> CnnLstm:
@@ -137,7 +149,7 @@ def test_the_relation_loss_teaches_the_rule() -> None:
     for _ in range(400):
         pos = torch.from_numpy(positions(256).reshape(256, 10).astype(np.float32))
         loss = head.relation_loss(pos)
-        before = float(loss) if before is None else before
+        before = float(loss.detach()) if before is None else before
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -147,7 +159,8 @@ def test_the_relation_loss_teaches_the_rule() -> None:
     truth = relation_tensor(pos).transpose(0, 2, 3, 1)  # (n, a, b, r): "b is r of a"
     off = ~np.eye(5, dtype=bool)
     accuracy = ((probs.numpy() > 0.5) == truth)[:, off].mean()
-    assert float(loss) < before / 4 and accuracy > 0.97, (before, float(loss), accuracy)
+    final = float(loss.detach())
+    assert final < before / 4 and accuracy > 0.97, (before, final, accuracy)
 
 
 def test_parse_targets_follow_the_programs_relations() -> None:
@@ -178,13 +191,13 @@ def test_the_parse_loss_teaches_the_parser() -> None:
     for i in range(6):
         targets[i, : 1 + i % 3] = torch.tensor([i % 5, i % 4, (i + 1) % 5])
     optimizer = torch.optim.Adam(head.parameters(), lr=0.1)
-    first = float(head.parse_loss(q, targets))
+    first = float(head.parse_loss(q, targets).detach())
     for _ in range(100):
         loss = head.parse_loss(q, targets)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    assert float(loss) < 0.05 * first
+    assert float(loss.detach()) < 0.05 * first
     program = head.question_half(q)
     used = targets[..., 0] >= 0
     assert torch.equal(program[..., -1] > 0.5, used)
