@@ -225,10 +225,9 @@ class TrainLoop:
             assert isinstance(model.classifier, RelationalHead)  # checked by the config
             targets = self.parse_targets[batch["question"]].to(device)
             loss = loss + self.config.aux_parse * model.classifier.parse_loss(questions, targets)
-        if self.config.aux_relations:
+        if self.config.aux_relations:  # needs fusion relational, so aux_positions: target is set
             assert isinstance(model.classifier, RelationalHead)  # checked by the config
-            truth = batch["positions"].to(device).flatten(1)
-            loss = loss + self.config.aux_relations * model.classifier.relation_loss(truth)
+            loss = loss + self.config.aux_relations * model.classifier.relation_loss(target)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()
