@@ -13,6 +13,11 @@ A study longer than one sitting goes on in a later clone from its committed resu
 what finished (ane report OUT --export docs/results/STUDY), commit it, and in the next clone
 run the same sweep with --results docs/results/STUDY: runs held there are kept, the rest are
 trained, and the next export holds them all.
+
+Studies share configurations (Ask & Explore with one-hop questions, one per step and
+ground-truth answers is a run of the sparsity, complexity, density and vqa studies): with
+--borrow docs/results/sparsity, a run that another study's results hold finished with the same
+configuration, seed and steps is kept from there instead of trained again.
 """
 
 from __future__ import annotations
@@ -62,6 +67,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--results", metavar="RESULTS_DIR", help="a results directory of this "
                    "study (ane report --export, e.g. docs/results/sparsity): runs it holds "
                    "finished with the same config are kept, not trained again")  # fmt: skip
+    p.add_argument("--borrow", action="append", metavar="RESULTS_DIR", help="another study's "
+                   "results directory (repeatable; e.g. docs/results/sparsity): runs it holds "
+                   "finished with a planned run's configuration, seed and steps are kept from "
+                   "there, under this study's names, not trained again")  # fmt: skip
     p.add_argument("--only", action="append", metavar="FIELD=VALUE[,VALUE]", help="train only "
                    "the runs with these values (repeatable, all must hold; e.g. rung=full,r1): "
                    "the rest are left for another sitting")  # fmt: skip
@@ -81,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     summary = run_sweep(study, parse_seeds(args.seeds), args.out, steps=args.steps, obs=args.obs,
                         envs=args.envs, vqa=args.vqa, jobs=args.jobs, ray=args.ray,
                         dry_run=args.dry_run, progress=not args.no_progress,
-                        results=args.results, only=parse_only(args.only))  # fmt: skip
+                        results=args.results, only=parse_only(args.only),
+                        borrow=args.borrow)  # fmt: skip
     if args.dry_run:
         width = max(len(a) for a in summary["plan"].values())
         for name, action in summary["plan"].items():

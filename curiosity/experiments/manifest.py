@@ -93,7 +93,8 @@ def runs_vqa(runs: list[RunSpec]) -> str | None:
 
 def _new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dict[str, str],
                   previous: dict[str, Any], out: Path, *, overrides: dict[str, Any],
-                  backend: str, results: Path | None = None) -> dict[str, Any]:  # fmt: skip
+                  backend: str, results: Path | None = None,
+                  sources: dict[str, tuple[str, str]] | None = None) -> dict[str, Any]:  # fmt: skip
     manifest = {
         "kind": KIND, "version": 1, "preset": study.name, "study": study.to_json(),
         "fields": list(merged_grid(study.grid)),  # the grid's field order (keys get sorted)
@@ -112,5 +113,10 @@ def _new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dic
                          wall_s=status.get("wall_s"))  # fmt: skip
         elif plan[r.name] == "kept":
             entry.update(state="kept", timesteps=r.config["steps"])
+        source = (sources or {}).get(r.name)
+        if source is not None:  # borrowed from another study's results: where, and as what
+            entry["borrowed"] = {"results": source[0], "run": source[1]}
+        else:
+            entry.pop("borrowed", None)
         manifest["runs"][r.name] = entry
     return manifest

@@ -1,6 +1,7 @@
 """A sweep's plan: a study's grid x seeds as named runs, and what to do with each run
 directory (new, skip, extend, resume, rerun; a run of another configuration is refused), and
-which new runs a committed results directory already holds (kept)."""
+which new runs a committed results directory already holds (kept): the study's own, by name, or
+another study's, by configuration (borrowed)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,9 @@ OPERATIONAL = ("threads", "device", "vec_env", "workers", "checkpoint_every")
 
 ACTIONS = ("new", "skip", "kept", "extend", "resume", "rerun", "left")
 """``kept``: no run directory, but the results directory given to the sweep holds the run
-finished (:func:`kept_runs`); it is not trained again and reports read it from there.
+finished (:func:`kept_runs`), or another study's results directory holds the same
+configuration and seed finished (:func:`borrowed_runs`); it is not trained again and reports
+read it from there.
 ``left``: a run that ``--only`` leaves for another sitting (it stays pending)."""
 
 
@@ -44,10 +47,17 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class Decision:
-    """What a sweep does with a run: one of ``ACTIONS``, and why."""
+    """What a sweep does with a run: one of ``ACTIONS``, and why.
+
+    Attributes:
+        action: One of :data:`ACTIONS`.
+        reason: Why, in a few words.
+        source: A borrowed run's origin: (results directory, the run's name there).
+    """
 
     action: str
     reason: str = ""
+    source: tuple[str, str] | None = None
 
 
 class ConfigMismatch(CommandError):
@@ -214,7 +224,56 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         if stored_steps > spec.config["steps"]:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} at {stored_steps} steps, "
                                  f"more than the {spec.config['steps']} planned")  # fmt: skip
-        reached = row.metrics["timesteps"][-1] >= spec.config["steps"]  # not a partial export
-        if stored_steps == spec.config["steps"] and reached:
+        if _finished_at(row, spec.config["steps"]):
             kept[spec.name] = Decision("kept", f"finished in {results_dir}")
     return kept
+
+
+def _finished_at(row: Any, steps: int) -> bool:
+    """Whether a stored results row is a run finished at exactly ``steps`` (not a partial
+    export)."""
+    return int(row.config.get("steps", 0)) == steps and row.metrics["timesteps"][-1] >= steps
+
+
+def borrowed_runs(results_dirs: list[Path], runs: list[RunSpec]) -> dict[str, Decision]:
+    """The planned runs that other studies' results directories hold, under any name.
+
+    A run is borrowed when a stored row has the same config (less operational fields; the
+    seed included) at the planned steps and a curve that reaches them: the same configuration
+    trained once serves every study that plans it (Ask & Explore with one-hop questions, one
+    per step and ground-truth answers is a run of the sparsity, complexity, density and vqa
+    studies). Rows this version cannot read, or of other configurations, are not borrowed;
+    the first directory holding a run lends it.
+
+    Raises:
+        CommandError: A path that is not a results directory, or unreadable.
+    """
+    import json
+
+    from curiosity.experiments import results
+
+    lenders: dict[str, tuple[str, Any]] = {}
+    for path in results_dirs:
+        where = str(path)
+        if not results.is_results_dir(path):
+            raise CommandError(f"--borrow {where} is not a results directory (no "
+                               f"{results.RUNS}: ane report --export writes one)")  # fmt: skip
+        _, stored = results.read_results(path)
+        for row in stored:
+            steps = int(row.config.get("steps", 0))
+            if not _finished_at(row, steps):
+                continue  # a partial export
+            try:
+                key = json.dumps([_comparable(row.config), steps], sort_keys=True)
+            except (TypeError, ValueError):
+                continue  # a row of an older version: not borrowed
+            lenders.setdefault(key, (where, row))
+    borrowed: dict[str, Decision] = {}
+    for spec in runs:
+        key = json.dumps([_comparable(spec.config), spec.config["steps"]], sort_keys=True)
+        if key not in lenders:
+            continue
+        where, row = lenders[key]
+        borrowed[spec.name] = Decision("kept", f"borrowed from {where} ({row.name})",
+                                       source=(where, row.name))  # fmt: skip
+    return borrowed

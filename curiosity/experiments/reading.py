@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -118,21 +118,34 @@ def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | No
 
 
 def _kept(sweep: Path, manifest: dict[str, Any]) -> dict[str, Run | str]:
-    """The runs the manifest says are kept in a results directory: each run as stored there
-    (scores and down-sampled curves), or what is wrong."""
+    """The runs the manifest says are kept in a results directory (the study's own, or another
+    study's for a borrowed run): each run as stored there (scores and down-sampled curves), under
+    this sweep's name, or what is wrong."""
     from curiosity.experiments import results
 
-    names = [n for n, e in (manifest.get("runs") or {}).items()
-             if isinstance(e, dict) and e.get("state") == "kept"]  # fmt: skip
-    if not names:
-        return {}
-    where = Path(str(manifest.get("results") or ""))
-    try:
-        _, stored = results.read_results(where)
-    except CommandError as error:
-        return {n: f"kept in {where}, which is not readable: {error}" for n in names}
-    by_name = {r.name: r for r in stored}
-    return {n: by_name.get(n) or f"kept in {where}, which no longer holds it" for n in names}
+    entries = {n: e for n, e in (manifest.get("runs") or {}).items()
+               if isinstance(e, dict) and e.get("state") == "kept"}  # fmt: skip
+    stores: dict[str, dict[str, Run] | str] = {}
+    found: dict[str, Run | str] = {}
+    for name, entry in entries.items():
+        borrowed = entry.get("borrowed")
+        if isinstance(borrowed, dict):  # another study's run of the same configuration
+            where, stored_as = str(borrowed.get("results")), str(borrowed.get("run"))
+        else:
+            where, stored_as = str(manifest.get("results") or ""), name
+        if where not in stores:
+            try:
+                stores[where] = {r.name: r for r in results.read_results(Path(where))[1]}
+            except CommandError as error:
+                stores[where] = str(error)
+        store = stores[where]
+        if isinstance(store, str):
+            found[name] = f"kept in {where}, which is not readable: {store}"
+        elif stored_as not in store:
+            found[name] = f"kept in {where} as {stored_as}, which it no longer holds"
+        else:  # under this sweep's name: a borrowed run is this study's run too
+            found[name] = replace(store[stored_as], name=name)
+    return found
 
 
 def collect(sweep: Path, *, skip: Path | None = None, include_unfinished: bool = False,

@@ -21,6 +21,9 @@ Every run is decided from its own directory, so a sweep can be rerun at any time
   configuration and steps, is ``kept``: not trained, and ``ane report OUT`` reads it from there.
   This is how a study too long for one sitting goes on in another clone: commit the export,
   then rerun the sweep with ``results`` and export again (the export holds every run);
+* with ``borrow`` (other studies' results directories): a run with no directory that one of them
+  holds finished with the same configuration, seed and steps, under any name, is ``kept`` too
+  (borrowed): one configuration is trained once for every study that plans it;
 * with ``only`` (``{field: values}``): runs of other values are ``left`` for another sitting.
 
 Runs execute seed by seed (every configuration's seed 0, then seed 1, ...: a sitting cut
@@ -58,6 +61,7 @@ from curiosity.experiments.plan import (
     ConfigMismatch,
     Decision,
     RunSpec,
+    borrowed_runs,
     expand,
     inspect_run,
     kept_runs,
@@ -66,9 +70,9 @@ from curiosity.experiments.presets import Study
 from curiosity.training import rundir
 
 __all__ = ["ACTIONS", "KIND", "LOCK", "MANIFEST", "OPERATIONAL", "STOP", "TRACEBACK",
-           "ConfigMismatch", "Decision", "OnResult", "RunSpec", "execute_run", "expand",
-           "failed_result", "format_value", "group_name", "inspect_run", "kept_runs", "parse_seeds",
-           "read_manifest", "run_local", "run_sweep", "runs_vqa"]  # fmt: skip
+           "ConfigMismatch", "Decision", "OnResult", "RunSpec", "borrowed_runs", "execute_run",
+           "expand", "failed_result", "format_value", "group_name", "inspect_run", "kept_runs",
+           "parse_seeds", "read_manifest", "run_local", "run_sweep", "runs_vqa"]  # fmt: skip
 
 
 def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any],
@@ -134,7 +138,7 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
               jobs: int | None = None, ray: str | None = None, dry_run: bool = False,
               progress: bool = True, log: Callable[[str], None] | None = None,
               results: str | Path | None = None, only: dict[str, set[str]] | None = None,
-              ) -> dict[str, Any]:  # fmt: skip
+              borrow: list[str | Path] | None = None) -> dict[str, Any]:  # fmt: skip
     """Plan, check and run a sweep into ``out``.
 
     Args:
@@ -151,6 +155,8 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
         log: Where one-line messages go (default: stderr).
         results: A results directory whose finished runs are kept, not trained (see above).
         only: Train only the runs with these values (``naming.parse_only``); others are left.
+        borrow: Other studies' results directories whose finished runs of a planned
+            configuration and seed are kept, not trained (see above).
 
     Returns:
         ``{"out", "plan": {name: action}, "results": {name: result}, "counts": {state: n}}``.
@@ -164,6 +170,8 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
     runs = expand(study, seeds, steps=steps, obs=obs, envs=envs, vqa=vqa)
     results_dir = Path(results).expanduser().resolve() if results is not None else None
     kept = kept_runs(results_dir, runs) if results_dir is not None else {}
+    lent = borrowed_runs([Path(b).expanduser().resolve() for b in borrow or []], runs)
+    kept.update({n: d for n, d in lent.items() if n not in kept})
     if only:
         unknown = sorted(set(only) - set(runs[0].config))
         if unknown:
@@ -187,6 +195,7 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
                               if not matches(r.config, only)
                               and decisions[r.name].action not in ("skip", "kept")})  # fmt: skip
         plan = {name: d.action for name, d in decisions.items()}
+        sources = {name: d.source for name, d in decisions.items() if d.source is not None}
         for name, d in decisions.items():
             if d.action in ("resume", "rerun", "extend") and d.reason:
                 log(f"{name}: {d.reason}; {d.action}")
@@ -200,7 +209,8 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
         overrides = {"steps": steps, "obs": obs, "envs": envs, "vqa_checkpoint": runs_vqa(runs)}
         backend = f"ray {ray}" if ray else f"local, {jobs or 1} jobs"
         manifest = _new_manifest(study, seeds, runs, plan, previous, out, overrides=overrides,
-                                 backend=backend, results=results_dir)  # fmt: skip
+                                 backend=backend, results=results_dir,
+                                 sources=sources)  # fmt: skip
         _execute(runs, plan, manifest, summary, out, study, jobs=jobs, ray=ray,
                  progress=progress, log=log)  # fmt: skip
     states = [manifest["runs"][r.name].get("state") for r in runs]

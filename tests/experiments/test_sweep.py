@@ -187,6 +187,47 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
     assert all(g["seeds"] == [2] for g in broken["groups"])
 
 
+def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path: Path) -> None:
+    """One configuration is trained once: a study planning it under another name keeps it."""
+    lender = tmp_path / "docs" / "results" / "tiny"
+    first = make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=lender)
+    study = load_grid(write_grid(tmp_path / "hops.json", {"method": ["ane"], "hops": [1, 2]}))
+    out = tmp_path / "hops"
+    plan = run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, borrow=[lender],
+                     log=lambda _: None)["plan"]  # fmt: skip
+    # hops=1 is the default: the lender's method=ane runs are the same configuration and seed
+    assert plan == {f"method=ane,hops={h}/seed={s}": "kept" if h == 1 else "new"
+                    for h in (1, 2) for s in SEEDS}  # fmt: skip
+    # other steps are another run: nothing is borrowed
+    longer = run_sweep(study, SEEDS, tmp_path / "x", steps=2 * STEPS, dry_run=True,
+                       borrow=[lender], log=lambda _: None)  # fmt: skip
+    assert set(longer["plan"].values()) == {"new"}
+    summary = run_sweep(study, SEEDS, out, steps=STEPS, jobs=2, progress=False, borrow=[lender],
+                        log=lambda _: None)  # fmt: skip
+    assert summary["counts"] == {"finished": 2, "kept": 2}
+    assert not (out / "method=ane,hops=1").exists()
+    manifest = json.loads((out / "sweep.json").read_text())
+    borrowed = manifest["runs"]["method=ane,hops=1/seed=1"]["borrowed"]
+    assert borrowed == {"results": str(lender), "run": "method=ane/seed=1"}
+    assert "borrowed" not in manifest["runs"]["method=ane,hops=2/seed=1"]
+    mine = tmp_path / "docs" / "results" / "hops"
+    report = make_report(out, resamples=100, export=mine)
+    assert not report["problems"]
+    lent = next(g for g in first["groups"] if g["label"] == "method=ane")
+    kept = next(g for g in report["groups"] if g["label"] == "hops=1")
+    assert kept["seeds"] == SEEDS
+    assert kept["scores"]["final_success"]["values"] == lent["scores"]["final_success"]["values"]
+    with (mine / "runs.csv").open() as f:  # the export holds them under this study's names
+        assert sorted(r["run"] for r in csv.DictReader(f)) == sorted(plan)
+    with pytest.raises(CommandError, match="--borrow .* is not a results directory"):
+        run_sweep(study, SEEDS, tmp_path / "x", steps=STEPS, dry_run=True,
+                  borrow=[tmp_path / "nowhere"], log=lambda _: None)  # fmt: skip
+    # a borrowed run its lender no longer holds is a problem listed, not a crash
+    shutil.rmtree(lender)
+    broken = make_report(out, tmp_path / "broken-report", resamples=100)
+    assert len(broken["problems"]) == 2 and "not readable" in broken["problems"][0]["problem"]
+
+
 def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
