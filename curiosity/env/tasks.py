@@ -84,6 +84,17 @@ def rung_rule(rung: str) -> dict[str, float]:
     return {"ordering_min_cosine": LADDER[rung].min_cosine}
 
 
+def task_rule(task: str, rung: str) -> dict[str, float]:
+    """The numbers behind a run's task that its config names only (the thresholds of a rung
+    of the ordering ladder; nothing for the other tasks), recorded in its ``metadata.json`` so
+    a run made under another version's rung is not resumed or extended under this one's.
+
+    Raises:
+        ValueError: An unknown rung of the ordering task.
+    """
+    return rung_rule(rung) if task == "ordering" else {}
+
+
 @dataclass(frozen=True)
 class Outcome:
     """What a task says about a state: the extrinsic reward and whether it is solved."""

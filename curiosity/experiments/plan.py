@@ -161,6 +161,10 @@ def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
         what = what or f"steps {stored_steps} -> {config['steps']}"
         raise ConfigMismatch(f"{run_dir} was trained with another configuration ({what}); use "
                              "another --out or remove that run directory")  # fmt: skip
+    change = rundir.rule_change(run_dir, str(config["task"]), str(config["rung"]))
+    if change:
+        raise ConfigMismatch(f"{run_dir} was trained under another task rule ({change}); use "
+                             "another --out or remove that run directory")  # fmt: skip
     has_checkpoint = (run_dir / rundir.CHECKPOINT / rundir.CHECKPOINT_MARKER).is_file()
     metrics_ok = _metrics_ok(run_dir / rundir.METRICS)
     try:

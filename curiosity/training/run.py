@@ -292,10 +292,14 @@ def _train(
     from stable_baselines3.common.callbacks import CallbackList
     from tqdm import tqdm
 
+    from curiosity.env.tasks import task_rule
     from curiosity.provenance import provenance
 
     rundir.prepare(run_dir, resume=resume, force=force)
     config = _resolve(config, run_dir, resume)
+    change = rundir.rule_change(run_dir, config.task, config.rung) if resume else None
+    if change:
+        raise ValueError(f"{run_dir} cannot be resumed: {change}; start a new run")
     threads = _set_up_torch(config)
     try:  # everything that can refuse the run (e.g. a VQA vocabulary) before anything is saved
         parts = _Parts(config, run_dir)
@@ -305,7 +309,9 @@ def _train(
         raise
     rundir.write_json(run_dir / rundir.CONFIG, json_config(config))
     if not resume:
-        rundir.write_json(run_dir / rundir.METADATA, provenance(seed=config.seed))
+        rule = task_rule(config.task, config.rung)
+        rundir.write_json(run_dir / rundir.METADATA,
+                          {**provenance(seed=config.seed), rundir.TASK_RULE: rule})  # fmt: skip
     bar = tqdm(total=config.steps, unit="step", disable=not progress, dynamic_ncols=True,
                desc=f"{config.method} {config.task}")  # fmt: skip
     counters = None

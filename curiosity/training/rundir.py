@@ -12,7 +12,8 @@ from pathlib import Path
 from curiosity import runs
 from curiosity.runs import CsvLog, compact, read_json, read_metrics, write_json
 
-__all__ = ["METRIC_FIELDS", "metrics_log", "prepare", "read_json", "read_metrics", "write_json"]
+__all__ = ["METRIC_FIELDS", "metrics_log", "prepare", "read_json", "read_metrics", "rule_change",
+           "write_json"]  # fmt: skip
 
 CONFIG = "config.json"
 METADATA = "metadata.json"
@@ -89,3 +90,27 @@ def metrics_log(run_dir: Path, truncate_after: int | None = None) -> CsvLog:
         truncate_after=truncate_after,
         format=compact,
     )
+
+
+TASK_RULE = "task_rule"
+"""The key of ``metadata.json`` holding :func:`curiosity.env.tasks.task_rule` of the run."""
+
+
+def rule_change(run_dir: Path, task: str, rung: str) -> str | None:
+    """How the task rule a run was trained under differs from this version's rule for its
+    task and rung (None: the same, or a run that recorded none).
+
+    Raises:
+        ValueError: An unknown rung.
+    """
+    from curiosity.env.tasks import task_rule
+
+    try:
+        meta = read_json(run_dir / METADATA)
+    except (FileNotFoundError, ValueError):
+        return None
+    stored = meta.get(TASK_RULE) if isinstance(meta, dict) else None
+    now = task_rule(task, rung)
+    if not isinstance(stored, dict) or stored == now:
+        return None
+    return f"rung {rung} was {stored} when it was trained and is {now} now"

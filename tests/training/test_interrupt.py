@@ -62,3 +62,27 @@ def test_ctrl_c_before_the_first_periodic_checkpoint_resumes(tmp_path: Path) -> 
     assert resumed.returncode == 0, resumed.stderr
     assert json.loads((run / "status.json").read_text())["state"] == "finished"
     assert json.loads((run / "status.json").read_text())["timesteps"] == 8192
+
+
+@pytest.mark.slow
+def test_a_run_of_another_versions_rung_is_not_resumed(tmp_path: Path) -> None:
+    """A rung is named in the config; its thresholds are recorded beside it, and a run trained
+    under other thresholds for the same name is refused by --resume and by a sweep."""
+    from curiosity.env.tasks import LADDER
+    from curiosity.experiments.plan import ConfigMismatch, inspect_run
+
+    run = tmp_path / "run"
+    ordering = ["--task", "ordering", "--rung", "r1", "--max-episode-steps", "20"]
+    assert _ane("train", *ARGS, *ordering, "--steps", "64", "--run-dir", str(run)).returncode == 0
+    meta = json.loads((run / "metadata.json").read_text())
+    assert meta["task_rule"] == {"ordering_min_cosine": LADDER["r1"].min_cosine}
+    config = json.loads((run / "config.json").read_text())
+    assert inspect_run(run, {**config, "steps": 96}).action == "extend"
+    meta["task_rule"] = {"ordering_min_cosine": 0.35}  # r1 as an older version had it
+    (run / "metadata.json").write_text(json.dumps(meta))
+    again = _ane("train", "--resume", "--steps", "96", "--run-dir", str(run))
+    assert again.returncode != 0 and "Traceback" not in again.stderr
+    assert "rung r1 was {'ordering_min_cosine': 0.35}" in again.stderr.strip().splitlines()[-1]
+    assert json.loads((run / "status.json").read_text())["timesteps"] == 64
+    with pytest.raises(ConfigMismatch, match="another task rule"):
+        inspect_run(run, {**config, "steps": 96})
