@@ -61,9 +61,14 @@ class Study:
 METHODS = ["ppo", "icm", "rnd", "ane"]
 LADDER = ["r10", "r3", "r1", "full"]
 """The ordering task's sparsity ladder, easiest first (:data:`curiosity.env.tasks.LADDER`)."""
-SEPARATING_RUNG = "r3"
-"""The sparse rung of the defaults study and of the studies beside sparsity (random-policy
-success about 3% per episode)."""
+SEPARATING_RUNG = "r1"
+"""The sparse rung of the studies beside sparsity and of ``sparsity-long`` (random-policy success
+about 1% per episode): at 3 x 10^5 steps every method solves r3 and r10, and r1 is the hardest
+rung some method solves and the one on which they differ (docs/results.md, the sparsity study).
+It was r3 while the studies ran at 10^5 steps, where r3 separated the methods."""
+DEFAULTS_RUNG = "r3"
+"""The sparse rung of the ``defaults`` study (10^5 steps), committed with it, and of the
+``pixels`` spot check, which runs at the same budget so that it compares with those state runs."""
 STUDY_BASE: dict[str, Any] = {"obs": "state", "steps": 300_000, "batch_size": 16}
 """What the paper's studies share (over :data:`SWEEP_BASE`): state observations, 3 x 10^5 steps
 (``--obs pixels`` and ``--steps`` override them) and the authors' PPO minibatch of 16 (8x the
@@ -83,7 +88,7 @@ PRESETS: dict[str, Study] = {
         Study("defaults", "the paper-study defaults decided by evidence: GAE mode for every "
               "method on the dense task and the r3 rung (state observations, 10^5 steps)",
               {"obs": "state"},
-              _dense_and([SEPARATING_RUNG], method=METHODS, gae=["episodic", "non-episodic"])),
+              _dense_and([DEFAULTS_RUNG], method=METHODS, gae=["episodic", "non-episodic"])),
         Study("sparsity", "figure 3: PPO, ICM, RND and Ask & Explore on the dense task and on "
               "every rung of the ordering ladder", dict(STUDY_BASE),
               _dense_and(LADDER, method=METHODS)),
@@ -107,9 +112,10 @@ PRESETS: dict[str, Study] = {
               "RND and Ask & Explore", {**STUDY_BASE, "intrinsic_only": True},
               _dense_and(_SETTINGS, method=["icm", "rnd", "ane"])),
         Study("pixels", "spot check of the headline comparison from pixels: the four methods on "
-              "the separating rung, 64x64 frames, 10^5 steps (a pixel run costs about 5x a "
-              "state run)", {**STUDY_BASE, "obs": "pixels", "steps": 100_000},
-              {"task": ["ordering"], "rung": [SEPARATING_RUNG], "method": METHODS}),
+              "the r3 rung, 64x64 frames, 10^5 steps, the rung and budget of the defaults "
+              "study's state runs (a pixel run costs about 5x a state run)",
+              {**STUDY_BASE, "obs": "pixels", "steps": 100_000},
+              {"task": ["ordering"], "rung": [DEFAULTS_RUNG], "method": METHODS}),
     )
 }  # fmt: skip
 

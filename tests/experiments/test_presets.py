@@ -50,8 +50,10 @@ def test_the_five_studies() -> None:
     assert {r.config["steps"] for r in expand(PRESETS["sparsity-long"], [0])} == {1_000_000}
     assert {(r.config["task"], r.config["rung"]) for r in complexity} == {
         ("goal", "full"),
-        ("ordering", "r3"),
+        ("ordering", "r1"),
     }
+    long = {(r.config["rung"], r.config["method"]) for r in expand(PRESETS["sparsity-long"], [0])}
+    assert long == {(rung, m) for rung in ("full", "r1") for m in ("ppo", "icm", "rnd", "ane")}
     exploration = expand(PRESETS["exploration"], [0])
     assert len(exploration) == 6 and all(r.config["intrinsic_only"] for r in exploration)
 
