@@ -201,7 +201,8 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
 
     Raises:
         CommandError: An unreadable results directory.
-        ConfigMismatch: A row of the same name from another configuration.
+        ConfigMismatch: A row of the same name from another configuration, or trained under
+            another version's thresholds for its rung.
     """
     from curiosity.experiments import results
 
@@ -224,6 +225,10 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         if what:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} of another configuration "
                                  f"({what}); give another --results or none")  # fmt: skip
+        change = _rule_change(row, spec.config)
+        if change:
+            raise ConfigMismatch(f"{results_dir} holds run {spec.name} trained under another "
+                                 f"task rule ({change}); give another --results")  # fmt: skip
         stored_steps = int(row.config.get("steps", 0))
         if stored_steps > spec.config["steps"]:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} at {stored_steps} steps, "
@@ -231,6 +236,17 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         if _finished_at(row, spec.config["steps"]):
             kept[spec.name] = Decision("kept", f"finished in {results_dir}")
     return kept
+
+
+def _rule_change(row: Any, config: dict[str, Any]) -> str | None:
+    """How the task rule a stored row recorded differs from this version's rule for the planned
+    config's task and rung (None: the same, or a row that recorded none)."""
+    from curiosity.env.tasks import task_rule
+
+    now = task_rule(str(config["task"]), str(config["rung"]))
+    if row.task_rule is None or row.task_rule == now:
+        return None
+    return f"rung {config['rung']} was {row.task_rule} when it was trained and is {now} now"
 
 
 def _finished_at(row: Any, steps: int) -> bool:
@@ -246,8 +262,9 @@ def borrowed_runs(results_dirs: list[Path], runs: list[RunSpec]) -> dict[str, De
     seed included) at the planned steps and a curve that reaches them: the same configuration
     trained once serves every study that plans it (Ask & Explore with one-hop questions, one
     per step and ground-truth answers is a run of the sparsity, complexity, density and vqa
-    studies). Rows this version cannot read, or of other configurations, are not borrowed;
-    the first directory holding a run lends it.
+    studies). Rows this version cannot read, of other configurations, or trained under another
+    version's thresholds for their rung are not borrowed; the first directory holding a run lends
+    it.
 
     Raises:
         CommandError: A path that is not a results directory, or unreadable.
@@ -278,6 +295,8 @@ def borrowed_runs(results_dirs: list[Path], runs: list[RunSpec]) -> dict[str, De
         if key not in lenders:
             continue
         where, row = lenders[key]
+        if _rule_change(row, spec.config):
+            continue  # trained under another version's rule for its rung
         borrowed[spec.name] = Decision("kept", f"borrowed from {where} ({row.name})",
                                        source=(where, row.name))  # fmt: skip
     return borrowed

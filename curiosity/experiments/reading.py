@@ -43,6 +43,8 @@ class Run:
     metrics: dict[str, np.ndarray]
     scores: dict[str, float] = field(default_factory=dict)
     commit: str | None = None
+    task_rule: dict[str, float] | None = None
+    """The task rule the run recorded (``metadata.json``; None: a run that recorded none)."""
 
 
 @dataclass
@@ -108,13 +110,16 @@ def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | No
     metrics = {k: np.array([r.get(k, math.nan) for r in rows], dtype=float) for k in rows[0]}
     if np.isnan(metrics["timesteps"]).any() or np.any(np.diff(metrics["timesteps"]) <= 0):
         return None, f"{rundir.METRICS} has missing or unordered timesteps"
-    commit = None
+    commit, rule = None, None
     try:
         meta = rundir.read_json(path / rundir.METADATA)
-        commit = str(meta.get("git_commit")) if isinstance(meta, dict) else None
+        if isinstance(meta, dict):
+            commit = str(meta.get("git_commit"))
+            stored_rule = meta.get(rundir.TASK_RULE)
+            rule = stored_rule if isinstance(stored_rule, dict) else None
     except (FileNotFoundError, ValueError):
         pass
-    return Run(name, config, state, metrics, commit=commit), note
+    return Run(name, config, state, metrics, commit=commit, task_rule=rule), note
 
 
 def _kept(sweep: Path, manifest: dict[str, Any]) -> dict[str, Run | str]:

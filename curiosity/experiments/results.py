@@ -85,7 +85,8 @@ def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
         The files written.
     """
     dest.mkdir(parents=True, exist_ok=True)
-    header = ["run", *KEY_FIELDS, "seed", "steps", *SCORE_FIELDS, "wall_s", "commit", "config"]
+    header = ["run", *KEY_FIELDS, "seed", "steps", *SCORE_FIELDS, "wall_s", "commit", "task_rule",
+              "config"]  # fmt: skip
     with atomic_output(dest / RUNS) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(header)
@@ -96,7 +97,9 @@ def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
                              c.get("steps"),
                              *(_number(float(run.scores.get(s, math.nan))) for s in SCORE_FIELDS),
                              _number(float(wall[-1])) if wall is not None else "",
-                             run.commit or "", json.dumps(c, sort_keys=True)])  # fmt: skip
+                             run.commit or "",
+                             json.dumps(run.task_rule, sort_keys=True) if run.task_rule else "",
+                             json.dumps(c, sort_keys=True)])  # fmt: skip
     with atomic_output(dest / CURVES) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["run", "timesteps", *CURVE_METRICS])
@@ -147,8 +150,12 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
                 metrics: dict[str, Any] = {k: [] for k in ("timesteps", *CURVE_METRICS)}
                 if row.get("wall_s"):
                     metrics["wall_s"] = [float(row["wall_s"])]
+                rule = json.loads(row["task_rule"]) if row.get("task_rule") else None
+                if rule is not None and not isinstance(rule, dict):
+                    raise ValueError(f"task_rule of {row['run']} is not an object")
                 runs[row["run"]] = Run(row["run"], config, "finished", metrics, scores,
-                                       commit=row.get("commit") or None)  # fmt: skip
+                                       commit=row.get("commit") or None,
+                                       task_rule=rule)  # fmt: skip
         with (path / CURVES).open(newline="") as f:
             for row in csv.DictReader(f):
                 curve = runs[row["run"]].metrics

@@ -228,6 +228,37 @@ def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path
     assert len(broken["problems"]) == 2 and "not readable" in broken["problems"][0]["problem"]
 
 
+def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path: Path) -> None:
+    """An exported run records its rung's thresholds; a run of the same rung name under other
+    thresholds is refused by --results and not borrowed."""
+    from curiosity.env.tasks import LADDER
+
+    study = load_grid(write_grid(tmp_path / "r1.json", {"method": ["ppo"]}, task="ordering",
+                                 rung="r1"))  # fmt: skip
+    out = tmp_path / "out"
+    summary = run_sweep(study, [0], out, steps=STEPS, jobs=1, progress=False, log=lambda _: None)
+    assert summary["counts"] == {"finished": 1}
+    exported = tmp_path / "results"
+    make_report(out, resamples=50, export=exported)
+    with (exported / "runs.csv").open(newline="") as f:
+        table = list(csv.DictReader(f))
+    assert json.loads(table[0]["task_rule"]) == {"ordering_min_cosine": LADDER["r1"].min_cosine}
+    plan = run_sweep(study, [0], tmp_path / "a", steps=STEPS, dry_run=True, results=exported,
+                     log=lambda _: None)["plan"]  # fmt: skip
+    assert plan == {"method=ppo/seed=0": "kept"}
+    table[0]["task_rule"] = json.dumps({"ordering_min_cosine": 0.35})  # r1 of an older version
+    with (exported / "runs.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+    with pytest.raises(CommandError, match="another task rule .*rung r1 was"):
+        run_sweep(study, [0], tmp_path / "b", steps=STEPS, dry_run=True, results=exported,
+                  log=lambda _: None)  # fmt: skip
+    plan = run_sweep(study, [0], tmp_path / "c", steps=STEPS, dry_run=True, borrow=[exported],
+                     log=lambda _: None)["plan"]  # fmt: skip
+    assert plan == {"method=ppo/seed=0": "new"}
+
+
 def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
