@@ -34,6 +34,13 @@ def git_commit(repo: Path = _REPO) -> str:
     return f"{commit}-dirty" if dirty else commit
 
 
+LOADED_COMMIT = git_commit()
+"""The checkout's commit when this module was imported: the code this process runs. A sweep's
+fork server imports it with the training code (``curiosity.experiments.local.PRELOAD``) and every
+run forks from there, so a run records the commit of the code it ran even if the checkout moved
+on after the sweep started (which the runs would not see)."""
+
+
 def versions() -> dict[str, str]:
     """Versions of Python and of the libraries that shape results (read from package metadata,
     so nothing heavy is imported)."""
@@ -60,7 +67,7 @@ def provenance(**extra: Any) -> dict[str, Any]:
     """A JSON-ready record: versions, git commit, host, UTC time, command line, plus ``extra``."""
     record: dict[str, Any] = {
         "versions": versions(),
-        "git_commit": git_commit(),
+        "git_commit": LOADED_COMMIT,
         "host": platform.node(),
         "platform": platform.platform(),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),

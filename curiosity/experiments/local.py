@@ -84,13 +84,17 @@ OnResult = Callable[[dict[str, Any]], None]
 
 
 PRELOAD = [
+    "curiosity.provenance",  # first: the commit of the code the server loads (LOADED_COMMIT)
     "curiosity.training.run",
     "curiosity.training.envs",
     "stable_baselines3",
     "mujoco",
     "torch._dynamo",
 ]
-"""Modules the fork server imports once, so each fresh worker starts without importing torch."""
+"""Modules the fork server imports once, so each fresh worker starts without importing torch.
+Workers run the code as the server loaded it when the sweep started: a checkout changed under a
+running sweep reaches its runs only in part (modules imported later come from the disk), so
+stop the sweep before changing the code it runs."""
 
 
 def _context() -> Any:

@@ -89,3 +89,15 @@ def test_json_files_keep_or_sort_their_keys(tmp_path: Path) -> None:
         read_json(tmp_path / "c.json")
     with pytest.raises(FileNotFoundError, match="missing"):
         read_json(tmp_path / "d.json")
+
+
+def test_artefacts_record_the_commit_of_the_code_as_loaded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A sweep's runs fork from a server that loaded the code at the sweep's start: provenance
+    records the commit read then, not the checkout's commit when the run writes its files."""
+    from curiosity import provenance
+    from curiosity.experiments.local import PRELOAD
+
+    assert PRELOAD[0] == "curiosity.provenance"  # loaded with (before) the training code
+    assert provenance.LOADED_COMMIT == provenance.git_commit()  # nothing moved in this test
+    monkeypatch.setattr(provenance, "git_commit", lambda *_: "moved-on")
+    assert provenance.provenance(seed=3)["git_commit"] == provenance.LOADED_COMMIT != "moved-on"
