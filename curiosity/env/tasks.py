@@ -95,6 +95,19 @@ def task_rule(task: str, rung: str) -> dict[str, float]:
     return rung_rule(rung) if task == "ordering" else {}
 
 
+def task_rule_change(stored: object, task: str, rung: str) -> str | None:
+    """How a recorded :func:`task_rule` differs from this version's rule for ``task`` and
+    ``rung`` (None: the same, or nothing recorded).
+
+    Raises:
+        ValueError: An unknown rung of the ordering task.
+    """
+    now = task_rule(task, rung)
+    if not isinstance(stored, dict) or stored == now:
+        return None
+    return f"rung {rung} was {stored} when it was trained and is {now} now"
+
+
 @dataclass(frozen=True)
 class Outcome:
     """What a task says about a state: the extrinsic reward and whether it is solved."""

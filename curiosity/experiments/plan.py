@@ -241,12 +241,9 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
 def _rule_change(row: Any, config: dict[str, Any]) -> str | None:
     """How the task rule a stored row recorded differs from this version's rule for the planned
     config's task and rung (None: the same, or a row that recorded none)."""
-    from curiosity.env.tasks import task_rule
+    from curiosity.env.tasks import task_rule_change
 
-    now = task_rule(str(config["task"]), str(config["rung"]))
-    if row.task_rule is None or row.task_rule == now:
-        return None
-    return f"rung {config['rung']} was {row.task_rule} when it was trained and is {now} now"
+    return task_rule_change(row.task_rule, str(config["task"]), str(config["rung"]))
 
 
 def _finished_at(row: Any, steps: int) -> bool:

@@ -103,14 +103,10 @@ def rule_change(run_dir: Path, task: str, rung: str) -> str | None:
     Raises:
         ValueError: An unknown rung.
     """
-    from curiosity.env.tasks import task_rule
+    from curiosity.env.tasks import task_rule_change
 
     try:
         meta = read_json(run_dir / METADATA)
     except (FileNotFoundError, ValueError):
         return None
-    stored = meta.get(TASK_RULE) if isinstance(meta, dict) else None
-    now = task_rule(task, rung)
-    if not isinstance(stored, dict) or stored == now:
-        return None
-    return f"rung {rung} was {stored} when it was trained and is {now} now"
+    return task_rule_change(meta.get(TASK_RULE) if isinstance(meta, dict) else None, task, rung)
