@@ -51,9 +51,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--improvement",
         metavar="FIELD=VALUE",
-        default="method=ane",
         help="probability of improvement of this value over the field's other values "
-        "(default method=ane; e.g. gae=non-episodic)",
+        "(default: the study's own comparison, method=ane for most; e.g. gae=non-episodic)",
     )
     p.add_argument(
         "--include-unfinished",
@@ -73,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from curiosity.experiments import results
     from curiosity.experiments.scoring import parse_improvement
 
-    compare = parse_improvement(args.improvement)
+    compare = parse_improvement(args.improvement) if args.improvement else None
     from curiosity.experiments.report import make_report
 
     root = Path(args.sweep_dir[0])

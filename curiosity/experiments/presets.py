@@ -35,6 +35,9 @@ class Study:
         grid: Field -> values; the configurations are the grid's cartesian product. Or a list
             of such grids: the union of their products.
         needs_vqa: Whether the study needs a VQA checkpoint (``--vqa``).
+        improvement: ``FIELD=VALUE`` whose probability of improvement over the field's other
+            values its report gives by default (``ane report --improvement``): the
+            comparison the study is about.
     """
 
     name: str
@@ -42,6 +45,7 @@ class Study:
     base: dict[str, Any] = field(default_factory=dict)
     grid: dict[str, list[Any]] | list[dict[str, list[Any]]] = field(default_factory=dict)
     needs_vqa: bool = False
+    improvement: str = "method=ane"
 
     @property
     def grids(self) -> list[dict[str, list[Any]]]:
@@ -55,7 +59,8 @@ class Study:
 
     def to_json(self) -> dict[str, Any]:
         return {"name": self.name, "description": self.description, "base": self.base,
-                "grid": self.grid, "needs_vqa": self.needs_vqa}  # fmt: skip
+                "grid": self.grid, "needs_vqa": self.needs_vqa,
+                "improvement": self.improvement}  # fmt: skip
 
 
 METHODS = ["ppo", "icm", "rnd", "ane"]
@@ -88,7 +93,8 @@ PRESETS: dict[str, Study] = {
         Study("defaults", "the paper-study defaults decided by evidence: GAE mode for every "
               "method on the dense task and the r3 rung (state observations, 10^5 steps)",
               {"obs": "state"},
-              _dense_and([DEFAULTS_RUNG], method=METHODS, gae=["episodic", "non-episodic"])),
+              _dense_and([DEFAULTS_RUNG], method=METHODS, gae=["episodic", "non-episodic"]),
+              improvement="gae=non-episodic"),
         Study("sparsity", "figure 3: PPO, ICM, RND and Ask & Explore on the dense task and on "
               "every rung of the ordering ladder", dict(STUDY_BASE),
               _dense_and(LADDER, method=METHODS)),
@@ -96,7 +102,8 @@ PRESETS: dict[str, Study] = {
               "rule and on the separating rung", {**STUDY_BASE, "steps": 1_000_000},
               {"task": ["ordering"], "rung": ["full", SEPARATING_RUNG], "method": METHODS}),
         Study("complexity", "figure 4: Ask & Explore with one-, two- and three-hop questions",
-              {**STUDY_BASE, "method": "ane"}, _dense_and(_SETTINGS, hops=[1, 2, 3])),
+              {**STUDY_BASE, "method": "ane"}, _dense_and(_SETTINGS, hops=[1, 2, 3]),
+              improvement="hops=1"),
         Study("density", "figure 5 (appendix C.1): Ask & Explore with n questions per step, with "
               "the faithful pool and with two deviations: S de-duplicated by answer function, "
               "and a retirement rate that can trigger (flips per time asked >= 0.05)",
@@ -104,10 +111,11 @@ PRESETS: dict[str, Study] = {
               [*_dense_and(_SETTINGS, questions_per_step=[1, 2, 4, 8]),
                *_dense_and(_SETTINGS, questions_per_step=[1, 4], pool_dedup=["answers"]),
                *_dense_and(_SETTINGS, questions_per_step=[1, 4], retire_rate=["asked"],
-                           alpha=[0.05])]),
+                           alpha=[0.05])], improvement="questions_per_step=1"),
         Study("vqa", "figure 6 (appendix C.2): Ask & Explore with ground-truth vs learned (VQA) "
               "answers", {**STUDY_BASE, "method": "ane"},
-              _dense_and(_SETTINGS, answers=["oracle", "vqa", "vqa-positions"]), needs_vqa=True),
+              _dense_and(_SETTINGS, answers=["oracle", "vqa", "vqa-positions"]), needs_vqa=True,
+              improvement="answers=oracle"),
         Study("exploration", "appendix C.3: pure exploration (intrinsic reward only) with ICM, "
               "RND and Ask & Explore", {**STUDY_BASE, "intrinsic_only": True},
               _dense_and(_SETTINGS, method=["icm", "rnd", "ane"])),
@@ -136,7 +144,7 @@ def merged_grid(grid: dict[str, list[Any]] | list[dict[str, list[Any]]]) -> dict
     return {k: values[k] for k in order}
 
 
-_GRID_KEYS = {"base", "grid", "description", "name"}
+_GRID_KEYS = {"base", "grid", "description", "name", "improvement"}
 
 
 def _config_fields() -> set[str]:
@@ -148,7 +156,9 @@ def _config_fields() -> set[str]:
 def load_grid(path: str | Path) -> Study:
     """A custom study from a JSON file ``{"base": {...}, "grid": {"field": [values, ...]}}``.
 
-    ``description`` and ``name`` are optional. Seeds come from ``--seeds``: ``seed`` is refused.
+    ``description``, ``name`` and ``improvement`` (``FIELD=VALUE``, the comparison its report
+    gives by default; ``method=ane``) are optional. Seeds come from ``--seeds``: ``seed`` is
+    refused.
 
     Raises:
         CommandError: A missing or invalid file (one line saying what is wrong).
@@ -177,9 +187,14 @@ def load_grid(path: str | Path) -> Study:
         raise CommandError(f'grid file {path}: "grid" must be an object field -> list of values, '
                            "or a non-empty list of such objects")  # fmt: skip
     _check_grids(path, base, grids)
+    improvement = data.get("improvement", "method=ane")
+    name, sep, value = str(improvement).partition("=")
+    if not isinstance(improvement, str) or not sep or not name or not value:
+        raise CommandError(f'grid file {path}: "improvement" must be "FIELD=VALUE" '
+                           f"(e.g. method=ane), got {improvement!r}")  # fmt: skip
     return Study(name=str(data.get("name") or f"grid:{path.name}"),
                  description=str(data.get("description", f"custom grid {path}")),
-                 base=base, grid=grid)  # fmt: skip
+                 base=base, grid=grid, improvement=improvement)  # fmt: skip
 
 
 def _check_grids(path: Path, base: dict[str, Any], grids: list[dict[str, Any]]) -> None:

@@ -33,7 +33,7 @@ from typing import Any
 
 from curiosity.errors import CommandError
 from curiosity.experiments import stats
-from curiosity.experiments.presets import merged_grid
+from curiosity.experiments.presets import PRESETS, merged_grid
 from curiosity.experiments.reading import (
     LAST,
     Group,
@@ -59,7 +59,8 @@ from curiosity.io import atomic_output
 from curiosity.training import rundir
 
 __all__ = ["Group", "Run", "collect", "group_runs", "make_report", "parse_improvement",
-           "read_reference", "run_scores", "setting_of", "summarize"]  # fmt: skip
+           "read_reference", "run_scores", "setting_of", "study_improvement",
+           "summarize"]  # fmt: skip
 
 
 Loaded = tuple[dict[str, Any], list[Run], list[dict[str, str]]]
@@ -107,12 +108,22 @@ def _combine(paths: list[Path], loaded: list[Loaded]) -> Loaded:
     return manifest, runs, problems
 
 
+def study_improvement(manifest: dict[str, Any]) -> tuple[str, str]:
+    """The comparison a study's report gives by default: the one its manifest or results
+    record (``study.improvement``), else its preset's (results exported before studies
+    recorded one), else Ask & Explore over each other method."""
+    text = (manifest.get("study") or {}).get("improvement")
+    if text is None and manifest.get("preset") in PRESETS:
+        text = PRESETS[str(manifest["preset"])].improvement
+    return parse_improvement(text) if isinstance(text, str) else IMPROVEMENT
+
+
 def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = None, *,
                 last: int = LAST,
                 resamples: int = stats.RESAMPLES, seed: int = 0,
                 include_unfinished: bool = False, export: str | Path | None = None,
                 reference: str | Path | None = None,
-                improvement_of: tuple[str, str] = IMPROVEMENT) -> dict[str, Any]:  # fmt: skip
+                improvement_of: tuple[str, str] | None = None) -> dict[str, Any]:  # fmt: skip
     """Read a sweep directory (or a results directory, or several) and write its report.
 
     Args:
@@ -130,8 +141,8 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         reference: A CSV of ``ane reference`` drawn into the curves (default: ``reference.csv``
             in or beside the directory, if there is one).
         improvement_of: ``(field, value)``: the probability of improvement of the groups with
-            that value over each other value of the field (default Ask & Explore over each
-            other method).
+            that value over each other value of the field (default: the comparison the study
+            names, :func:`study_improvement`; Ask & Explore over each other method for most).
 
     Returns:
         The report's content (also in ``report.json``), with ``files`` and ``problems``.
@@ -167,7 +178,7 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
                       "scores": scores})  # fmt: skip
     aggregate = _aggregate(groups, opts)
     vqa = _vqa(groups, opts)
-    improvement = _improvement(groups, opts, improvement_of)
+    improvement = _improvement(groups, opts, improvement_of or study_improvement(manifest))
     out.mkdir(parents=True, exist_ok=True)
     title = str(manifest.get("preset", first.name))
     files = [plot_curves(groups, m, out / f"curves_{m.replace('_mean', '')}.png", title=title,

@@ -119,8 +119,8 @@ def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> lis
         ordered.append(k)
     for g in found:
         g.params = {k: g.config.get(k) for k in ordered}
-        g.label = ",".join(f"{k}={format_value(v)}" for k, v in g.params.items()) or "all"
         g.runs.sort(key=lambda r: int(r.config.get("seed", 0)))
+    _label(found)
     first_seen = {k: list(dict.fromkeys([json.dumps(v, default=str) for v in grid.get(k, [])]
                                         + [json.dumps(g.params[k], default=str) for g in found]))
                   for k in ordered}  # fmt: skip
@@ -129,6 +129,35 @@ def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> lis
         return [first_seen[k].index(json.dumps(g.params[k], default=str)) for k in ordered]
 
     return sorted(found, key=sort_key)
+
+
+def _label(groups: list[Group]) -> None:
+    """Each group's label: its parameters, less those its runs' sweep names leave out.
+
+    A sweep names a run by the fields of its own grid (``task=goal,method=ppo/seed=0``), so
+    a field another grid of the study varies (the ordering task's ``rung``) is left out of
+    the dense goal's label, as of its directory name. Where that would give two groups one
+    label (a report over several sweeps that differ in a field neither names), every label
+    keeps all the parameters.
+    """
+    full = [",".join(f"{k}={format_value(v)}" for k, v in g.params.items()) or "all"
+            for g in groups]  # fmt: skip
+    short = []
+    for g in groups:
+        named = _named_fields(g.runs[0].name) if g.runs else None
+        shown = {k: v for k, v in g.params.items() if named is None or k in named}
+        short.append(",".join(f"{k}={format_value(v)}" for k, v in shown.items()) or "all")
+    labels = short if len(set(short)) == len(groups) else full
+    for g, label in zip(groups, labels, strict=True):
+        g.label = label
+
+
+def _named_fields(name: str) -> set[str] | None:
+    """The fields a sweep's run name spells (``task=goal,method=ppo/seed=0``: task, method);
+    None for a name that spells none (a run directory outside a sweep)."""
+    config_part = name.rsplit("/", 1)[0] if "/" in name else name
+    named = {part.partition("=")[0] for part in config_part.split(",") if "=" in part}
+    return named or None
 
 
 def _distinct(groups: list[Group], keys: list[str]) -> bool:

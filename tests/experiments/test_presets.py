@@ -111,6 +111,7 @@ def test_grid_file(tmp_path: Path) -> None:
     ('{"grids": {}}', "unknown keys"),
     ('{"base": {"method": "ane"}, "grid": {"method": ["ppo"]}}', "in both base and grid"),
     ('{"grid": [{"method": ["ppo"]}, 3]}', "or a non-empty list of such objects"),
+    ('{"grid": {"method": ["ppo"]}, "improvement": "ane"}', '"improvement" must be'),
 ])  # fmt: skip
 def test_bad_grid_files(tmp_path: Path, content: str | None, message: str) -> None:
     path = tmp_path / "grid.json"
@@ -181,3 +182,23 @@ def test_sweep_help_lists_every_preset(capsys: pytest.CaptureFixture[str]) -> No
     out = capsys.readouterr().out
     for name, study in PRESETS.items():
         assert f"  {name}: {study.description[:40]}" in out.replace("\n      ", " "), name
+
+
+def test_every_preset_compares_a_value_of_its_own_grid() -> None:
+    """The comparison a study's report gives by default names one of the values it varies."""
+    from curiosity.experiments.naming import format_value
+
+    for study in PRESETS.values():
+        name, _, value = study.improvement.partition("=")
+        assert value in [format_value(v) for g in study.grids for v in g.get(name, [])], study.name
+    assert PRESETS["defaults"].improvement == "gae=non-episodic"
+    assert PRESETS["vqa"].to_json()["improvement"] == "answers=oracle"
+
+
+def test_a_grid_file_names_its_comparison(tmp_path: Path) -> None:
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({"grid": {"gae": ["episodic", "two-stream"]},
+                                "improvement": "gae=two-stream"}))  # fmt: skip
+    assert load_grid(path).improvement == "gae=two-stream"
+    path.write_text(json.dumps({"grid": {"method": ["ppo", "ane"]}}))
+    assert load_grid(path).improvement == "method=ane"

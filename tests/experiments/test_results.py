@@ -51,8 +51,8 @@ def test_export_and_report_from_the_results_alone(tmp_path: Path) -> None:
     again = make_report(tmp_path / "results" / "fake", tmp_path / "again", resamples=300)
     assert [g["scores"] for g in again["groups"]] == [g["scores"] for g in full["groups"]]
     assert [g["label"] for g in again["groups"]] == [
-        "task=goal,rung=full,method=ppo",
-        "task=goal,rung=full,method=ane",
+        "task=goal,method=ppo",
+        "task=goal,method=ane",
         "task=ordering,rung=r3,method=ppo",
         "task=ordering,rung=r3,method=ane",
     ]
@@ -103,8 +103,9 @@ def test_the_committed_fixture_regenerates_every_report(tmp_path: Path,
     assert main(["report", str(root), "--resamples", "200"]) == 0  # every study of the folder
     out = root / "tiny" / "report"
     table = _rows(out / "summary.csv")
-    assert set(table) == {f"task={t},rung={r},method={m}" for t, r in (("goal", "full"),
-                          ("ordering", "r10")) for m in ("ppo", "ane")}  # fmt: skip
+    # labelled as the sweep named the runs: the goal task's runs do not name a rung
+    assert set(table) == {f"task={t},method={m}" for t in ("goal", "ordering,rung=r10")
+                          for m in ("ppo", "ane")}  # fmt: skip
     assert all(row["n_seeds"] == "2" for row in table.values())
     md = (out / "summary.md").read_text()
     assert "## Reference policies" in md and "ordering/r10 | greedy" in md  # reference.csv beside
@@ -165,6 +166,7 @@ def test_two_studies_in_one_report(tmp_path: Path) -> None:
     result = make_report([tmp_path / "results" / "defaults", option], tmp_path / "both",
                          last=2, resamples=100, improvement_of=("gae", "two-stream"))  # fmt: skip
     assert result["preset"] == "defaults + two-stream" and result["runs_used"] == 6
+    # neither sweep names gae in its runs, so the labels keep every parameter to differ
     assert sorted(g["label"] for g in result["groups"]) == ["gae=non-episodic", "gae=two-stream"]
     runs = {g["label"]: g["runs"] for g in result["groups"]}
     assert runs["gae=two-stream"][0] == "two-stream/task=goal,method=ane/seed=0"
@@ -177,3 +179,34 @@ def test_two_studies_in_one_report(tmp_path: Path) -> None:
     assert main(["report", str(default), str(option), "--out", str(tmp_path / "cli"),
                  "--resamples", "100"]) == 0  # fmt: skip
     assert (tmp_path / "cli" / "summary.md").is_file()
+
+
+def test_a_study_reports_its_own_comparison(tmp_path: Path) -> None:
+    """Without --improvement a report gives the comparison its study names (the defaults study:
+    non-episodic returns over episodic), also when regenerated from the results alone."""
+    groups = {
+        f"gae={g},method=ane": {"method": "ane", "gae": g} for g in ("episodic", "non-episodic")
+    }
+    curves = {"gae=episodic,method=ane": [[0, 0, 0, 0]] * 3,
+              "gae=non-episodic,method=ane": [[0, 1, 1, 1]] * 3}  # fmt: skip
+    grid = {"gae": ["episodic", "non-episodic"], "method": ["ane"]}
+    sweep = fake_sweep(tmp_path / "s", groups, curves, grid=grid, preset="defaults")
+
+    def compared(result: dict) -> set[tuple[str, str]]:
+        return {(p["field"], p["value"]) for p in result["improvement"]}
+
+    first = make_report(sweep, last=2, resamples=100, export=tmp_path / "results" / "defaults")
+    assert compared(first) == {("gae", "non-episodic")}
+    assert first["improvement"][0]["scores"]["final_success"]["p"] == 1.0
+    again = make_report(tmp_path / "results" / "defaults", tmp_path / "again", resamples=100)
+    assert compared(again) == {("gae", "non-episodic")}
+    chosen = make_report(tmp_path / "results" / "defaults", tmp_path / "o", resamples=100,
+                         improvement_of=("gae", "episodic"))  # fmt: skip
+    assert compared(chosen) == {("gae", "episodic")}
+    # what the manifest records wins over the preset's
+    manifest = json.loads((sweep / "sweep.json").read_text())
+    manifest["study"]["improvement"] = "gae=episodic"
+    (sweep / "sweep.json").write_text(json.dumps(manifest))
+    assert compared(make_report(sweep, tmp_path / "m", last=2, resamples=100)) == {
+        ("gae", "episodic")
+    }
