@@ -4,7 +4,7 @@ its lock."""
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -64,15 +64,31 @@ def _locked(out: Path) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _previous_manifest(out: Path, study: Study, log: Callable[[str], None]) -> dict[str, Any]:
+def _previous_manifest(out: Path, study: Study, log: Callable[[str], None],
+                       groups: Collection[str] = ()) -> dict[str, Any]:  # fmt: skip
+    """The manifest ``out`` holds ({} for none).
+
+    A directory without one is accepted when it is empty, or when it holds nothing but
+    directories named as this study's configurations (``groups``): run directories copied from
+    another sweep (the sparsity study's into ``sparsity-long``'s), which the plan then checks
+    one by one (another configuration refused, fewer steps extended).
+
+    Raises:
+        CommandError: ``out`` is a file, holds anything else, or another study's sweep.
+    """
     if not out.exists():
         return {}
     if not out.is_dir():
         raise CommandError(f"--out {out} is not a directory")
     if not (out / MANIFEST).exists():
-        if any(p.name not in (LOCK, STOP) for p in out.iterdir()):
-            raise CommandError(f"{out} exists and is not a sweep directory (no {MANIFEST}); use "
-                               "a new or empty --out")  # fmt: skip
+        entries = [p for p in out.iterdir() if p.name not in (LOCK, STOP)]
+        if any(not p.is_dir() or p.name not in groups for p in entries):
+            raise CommandError(f"{out} exists and is not a sweep directory (no {MANIFEST}) nor "
+                               f"holds only run directories of {study.name}'s configurations; "
+                               "use a new or empty --out")  # fmt: skip
+        if entries:
+            log(f"{out}: no {MANIFEST}; planning the run directories of {len(entries)} "
+                f"configurations found there")  # fmt: skip
         return {}
     try:
         previous = read_manifest(out)

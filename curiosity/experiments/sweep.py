@@ -179,7 +179,7 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
         if not any(matches(r.config, only) for r in runs):
             wanted = " ".join(f"{k}={','.join(sorted(v))}" for k, v in only.items())
             raise CommandError(f"--only {wanted} selects no run of {study.name}")
-    previous = _previous_manifest(out, study, log)
+    previous = _previous_manifest(out, study, log, {r.group for r in runs})
     if ray and not dry_run:
         from curiosity.experiments.ray_backend import preflight
 

@@ -128,6 +128,26 @@ def test_a_run_of_another_configuration_is_refused(tiny_sweep: Path, tmp_path: P
         sweep(tmp_path, other, dry_run=True)
 
 
+def test_run_directories_copied_from_another_sweep_are_extended(tiny_sweep: Path,
+                                                               tmp_path: Path) -> None:  # fmt: skip
+    """A longer study starts from another sweep's run directories copied into its --out (no
+    sweep.json there): they are planned one by one, finished ones extended from their
+    checkpoints; anything else in the directory is still refused."""
+    out = tmp_path / "long"
+    out.mkdir()
+    shutil.copytree(tiny_sweep / "method=ane", out / "method=ane")
+    messages: list[str] = []
+    study = load_grid(write_grid(tmp_path / "grid.json"))
+    plan = run_sweep(study, SEEDS, out, steps=96, dry_run=True, log=messages.append)["plan"]
+    assert plan == {"method=ppo/seed=0": "new", "method=ppo/seed=1": "new",
+                    "method=ane/seed=0": "extend", "method=ane/seed=1": "extend"}  # fmt: skip
+    assert any("no sweep.json; planning the run directories of 1 configurations" in m
+               for m in messages), messages  # fmt: skip
+    (out / "method=icm").mkdir()  # not a configuration of this study
+    with pytest.raises(CommandError, match="nor holds only run directories of"):
+        run_sweep(study, SEEDS, out, steps=96, dry_run=True, log=lambda _: None)
+
+
 def test_a_failing_run_is_reported_not_fatal(tmp_path: Path) -> None:
     bad = tmp_path / "bad.pt"
     bad.write_text("not a checkpoint")
