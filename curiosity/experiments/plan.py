@@ -111,13 +111,21 @@ def expand(study: Study, seeds: list[int], *, steps: int | None = None, obs: str
     return runs
 
 
-def _comparable(config: dict[str, Any]) -> dict[str, Any]:
-    """The resolved config as stored in config.json, less steps and operational fields."""
+def _comparable(config: dict[str, Any], vqa_sha256: str | None = None) -> dict[str, Any]:
+    """The resolved config as stored in config.json, less steps and operational fields, with
+    the VQA checkpoint named by its content (``sha256:...``: ``vqa_sha256`` where the run
+    recorded it, else the file's where it exists; else its path), so the same checkpoint
+    matches in any clone and a retrained one at the same path does not."""
     from curiosity.training.config import TrainConfig
     from curiosity.training.run import json_config
 
     resolved = json_config(TrainConfig.from_dict(config).resolved())
-    return {k: v for k, v in resolved.items() if k not in OPERATIONAL and k != "steps"}
+    comparable = {k: v for k, v in resolved.items() if k not in OPERATIONAL and k != "steps"}
+    if comparable.get("vqa_checkpoint"):
+        digest = vqa_sha256 or rundir.file_sha256(comparable["vqa_checkpoint"])
+        if digest:
+            comparable["vqa_checkpoint"] = f"sha256:{digest[:16]}"
+    return comparable
 
 
 def _differences(have: dict[str, Any], want: dict[str, Any]) -> str:
@@ -151,7 +159,7 @@ def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
     except (FileNotFoundError, ValueError) as error:
         return Decision("rerun", str(error))
     try:
-        have = _comparable(stored)
+        have = _comparable(stored, rundir.vqa_sha256(run_dir))
     except (TypeError, ValueError) as error:
         raise ConfigMismatch(f"{run_dir} holds a run this version cannot read ({error}); use "
                              "another --out or remove it") from None  # fmt: skip
@@ -217,7 +225,7 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         if row is None:
             continue
         try:
-            have = _comparable(row.config)
+            have = _comparable(row.config, row.vqa_sha256)
         except (TypeError, ValueError) as error:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} in a form this version "
                                  f"cannot read ({error})") from None  # fmt: skip
@@ -282,7 +290,8 @@ def borrowed_runs(results_dirs: list[Path], runs: list[RunSpec]) -> dict[str, De
             if not _finished_at(row, steps):
                 continue  # a partial export
             try:
-                key = json.dumps([_comparable(row.config), steps], sort_keys=True)
+                key = json.dumps([_comparable(row.config, row.vqa_sha256), steps],
+                                 sort_keys=True)  # fmt: skip
             except (TypeError, ValueError):
                 continue  # a row of an older version: not borrowed
             lenders.setdefault(key, (where, row))

@@ -45,6 +45,9 @@ class Run:
     commit: str | None = None
     task_rule: dict[str, float] | None = None
     """The task rule the run recorded (``metadata.json``; None: a run that recorded none)."""
+    vqa_sha256: str | None = None
+    """SHA-256 of the VQA checkpoint of a run with learned answers (None: oracle answers, or
+    neither recorded nor still on disk)."""
 
 
 @dataclass
@@ -119,7 +122,9 @@ def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | No
             rule = stored_rule if isinstance(stored_rule, dict) else None
     except (FileNotFoundError, ValueError):
         pass
-    return Run(name, config, state, metrics, commit=commit, task_rule=rule), note
+    digest = rundir.vqa_sha256(path) if config.get("answers", "oracle") != "oracle" else None
+    return Run(name, config, state, metrics, commit=commit, task_rule=rule,
+               vqa_sha256=digest), note  # fmt: skip
 
 
 def _kept(sweep: Path, manifest: dict[str, Any]) -> dict[str, Run | str]:

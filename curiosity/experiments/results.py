@@ -86,7 +86,7 @@ def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
     """
     dest.mkdir(parents=True, exist_ok=True)
     header = ["run", *KEY_FIELDS, "seed", "steps", *SCORE_FIELDS, "wall_s", "commit", "task_rule",
-              "config"]  # fmt: skip
+              "vqa_sha256", "config"]  # fmt: skip
     with atomic_output(dest / RUNS) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(header)
@@ -99,7 +99,7 @@ def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
                              _number(float(wall[-1])) if wall is not None else "",
                              run.commit or "",
                              json.dumps(run.task_rule, sort_keys=True) if run.task_rule else "",
-                             json.dumps(c, sort_keys=True)])  # fmt: skip
+                             run.vqa_sha256 or "", json.dumps(c, sort_keys=True)])  # fmt: skip
     with atomic_output(dest / CURVES) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["run", "timesteps", *CURVE_METRICS])
@@ -154,8 +154,8 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
                 if rule is not None and not isinstance(rule, dict):
                     raise ValueError(f"task_rule of {row['run']} is not an object")
                 runs[row["run"]] = Run(row["run"], config, "finished", metrics, scores,
-                                       commit=row.get("commit") or None,
-                                       task_rule=rule)  # fmt: skip
+                                       commit=row.get("commit") or None, task_rule=rule,
+                                       vqa_sha256=row.get("vqa_sha256") or None)  # fmt: skip
         with (path / CURVES).open(newline="") as f:
             for row in csv.DictReader(f):
                 curve = runs[row["run"]].metrics

@@ -310,8 +310,10 @@ def _train(
     rundir.write_json(run_dir / rundir.CONFIG, json_config(config))
     if not resume:
         rule = task_rule(config.task, config.rung)
-        rundir.write_json(run_dir / rundir.METADATA,
-                          {**provenance(seed=config.seed), rundir.TASK_RULE: rule})  # fmt: skip
+        meta = {**provenance(seed=config.seed), rundir.TASK_RULE: rule}
+        if config.vqa_checkpoint and config.answers != "oracle":
+            meta[rundir.VQA_SHA256] = rundir.file_sha256(config.vqa_checkpoint)
+        rundir.write_json(run_dir / rundir.METADATA, meta)
     bar = tqdm(total=config.steps, unit="step", disable=not progress, dynamic_ncols=True,
                desc=f"{config.method} {config.task}")  # fmt: skip
     counters = None

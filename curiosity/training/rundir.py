@@ -95,6 +95,55 @@ def metrics_log(run_dir: Path, truncate_after: int | None = None) -> CsvLog:
 TASK_RULE = "task_rule"
 """The key of ``metadata.json`` holding :func:`curiosity.env.tasks.task_rule` of the run."""
 
+VQA_SHA256 = "vqa_checkpoint_sha256"
+"""The key of ``metadata.json`` holding the SHA-256 of the run's VQA checkpoint (learned
+answers): the checkpoint's identity wherever the file lies (a sweep matches stored runs by it,
+not by the path, which differs between clones)."""
+
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def file_sha256(path: str | Path | None) -> str | None:
+    """SHA-256 (hex) of a file, None where there is no such file (cached by path, size and
+    modification time)."""
+    if not path:
+        return None
+    path = Path(path)
+    try:
+        stat = path.stat()
+    except OSError:
+        return None
+    if not path.is_file():
+        return None
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+    if key not in _DIGESTS:
+        import hashlib
+
+        digest = hashlib.sha256()
+        with path.open("rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+        _DIGESTS[key] = digest.hexdigest()
+    return _DIGESTS[key]
+
+
+def vqa_sha256(run_dir: Path) -> str | None:
+    """The VQA checkpoint digest a run recorded (``metadata.json``), else that of the file its
+    config names if it is still there; None for neither (or oracle answers)."""
+    recorded = None
+    try:
+        meta = read_json(run_dir / METADATA)
+        recorded = meta.get(VQA_SHA256) if isinstance(meta, dict) else None
+    except (FileNotFoundError, ValueError):
+        pass
+    if isinstance(recorded, str) and recorded:
+        return recorded
+    try:
+        config = read_json(run_dir / CONFIG)
+    except (FileNotFoundError, ValueError):
+        return None
+    return file_sha256(config.get("vqa_checkpoint")) if isinstance(config, dict) else None
+
 
 def rule_change(run_dir: Path, task: str, rung: str) -> str | None:
     """How the task rule a run was trained under differs from this version's rule for its

@@ -210,3 +210,34 @@ def test_a_study_reports_its_own_comparison(tmp_path: Path) -> None:
     assert compared(make_report(sweep, tmp_path / "m", last=2, resamples=100)) == {
         ("gae", "episodic")
     }
+
+
+def test_a_learned_answer_run_is_matched_by_its_checkpoint_content(tmp_path: Path) -> None:
+    """A committed run with learned answers is kept in another clone, where the same VQA
+    checkpoint lies at another path; a different checkpoint at the planned path is refused."""
+    import hashlib
+
+    from curiosity.experiments.plan import ConfigMismatch, expand, kept_runs
+    from curiosity.experiments.presets import load_grid
+    from tests.experiments.conftest import write_grid
+
+    first = tmp_path / "clone-a" / "best.pt"
+    first.parent.mkdir()
+    first.write_bytes(b"the weights")
+    learned = {"method": "ane", "answers": "vqa", "vqa_checkpoint": str(first), "steps": 128}
+    curves = {"answers=vqa": [[0, 1, 1, 1]] * 2}
+    sweep = fake_sweep(tmp_path / "s", {"answers=vqa": learned}, curves, grid={"answers": ["vqa"]})
+    make_report(sweep, last=2, resamples=50, export=tmp_path / "results")
+    rows = list(csv.DictReader((tmp_path / "results" / "runs.csv").open()))
+    assert {r["vqa_sha256"] for r in rows} == {hashlib.sha256(b"the weights").hexdigest()}
+    other = tmp_path / "clone-b" / "best.pt"
+    other.parent.mkdir()
+    shutil.copy(first, other)
+    first.unlink()  # the first clone is gone
+    study = load_grid(write_grid(tmp_path / "g.json", {"answers": ["vqa"]}, method="ane"))
+    planned = expand(study, [0, 1], steps=128, vqa=other)
+    assert set(kept_runs(tmp_path / "results", planned)) == {"answers=vqa/seed=0",
+                                                             "answers=vqa/seed=1"}  # fmt: skip
+    other.write_bytes(b"retrained weights")
+    with pytest.raises(ConfigMismatch, match="another configuration .*vqa_checkpoint 'sha256:"):
+        kept_runs(tmp_path / "results", expand(study, [0, 1], steps=128, vqa=other))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -39,6 +40,9 @@ def test_learned_answers_train_and_log_agreement(checkpoint: Path, obs: str, met
     accuracy = float(rows[-1]["answer_accuracy"])
     assert 0.0 <= accuracy <= 1.0 and not math.isnan(accuracy)
     assert json.loads((run / "config.json").read_text())["answers"] == "vqa"
+    # the checkpoint's identity, wherever it lies
+    meta = json.loads((run / "metadata.json").read_text())
+    assert meta["vqa_checkpoint_sha256"] == hashlib.sha256(checkpoint.read_bytes()).hexdigest()
 
 
 def test_unencodable_questions_fail_before_training(checkpoint: Path, tmp_path: Path) -> None:
