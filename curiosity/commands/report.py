@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.errors import CommandError
     from curiosity.experiments import results
-    from curiosity.experiments.scoring import parse_improvement
+    from curiosity.experiments.naming import parse_improvement
 
     compare = parse_improvement(args.improvement) if args.improvement else None
     from curiosity.experiments.report import make_report

@@ -54,6 +54,18 @@ def parse_seeds(text: str | int) -> list[int]:
     return seeds
 
 
+def parse_improvement(text: str) -> tuple[str, str]:
+    """``FIELD=VALUE`` (``method=ane``, ``gae=non-episodic``) of ``--improvement``.
+
+    Raises:
+        CommandError: Not of that form.
+    """
+    field_name, sep, value = text.partition("=")
+    if not sep or not field_name or not value:
+        raise CommandError(f"--improvement must be FIELD=VALUE (e.g. method=ane), got {text!r}")
+    return field_name, value
+
+
 def parse_only(items: list[str] | None) -> dict[str, set[str]]:
     """``["rung=full,r1", "method=ane"]`` -> ``{"rung": {"full", "r1"}, "method": {"ane"}}``.
 

@@ -159,7 +159,7 @@ def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
     except (FileNotFoundError, ValueError) as error:
         return Decision("rerun", str(error))
     try:
-        have = _comparable(stored, rundir.vqa_sha256(run_dir))
+        have = _comparable(stored, rundir.vqa_sha256(run_dir, stored))
     except (TypeError, ValueError) as error:
         raise ConfigMismatch(f"{run_dir} holds a run this version cannot read ({error}); use "
                              "another --out or remove it") from None  # fmt: skip

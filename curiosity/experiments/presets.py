@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from curiosity.errors import CommandError
+from curiosity.experiments.naming import parse_improvement
 
 TASKS = ["goal", "ordering"]
 """The dense (object alignment) and the sparse (object ordering) task of the paper."""
@@ -188,10 +189,13 @@ def load_grid(path: str | Path) -> Study:
                            "or a non-empty list of such objects")  # fmt: skip
     _check_grids(path, base, grids)
     improvement = data.get("improvement", "method=ane")
-    name, sep, value = str(improvement).partition("=")
-    if not isinstance(improvement, str) or not sep or not name or not value:
+    try:
+        if not isinstance(improvement, str):
+            raise CommandError("not a string")
+        parse_improvement(improvement)
+    except CommandError:
         raise CommandError(f'grid file {path}: "improvement" must be "FIELD=VALUE" '
-                           f"(e.g. method=ane), got {improvement!r}")  # fmt: skip
+                           f"(e.g. method=ane), got {improvement!r}") from None  # fmt: skip
     return Study(name=str(data.get("name") or f"grid:{path.name}"),
                  description=str(data.get("description", f"custom grid {path}")),
                  base=base, grid=grid, improvement=improvement)  # fmt: skip

@@ -113,7 +113,7 @@ def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | No
     metrics = {k: np.array([r.get(k, math.nan) for r in rows], dtype=float) for k in rows[0]}
     if np.isnan(metrics["timesteps"]).any() or np.any(np.diff(metrics["timesteps"]) <= 0):
         return None, f"{rundir.METRICS} has missing or unordered timesteps"
-    commit, rule = None, None
+    commit, rule, meta = None, None, None
     try:
         meta = rundir.read_json(path / rundir.METADATA)
         if isinstance(meta, dict):
@@ -122,7 +122,8 @@ def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | No
             rule = stored_rule if isinstance(stored_rule, dict) else None
     except (FileNotFoundError, ValueError):
         pass
-    digest = rundir.vqa_sha256(path) if config.get("answers", "oracle") != "oracle" else None
+    learned = config.get("answers", "oracle") != "oracle"
+    digest = rundir.vqa_digest(meta, config) if learned else None
     return Run(name, config, state, metrics, commit=commit, task_rule=rule,
                vqa_sha256=digest), note  # fmt: skip
 

@@ -33,6 +33,7 @@ from typing import Any
 
 from curiosity.errors import CommandError
 from curiosity.experiments import stats
+from curiosity.experiments.naming import parse_improvement
 from curiosity.experiments.presets import PRESETS, merged_grid
 from curiosity.experiments.reading import (
     LAST,
@@ -51,7 +52,6 @@ from curiosity.experiments.scoring import (
     _improvement,
     _vqa,
     group_runs,
-    parse_improvement,
     run_scores,
     summarize,
 )

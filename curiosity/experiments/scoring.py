@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 
-from curiosity.errors import CommandError
 from curiosity.experiments import stats
 from curiosity.experiments.naming import format_value
 from curiosity.experiments.reading import IGNORED, LAST, Group, Run, setting_of
@@ -168,18 +167,6 @@ def _distinct(groups: list[Group], keys: list[str]) -> bool:
 def _without(params: dict[str, Any], *keys: str) -> str:
     rest = {k: v for k, v in params.items() if k not in keys}
     return ",".join(f"{k}={format_value(v)}" for k, v in rest.items()) or "all"
-
-
-def parse_improvement(text: str) -> tuple[str, str]:
-    """``FIELD=VALUE`` (``method=ane``, ``gae=non-episodic``) of ``--improvement``.
-
-    Raises:
-        CommandError: Not of that form.
-    """
-    field_name, sep, value = text.partition("=")
-    if not sep or not field_name or not value:
-        raise CommandError(f"--improvement must be FIELD=VALUE (e.g. method=ane), got {text!r}")
-    return field_name, value
 
 
 def _improvement(groups: list[Group], opts: dict[str, Any],

@@ -8,6 +8,7 @@ train-vqa``; ``write_json``, ``read_json`` and ``read_metrics`` are re-exported 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from curiosity import runs
 from curiosity.runs import CsvLog, compact, read_json, read_metrics, write_json
@@ -127,22 +128,22 @@ def file_sha256(path: str | Path | None) -> str | None:
     return _DIGESTS[key]
 
 
-def vqa_sha256(run_dir: Path) -> str | None:
-    """The VQA checkpoint digest a run recorded (``metadata.json``), else that of the file its
-    config names if it is still there; None for neither (or oracle answers)."""
-    recorded = None
-    try:
-        meta = read_json(run_dir / METADATA)
-        recorded = meta.get(VQA_SHA256) if isinstance(meta, dict) else None
-    except (FileNotFoundError, ValueError):
-        pass
+def vqa_digest(meta: Any, config: Any) -> str | None:
+    """The VQA checkpoint digest a run recorded (its ``metadata.json``, ``meta``), else that of
+    the file its ``config`` names if it is still there; None for neither (or oracle answers)."""
+    recorded = meta.get(VQA_SHA256) if isinstance(meta, dict) else None
     if isinstance(recorded, str) and recorded:
         return recorded
-    try:
-        config = read_json(run_dir / CONFIG)
-    except (FileNotFoundError, ValueError):
-        return None
     return file_sha256(config.get("vqa_checkpoint")) if isinstance(config, dict) else None
+
+
+def vqa_sha256(run_dir: Path, config: dict[str, Any]) -> str | None:
+    """:func:`vqa_digest` of the run in ``run_dir``, whose ``config.json`` the caller has read."""
+    try:
+        meta = read_json(run_dir / METADATA)
+    except (FileNotFoundError, ValueError):
+        meta = None
+    return vqa_digest(meta, config)
 
 
 def rule_change(run_dir: Path, task: str, rung: str) -> str | None:
