@@ -165,6 +165,12 @@ def test_the_grids_of_the_results_page_load(path: Path) -> None:
         assert len(runs) == 8 * 3 and {r.config["gae"] for r in runs} == {"two-stream"}
         assert {r.config["batch_size"] for r in runs} == {16}
         assert {r.params["method"] for r in runs} == {"icm", "rnd", "ane", "ppo"}
+    elif path.name == "density_full.json":  # n = 1 vs 8 on the full ordering rule
+        assert len(runs) == 2 * 3 and {r.config["rung"] for r in runs} == {"full"}
+        assert {r.config["task"] for r in runs} == {"ordering"}
+        assert {r.params["questions_per_step"] for r in runs} == {1, 8}
+        assert {(r.config["method"], r.config["steps"]) for r in runs} == {("ane", 100_000)}
+        assert load_grid(path).improvement == "questions_per_step=8"
     else:  # the minibatch comparison of the defaults study
         assert path.name == "defaults_minibatch.json" and len(runs) == 8 * 3
         settings = {(r.config["task"], r.config["rung"] if r.config["task"] == "ordering" else "",
