@@ -52,7 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--improvement",
         metavar="FIELD=VALUE",
         help="probability of improvement of this value over the field's other values "
-        "(default: the study's own comparison, method=ane for most; e.g. gae=non-episodic)",
+        "(default: the study's own comparison, method=ane for most; e.g. gae=non-episodic); "
+        "several fields at once compare that combination with every other one, e.g. "
+        "method=ane,questions_per_step=8 over every other method and n",
     )
     p.add_argument(
         "--include-unfinished",

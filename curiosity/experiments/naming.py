@@ -54,16 +54,42 @@ def parse_seeds(text: str | int) -> list[int]:
     return seeds
 
 
-def parse_improvement(text: str) -> tuple[str, str]:
-    """``FIELD=VALUE`` (``method=ane``, ``gae=non-episodic``) of ``--improvement``.
+Comparison = tuple[tuple[str, str], ...]
+"""``((field, value), ...)``: the configuration whose probability of improvement a report gives,
+over every configuration that differs from it in those fields only."""
+
+
+def parse_improvement(text: str) -> Comparison:
+    """``FIELD=VALUE[,FIELD=VALUE...]`` of ``--improvement``: ``method=ane``,
+    ``gae=non-episodic``, or ``method=ane,questions_per_step=8`` (Ask & Explore with eight
+    questions per step against every other method and every other n).
 
     Raises:
-        CommandError: Not of that form.
+        CommandError: Not of that form, or a field given twice.
     """
-    field_name, sep, value = text.partition("=")
-    if not sep or not field_name or not value:
-        raise CommandError(f"--improvement must be FIELD=VALUE (e.g. method=ane), got {text!r}")
-    return field_name, value
+    pairs = []
+    for item in text.split(","):
+        field_name, sep, value = item.strip().partition("=")
+        if not sep or not field_name.strip() or not value.strip():
+            raise CommandError("--improvement must be FIELD=VALUE[,FIELD=VALUE...] (e.g. "
+                               f"method=ane), got {text!r}")  # fmt: skip
+        pairs.append((field_name.strip(), value.strip()))
+    if len({k for k, _ in pairs}) != len(pairs):
+        raise CommandError(f"--improvement names a field twice: {text!r}")
+    return tuple(pairs)
+
+
+def as_comparison(compare: tuple[str, str] | Comparison) -> Comparison:
+    """A comparison as ``((field, value), ...)``; one ``(field, value)`` pair is accepted."""
+    first, *rest = compare
+    if isinstance(first, str):
+        return ((first, str(rest[0])),)
+    return tuple((str(k), str(v)) for k, v in (first, *rest))
+
+
+def comparison_text(compare: tuple[str, str] | Comparison) -> str:
+    """``method=ane`` / ``method=ane,questions_per_step=8``: a comparison as it is written."""
+    return ",".join(f"{k}={v}" for k, v in as_comparison(compare))
 
 
 def parse_only(items: list[str] | None) -> dict[str, set[str]]:

@@ -174,7 +174,9 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
              f"{result['last']} rollouts; AUC = mean success over training (step-weighted); "
              "steps to first success count a seed that never succeeds as its whole budget."
              + (f" Training time of all runs: {result['wall_s'] / 3600:.2f} h."
-                if result.get("wall_s") else ""),
+                if result.get("wall_s") else "")
+             + (f" {len(result['shared_runs'])} runs that two of the studies hold (borrowed) "
+                "are counted once." if result.get("shared_runs") else ""),
              ""]  # fmt: skip
     header = ["configuration", "seeds", *SCORES.values()]
     rows = []
@@ -192,8 +194,10 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
                                  rows)  # fmt: skip
     if result["improvement"]:
         first = result["improvement"][0]
-        lines += ["", f"## Probability of improvement of {first['field']}={first['value']}", "",
-                  f"P(a random run with {first['field']}={first['value']} scores higher than a "
+        compared = (f"{first['field']}={first['value']}" if "," not in first["field"]
+                    else first["value"])  # fmt: skip
+        lines += ["", f"## Probability of improvement of {compared}", "",
+                  f"P(a random run with {compared} scores higher than a "
                   "random run with the baseline value, every other field equal; ties count "
                   "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
                   "settings.", ""]  # fmt: skip

@@ -28,12 +28,13 @@ The work is split by stage: :mod:`~curiosity.experiments.reading` (runs and refe
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 from curiosity.errors import CommandError
 from curiosity.experiments import stats
-from curiosity.experiments.naming import parse_improvement
+from curiosity.experiments.naming import Comparison, as_comparison, parse_improvement
 from curiosity.experiments.presets import PRESETS, merged_grid
 from curiosity.experiments.reading import (
     LAST,
@@ -87,8 +88,24 @@ def _load(path: Path, out: Path, *, last: int, include_unfinished: bool,
     return manifest, runs, problems
 
 
+def _run_key(run: Run) -> str:
+    """What makes two stored runs the same run: the comparable config (the seed included, the
+    operational fields left out), the steps and the task rule it was trained under."""
+    from curiosity.experiments.plan import _comparable
+
+    try:
+        config: Any = _comparable(run.config, run.vqa_sha256)
+    except (TypeError, ValueError):  # a row of an older version: compared as stored
+        config = run.config
+    return json.dumps([config, run.config.get("steps"), run.task_rule], sort_keys=True,
+                      default=str)  # fmt: skip
+
+
 def _combine(paths: list[Path], loaded: list[Loaded]) -> Loaded:
-    """Several studies as one: runs named ``STUDY/RUN``, grids and fields concatenated."""
+    """Several studies as one: runs named ``STUDY/RUN``, grids and fields concatenated.
+
+    A run that two studies hold (one borrowed it from the other, ``ane sweep --borrow``) is
+    counted once, under the first study's name; the manifest lists it in ``shared_runs``."""
     names = [str(m.get("preset") or p.name) for p, (m, _, _) in zip(paths, loaded, strict=True)]
     if len(set(names)) != len(names):
         raise CommandError(f"the study {names[0]!r} is given twice")
@@ -96,26 +113,35 @@ def _combine(paths: list[Path], loaded: list[Loaded]) -> Loaded:
     fields: list[str] = []
     runs: list[Run] = []
     problems: list[dict[str, str]] = []
+    seen: dict[str, str] = {}
+    shared: list[dict[str, str]] = []
     for name, (manifest, these, trouble) in zip(names, loaded, strict=True):
         grid = (manifest.get("study") or {}).get("grid") or {}
         grids += grid if isinstance(grid, list) else [grid]
         fields += [f for f in manifest.get("fields") or [] if f not in fields]
         for run in these:
             run.name = f"{name}/{run.name}"
+            key = _run_key(run)
+            if key in seen:
+                shared.append({"run": run.name, "same_as": seen[key]})
+                continue
+            seen[key] = run.name
             runs.append(run)
         problems += [{**p, "run": f"{name}/{p['run']}"} for p in trouble]
     manifest = {"preset": " + ".join(names), "study": {"grid": grids}, "fields": fields}
+    if shared:
+        manifest["shared_runs"] = shared
     return manifest, runs, problems
 
 
-def study_improvement(manifest: dict[str, Any]) -> tuple[str, str]:
+def study_improvement(manifest: dict[str, Any]) -> Comparison:
     """The comparison a study's report gives by default: the one its manifest or results
     record (``study.improvement``), else its preset's (results exported before studies
     recorded one), else Ask & Explore over each other method."""
     text = (manifest.get("study") or {}).get("improvement")
     if text is None and manifest.get("preset") in PRESETS:
         text = PRESETS[str(manifest["preset"])].improvement
-    return parse_improvement(text) if isinstance(text, str) else IMPROVEMENT
+    return parse_improvement(text) if isinstance(text, str) else as_comparison(IMPROVEMENT)
 
 
 def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = None, *,
@@ -123,7 +149,8 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
                 resamples: int = stats.RESAMPLES, seed: int = 0,
                 include_unfinished: bool = False, export: str | Path | None = None,
                 reference: str | Path | None = None,
-                improvement_of: tuple[str, str] | None = None) -> dict[str, Any]:  # fmt: skip
+                improvement_of: tuple[str, str] | Comparison | None = None,
+                ) -> dict[str, Any]:  # fmt: skip
     """Read a sweep directory (or a results directory, or several) and write its report.
 
     Args:
@@ -143,6 +170,10 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         improvement_of: ``(field, value)``: the probability of improvement of the groups with
             that value over each other value of the field (default: the comparison the study
             names, :func:`study_improvement`; Ask & Explore over each other method for most).
+            Or ``((field, value), ...)``: the groups with all those values over every other
+            combination of those fields' values, e.g. ``method=ane,questions_per_step=8``
+            against each other method and each other n (with several directories: an option
+            measured in one study against the baselines of another).
 
     Returns:
         The report's content (also in ``report.json``), with ``files`` and ``problems``.
@@ -191,6 +222,8 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
               "reference": [{"setting": k[0], "policy": k[1], "success_rate": v}
                             for k, v in refs.items()],
               "wall_s": sum(wall) if wall else None}  # fmt: skip
+    if manifest.get("shared_runs"):  # several studies holding the same runs: counted once
+        result["shared_runs"] = manifest["shared_runs"]
     md = _markdown(result, [f.name for f in files])
     with atomic_output(out / "summary.md") as tmp:
         tmp.write_text(md)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from curiosity.experiments import stats
-from curiosity.experiments.naming import format_value
+from curiosity.experiments.naming import Comparison, as_comparison, format_value
 from curiosity.experiments.reading import IGNORED, LAST, Group, Run, setting_of
 
 SCORES = {
@@ -169,19 +169,34 @@ def _without(params: dict[str, Any], *keys: str) -> str:
     return ",".join(f"{k}={format_value(v)}" for k, v in rest.items()) or "all"
 
 
-def _improvement(groups: list[Group], opts: dict[str, Any],
-                 compare: tuple[str, str] = IMPROVEMENT) -> list[dict[str, Any]]:  # fmt: skip
-    """Probability of improvement of the groups with ``field == value`` over each other value of
-    the field, matched on every other field, per setting and over all settings (strata), on the
-    final success and the success AUC."""
-    key, value = compare
-    if not groups or key not in groups[0].params:
+def _improvement(
+    groups: list[Group], opts: dict[str, Any], compare: tuple[str, str] | Comparison = IMPROVEMENT
+) -> list[dict[str, Any]]:
+    """Probability of improvement of the groups with the compared values (``field == value``,
+    or several fields at once) over each other combination of those fields' values, matched on
+    every other field, per setting and over all settings (strata), on the final success and the
+    success AUC.
+
+    A row's ``field``, ``value`` and ``baseline`` are the field, its value and the other value
+    for a one-field comparison, and ``k,k`` / ``k=v,k=v`` texts for several fields."""
+    pairs_ = as_comparison(compare)
+    keys = [k for k, _ in pairs_]
+    value = tuple(v for _, v in pairs_)
+    if not groups or any(k not in groups[0].params for k in keys):
         return []
-    by_rest: dict[str, dict[str, dict[str, Group]]] = {}
+
+    def label(values: tuple[str, ...]) -> str:
+        if len(keys) == 1:
+            return values[0]
+        return ",".join(f"{k}={v}" for k, v in zip(keys, values, strict=True))
+
+    by_rest: dict[str, dict[tuple[str, ...], dict[str, Group]]] = {}
     for g in groups:
-        rest = _without(g.params, key, "task", "rung")
-        by_rest.setdefault(rest, {}).setdefault(format_value(g.params[key]), {})[
-            setting_of(g.config)] = g  # fmt: skip
+        rest = _without(g.params, *keys, "task", "rung")
+        mine = tuple(format_value(g.params[k]) for k in keys)
+        by_rest.setdefault(rest, {}).setdefault(mine, {})[setting_of(g.config)] = g
+    field_text = keys[0] if len(keys) == 1 else ",".join(keys)
+    value_text = value[0] if len(keys) == 1 else label(value)
     rows = []
     for rest, values in by_rest.items():
         ours = values.get(value)
@@ -195,8 +210,8 @@ def _improvement(groups: list[Group], opts: dict[str, Any],
                 if not scope:
                     continue
                 row: dict[str, Any] = {"setting": scope[0] if len(scope) == 1 else "all",
-                                       "rest": rest, "field": key, "value": value,
-                                       "baseline": other, "scores": {}}  # fmt: skip
+                                       "rest": rest, "field": field_text, "value": value_text,
+                                       "baseline": label(other), "scores": {}}  # fmt: skip
                 for score in AGGREGATED:
                     pairs = [
                         (

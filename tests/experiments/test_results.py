@@ -16,7 +16,7 @@ import pytest
 from curiosity.cli import main
 from curiosity.errors import CommandError
 from curiosity.experiments import results
-from curiosity.experiments.report import make_report
+from curiosity.experiments.report import make_report, parse_improvement
 from tests.experiments.conftest import fake_sweep
 
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
@@ -179,6 +179,52 @@ def test_two_studies_in_one_report(tmp_path: Path) -> None:
     assert main(["report", str(default), str(option), "--out", str(tmp_path / "cli"),
                  "--resamples", "100"]) == 0  # fmt: skip
     assert (tmp_path / "cli" / "summary.md").is_file()
+
+
+def test_an_option_of_one_study_against_the_baselines_of_another(tmp_path: Path) -> None:
+    """``--improvement`` on several fields: eight questions per step (a density-like study)
+    against every other method and n (a sparsity-like study); the run both studies hold, one
+    borrowed from the other, counts once."""
+    base = {"task": "ordering", "rung": "r1"}
+    sparsity = fake_sweep(
+        tmp_path / "sparsity",
+        {f"method={m}": {**base, "method": m} for m in ("ppo", "ane")},
+        {"method=ppo": [[0, 0, 0, 0]] * 3, "method=ane": [[0, 0, 0.5, 0.5]] * 3},
+        grid={"method": ["ppo", "ane"]}, preset="sparsity")  # fmt: skip
+    density = fake_sweep(
+        tmp_path / "density",
+        {f"questions_per_step={n}": {**base, "method": "ane", "questions_per_step": n}
+         for n in (1, 8)},
+        {"questions_per_step=1": [[0, 0, 0.5, 0.5]] * 3,
+         "questions_per_step=8": [[0, 1, 1, 1]] * 3},
+        grid={"questions_per_step": [1, 8]}, preset="density")  # fmt: skip
+    eight = (("method", "ane"), ("questions_per_step", "8"))
+    result = make_report([density, sparsity], tmp_path / "both", last=2, resamples=100,
+                         improvement_of=eight)  # fmt: skip
+    # the n = 1 runs of Ask & Explore are in both studies: three runs, not six
+    assert result["runs_used"] == 9
+    assert len(result["shared_runs"]) == 3
+    assert result["shared_runs"][0] == {
+        "run": "sparsity/method=ane/seed=0",
+        "same_as": "density/questions_per_step=1/seed=0",
+    }
+    assert sorted(len(g["seeds"]) for g in result["groups"]) == [3, 3, 3]
+    pois = {(p["setting"], p["baseline"]): p["scores"]["final_success"]["p"]
+            for p in result["improvement"]}  # fmt: skip
+    assert pois == {
+        ("ordering/r1", "method=ppo,questions_per_step=1"): 1.0,
+        ("ordering/r1", "method=ane,questions_per_step=1"): 1.0,
+    }
+    summary = (tmp_path / "both" / "summary.md").read_text()
+    assert "## Probability of improvement of method=ane,questions_per_step=8" in summary
+    assert "3 runs that two of the studies hold (borrowed) are counted once" in summary
+    # the command line takes the same comparison; a malformed one is refused in one line
+    assert main(["report", str(density), str(sparsity), "--out", str(tmp_path / "cli"),
+                 "--resamples", "100", "--improvement",
+                 "method=ane,questions_per_step=8"]) == 0  # fmt: skip
+    for bad in ("method=ane,questions_per_step", "method=ane,method=ppo"):
+        with pytest.raises(CommandError, match="--improvement"):
+            parse_improvement(bad)
 
 
 def test_a_study_reports_its_own_comparison(tmp_path: Path) -> None:
