@@ -158,7 +158,13 @@ def test_cli_train_and_evaluate(tmp_path: Path) -> None:
     assert again.returncode == 2 and "--force" in again.stderr and "Traceback" not in again.stderr
     evaluated = _ane("evaluate", str(run), "--episodes", "2")
     assert evaluated.returncode == 0, evaluated.stderr
-    assert json.loads(evaluated.stdout)["episodes"] == 2
+    printed = json.loads(evaluated.stdout)
+    assert printed["episodes"] == 2
+    # an almost untrained policy pushes about at random: it moves some sphere on most pushes
+    moved = printed["sphere_displacement"]
+    assert list(moved) == ["red", "blue", "green", "purple", "cyan"]
+    assert all(v >= 0 for v in moved.values()) and sum(moved.values()) > 0
+    assert 0.5 < printed["moving_pushes"] <= 1
     missing = _ane("evaluate", str(tmp_path / "nothing"))
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
 
