@@ -28,6 +28,10 @@ TASK_TITLES = {"goal": "goal (dense reward)", "ordering": "ordering (sparse rewa
                "none": "no task"}  # fmt: skip
 
 
+LEGEND_INSIDE_MAX = 4
+"""Most configurations per panel whose legend is drawn inside the panel (else below it)."""
+
+
 def _setting_title(setting: str, reference: dict[tuple[str, str], float]) -> str:
     task, _, rung = setting.partition("/")
     title = TASK_TITLES.get(task, task)
@@ -63,7 +67,12 @@ def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, res
 
     reference = reference or {}
     settings = list(dict.fromkeys(setting_of(g.config) for g in groups))
-    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), 3.8), squeeze=False)
+    most = max(sum(setting_of(g.config) == s for g in groups) for s in settings)
+    # More lines than fit beside the curves: each panel's legend goes below it.
+    below = most > LEGEND_INSIDE_MAX
+    height = 3.8 + (0.16 * (most + 2) + 0.3 if below else 0.0)
+    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), height),
+                             squeeze=False)  # fmt: skip
     for ax, setting in zip(axes[0], settings, strict=True):
         members = [g for g in groups if setting_of(g.config) == setting]
         for i, g in enumerate(members):
@@ -82,7 +91,10 @@ def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, res
         ax.set_xlabel("environment steps")
         ax.set_ylabel(CURVES[metric])
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        if below:
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
+        else:
+            ax.legend(fontsize=7, loc="best")
     fig.suptitle(f"{title}: {CURVES[metric]} (mean, bootstrap 95% band over seeds)",
                  fontsize=10)  # fmt: skip
     fig.tight_layout()

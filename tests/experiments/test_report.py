@@ -129,3 +129,20 @@ def test_learned_answers_are_compared_with_the_oracle(tmp_path: Path) -> None:
         (row,) = list(csv.DictReader(f))
     assert float(row["flip_precision_iqm"]) == pytest.approx(0.5)
     assert "## Learned answers" in (sweep / "report" / "summary.md").read_text()
+
+
+def test_many_configurations_put_the_legend_below_the_curves(tmp_path: Path) -> None:
+    from PIL import Image
+
+    def figure_height(methods: list[str], name: str) -> int:
+        groups = {f"task=goal,method={m}": {"task": "goal", "method": m} for m in methods}
+        curves = {g: [[0, 0.5, 1, 1], [0, 0, 0.5, 1]] for g in groups}
+        sweep = fake_sweep(tmp_path / name, groups, curves, grid={"method": methods})
+        make_report(sweep, last=2, resamples=50)
+        with Image.open(sweep / "report" / "curves_success_rate.png") as png:
+            return png.height
+
+    few = figure_height(["ppo", "icm", "rnd", "ane"], "few")  # legend inside the panel
+    many = figure_height(["ppo", "icm", "rnd", "ane", "ane-icm"], "many")
+    # five lines + two reference rows below the panel: 0.16 in each + 0.3 in, at 110 dpi
+    assert many - few == pytest.approx((0.16 * 7 + 0.3) * 110, abs=2)
