@@ -144,5 +144,6 @@ def test_many_configurations_put_the_legend_below_the_curves(tmp_path: Path) -> 
 
     few = figure_height(["ppo", "icm", "rnd", "ane"], "few")  # legend inside the panel
     many = figure_height(["ppo", "icm", "rnd", "ane", "ane-icm"], "many")
-    # five lines + two reference rows below the panel: 0.16 in each + 0.3 in, at 110 dpi
+    # room below the panel for five lines and the two reference rows: 0.16 in each + 0.3 in,
+    # at 110 dpi
     assert many - few == pytest.approx((0.16 * 7 + 0.3) * 110, abs=2)
