@@ -67,14 +67,14 @@ def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, res
 
     reference = reference or {}
     settings = list(dict.fromkeys(setting_of(g.config) for g in groups))
-    most = max(sum(setting_of(g.config) == s for g in groups) for s in settings)
+    panels = {s: [g for g in groups if setting_of(g.config) == s] for s in settings}
+    most = max(len(members) for members in panels.values())
     # More lines than fit beside the curves: each panel's legend goes below it.
     below = most > LEGEND_INSIDE_MAX
     height = 3.8 + (0.16 * (most + 2) + 0.3 if below else 0.0)
     fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), height),
                              squeeze=False)  # fmt: skip
-    for ax, setting in zip(axes[0], settings, strict=True):
-        members = [g for g in groups if setting_of(g.config) == setting]
+    for ax, (setting, members) in zip(axes[0], panels.items(), strict=True):
         for i, g in enumerate(members):
             curve = group_curve(g, metric, resamples=resamples, seed=seed)
             colour = f"C{i % 10}"
