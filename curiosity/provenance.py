@@ -1,8 +1,10 @@
-"""What every artefact records about where it came from: versions, git commit, host, time."""
+"""What every artefact records about where it came from: versions, git commit, host, processor,
+time."""
 
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import platform
 import subprocess
 import sys
@@ -63,6 +65,48 @@ def versions() -> dict[str, str]:
     return out
 
 
+def cpu(cpuinfo: Path = Path("/proc/cpuinfo")) -> dict[str, Any]:
+    """The processor a result was computed on: its model, its widest vector instructions and its
+    cores.
+
+    Runs are bitwise reproducible on one machine; runs of one seed made in two sessions here
+    drifted apart after tens of thousands of steps, presumably because MKL and torch pick their
+    kernels by processor (docs/training.md, "Reproducibility"). Recording the processor says
+    which runs can be expected to agree bit for bit.
+
+    Args:
+        cpuinfo: Linux's processor description; elsewhere only ``platform.processor()`` is known.
+
+    Returns:
+        ``{"model", "id", "vector", "cores"}``: ``id`` is vendor, family/model/stepping
+        (``AuthenticAMD 25/1/1``); ``vector`` is ``avx512``, ``avx2``, ``avx``, ``other`` or
+        ``unknown`` (nothing to read it from).
+    """
+    fields: dict[str, str] = {}
+    try:
+        text = cpuinfo.read_text(errors="replace")
+    except OSError:
+        text = ""
+    for line in text.splitlines():
+        key, sep, value = line.partition(":")
+        if not sep and fields:  # the first processor's block ends at its blank line
+            break
+        fields.setdefault(key.strip(), value.strip())
+    numbers = "/".join(fields[k] for k in ("cpu family", "model", "stepping") if k in fields)
+    ident = " ".join(part for part in (fields.get("vendor_id", ""), numbers) if part)
+    flags = set(fields["flags"].split()) if "flags" in fields else None
+    vector = "unknown" if flags is None else "other"
+    for name in ("avx", "avx2", "avx512"):  # widest last
+        if flags is not None and (name + "f" if name == "avx512" else name) in flags:
+            vector = name
+    return {
+        "model": fields.get("model name") or platform.processor() or "unknown",
+        "id": ident or "unknown",
+        "vector": vector,
+        "cores": os.cpu_count(),
+    }
+
+
 def provenance(**extra: Any) -> dict[str, Any]:
     """A JSON-ready record: versions, git commit, host, UTC time, command line, plus ``extra``."""
     record: dict[str, Any] = {
@@ -70,6 +114,7 @@ def provenance(**extra: Any) -> dict[str, Any]:
         "git_commit": LOADED_COMMIT,
         "host": platform.node(),
         "platform": platform.platform(),
+        "cpu": cpu(),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "command": sys.argv,
     }

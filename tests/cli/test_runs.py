@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -101,3 +102,30 @@ def test_artefacts_record_the_commit_of_the_code_as_loaded(monkeypatch: pytest.M
     assert provenance.LOADED_COMMIT == provenance.git_commit()  # nothing moved in this test
     monkeypatch.setattr(provenance, "git_commit", lambda *_: "moved-on")
     assert provenance.provenance(seed=3)["git_commit"] == provenance.LOADED_COMMIT != "moved-on"
+
+
+def test_artefacts_record_the_processor(tmp_path: Path) -> None:
+    """Runs are bitwise reproducible only on like processors, so provenance names the processor:
+    read from a cpuinfo text (the first processor's block), or ``unknown`` without one."""
+    from curiosity import provenance
+
+    info = tmp_path / "cpuinfo"
+    info.write_text(
+        "processor\t: 0\nvendor_id\t: GenuineIntel\ncpu family\t: 6\nmodel\t\t: 143\n"
+        "model name\t: Intel(R) Xeon(R) Platinum 8480+\nstepping\t: 8\n"
+        "flags\t\t: fpu sse2 avx avx2 avx512f avx512bw\n\n"
+        "processor\t: 1\nmodel name\t: another\nflags\t\t: fpu\n"
+    )
+    assert provenance.cpu(info) == {
+        "model": "Intel(R) Xeon(R) Platinum 8480+",
+        "id": "GenuineIntel 6/143/8",
+        "vector": "avx512",
+        "cores": os.cpu_count(),
+    }
+    info.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\nflags\t\t: fpu sse2 avx avx2\n")
+    assert provenance.cpu(info)["vector"] == "avx2" and provenance.cpu(info)["id"] == "AuthenticAMD"
+    info.write_text("processor\t: 0\nflags\t\t: fp asimd\n")
+    assert provenance.cpu(info)["vector"] == "other"
+    missing = provenance.cpu(tmp_path / "absent")
+    assert missing["vector"] == missing["id"] == "unknown"
+    assert provenance.provenance()["cpu"] == provenance.cpu()

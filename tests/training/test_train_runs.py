@@ -44,7 +44,7 @@ def test_every_method_trains(method: str, obs: str, tmp_path: Path) -> None:
     assert status["state"] == "finished" and status["timesteps"] == 64
     config = json.loads((run / "config.json").read_text())
     assert config["method"] == method and config["n_epochs"] == (4 if method == "rnd" else 3)
-    assert {"git_commit", "versions"} <= set(json.loads((run / "metadata.json").read_text()))
+    assert {"git_commit", "versions", "cpu"} <= set(json.loads((run / "metadata.json").read_text()))
     rows = _rows(run)
     assert len(rows) == 2
     if method == "ppo":
