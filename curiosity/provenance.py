@@ -94,11 +94,12 @@ def cpu(cpuinfo: Path = Path("/proc/cpuinfo")) -> dict[str, Any]:
         fields.setdefault(key.strip(), value.strip())
     numbers = "/".join(fields[k] for k in ("cpu family", "model", "stepping") if k in fields)
     ident = " ".join(part for part in (fields.get("vendor_id", ""), numbers) if part)
-    flags = set(fields["flags"].split()) if "flags" in fields else None
-    vector = "unknown" if flags is None else "other"
-    for name in ("avx", "avx2", "avx512"):  # widest last
-        if flags is not None and (name + "f" if name == "avx512" else name) in flags:
-            vector = name
+    if "flags" not in fields:
+        vector = "unknown"
+    else:
+        flags = set(fields["flags"].split())
+        widest = (("avx512", "avx512f"), ("avx2", "avx2"), ("avx", "avx"))  # (name, its flag)
+        vector = next((name for name, flag in widest if flag in flags), "other")
     return {
         "model": fields.get("model name") or platform.processor() or "unknown",
         "id": ident or "unknown",
