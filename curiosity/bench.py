@@ -207,8 +207,17 @@ def run_benchmarks(config: BenchConfig = BenchConfig()) -> dict[str, Any]:
             "numpy": np.__version__,
             "python": platform.python_version(),
         },
-        "machine": {"processor": platform.processor() or platform.machine(), "cpus": _cpus()},
+        "machine": machine(),
     }
+
+
+def machine() -> dict[str, Any]:
+    """The processor the figures were measured on (``provenance.cpu``: model, id, widest vector
+    instructions, cores) and the CPUs this process may use, so that benchmarks of two sessions
+    can be told apart by processor (this machine's speed varies 2-3x between sessions)."""
+    from curiosity.provenance import cpu
+
+    return {**cpu(), "cpus": _cpus()}
 
 
 def _cpus() -> int:

@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmarks, print them as JSON."""
     import json
 
-    from curiosity.bench import BenchConfig, run_benchmarks, suites
+    from curiosity.bench import BenchConfig, machine, run_benchmarks, suites
     from curiosity.errors import CommandError
     from curiosity.io import atomic_output
 
@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
             options = {"vqa": args.vqa} if args.vqa else {}
             result[name] = available[name](quick=args.quick, frames=args.frames, seed=args.seed,
                                            **options)  # fmt: skip
+            result[name].setdefault("machine", machine())
     if len(result) == 1:
         result = next(iter(result.values()))
     text = json.dumps(result, indent=2)

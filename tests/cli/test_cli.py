@@ -135,6 +135,22 @@ def test_bench_quick_prints_json(tmp_path: Path) -> None:
     ):
         assert figures[key] > 0
     assert set(report["targets_met"]) >= {"pixel_step_within_1.3x_floor", "answer_batch_50x"}
+    # The processor is recorded as in a run's metadata.json, so sessions can be told apart.
+    assert set(report["machine"]) == {"model", "id", "vector", "cores", "cpus"}
+    assert report["machine"]["cpus"] >= 1 and report["machine"]["model"]
+
+
+@pytest.mark.slow
+def test_bench_a_registered_suite_at_a_tiny_size(tmp_path: Path) -> None:
+    """A registered suite reports its machine too, and a size too small for a steady rate
+    (every frame written before the first progress poll) is measured, not a ZeroDivisionError."""
+    result = ane("bench", "--suite", "dataset", "--quick", "--frames", "8")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["frames"] == 8 and report["machine"]["cpus"] >= 1
+    for workers in (1, 2):
+        run = report[f"workers_{workers}"]
+        assert run["frames_per_s"] > 0 and run["steady_frames_per_s"] > 0
 
 
 @pytest.mark.slow

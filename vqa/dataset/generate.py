@@ -196,7 +196,8 @@ def generate(
         overwrite: Replace an existing ``out``.
         show_progress: Draw a progress bar on stderr.
         stats: If given, filled with timings: ``startup_s`` (until the first episode was
-            written), ``generate_s`` (all workers), ``steady_frames_per_s`` (after start-up)
+            written), ``generate_s`` (all workers), ``steady_frames_per_s`` (after start-up;
+            absent when every frame was written by the first progress poll, too few to tell)
             and ``merge_s``.
 
     Raises:
@@ -281,7 +282,7 @@ def _run_children(jobs: list[tuple[str, tuple[Any, ...]]], total: int, show: boo
             stats["startup_s"] = first_tick[0] - start
             stats["generate_s"] = end - start
             steady = end - first_tick[0]
-            if steady > 0:
+            if steady > 0 and counter.value > first_tick[1]:  # frames written after start-up
                 stats["steady_frames_per_s"] = (counter.value - first_tick[1]) / steady
     finally:
         for proc in procs:
