@@ -141,7 +141,7 @@ def test_bench_quick_prints_json(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_bench_a_registered_suite_at_a_tiny_size(tmp_path: Path) -> None:
+def test_bench_a_registered_suite_at_a_tiny_size() -> None:
     """A registered suite reports its machine too, and a size too small for a steady rate
     (every frame written before the first progress poll) is measured, not a ZeroDivisionError."""
     result = ane("bench", "--suite", "dataset", "--quick", "--frames", "8")
