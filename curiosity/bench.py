@@ -215,15 +215,9 @@ def machine() -> dict[str, Any]:
     """The processor the figures were measured on (``provenance.cpu``: model, id, widest vector
     instructions, cores) and the CPUs this process may use, so that benchmarks of two sessions
     can be told apart by processor (this machine's speed varies 2-3x between sessions)."""
-    from curiosity.provenance import cpu
+    from curiosity.provenance import cpu, usable_cpus
 
-    return {**cpu(), "cpus": _cpus()}
-
-
-def _cpus() -> int:
-    import os
-
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return {**cpu(), "cpus": usable_cpus()}
 
 
 def suites() -> dict[str, Callable[..., dict[str, Any]]]:

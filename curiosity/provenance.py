@@ -108,6 +108,14 @@ def cpu(cpuinfo: Path = Path("/proc/cpuinfo")) -> dict[str, Any]:
     }
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask where the platform has one, else every
+    core), which is what a pool of workers or a benchmark's floors should count."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def provenance(**extra: Any) -> dict[str, Any]:
     """A JSON-ready record: versions, git commit, host, UTC time, command line, plus ``extra``."""
     record: dict[str, Any] = {

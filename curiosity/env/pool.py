@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
-import os
 import signal
 from dataclasses import fields
 from typing import TYPE_CHECKING, Any, cast
@@ -39,8 +38,9 @@ class WorkerError(RuntimeError):
 def default_workers(n_envs: int) -> int:
     """Worker processes that use every core: one per core besides this process's, at most one
     per world besides this process's share."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(0, min(int(n_envs), cores or 1) - 1)
+    from curiosity.provenance import usable_cpus  # here: importing it asks git for the commit
+
+    return max(0, min(int(n_envs), usable_cpus()) - 1)
 
 
 class WorldPool:

@@ -73,9 +73,10 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         vqa: A VQA checkpoint, to also measure Ask & Explore with learned answers (``vqa`` and
             ``vqa-positions``, state policy and pixel policy).
     """
-    from curiosity.bench import BenchConfig, _cpus, measure_floors
+    from curiosity.bench import BenchConfig, measure_floors
+    from curiosity.provenance import usable_cpus
 
-    cores = _cpus()
+    cores = usable_cpus()
     rollouts = 3 if quick else 5
     envs = 8
     methods: tuple[_Method, ...] = ("ppo", "ane") if quick else METHODS

@@ -129,3 +129,24 @@ def test_artefacts_record_the_processor(tmp_path: Path) -> None:
     missing = provenance.cpu(tmp_path / "absent")
     assert missing["vector"] == missing["id"] == "unknown"
     assert provenance.provenance()["cpu"] == provenance.cpu()
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="no CPU affinity on this platform")
+def test_the_usable_cpus_follow_the_affinity_mask() -> None:
+    """A process pinned to fewer cores than the machine has (taskset, a batch scheduler) counts
+    only those: the world pool starts one worker per usable core besides this process, and a
+    benchmark records what it could use."""
+    from curiosity.bench import machine
+    from curiosity.env.pool import default_workers
+    from curiosity.provenance import usable_cpus
+
+    mask = os.sched_getaffinity(0)
+    assert usable_cpus() == len(mask)
+    assert default_workers(64) == len(mask) - 1 and default_workers(1) == 0
+    try:
+        os.sched_setaffinity(0, {min(mask)})  # this thread only; restored below
+        assert usable_cpus() == 1 and machine()["cpus"] == 1
+        assert default_workers(64) == 0
+    finally:
+        os.sched_setaffinity(0, mask)
+    assert usable_cpus() == len(mask)
