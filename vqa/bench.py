@@ -9,7 +9,6 @@ frames/s of the training step (64 frames x 10 one-hop questions, Adam) with ever
 
 from __future__ import annotations
 
-import os
 import statistics
 import time
 from typing import Any
@@ -168,8 +167,10 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
     """
     import torch
 
+    from curiosity.provenance import usable_cpus
+
     repeats = 20 if quick else 200
-    out: dict[str, Any] = {"cpu_cores": os.cpu_count(), "target_ms_per_frame": TARGET_MS,
+    out: dict[str, Any] = {"cpu_cores": usable_cpus(), "target_ms_per_frame": TARGET_MS,
                            "latency_1_thread": {}, "training": {}}  # fmt: skip
     jobs = [(f"{name} {dtype}", kwargs, dtype, "model") for name, kwargs in ARCHITECTURES.items()
             for dtype in ("float32", "bfloat16")]  # fmt: skip
@@ -190,7 +191,7 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
         figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
         out["latency_1_thread"][key] = figures
-    torch.set_num_threads(os.cpu_count() or 1)
+    torch.set_num_threads(usable_cpus())
     for amp in ("none", "bf16"):
         for name, kwargs in (
             ("default", {}),

@@ -112,7 +112,7 @@ class TrainConfig:
     seed: int = 0
     """The one seed: weight initialisation and frame order."""
     threads: int | None = None
-    """torch intra-op threads (None: every CPU core)."""
+    """torch intra-op threads (None: every CPU this process may use)."""
     workers: int = 1
     """DataLoader worker processes reading frames (0: read in the training process)."""
     preload: bool = False

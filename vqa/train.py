@@ -20,7 +20,6 @@ identical weights; a run resumed from ``last.pt`` continues exactly where it sto
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import time
 from collections.abc import Callable
@@ -138,10 +137,10 @@ def _datasets(config: TrainConfig) -> tuple[FrameQADataset, Any]:
 
 def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
            on_eval: Callable[[dict[str, Any]], None] | None) -> dict[str, Any]:  # fmt: skip
-    from curiosity.provenance import provenance
+    from curiosity.provenance import provenance, usable_cpus
 
     device = torch.device(config.device)
-    torch.set_num_threads(config.threads or os.cpu_count() or 1)
+    torch.set_num_threads(config.threads or usable_cpus())
     stored = load_checkpoint(out / "last.pt") if resume else None
     if stored is not None:
         _check_resume(config, stored)

@@ -96,7 +96,7 @@ class TrainConfig:
             chosen by the ``defaults`` study and its two-stream check, every method measured
             (docs/results.md#defaults-decided-by-evidence).
         hidden: Width of the policy and value heads after the NatureCNN / MLP features.
-        threads: Torch threads (None: all cores).
+        threads: Torch threads (None: every CPU this process may use).
         device: ``cpu``, ``cuda`` (``cuda:N``) or ``auto`` (a GPU where one is visible): the
             policy, the ICM/RND module and a learned answerer all run there.
         checkpoint_every: Save a resumable checkpoint every this many rollouts.

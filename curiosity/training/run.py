@@ -10,7 +10,6 @@ from which ``resume=True`` continues exactly: the resumed curve equals the unint
 from __future__ import annotations
 
 import logging
-import os
 import random
 import shutil
 import time
@@ -214,7 +213,9 @@ def _resolve(config: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
 
 def _set_up_torch(config: TrainConfig) -> int:
     """Threads, numerics and every global seed of a run; returns the number of threads."""
-    threads = config.threads or os.cpu_count() or 1
+    from curiosity.provenance import usable_cpus
+
+    threads = config.threads or usable_cpus()
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)  # tiny Adam moments otherwise slow CPU training 10x
     # SB3 builds a Categorical per forward pass; checking its arguments each time costs about a

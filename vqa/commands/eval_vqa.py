@@ -41,7 +41,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--out", metavar="PREFIX", help="output prefix (default: beside the checkpoint)")
     p.add_argument("--batch-frames", type=positive_int, default=256, help="frames per batch (256)")
-    p.add_argument("--threads", type=int, help="torch threads (default: all cores)")
+    p.add_argument("--threads", type=int, help="torch threads (default: torch's own)")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     p.add_argument("--json", action="store_true", help="print the JSON report, not the table")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
