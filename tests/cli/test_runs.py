@@ -150,3 +150,25 @@ def test_the_usable_cpus_follow_the_affinity_mask() -> None:
     finally:
         os.sched_setaffinity(0, mask)
     assert usable_cpus() == len(mask)
+
+
+def test_ane_generate_starts_no_more_workers_than_it_may_run_on(tmp_path: Path) -> None:
+    """``ane generate``'s default worker count is the usable CPUs' (at most 2), counted when it
+    runs: pinned to one core it generates in this one process, as its provenance records."""
+    import json
+    import subprocess
+    import sys
+
+    import h5py
+
+    path = tmp_path / "pinned.h5"
+    one = min(os.sched_getaffinity(0))
+    result = subprocess.run(
+        [sys.executable, "-m", "curiosity.cli", "generate", "--out", str(path), "--frames", "6",
+         "--no-progress"],
+        capture_output=True, text=True, timeout=300,
+        preexec_fn=lambda: os.sched_setaffinity(0, {one}),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    with h5py.File(path) as f:
+        assert json.loads(f.attrs["provenance"])["workers"] == 1

@@ -71,8 +71,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--workers",
         type=positive_int,
-        default=min(2, os.cpu_count() or 1),
-        help="worker processes (default: min(2, CPUs)); contents do not depend on it",
+        help="worker processes (default: 2, or 1 on a single usable CPU); contents do not "
+        "depend on it",
     )
     p.add_argument("--min-pushes", type=int, default=4, help="fewest pushes per episode (4)")
     p.add_argument("--max-pushes", type=int, default=16, help="most pushes per episode (16)")
@@ -110,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.errors import CommandError
     from curiosity.io import make_parent
+    from curiosity.provenance import usable_cpus
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import GenerationError, generate
     from vqa.policies import POLICIES, run_policy_digest
@@ -128,10 +129,13 @@ def run(args: argparse.Namespace) -> int:
         policy_digest=digest, split_fractions=args.split, holdout_fraction=args.holdout,
         render_quality=args.render_quality, compression_level=args.compression,
     )  # fmt: skip
+    # The default is counted here, not in the parser: provenance asks git for the commit on
+    # import, which every ``ane`` command would otherwise pay for.
+    workers = args.workers if args.workers is not None else min(2, usable_cpus())
     make_parent(args.out)
     start = time.perf_counter()
     try:
-        path = generate(config, args.out, workers=args.workers, shard=args.shard,
+        path = generate(config, args.out, workers=workers, shard=args.shard,
                         overwrite=args.overwrite, show_progress=not args.no_progress)  # fmt: skip
     except GenerationError as error:
         raise CommandError(str(error)) from None
