@@ -57,6 +57,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "method=ane,questions_per_step=8 over every other method and n",
     )
     p.add_argument(
+        "--blocks",
+        type=positive_int,
+        metavar="STEPS",
+        help="also give each run's success rate per block of STEPS steps (blocks.csv and a "
+        "table in summary.md), e.g. 100000",
+    )
+    p.add_argument(
         "--include-unfinished",
         action="store_true",
         help="also use runs that have not finished (partial curves)",
@@ -93,14 +100,14 @@ def run(args: argparse.Namespace) -> int:
         for study in studies:
             result = make_report(study, last=args.last, resamples=args.resamples,
                                  seed=args.seed, reference=args.reference,
-                                 improvement_of=compare)  # fmt: skip
+                                 improvement_of=compare, blocks=args.blocks)  # fmt: skip
             print(result["markdown"])
         return 0
     dirs = args.sweep_dir if len(args.sweep_dir) > 1 else args.sweep_dir[0]
     result = make_report(dirs, args.out, last=args.last, resamples=args.resamples,
                          seed=args.seed, include_unfinished=args.include_unfinished,
                          export=args.export, reference=args.reference,
-                         improvement_of=compare)  # fmt: skip
+                         improvement_of=compare, blocks=args.blocks)  # fmt: skip
     print(result["markdown"])
     for problem in result["problems"]:
         print(f"ane report: warning: {problem['run']}: {problem['problem']}", file=sys.stderr)

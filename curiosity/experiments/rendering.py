@@ -178,6 +178,22 @@ def _write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[s
     return files
 
 
+def _write_blocks(out: Path, blocks: dict[str, Any]) -> Path:
+    """``blocks.csv``: one row per run and block (its first and last step, its success rate)."""
+    steps = blocks["steps"]
+    rows = [[b["configuration"], b["seed"], b["run"], i + 1, i * steps + 1, (i + 1) * steps,
+             _csv_number(v)]
+            for b in blocks["runs"] for i, v in enumerate(b["success_rate"])]  # fmt: skip
+    path = out / "blocks.csv"
+    _write_csv(path, ["configuration", "seed", "run", "block", "first_step", "last_step",
+                      "success_rate"], rows)  # fmt: skip
+    return path
+
+
+def _percent(value: float) -> str:
+    return "-" if math.isnan(value) else f"{100 * value:.1f}"
+
+
 def _markdown(result: dict[str, Any], files: list[str]) -> str:
     lines = [f"# Sweep report: {result['preset']}", "",
              f"{result['runs_used']} runs from `{result['sweep']}` in {len(result['groups'])} "
@@ -219,6 +235,16 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
                 for i in result["improvement"]]  # fmt: skip
         lines += _markdown_table(["setting", "other fields", "baseline",
                                   *(SCORES[s] for s in AGGREGATED)], rows)  # fmt: skip
+    if result.get("blocks"):
+        steps = result["blocks"]["steps"]
+        lines += ["", f"## Success rate per block of {steps:,} steps (%)", "",
+                  "Each run's success rate in blocks 1, 2, ... of its steps (the mean of its "
+                  "curve's points that end in the block; the steps past the last whole block "
+                  "count in it).", ""]  # fmt: skip
+        rows = [[f"`{b['configuration']}`", str(b["seed"]),
+                 ", ".join(_percent(v) for v in b["success_rate"])]
+                for b in result["blocks"]["runs"]]  # fmt: skip
+        lines += _markdown_table(["configuration", "seed", "success rate per block"], rows)
     if result["reference"]:
         lines += ["", "## Reference policies (success per episode, ane reference)", ""]
         lines += _markdown_table(["setting", "policy", "success per episode"],

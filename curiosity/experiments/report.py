@@ -15,11 +15,14 @@ ones: threads, device, vec_env, checkpoint_every) and each group gets:
 * with several tasks, the success scores of each method/setting across tasks: IQM over all runs
   with a bootstrap stratified by task (rliable's aggregate);
 * for runs with learned answers: answer accuracy, flip precision and recall, and their flips
-  per step and raw intrinsic reward against the matching oracle-answer configuration.
+  per step and raw intrinsic reward against the matching oracle-answer configuration;
+* with ``blocks``, each run's success rate in each block of that many steps (how fast, seed by
+  seed: :func:`~curiosity.experiments.scoring.block_success`).
 
 Files (``--out``, default ``SWEEP/report``): ``summary.md``, ``summary.csv``, ``aggregate.csv``
-(several tasks), ``vqa.csv`` (learned answers), ``curves_success_rate.png``,
-``curves_ext_return.png`` and ``report.json`` (all of it, with the per-seed values).
+(several tasks), ``vqa.csv`` (learned answers), ``blocks.csv`` (with ``blocks``),
+``curves_success_rate.png``, ``curves_ext_return.png`` and ``report.json`` (all of it, with the
+per-seed values).
 
 The work is split by stage: :mod:`~curiosity.experiments.reading` (runs and reference rows),
 :mod:`~curiosity.experiments.scoring` (scores, groups, statistics) and
@@ -45,13 +48,20 @@ from curiosity.experiments.reading import (
     read_reference,
     setting_of,
 )
-from curiosity.experiments.rendering import CURVES, _markdown, _write_tables, plot_curves
+from curiosity.experiments.rendering import (
+    CURVES,
+    _markdown,
+    _write_blocks,
+    _write_tables,
+    plot_curves,
+)
 from curiosity.experiments.scoring import (
     IMPROVEMENT,
     SCORES,
     _aggregate,
     _improvement,
     _vqa,
+    block_success,
     group_runs,
     run_scores,
     summarize,
@@ -150,7 +160,7 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
                 include_unfinished: bool = False, export: str | Path | None = None,
                 reference: str | Path | None = None,
                 improvement_of: tuple[str, str] | Comparison | None = None,
-                ) -> dict[str, Any]:  # fmt: skip
+                blocks: int | None = None) -> dict[str, Any]:  # fmt: skip
     """Read a sweep directory (or a results directory, or several) and write its report.
 
     Args:
@@ -174,6 +184,8 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
             combination of those fields' values, e.g. ``method=ane,questions_per_step=8``
             against each other method and each other n (with several directories: an option
             measured in one study against the baselines of another).
+        blocks: Also give each run's success rate in each block of this many steps
+            (``blocks.csv`` and a table in ``summary.md``).
 
     Returns:
         The report's content (also in ``report.json``), with ``files`` and ``problems``.
@@ -188,8 +200,8 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         raise CommandError("several directories make one report: give --out, and no --export")
     first, source = paths[0], " + ".join(str(p) for p in paths)
     out = Path(out) if out is not None else first / "report"
-    if last <= 0 or resamples <= 0:
-        raise CommandError("--last and --resamples must be positive")
+    if last <= 0 or resamples <= 0 or (blocks is not None and blocks <= 0):
+        raise CommandError("--last, --resamples and --blocks must be positive")
     loaded = [_load(p, out, last=last, include_unfinished=include_unfinished, export=export)
               for p in paths]  # fmt: skip
     manifest, runs, problems = loaded[0] if len(loaded) == 1 else _combine(paths, loaded)
@@ -215,6 +227,13 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
     files = [plot_curves(groups, m, out / f"curves_{m.replace('_mean', '')}.png", title=title,
                          reference=refs, **opts) for m in CURVES]  # fmt: skip
     files += _write_tables(out, table, aggregate, vqa)
+    by_block = None
+    if blocks is not None:
+        by_block = {"steps": blocks, "runs": [
+            {"configuration": g.label, "seed": r.config.get("seed"), "run": r.name,
+             "success_rate": block_success(r.metrics, blocks)}
+            for g in groups for r in g.runs]}  # fmt: skip
+        files.append(_write_blocks(out, by_block))
     wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
     result = {"sweep": source, "preset": title, "last": last, "resamples": resamples,
               "bootstrap_seed": seed, "groups": table, "aggregate": aggregate, "vqa": vqa,
@@ -222,6 +241,8 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
               "reference": [{"setting": k[0], "policy": k[1], "success_rate": v}
                             for k, v in refs.items()],
               "wall_s": sum(wall) if wall else None}  # fmt: skip
+    if by_block is not None:
+        result["blocks"] = by_block
     if manifest.get("shared_runs"):  # several studies holding the same runs: counted once
         result["shared_runs"] = manifest["shared_runs"]
     md = _markdown(result, [f.name for f in files])

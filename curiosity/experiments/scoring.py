@@ -75,6 +75,31 @@ def run_scores(metrics: dict[str, np.ndarray], last: int = LAST) -> dict[str, fl
     }
 
 
+def block_success(metrics: dict[str, np.ndarray], steps: int) -> list[float]:
+    """A run's success rate in each block of ``steps`` environment steps (``ane report
+    --blocks``): the mean of its down-sampled curve (:func:`~curiosity.experiments.results.
+    downsample`, the points of ``curves.csv``) over the points that end in the block, NaN where
+    none has a value. Taken from the curve, not the full metrics, so a sweep and its results
+    directory give the same numbers. The blocks are the run's steps divided by ``steps``,
+    rounded (at least one); the steps past the last whole block (the last rollout overshoots a
+    round budget: 1,000,448 steps for 10⁶) count in it.
+
+    Raises:
+        ValueError: ``steps`` is not positive.
+    """
+    from curiosity.experiments.results import downsample
+
+    if steps <= 0:
+        raise ValueError(f"blocks must be a positive number of steps, got {steps}")
+    curve = downsample(metrics)
+    t, success = curve["timesteps"], curve["success_rate"]
+    if not len(t):
+        return []
+    count = max(1, round(float(t[-1]) / steps))
+    index = np.minimum(np.ceil(t / steps).astype(int) - 1, count - 1)
+    return [_nanmean(success[index == b]) for b in range(count)]
+
+
 def summarize(values: list[float], *, resamples: int, seed: int,
               strata: list[list[float]] | None = None) -> dict[str, Any]:  # fmt: skip
     """IQM, bootstrap 95% interval of the IQM, mean and the values (NaNs dropped)."""

@@ -95,6 +95,43 @@ def test_downsampled_curves_keep_their_ends_and_means() -> None:
     assert np.isnan(short["ext_return_mean"]).all()
 
 
+def test_success_per_block_is_the_same_from_a_sweep_and_from_its_results(tmp_path: Path) -> None:
+    """``--blocks``: each run's success rate per block of steps, from the down-sampled curve,
+    so the results directory a clone keeps gives the numbers the sweep gave."""
+    sweep = fake_sweep(tmp_path / "s", GROUPS, CURVES, grid=GRID)  # type: ignore[arg-type]
+    full = make_report(sweep, resamples=50, blocks=64, export=tmp_path / "results")
+    runs = {b["run"]: b["success_rate"] for b in full["blocks"]["runs"]}
+    # rollouts of 32 steps: blocks of 64 steps hold two each; a rollout without an ended
+    # episode (NaN) is skipped, not counted as zero
+    assert runs["task=goal,method=ppo/seed=0"] == [0.25, 1.0]
+    assert runs["task=goal,method=ppo/seed=2"] == [0.0, 0.0]
+    assert runs["task=ordering,rung=r3,method=ane/seed=0"] == [0.0, 0.5]
+    again = make_report(tmp_path / "results", tmp_path / "again", resamples=50, blocks=64)
+    assert again["blocks"] == full["blocks"]
+    with (tmp_path / "again" / "blocks.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 12 * 2
+    assert rows[1] == {"configuration": "task=goal,method=ppo", "seed": "0",
+                       "run": "task=goal,method=ppo/seed=0", "block": "2", "first_step": "65",
+                       "last_step": "128", "success_rate": "1.0"}  # fmt: skip
+    md = (tmp_path / "again" / "summary.md").read_text()
+    assert "## Success rate per block of 64 steps (%)" in md
+    assert "| `task=goal,method=ppo` | 0 | 25.0, 100.0 |" in md
+
+    def first_run(steps: int) -> list[float]:
+        report = make_report(tmp_path / "results", tmp_path / str(steps), resamples=50,
+                             blocks=steps)  # fmt: skip
+        return report["blocks"]["runs"][0]["success_rate"]  # task=goal,method=ppo/seed=0
+
+    # blocks longer than the run: one block, the whole run; past the last whole block: in it
+    assert first_run(1000) == [0.625]
+    assert first_run(56) == [0.0, 2.5 / 3]  # 128 / 56 rounds to 2 blocks
+    assert "blocks" not in make_report(tmp_path / "results", tmp_path / "none", resamples=50)
+    with pytest.raises(SystemExit) as refused:
+        main(["report", str(tmp_path / "results"), "--blocks", "0"])
+    assert refused.value.code == 2
+
+
 def test_the_committed_fixture_regenerates_every_report(tmp_path: Path,
                                                         capsys: pytest.CaptureFixture[str],
                                                         ) -> None:  # fmt: skip
