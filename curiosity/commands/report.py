@@ -61,7 +61,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         type=positive_int,
         metavar="STEPS",
         help="also give each run's success rate per block of STEPS steps (blocks.csv and a "
-        "table in summary.md), e.g. 100000",
+        "table in summary.md); default: the study's own (100000 for sparsity and "
+        "sparsity-long, none for the others)",
     )
     p.add_argument(
         "--include-unfinished",

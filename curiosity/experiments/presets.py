@@ -39,6 +39,8 @@ class Study:
         improvement: ``FIELD=VALUE`` whose probability of improvement over the field's other
             values its report gives by default (``ane report --improvement``): the
             comparison the study is about.
+        blocks: Steps per block of the per-run success table its report gives by default
+            (``ane report --blocks``), or None for none.
     """
 
     name: str
@@ -47,6 +49,7 @@ class Study:
     grid: dict[str, list[Any]] | list[dict[str, list[Any]]] = field(default_factory=dict)
     needs_vqa: bool = False
     improvement: str = "method=ane"
+    blocks: int | None = None
 
     @property
     def grids(self) -> list[dict[str, list[Any]]]:
@@ -61,7 +64,7 @@ class Study:
     def to_json(self) -> dict[str, Any]:
         return {"name": self.name, "description": self.description, "base": self.base,
                 "grid": self.grid, "needs_vqa": self.needs_vqa,
-                "improvement": self.improvement}  # fmt: skip
+                "improvement": self.improvement, "blocks": self.blocks}  # fmt: skip
 
 
 METHODS = ["ppo", "icm", "rnd", "ane"]
@@ -98,10 +101,11 @@ PRESETS: dict[str, Study] = {
               improvement="gae=non-episodic"),
         Study("sparsity", "figure 3: PPO, ICM, RND and Ask & Explore on the dense task and on "
               "every rung of the ordering ladder", dict(STUDY_BASE),
-              _dense_and(LADDER, method=METHODS)),
+              _dense_and(LADDER, method=METHODS), blocks=100_000),
         Study("sparsity-long", "figure 3 at 10^6 steps: the four methods on the full ordering "
               "rule and on the separating rung", {**STUDY_BASE, "steps": 1_000_000},
-              {"task": ["ordering"], "rung": ["full", SEPARATING_RUNG], "method": METHODS}),
+              {"task": ["ordering"], "rung": ["full", SEPARATING_RUNG], "method": METHODS},
+              blocks=100_000),
         Study("complexity", "figure 4: Ask & Explore with one-, two- and three-hop questions",
               {**STUDY_BASE, "method": "ane"}, _dense_and(_SETTINGS, hops=[1, 2, 3]),
               improvement="hops=1"),
@@ -145,7 +149,7 @@ def merged_grid(grid: dict[str, list[Any]] | list[dict[str, list[Any]]]) -> dict
     return {k: values[k] for k in order}
 
 
-_GRID_KEYS = {"base", "grid", "description", "name", "improvement"}
+_GRID_KEYS = {"base", "grid", "description", "name", "improvement", "blocks"}
 
 
 def _config_fields() -> set[str]:
@@ -157,8 +161,9 @@ def _config_fields() -> set[str]:
 def load_grid(path: str | Path) -> Study:
     """A custom study from a JSON file ``{"base": {...}, "grid": {"field": [values, ...]}}``.
 
-    ``description``, ``name`` and ``improvement`` (``FIELD=VALUE``, the comparison its report
-    gives by default; ``method=ane``) are optional. Seeds come from ``--seeds``: ``seed`` is
+    ``description``, ``name``, ``improvement`` (``FIELD=VALUE``, the comparison its report
+    gives by default; ``method=ane``) and ``blocks`` (steps per block of its report's per-run
+    success table; none) are optional. Seeds come from ``--seeds``: ``seed`` is
     refused.
 
     Raises:
@@ -196,9 +201,14 @@ def load_grid(path: str | Path) -> Study:
     except CommandError:
         raise CommandError(f'grid file {path}: "improvement" must be "FIELD=VALUE" '
                            f"(e.g. method=ane), got {improvement!r}") from None  # fmt: skip
+    blocks = data.get("blocks")
+    if blocks is not None and (isinstance(blocks, bool) or not isinstance(blocks, int)
+                               or blocks <= 0):  # fmt: skip
+        raise CommandError(f'grid file {path}: "blocks" must be a positive number of steps, '
+                           f"got {blocks!r}")  # fmt: skip
     return Study(name=str(data.get("name") or f"grid:{path.name}"),
                  description=str(data.get("description", f"custom grid {path}")),
-                 base=base, grid=grid, improvement=improvement)  # fmt: skip
+                 base=base, grid=grid, improvement=improvement, blocks=blocks)  # fmt: skip
 
 
 def _check_grids(path: Path, base: dict[str, Any], grids: list[dict[str, Any]]) -> None:

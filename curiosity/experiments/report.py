@@ -70,7 +70,7 @@ from curiosity.io import atomic_output
 from curiosity.training import rundir
 
 __all__ = ["Group", "Run", "collect", "group_runs", "make_report", "parse_improvement",
-           "read_reference", "run_scores", "setting_of", "study_improvement",
+           "read_reference", "run_scores", "setting_of", "study_blocks", "study_improvement",
            "summarize"]  # fmt: skip
 
 
@@ -154,6 +154,18 @@ def study_improvement(manifest: dict[str, Any]) -> Comparison:
     return parse_improvement(text) if isinstance(text, str) else as_comparison(IMPROVEMENT)
 
 
+def study_blocks(manifest: dict[str, Any]) -> int | None:
+    """The steps per block of the per-run success table a study's report gives by default: the
+    ``blocks`` its manifest or results record, else its preset's (results exported before
+    studies recorded one), else None (no table)."""
+    study = manifest.get("study") or {}
+    if "blocks" in study:
+        value = study["blocks"]
+        return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
+    preset = PRESETS.get(str(manifest.get("preset")))
+    return preset.blocks if preset is not None else None
+
+
 def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = None, *,
                 last: int = LAST,
                 resamples: int = stats.RESAMPLES, seed: int = 0,
@@ -185,7 +197,9 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
             against each other method and each other n (with several directories: an option
             measured in one study against the baselines of another).
         blocks: Also give each run's success rate in each block of this many steps
-            (``blocks.csv`` and a table in ``summary.md``).
+            (``blocks.csv`` and a table in ``summary.md``); default: the study's own
+            (:func:`study_blocks`: 10⁵ for ``sparsity`` and ``sparsity-long``, none for the
+            others).
 
     Returns:
         The report's content (also in ``report.json``), with ``files`` and ``problems``.
@@ -228,6 +242,7 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
                          reference=refs, **opts) for m in CURVES]  # fmt: skip
     files += _write_tables(out, table, aggregate, vqa)
     by_block = None
+    blocks = blocks if blocks is not None else study_blocks(manifest)
     if blocks is not None:
         by_block = {"steps": blocks, "runs": [
             {"configuration": g.label, "seed": r.config.get("seed"), "run": r.name,

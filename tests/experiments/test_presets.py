@@ -112,6 +112,8 @@ def test_grid_file(tmp_path: Path) -> None:
     ('{"base": {"method": "ane"}, "grid": {"method": ["ppo"]}}', "in both base and grid"),
     ('{"grid": [{"method": ["ppo"]}, 3]}', "or a non-empty list of such objects"),
     ('{"grid": {"method": ["ppo"]}, "improvement": "ane"}', '"improvement" must be'),
+    ('{"grid": {"method": ["ppo"]}, "blocks": 0}', '"blocks" must be a positive number'),
+    ('{"grid": {"method": ["ppo"]}, "blocks": "1e5"}', '"blocks" must be a positive number'),
 ])  # fmt: skip
 def test_bad_grid_files(tmp_path: Path, content: str | None, message: str) -> None:
     path = tmp_path / "grid.json"
@@ -208,3 +210,7 @@ def test_a_grid_file_names_its_comparison(tmp_path: Path) -> None:
     assert load_grid(path).improvement == "gae=two-stream"
     path.write_text(json.dumps({"grid": {"method": ["ppo", "ane"]}}))
     assert load_grid(path).improvement == "method=ane"
+    assert load_grid(path).blocks is None  # no per-block table unless the study asks
+    path.write_text(json.dumps({"grid": {"method": ["ppo"]}, "blocks": 50_000}))
+    assert load_grid(path).to_json()["blocks"] == 50_000
+    assert PRESETS["sparsity-long"].blocks == PRESETS["sparsity"].blocks == 100_000

@@ -132,6 +132,27 @@ def test_success_per_block_is_the_same_from_a_sweep_and_from_its_results(tmp_pat
     assert refused.value.code == 2
 
 
+def test_a_study_gives_its_own_blocks(tmp_path: Path) -> None:
+    """A study's report has the per-block table its study names (``blocks``) without the flag;
+    results exported before studies recorded one take their preset's."""
+    root = tmp_path / "r"
+    shutil.copytree(FIXTURE / "tiny", root)
+    study_json = root / "study.json"
+    study = json.loads(study_json.read_text())
+    assert "blocks" not in study["study"]
+    assert "blocks" not in make_report(root, resamples=20)  # tiny: no preset, no table
+    study["preset"] = "sparsity-long"  # recorded no blocks: the preset's
+    study_json.write_text(json.dumps(study))
+    assert make_report(root, resamples=20)["blocks"]["steps"] == 100_000
+    study["study"]["blocks"] = 64  # the study's own, over its preset's
+    study_json.write_text(json.dumps(study))
+    assert make_report(root, resamples=20)["blocks"]["steps"] == 64
+    assert make_report(root, resamples=20, blocks=32)["blocks"]["steps"] == 32  # the flag's
+    study["study"]["blocks"] = None  # a study that records none has none
+    study_json.write_text(json.dumps(study))
+    assert "blocks" not in make_report(root, resamples=20)
+
+
 def test_the_committed_fixture_regenerates_every_report(tmp_path: Path,
                                                         capsys: pytest.CaptureFixture[str],
                                                         ) -> None:  # fmt: skip
