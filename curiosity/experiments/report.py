@@ -157,11 +157,19 @@ def study_improvement(manifest: dict[str, Any]) -> Comparison:
 def study_blocks(manifest: dict[str, Any]) -> int | None:
     """The steps per block of the per-run success table a study's report gives by default: the
     ``blocks`` its manifest or results record, else its preset's (results exported before
-    studies recorded one), else None (no table)."""
+    studies recorded one), else None (no table).
+
+    Raises:
+        CommandError: The study records blocks that are not a positive number of steps.
+    """
     study = manifest.get("study") or {}
     if "blocks" in study:
         value = study["blocks"]
-        return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise CommandError(f"the study's blocks {value!r} is not a positive number of steps")
+        return value
     preset = PRESETS.get(str(manifest.get("preset")))
     return preset.blocks if preset is not None else None
 
@@ -219,6 +227,11 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
     loaded = [_load(p, out, last=last, include_unfinished=include_unfinished, export=export)
               for p in paths]  # fmt: skip
     manifest, runs, problems = loaded[0] if len(loaded) == 1 else _combine(paths, loaded)
+    if blocks is None:  # checked before anything is written
+        try:
+            blocks = study_blocks(manifest)
+        except CommandError as error:
+            raise CommandError(f"{source}: {error}") from None
     refs = read_reference(_reference_path(first, reference))
     grid = merged_grid((manifest.get("study") or {}).get("grid") or {})
     order = [k for k in manifest.get("fields") or [] if k in grid]
@@ -242,7 +255,6 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
                          reference=refs, **opts) for m in CURVES]  # fmt: skip
     files += _write_tables(out, table, aggregate, vqa)
     by_block = None
-    blocks = blocks if blocks is not None else study_blocks(manifest)
     if blocks is not None:
         by_block = {"steps": blocks, "runs": [
             {"configuration": g.label, "seed": r.config.get("seed"), "run": r.name,

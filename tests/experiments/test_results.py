@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -151,6 +152,14 @@ def test_a_study_gives_its_own_blocks(tmp_path: Path) -> None:
     study["study"]["blocks"] = None  # a study that records none has none
     study_json.write_text(json.dumps(study))
     assert "blocks" not in make_report(root, resamples=20)
+    for bad in (0, -5, "64", 1.5, True):  # a hand-edited study.json: one line, no traceback
+        study["study"]["blocks"] = bad
+        study_json.write_text(json.dumps(study))
+        refused = f"^{re.escape(str(root))}: the study's blocks .* is not a positive"
+        with pytest.raises(CommandError, match=refused):
+            make_report(root, tmp_path / "bad", resamples=20)
+        assert not (tmp_path / "bad").exists()  # refused before anything is written
+    assert main(["report", str(root)]) == 2
 
 
 def test_the_committed_fixture_regenerates_every_report(tmp_path: Path,
