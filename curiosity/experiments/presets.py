@@ -149,6 +149,12 @@ def merged_grid(grid: dict[str, list[Any]] | list[dict[str, list[Any]]]) -> dict
     return {k: values[k] for k in order}
 
 
+def is_blocks(value: object) -> bool:
+    """Whether ``value`` can be a study's ``blocks``: None (no table) or a positive int of steps
+    (a JSON ``true`` is not one)."""
+    return value is None or (isinstance(value, int) and not isinstance(value, bool) and value > 0)
+
+
 _GRID_KEYS = {"base", "grid", "description", "name", "improvement", "blocks"}
 
 
@@ -202,8 +208,7 @@ def load_grid(path: str | Path) -> Study:
         raise CommandError(f'grid file {path}: "improvement" must be "FIELD=VALUE" '
                            f"(e.g. method=ane), got {improvement!r}") from None  # fmt: skip
     blocks = data.get("blocks")
-    if blocks is not None and (isinstance(blocks, bool) or not isinstance(blocks, int)
-                               or blocks <= 0):  # fmt: skip
+    if not is_blocks(blocks):
         raise CommandError(f'grid file {path}: "blocks" must be a positive number of steps, '
                            f"got {blocks!r}")  # fmt: skip
     return Study(name=str(data.get("name") or f"grid:{path.name}"),

@@ -38,7 +38,7 @@ from typing import Any
 from curiosity.errors import CommandError
 from curiosity.experiments import stats
 from curiosity.experiments.naming import Comparison, as_comparison, parse_improvement
-from curiosity.experiments.presets import PRESETS, merged_grid
+from curiosity.experiments.presets import PRESETS, is_blocks, merged_grid
 from curiosity.experiments.reading import (
     LAST,
     Group,
@@ -165,9 +165,7 @@ def study_blocks(manifest: dict[str, Any]) -> int | None:
     study = manifest.get("study") or {}
     if "blocks" in study:
         value = study["blocks"]
-        if value is None:
-            return None
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+        if not is_blocks(value):
             raise CommandError(f"the study's blocks {value!r} is not a positive number of steps")
         return value
     preset = PRESETS.get(str(manifest.get("preset")))
