@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from curiosity.lang.margin import sector_margin
 
 from curiosity.lang.program import relation_triples
 from curiosity.lang.relations import RELATION_VECTORS, RELATIONS
@@ -31,31 +32,6 @@ NEAR_COSINE = 0.03
 """A pair is *near the angle threshold* when ``|cos - RELATION_MIN_COSINE| < NEAR_COSINE``."""
 MARGIN_BINS = (0.0, 0.005, 0.01, 0.02, 0.05, 0.1, math.inf)
 """Bins (metres) of the accuracy-versus-margin table."""
-
-
-def sector_margin(d: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Distance (2-D) from points ``d`` (``(n, 2)``, target minus anchor) to the boundary of
-    the sector ``{|d| <= RELATION_MAX_DISTANCE, cos(d, axis) >= RELATION_MIN_COSINE}`` around
-    the origin; ``axis`` is ``(n, 2)``."""
-    R, C = RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
-    sin = math.sqrt(1 - C * C)
-    r = np.linalg.norm(d, axis=1)
-    cos = np.einsum("ij,ij->i", d, axis) / np.maximum(r, 1e-12)
-    best = np.full(len(d), np.inf)
-    for sign in (1.0, -1.0):
-        edge = (
-            np.stack(
-                [
-                    axis[:, 0] * C - sign * axis[:, 1] * sin,
-                    sign * axis[:, 0] * sin + axis[:, 1] * C,
-                ],
-                axis=1,
-            )
-            * R
-        )
-        t = np.clip(np.einsum("ij,ij->i", d, edge) / (R * R), 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(d - t[:, None] * edge, axis=1))
-    return np.where(cos >= C, np.minimum(best, np.abs(r - R)), best)
 
 
 def pair_geometry(

@@ -85,6 +85,21 @@ Adam steps per sample of ``ane train``'s default 8 minibatches per rollout; on t
 raised both PPO's and Ask & Explore's success, docs/results.md#defaults-decided-by-evidence)."""
 
 
+CONFIRM_BASE: dict[str, Any] = {
+    **STUDY_BASE,
+    "steps": 1_000_000,
+    "task": "ordering",
+    "rung": "full",
+}
+"""The confirmation study's setting (docs/results/confirm/PLAN.md): the full ordering rule at
+10^6 steps, as ``sparsity-long``'s full-rule runs, whose seeds 0-4 it borrows."""
+HELD_OUT_SEEDS = 5
+"""Seeds from this one up are held out for confirmation: no setting was chosen on them."""
+NOISE_BAND = 0.02
+"""The ``band`` answer noise of the ``noise`` study (metres): the margin below which 93% of the
+default VQA model's one-hop errors lie (docs/results/confirm/PLAN.md says how it was set)."""
+
+
 def _dense_and(rungs: list[str], **grid: list[Any]) -> list[dict[str, list[Any]]]:
     """The dense task, then the ordering task on ``rungs``, each crossed with ``grid``."""
     return [{"task": ["goal"], **grid}, {"task": ["ordering"], "rung": rungs, **grid}]
@@ -124,6 +139,28 @@ PRESETS: dict[str, Study] = {
         Study("exploration", "appendix C.3: pure exploration (intrinsic reward only) with ICM, "
               "RND and Ask & Explore", {**STUDY_BASE, "intrinsic_only": True},
               _dense_and(_SETTINGS, method=["icm", "rnd", "ane"])),
+        Study("confirm", "the pre-registered confirmation of the sparse claim "
+              "(docs/results/confirm/PLAN.md): PPO, ICM, RND, Ask & Explore and Ask & Explore "
+              "with 8 questions per step on the full ordering rule at 10^6 steps; held-out "
+              "seeds 5-14, n = 8 also on 0-4; the others' seeds 0-4 borrowed from "
+              "sparsity-long", dict(CONFIRM_BASE),
+              [{"method": METHODS}, {"method": ["ane"], "questions_per_step": [8]}],
+              blocks=100_000),
+        Study("confirm-vqa", "the confirmation's conditional arm (docs/results/confirm/"
+              "PLAN.md): Ask & Explore, 8 questions per step, learned (VQA) answers, on the full "
+              "ordering rule at 10^6 steps, held-out seeds 5-9",
+              {**CONFIRM_BASE, "method": "ane", "questions_per_step": 8},
+              {"answers": ["vqa"]}, needs_vqa=True, improvement="answers=vqa",
+              blocks=100_000),
+        Study("noise", "what answer errors do to the bonus (docs/results/confirm/PLAN.md): Ask "
+              "& Explore on r1 at 3 x 10^5 steps with ground-truth answers made wrong "
+              "symmetrically (p = 0.01, 0.03, 0.1) or as coin flips within 0.02 m of a "
+              "relation's edge, against exact answers; seeds 0-9",
+              {**STUDY_BASE, "method": "ane", "task": "ordering", "rung": SEPARATING_RUNG},
+              [{"answer_noise": ["none"]},
+               {"answer_noise": ["symmetric"], "noise_rate": [0.01, 0.03, 0.1]},
+               {"answer_noise": ["band"], "noise_band": [NOISE_BAND]}],
+              improvement="answer_noise=none", blocks=100_000),
         Study("pixels", "spot check of the headline comparison from pixels: the four methods on "
               "the r3 rung, 64x64 frames, 10^5 steps, the rung and budget of the defaults "
               "study's state runs (a pixel run costs about 5x a state run)",

@@ -7,7 +7,9 @@ A results directory (``docs/results/STUDY/``) holds:
   steps, the scores of ``ane report`` computed from the run's full metrics (final success, success
   AUC, steps to the first success, ...), its wall time and commit, and its whole config (JSON);
 * ``curves.csv``: each run's success rate and extrinsic return against timesteps, averaged
-  over bins of consecutive rollouts (at most :data:`CURVE_POINTS` points per run);
+  over bins of consecutive rollouts (at most :data:`CURVE_POINTS` points per run), and beside
+  them the mechanism metrics :data:`MECHANISM_CURVES` (empty in the files of runs made before
+  runs logged them);
 * ``study.json``: the study (preset, grid, seeds, steps) and where the files came from.
 
 ``ane report SWEEP --export DIR`` writes them from a sweep directory; ``ane report DIR`` reads
@@ -33,12 +35,24 @@ STUDY = "study.json"
 CURVE_POINTS = 100
 """Points per run in ``curves.csv``."""
 CURVE_METRICS: tuple[str, ...] = ("success_rate", "ext_return_mean")
+"""The curves every ``curves.csv`` has."""
+MECHANISM_CURVES: tuple[str, ...] = (
+    "flips_per_question",
+    "int_reward_mean",
+    "x_span",
+    "pair_distance",
+    "ordered_pairs",
+)
+"""The curves of what a run did besides succeeding (flips per question and step, the normalised
+intrinsic reward, the spheres' geometry: :mod:`curiosity.env.geometry`); optional when read."""
+ALL_CURVES: tuple[str, ...] = (*CURVE_METRICS, *MECHANISM_CURVES)
 KEY_FIELDS: tuple[str, ...] = ("task", "rung", "method", "answers", "hops",
                                "questions_per_step", "intrinsic_only", "gae", "batch_size",
-                               "obs")  # fmt: skip
+                               "obs", "answer_noise", "noise_rate", "noise_band")  # fmt: skip
 SCORE_FIELDS: tuple[str, ...] = (
     "final_success", "auc_success", "steps_to_success", "succeeded", "final_return",
     "answer_accuracy", "flip_precision", "flip_recall", "flips_per_step", "int_reward_raw_mean",
+    "flips_per_question", "final_x_span", "final_pair_distance", "final_ordered_pairs",
 )  # fmt: skip
 
 
@@ -54,7 +68,7 @@ def downsample(metrics: dict[str, np.ndarray], points: int = CURVE_POINTS,
     t = np.asarray(metrics["timesteps"], dtype=float)
     edges = np.linspace(0, len(t), min(points, len(t)) + 1).round().astype(int)
     out: dict[str, np.ndarray] = {"timesteps": t[edges[1:] - 1]}
-    for key in CURVE_METRICS:
+    for key in ALL_CURVES:
         values = np.asarray(metrics.get(key, np.full(len(t), np.nan)), dtype=float)
         binned = []
         for lo, hi in zip(edges[:-1], edges[1:], strict=True):
@@ -102,11 +116,11 @@ def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
                              run.vqa_sha256 or "", json.dumps(c, sort_keys=True)])  # fmt: skip
     with atomic_output(dest / CURVES) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["run", "timesteps", *CURVE_METRICS])
+        writer.writerow(["run", "timesteps", *ALL_CURVES])
         for run in runs:
             d = downsample(run.metrics)
             for i, t in enumerate(d["timesteps"]):
-                values = (_number(float(d[k][i])) for k in CURVE_METRICS)
+                values = (_number(float(d[k][i])) for k in ALL_CURVES)
                 writer.writerow([run.name, int(t), *values])
     study = {"kind": "ane-results", "version": 1, "preset": manifest.get("preset"),
              "study": manifest.get("study"), "fields": manifest.get("fields"),
@@ -147,7 +161,7 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
                 config = json.loads(row["config"])
                 scores = {s: float(row[s]) if row.get(s) not in (None, "") else math.nan
                           for s in SCORE_FIELDS}  # fmt: skip
-                metrics: dict[str, Any] = {k: [] for k in ("timesteps", *CURVE_METRICS)}
+                metrics: dict[str, Any] = {k: [] for k in ("timesteps", *ALL_CURVES)}
                 if row.get("wall_s"):
                     metrics["wall_s"] = [float(row["wall_s"])]
                 rule = json.loads(row["task_rule"]) if row.get("task_rule") else None
@@ -160,8 +174,9 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
             for row in csv.DictReader(f):
                 curve = runs[row["run"]].metrics
                 curve["timesteps"].append(float(row["timesteps"]))
-                for k in CURVE_METRICS:
-                    curve[k].append(float(row[k]) if row[k] != "" else math.nan)
+                for k in ALL_CURVES:
+                    value = row[k] if k in CURVE_METRICS else row.get(k, "")
+                    curve[k].append(float(value) if value not in ("", None) else math.nan)
     except FileNotFoundError as error:
         raise CommandError(f"{path}: missing {Path(str(error.filename)).name}") from None
     except (KeyError, ValueError, TypeError, csv.Error, UnicodeDecodeError) as error:

@@ -43,6 +43,16 @@ VQA_SCORES = {"answer_accuracy": "answer accuracy", "flip_precision": "flip prec
 VQA_REWARD = ("flips_per_step", "int_reward_raw_mean")
 
 
+FLIPS_PER_QUESTION = "flips_per_question"
+"""Answer flips per question asked and step (``flips_per_step`` over ``n``), scored as the run's
+mean."""
+
+
+GEOMETRY = ("x_span", "pair_distance", "ordered_pairs")
+"""The spheres' geometry (:mod:`curiosity.env.geometry`), scored over a run's last rollouts as
+``final_NAME``."""
+
+
 def _ffill(values: np.ndarray) -> np.ndarray:
     """Carry the last known value over NaNs (rollouts in which no episode ended)."""
     out = values.astype(float).copy()
@@ -71,7 +81,12 @@ def run_scores(metrics: dict[str, np.ndarray], last: int = LAST) -> dict[str, fl
         "steps_to_success": float(t[hits[0]]) if hits.size else float(t[-1]),
         "succeeded": 1.0 if hits.size else 0.0,
         "final_return": _nanmean(metrics["ext_return_mean"][-last:]),
-        **{k: _nanmean(metrics[k]) for k in (*VQA_SCORES, *VQA_REWARD) if k in metrics},
+        **{
+            k: _nanmean(metrics[k])
+            for k in (*VQA_SCORES, *VQA_REWARD, FLIPS_PER_QUESTION)
+            if k in metrics
+        },
+        **{f"final_{k}": _nanmean(metrics[k][-last:]) for k in GEOMETRY if k in metrics},
     }
 
 

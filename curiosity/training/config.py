@@ -42,6 +42,15 @@ class TrainConfig:
         answers: ``oracle`` (the ground-truth labelling function) or a registered learned
             answerer such as ``vqa`` (needs ``vqa_checkpoint``).
         vqa_checkpoint: Checkpoint of the learned answerer.
+        answer_noise: ``none`` (the default: answers as the source gives them), or errors added
+            to the ground truth (a deviation, for the ``noise`` study;
+            :mod:`curiosity.rewards.noise`): ``symmetric`` (each answer wrong with probability
+            ``noise_rate``) or ``band`` (answers within ``noise_band`` metres of a relation's
+            edge are coin flips). Needs ``answers=oracle``; the realised error rate and flip
+            precision and recall against the truth are logged as a learned answerer's.
+        noise_rate: The error probability of ``symmetric`` answer noise, in (0, 0.5].
+        noise_band: The margin (metres) of ``band`` answer noise (0.02: the band that holds 93%
+            of the default VQA model's one-hop errors).
         hops: Hops of the Ask & Explore questions (1, 2 or 3).
         questions_per_step: ``n`` of Algorithm 1.
         pool_size: ``M``, questions in the pool S.
@@ -109,6 +118,9 @@ class TrainConfig:
     method: Literal["ppo", "ane", "ane-icm", "icm", "rnd"] = "ane"
     answers: str = "oracle"
     vqa_checkpoint: str | None = None
+    answer_noise: Literal["none", "symmetric", "band"] = "none"
+    noise_rate: float = 0.0
+    noise_band: float = 0.02
     hops: Literal[1, 2, 3] = 1
     questions_per_step: int = 1
     pool_size: int = 256
@@ -182,6 +194,25 @@ class TrainConfig:
             (self.answers == "oracle" or self.method in ("ane", "ane-icm"),
              "learned answers are only used by the ane methods"),
         ]  # fmt: skip
+        checks += [
+            (
+                self.answer_noise in ("none", "symmetric", "band"),
+                f"unknown answer noise {self.answer_noise!r}; expected none, symmetric or band",
+            ),
+            (
+                self.answer_noise == "none" or (self.answers == "oracle" and self.uses_questions),
+                "answer noise is added to the ground truth: it needs --answers oracle and an ane "
+                "method",
+            ),
+            (
+                self.answer_noise != "symmetric" or 0.0 < self.noise_rate <= 0.5,
+                f"symmetric answer noise needs --noise-rate in (0, 0.5], got {self.noise_rate}",
+            ),
+            (
+                self.answer_noise != "band" or self.noise_band > 0.0,
+                f"band answer noise needs --noise-band > 0 metres, got {self.noise_band}",
+            ),
+        ]
         for ok, message in checks:
             if not ok:
                 raise ValueError(message)

@@ -103,6 +103,16 @@ class _Parts:
                        else {"device": self.device, "frame_cache": 4 * config.envs})  # fmt: skip
             answerer = make_answerer(config.answers, config.vqa_checkpoint,
                                      cache_size=2 * config.n_steps, **options)  # fmt: skip
+            if config.answer_noise != "none":  # errors added to the ground truth
+                from curiosity.rewards.noise import NoisyAnswerer
+
+                answerer = NoisyAnswerer(
+                    answerer,
+                    config.answer_noise,
+                    rate=config.noise_rate,
+                    band=config.noise_band,
+                    seed=config.seed,
+                )
             check = getattr(answerer, "check_questions", None)
             if check is not None:  # e.g. a VQA vocabulary that cannot encode a question
                 check(self.schedule.all_questions())
@@ -110,8 +120,8 @@ class _Parts:
         venv = make_vec_env(config, frame_in_info=needs_frames and config.obs == "state")
         if answerer is not None:
             assert self.schedule is not None  # made with the answerer
-            reference = None if config.answers == "oracle" else GroundTruthAnswerer(
-                cache_size=2 * config.n_steps)  # fmt: skip
+            exact = config.answers == "oracle" and config.answer_noise == "none"
+            reference = None if exact else GroundTruthAnswerer(cache_size=2 * config.n_steps)
             venv = self.flip_env = AnswerFlipVecEnv(venv, self.schedule, answerer, reference)
         if config.intrinsic_only:
             venv = VecZeroReward(venv)
@@ -262,7 +272,15 @@ def _callbacks(
     training = None
     if parts.module is not None:
         training = cb.TrainModule(parts.module, reward, config.n_epochs, config.batch_size)
-    metrics = cb.RolloutMetrics(write, reward, training, flip_env=parts.flip_env)
+    from curiosity.env.tasks import rung_rule
+
+    metrics = cb.RolloutMetrics(
+        write,
+        reward,
+        training,
+        flip_env=parts.flip_env,
+        min_cosine=rung_rule(config.rung)["ordering_min_cosine"],
+    )
     if counters is not None:
         metrics.load_state_dict(counters)
     checkpoints = cb.PeriodicCheckpoint(

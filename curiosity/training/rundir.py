@@ -35,6 +35,7 @@ METRIC_FIELDS: tuple[str, ...] = (
     "int_reward_raw_mean",
     "int_reward_mean",
     "flips_per_step",
+    "flips_per_question",
     "questions_retired",
     "questions_left",
     "pool_exhausted",
@@ -42,6 +43,9 @@ METRIC_FIELDS: tuple[str, ...] = (
     "flip_precision",
     "flip_recall",
     "module_loss",
+    "x_span",
+    "pair_distance",
+    "ordered_pairs",
     "steps_per_s",
     "wall_s",
 )

@@ -13,7 +13,7 @@ from curiosity.experiments.sweep import expand, format_value, parse_seeds
 
 
 def test_the_five_studies() -> None:
-    assert set(PRESETS) == {"defaults", "sparsity", "sparsity-long", "complexity", "density",
+    assert set(PRESETS) >= {"defaults", "sparsity", "sparsity-long", "complexity", "density",
                             "vqa", "exploration", "pixels"}  # fmt: skip
     pixels = expand(PRESETS["pixels"], [0])
     assert [r.config["method"] for r in pixels] == ["ppo", "icm", "rnd", "ane"]
@@ -214,3 +214,38 @@ def test_a_grid_file_names_its_comparison(tmp_path: Path) -> None:
     path.write_text(json.dumps({"grid": {"method": ["ppo"]}, "blocks": 50_000}))
     assert load_grid(path).to_json()["blocks"] == 50_000
     assert PRESETS["sparsity-long"].blocks == PRESETS["sparsity"].blocks == 100_000
+
+
+RESULTS = Path(__file__).parents[2] / "docs" / "results"
+
+
+def test_the_confirmation_borrows_exactly_the_selection_seeds(tmp_path: Path) -> None:
+    """The plan (docs/results/confirm/PLAN.md) trains seeds 5-14 of the four methods and 0-14 of
+    n = 8, keeping sparsity-long's seeds 0-4, whose configurations must match to the field."""
+    from curiosity.experiments.sweep import run_sweep
+
+    summary = run_sweep(PRESETS["confirm"], parse_seeds("0-14"), tmp_path / "c", dry_run=True,
+                        borrow=[str(RESULTS / "sparsity-long")])  # fmt: skip
+    plan = summary["plan"]
+    kept = sorted(name for name, action in plan.items() if action == "kept")
+    assert kept == sorted(f"method={m}/seed={s}" for m in ("ppo", "icm", "rnd", "ane")
+                          for s in range(5))  # fmt: skip
+    assert sum(action == "new" for action in plan.values()) == 55
+    eight = [r for r in expand(PRESETS["confirm"], [5]) if r.config.get("questions_per_step") == 8]
+    assert [r.name for r in eight] == ["method=ane,questions_per_step=8/seed=5"]
+    assert {(r.config["task"], r.config["rung"], r.config["steps"]) for r in eight} == {
+        ("ordering", "full", 1_000_000)
+    }
+    noise = run_sweep(PRESETS["noise"], parse_seeds("0-9"), tmp_path / "n", dry_run=True,
+                      borrow=[str(RESULTS / "sparsity")])["plan"]  # fmt: skip
+    assert sorted(n for n, a in noise.items() if a == "kept") == [
+        f"answer_noise=none/seed={s}" for s in range(5)
+    ]
+    arms = {
+        (r.config["answer_noise"], r.config["noise_rate"], r.config["noise_band"])
+        for r in expand(PRESETS["noise"], [0])
+    }
+    assert arms == {("none", 0.0, 0.02), ("band", 0.0, 0.02)} | {
+        ("symmetric", p, 0.02) for p in (0.01, 0.03, 0.1)
+    }
+    assert PRESETS["confirm-vqa"].needs_vqa

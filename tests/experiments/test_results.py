@@ -354,3 +354,34 @@ def test_a_learned_answer_run_is_matched_by_its_checkpoint_content(tmp_path: Pat
     other.write_bytes(b"retrained weights")
     with pytest.raises(ConfigMismatch, match="another configuration .*vqa_checkpoint 'sha256:"):
         kept_runs(tmp_path / "results", expand(study, [0, 1], steps=128, vqa=other))
+
+
+def test_mechanism_curves_are_exported_and_read_back(tmp_path: Path) -> None:
+    groups = {"task=goal,method=ane": {"task": "goal", "method": "ane"}}
+    extra = {
+        "task=goal,method=ane": {
+            "flips_per_question": 0.04,
+            "int_reward_mean": 0.5,
+            "x_span": 1.25,
+            "pair_distance": 0.75,
+            "ordered_pairs": 1.5,
+        }
+    }
+    curves = {"task=goal,method=ane": [[0, 0, 1, 1], [0, 1, 1, 1]]}
+    grid = {"task": ["goal"], "method": ["ane"]}
+    sweep = fake_sweep(tmp_path / "s", groups, curves, grid=grid, extra=extra)
+    make_report(sweep, last=2, resamples=100, export=tmp_path / "r")
+    with (tmp_path / "r" / "curves.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["x_span"]) for r in rows] == [1.25] * 8
+    assert {float(r["ordered_pairs"]) for r in rows} == {1.5}
+    with (tmp_path / "r" / "runs.csv").open() as f:
+        run = next(csv.DictReader(f))
+    assert float(run["final_pair_distance"]) == 0.75
+    assert float(run["flips_per_question"]) == 0.04
+    _, back = results.read_results(tmp_path / "r")
+    assert back[0].metrics["int_reward_mean"].tolist() == [0.5] * 4
+    # a results directory written before runs logged them reads as NaN curves
+    _, old = results.read_results(FIXTURE / "tiny")
+    assert np.isnan(old[0].metrics["x_span"]).all()
+    assert math.isnan(old[0].scores["final_x_span"])

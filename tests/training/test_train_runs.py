@@ -57,6 +57,15 @@ def test_every_method_trains(method: str, obs: str, tmp_path: Path) -> None:
         schedule = json.loads((run / "questions.json").read_text())
         assert len(schedule["questions"]) == 32
     assert list((run / "tb").rglob("events.out.tfevents.*"))
+    with (run / "metrics.csv").open() as f:
+        last = list(csv.DictReader(f))[-1]
+    per_question = last["flips_per_question"]
+    if method.startswith("ane"):
+        assert float(per_question) == pytest.approx(float(last["flips_per_step"]) / 8, rel=1e-5)
+    else:
+        assert per_question == ""  # no questions asked
+    assert 0 < float(last["pair_distance"]) and 0 < float(last["x_span"]) < 4.0
+    assert 0 <= float(last["ordered_pairs"]) <= 4
     result = evaluate(run, episodes=2)
     assert 0.0 <= result["success_rate"] <= 1.0 and (run / "eval.json").is_file()
 

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from curiosity.env.geometry import scene_geometry
 from curiosity.training.callbacks.module import TrainModule
 from curiosity.training.callbacks.rewards import IntrinsicReward
 from curiosity.training.rundir import COUNTERS, METRIC_FIELDS
@@ -27,6 +28,8 @@ class RolloutMetrics(BaseCallback):
         reward: The rollout's intrinsic reward and flips.
         module: The curiosity module's training (its loss), or None.
         flip_env: The ``AnswerFlipVecEnv`` (for the question schedule's statistics), or None.
+        min_cosine: The 'right of' direction threshold of the ``ordered_pairs`` column (the
+            ordering rung's; :func:`~curiosity.env.geometry.scene_geometry`).
 
     Attributes:
         rollouts: Rollouts done (resumed runs included).
@@ -44,12 +47,14 @@ class RolloutMetrics(BaseCallback):
         reward: IntrinsicReward,
         module: TrainModule | None = None,
         flip_env: Any = None,
+        min_cosine: float | None = None,
     ) -> None:
         super().__init__()
         self.write = write
         self.reward = reward
         self.module = module
         self.flip_env = flip_env
+        self.min_cosine = min_cosine
         self.rollouts = 0
         self.episodes = 0
         self.wall = 0.0
@@ -65,10 +70,12 @@ class RolloutMetrics(BaseCallback):
         self._ep_returns: list[float] = []
         self._ep_success: list[float] = []
         self._ep_lengths: list[int] = []
+        self._positions: list[np.ndarray] = []
         self._started = time.perf_counter()
 
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
+        self._positions.append(np.stack([info["object_positions"] for info in infos]))
         for e, info in enumerate(infos):
             if "ane_agreement" in info:
                 self._agree += np.asarray(info["ane_agreement"])
@@ -98,6 +105,9 @@ class RolloutMetrics(BaseCallback):
     def _row(self, elapsed: float) -> dict[str, Any]:
         agree = self._agree  # rows, agreeing rows, true flips, predicted flips, both
         schedule = getattr(self.flip_env, "schedule", None)
+        per_step = schedule.config.questions_per_step if schedule else 0
+        geometry_args = () if self.min_cosine is None else (self.min_cosine,)
+        geometry = scene_geometry(np.stack(self._positions), *geometry_args)
         return {
             "timesteps": self.model.num_timesteps,
             "rollout": self.rollouts,
@@ -108,6 +118,9 @@ class RolloutMetrics(BaseCallback):
             "int_reward_raw_mean": float(self.reward.raw.mean()),
             "int_reward_mean": float(self.reward.scaled.mean()),
             "flips_per_step": float(self.reward.flips.mean()),
+            "flips_per_question": (
+                float(self.reward.flips.mean()) / per_step if per_step else float("nan")
+            ),
             "questions_retired": len(schedule.retired) if schedule else 0,
             "questions_left": len(schedule.reserve) if schedule else 0,
             "pool_exhausted": schedule.exhausted if schedule else 0,
@@ -115,6 +128,7 @@ class RolloutMetrics(BaseCallback):
             "flip_precision": agree[4] / agree[3] if agree[3] else float("nan"),
             "flip_recall": agree[4] / agree[2] if agree[2] else float("nan"),
             "module_loss": self.module.loss if self.module is not None else float("nan"),
+            **geometry,
             "steps_per_s": self.model.n_steps * self.model.n_envs / max(elapsed, 1e-9),
             "wall_s": self.wall,
         }
