@@ -25,6 +25,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from curiosity.lang.answerer import Answerer, SceneBatch
 from curiosity.rewards.questions import QuestionSchedule
+from curiosity.timing import timed
 
 
 class AnswerFlipVecEnv(VecEnvWrapper):
@@ -80,7 +81,18 @@ class AnswerFlipVecEnv(VecEnvWrapper):
 
     def step_wait(self) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.bool_], list[dict]]:
         step_obs, rewards, dones, infos = self.venv.step_wait()
-        obs = cast("NDArray[Any]", step_obs)  # a Box observation space: arrays
+        with timed("answers"):
+            return self._count_flips(cast("NDArray[Any]", step_obs), rewards, dones, infos)
+
+    def _count_flips(
+        self,
+        obs: NDArray[Any],
+        rewards: NDArray[np.float32],
+        dones: NDArray[np.bool_],
+        infos: list[dict[str, Any]],
+    ) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.bool_], list[dict]]:
+        """Ask the questions about the states before and after the step just taken; write each
+        env's flips (and agreement with the reference) into its info."""
         frames = None
         if self._pixels and "frames" in self._needs:
             frames = obs.copy()

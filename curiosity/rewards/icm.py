@@ -63,14 +63,18 @@ class ICM(nn.Module):
         return (self.eta * error).double().cpu().numpy()
 
     def update(self, obs: torch.Tensor, next_obs: torch.Tensor,
-               actions: torch.Tensor) -> dict[str, float]:  # fmt: skip
-        """One gradient step on a minibatch; returns the losses."""
+               actions: torch.Tensor) -> dict[str, torch.Tensor]:  # fmt: skip
+        """One gradient step on a minibatch; returns the losses (detached scalars, read back
+        by the caller when it needs them)."""
         _, forward_loss, inverse_loss = self._losses(obs, next_obs, actions)
         loss = (1 - self.beta) * inverse_loss + self.beta * forward_loss
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()
-        return {"icm/forward_loss": forward_loss.item(), "icm/inverse_loss": inverse_loss.item()}
+        return {
+            "icm/forward_loss": forward_loss.detach(),
+            "icm/inverse_loss": inverse_loss.detach(),
+        }
 
     def extra_state(self) -> dict[str, Any]:
         return {"optimizer": self.optimizer.state_dict()}

@@ -74,15 +74,16 @@ class RND(nn.Module):
         return self._error(next_obs).double().cpu().numpy()
 
     def update(self, obs: torch.Tensor, next_obs: torch.Tensor,
-               actions: torch.Tensor) -> dict[str, float]:  # fmt: skip
-        """One predictor step on a random ``update_proportion`` of the minibatch."""
+               actions: torch.Tensor) -> dict[str, torch.Tensor]:  # fmt: skip
+        """One predictor step on a random ``update_proportion`` of the minibatch; returns the
+        loss (a detached scalar)."""
         error = self._error(next_obs)
         mask = (torch.rand(error.shape[0], device=error.device) < self.update_proportion).float()
         loss = (error * mask).sum() / mask.sum().clamp(min=1.0)
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()
-        return {"rnd/predictor_loss": loss.item()}
+        return {"rnd/predictor_loss": loss.detach()}
 
     def extra_state(self) -> dict[str, Any]:
         return {"optimizer": self.optimizer.state_dict(), "obs_rms": self.obs_rms.state_dict()}

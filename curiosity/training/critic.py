@@ -99,6 +99,7 @@ class IntrinsicCritic(nn.Module):
         """
         x = torch.as_tensor(obs, device=self.device).reshape(-1, *self.observation_space.shape)
         y = torch.as_tensor(returns, device=self.device, dtype=torch.float32).reshape(-1)
+        parameters = list(self.parameters())  # listed once, not walked at every clip
         losses = []
         for _ in range(int(n_epochs)):
             order = torch.randperm(x.shape[0])
@@ -107,10 +108,10 @@ class IntrinsicCritic(nn.Module):
                 loss = nn.functional.mse_loss(self(x[idx]), y[idx])
                 self.optimizer.zero_grad()
                 loss.backward()
-                nn.utils.clip_grad_norm_(self.parameters(), self.max_grad_norm)
+                nn.utils.clip_grad_norm_(parameters, self.max_grad_norm)
                 self.optimizer.step()
-                losses.append(loss.item())
-        return float(np.mean(losses))
+                losses.append(loss.detach())
+        return float(np.mean(torch.stack(losses).tolist()))  # read back once
 
     def checkpoint_state(self) -> dict[str, Any]:
         """Weights and optimiser state (what a checkpoint saves)."""

@@ -52,12 +52,13 @@ def resolve_device(name: str) -> str:
 
 
 def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
-    """The run's PPO (policy, optimiser, schedules) from its config, on ``venv``."""
-    from stable_baselines3 import PPO
+    """The run's PPO (policy, optimiser, schedules) from its config, on ``venv``: SB3's PPO with
+    its update made cheaper (:class:`~curiosity.training.ppo.LeanPPO`, the same results)."""
+    from curiosity.training.ppo import LeanPPO
 
     # a resolved() config: its None defaults are filled in
     batch_size, n_epochs = cast(int, config.batch_size), cast(int, config.n_epochs)
-    return PPO(
+    return LeanPPO(
         "CnnPolicy" if config.obs == "pixels" else "MlpPolicy", venv,
         n_steps=config.n_steps, batch_size=batch_size, n_epochs=n_epochs,
         learning_rate=config.learning_rate, gamma=config.gamma,

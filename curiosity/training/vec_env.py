@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvObs, VecEnvStepReturn
 
 from curiosity.env.pool import WorldPool
+from curiosity.timing import timed
 
 
 class ClevrVecEnv(VecEnv):
@@ -67,7 +68,8 @@ class ClevrVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
-        self.pool.step(self._actions)
+        with timed("env"):
+            self.pool.step(self._actions)
         self._actions = None
         out = self.pool.out
         terminated, truncated = out.terminated, out.truncated

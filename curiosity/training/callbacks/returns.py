@@ -8,6 +8,8 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
+from curiosity.timing import timed
+
 if TYPE_CHECKING:
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
@@ -50,6 +52,10 @@ class RecomputeReturns(BaseCallback):
         return float(self.model.gamma * value.item())
 
     def _on_rollout_end(self) -> None:
+        with timed("gae"):
+            self._recompute()
+
+    def _recompute(self) -> None:
         recompute_returns(
             self.model.rollout_buffer,
             self.locals["values"],

@@ -9,6 +9,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from curiosity.rewards.normalize import IntrinsicNormalizer
+from curiosity.timing import timed
 
 if TYPE_CHECKING:
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -87,6 +88,10 @@ class IntrinsicReward(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
+        with timed("intrinsic_reward"):
+            self._assemble()
+
+    def _assemble(self) -> None:
         raw = self.bonus * self.flips
         if self.module is not None:
             self.transitions = self._transitions()

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from curiosity.timing import timed
 from curiosity.training.callbacks.returns import two_stream_returns
 from curiosity.training.callbacks.rewards import IntrinsicReward
 from curiosity.training.critic import IntrinsicCritic
@@ -54,13 +55,15 @@ class TwoStreamReturns(BaseCallback):
     def _on_rollout_end(self) -> None:
         buffer = self.model.rollout_buffer
         obs = np.asarray(buffer.observations)
-        int_returns = two_stream_returns(
-            buffer,
-            self.locals["values"],
-            self.locals["dones"],
-            self.reward.weighted,
-            self.critic.values(obs),
-            self.critic.values(np.asarray(self.locals["new_obs"])),
-        )
-        self.loss = self.critic.fit(obs, int_returns, self.n_epochs, self.batch_size)
+        with timed("gae"):
+            int_returns = two_stream_returns(
+                buffer,
+                self.locals["values"],
+                self.locals["dones"],
+                self.reward.weighted,
+                self.critic.values(obs),
+                self.critic.values(np.asarray(self.locals["new_obs"])),
+            )
+        with timed("critic_update"):
+            self.loss = self.critic.fit(obs, int_returns, self.n_epochs, self.batch_size)
         self.logger.record("train/int_value_loss", self.loss)
