@@ -36,6 +36,112 @@ def _rate(config: TrainConfig, folder: Path) -> tuple[float, float]:
     return float(np.median([r["steps_per_s"] for r in rows[1:]])), float(status["startup_s"])
 
 
+PHASES: tuple[str, ...] = (
+    "physics_floor",
+    "env_overhead",
+    "inference",
+    "answers",
+    "intrinsic_reward",
+    "gae",
+    "critic_update",
+    "module_update",
+    "ppo_update",
+)
+"""The parts of a rollout in the breakdown (milliseconds per rollout):
+
+* ``physics_floor``: the rollout's ``mj_step`` calls at the cores' floor rate (measured beside
+  it), the least the env can cost;
+* ``env_overhead``: the rest of the time the training process waits for the worlds' step
+  (placement, observations, the pool's hand-over, and the share of worlds it steps itself);
+* ``inference``: the rest of the collection: the policy's forward pass per step, SB3's rollout
+  buffer, the per-step callbacks;
+* ``answers``: asking the questions about the states before and after every step (Ask & Explore);
+* ``intrinsic_reward``: the curiosity module's rewards and the normalisation, at the rollout's end;
+* ``gae``: returns and advantages computed again (with V_int's values for two-stream returns);
+* ``critic_update``: V_int's training (two-stream returns);
+* ``module_update``: ICM's or RND's training;
+* ``ppo_update``: PPO's update (``LeanPPO.train``).
+"""
+
+
+def _phase_ms(config: TrainConfig, folder: Path) -> dict[str, float]:
+    """Milliseconds per rollout in each stopwatch of :mod:`curiosity.timing` for one run."""
+    from curiosity import timing
+
+    timing.start()
+    try:
+        train(config, folder, force=True, progress=False)
+    finally:
+        seconds = timing.stop()
+    rollouts = config.steps // (config.n_steps * config.envs)
+    return {k: v * 1e3 / rollouts for k, v in seconds.items()}
+
+
+def split_rollout(ms: dict[str, float], steps: int, floor: float) -> dict[str, float]:
+    """The :data:`PHASES` (and ``total``) of a rollout of ``steps`` environment steps from the
+    stopwatches' milliseconds ``ms``, with the physics floor ``floor`` (steps/s of the cores).
+
+    The collection's stopwatch holds the env's steps, the answers and the callbacks at the
+    rollout's end; what is left of it is the policy's inference and SB3's bookkeeping.
+    """
+    physics = steps / floor * 1e3
+    env = ms.get("env", 0.0)
+    ends = sum(
+        ms.get(k, 0.0) for k in ("intrinsic_reward", "gae", "critic_update", "module_update")
+    )
+    parts = {
+        "physics_floor": physics,
+        "env_overhead": env - physics,
+        "inference": ms["collect"] - env - ms.get("answers", 0.0) - ends,
+        **{k: ms.get(k, 0.0) for k in PHASES[3:]},
+        "total": ms["collect"] + ms["ppo_update"],
+    }
+    return {k: round(v, 2) for k, v in parts.items()}
+
+
+def breakdown(
+    seed: int = 0, rollouts: int = 5, methods: tuple[_Method, ...] = ("ppo", "ane", "icm", "rnd")
+) -> dict[str, Any]:
+    """Where a rollout's time goes, per method, state observations, 8 envs: at the study
+    settings (minibatch 16, two-stream returns) and at minibatch 128 for contrast, with the
+    physics floor measured just before and just after each run (their mean is used).
+
+    Returns:
+        ``{"runs": {"METHOD/mbN": {phase: ms per rollout, ..., "total": ms}},
+        "floor_steps_per_s": {"METHOD/mbN": steps/s}}``.
+    """
+    from curiosity.bench import BenchConfig, measure_floors
+    from curiosity.provenance import usable_cpus
+
+    cores = usable_cpus()
+    floor_config = BenchConfig(steps=100, seed=seed)
+
+    def floor() -> float:
+        return cores * 1e3 / measure_floors(floor_config)["state_floor_ms"]
+
+    out: dict[str, Any] = {"runs": {}, "floor_steps_per_s": {}}
+    with tempfile.TemporaryDirectory(prefix="ane-bench-breakdown-") as tmp:
+        for batch in (16, 128):
+            for method in methods:
+                config = TrainConfig(
+                    method=method,
+                    obs="state",
+                    task="ordering",
+                    envs=8,
+                    batch_size=batch,
+                    steps=rollouts * 128 * 8,
+                    seed=seed,
+                    checkpoint_every=1000,
+                )
+                key = f"{method}/mb{batch}"
+                before = floor()
+                ms = _phase_ms(config, Path(tmp) / key.replace("/", "_"))
+                rate = (before + floor()) / 2
+                out["floor_steps_per_s"][key] = round(rate, 1)
+                out["runs"][key] = split_rollout(ms, config.n_steps * config.envs, rate)
+    return out
+
+
 def measure_frames(repeats: int) -> dict[str, float]:
     """Milliseconds of one 64x64 'fast' frame (scene update, render and read-back) with and
     without MSAA, on a fresh model in this process."""
@@ -130,4 +236,5 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
             vs_ppo[key] = round(rate / ppo, 3)
     out["batched_vs_reference"] = speedup
     out["vs_ppo_same_path"] = vs_ppo
+    out["breakdown"] = breakdown(seed=seed, rollouts=rollouts, methods=methods)
     return out
