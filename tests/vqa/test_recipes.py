@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -42,3 +45,37 @@ def test_with_recipe_replaces_the_recipes_fields(name: str) -> None:
 def test_unknown_recipe() -> None:
     with pytest.raises(ValueError, match="unknown recipe 'fast'"):
         TrainConfig(data="d.h5", out="o").with_recipe("fast")
+
+
+RESOLVED = Path(__file__).with_name("recipes_resolved.json")
+"""Every recipe's resolved configuration: its ``TrainConfig`` (the recipe over the defaults)
+and the model that config builds (:meth:`TrainConfig.model_config`, every part's field, for a
+vocabulary of 40 words, 64-pixel frames and 5 objects; the camera homography by its length).
+A recipe's result changes with any of these, so a change here is a behaviour change: measure
+the recipe again (docs/vqa_model.md) and then update this file by hand."""
+
+
+def _resolved(name: str) -> dict[str, Any]:
+    config = TrainConfig(data="d.h5", out="o").with_recipe(name)
+    train = {k: v for k, v in config.to_dict().items() if k not in ("data", "out")}
+    model = config.model_config(vocab_size=40, image_size=64, objects=5).to_kwargs()
+    model["position_camera"] = len(model["position_camera"])
+    resolved: dict[str, Any] = json.loads(json.dumps({"train_config": train, "model": model}))
+    return resolved
+
+
+def test_every_recipe_is_pinned() -> None:
+    assert set(json.loads(RESOLVED.read_text())) == set(RECIPES)
+
+
+@pytest.mark.parametrize("name", list(RECIPES))
+def test_a_recipes_resolved_configuration_is_pinned(name: str) -> None:
+    pinned = json.loads(RESOLVED.read_text())[name]
+    now = _resolved(name)
+    for part in ("train_config", "model"):
+        changed = {
+            key: (pinned[part].get(key, "<absent>"), now[part].get(key, "<absent>"))
+            for key in sorted(set(pinned[part]) | set(now[part]))
+            if pinned[part].get(key, "<absent>") != now[part].get(key, "<absent>")
+        }
+        assert not changed, f"recipe {name}: {part} changed (pinned, now): {changed}"
