@@ -1,14 +1,16 @@
 """The end-to-end demo (``ane demo``, ``make demo``): every stage of the pipeline, for real.
 
 1. generate a small one-hop VQA dataset from environment episodes;
-2. train the VQA model (``--recipe keypoints``, docs/vqa_model.md) on it briefly and evaluate
-   it (accuracy, flip detection);
+2. train the VQA model (the default recipe of ``ane train-vqa``, ``grounded``;
+   docs/vqa_model.md) on it and evaluate it (accuracy, flip detection);
 3. train PPO on the dense goal task with Ask & Explore on ground-truth answers, Ask & Explore on
    the learned model's answers, and plain PPO, for a short budget;
 4. evaluate the three policies on fresh seeds;
-5. write a report: learning curves (PNG), a table (Markdown) and the VQA metrics.
+5. write a report: learning curves (PNG), a table (Markdown), the VQA metrics, what this small
+   run can and cannot show, and last what the full studies found (docs/results.md of the
+   checkout, not this run).
 
-The default takes about 12 minutes on a 2-core CPU; ``quick=True`` runs every stage at a
+The default takes about 10 minutes on a 2-core CPU; ``quick=True`` runs every stage at a
 toy size in well under a minute (what CI runs).
 """
 
@@ -16,10 +18,15 @@ from __future__ import annotations
 
 import json
 import logging
+import os
+import re
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
+
+if TYPE_CHECKING:
+    from vqa.config import TrainConfig as VQATrainConfig
 
 log = logging.getLogger("ane.demo")
 
@@ -37,12 +44,13 @@ class DemoConfig:
     Attributes:
         out: Output folder (everything the demo writes goes here).
         frames: Frames of the VQA dataset.
-        vqa_time_limit_s: Wall-time budget of VQA training. On the 2-core development VM it
-            ends the run at about step 2 850 of the 12 epochs' 3 612 (test accuracy 0.945);
-            because it is a wall-clock budget, the VQA model, and so the learned-answer agent,
-            can differ slightly between two demo runs. Everything else is fixed by the seed.
-            (Ending by epochs instead, 9 epochs in the same time, reached only 0.873.)
-        vqa_epochs: Epoch budget of VQA training (the cosine schedule's length).
+        vqa_recipe: The VQA training recipe (:data:`vqa.config.RECIPES`): ``grounded``, the
+            default of ``ane train-vqa``, so the learned answers are the project's best.
+        vqa_epochs: Epochs of VQA training (the cosine schedule's length; the run ends by
+            them, so a demo run is reproducible: same seed, same model).
+        vqa_time_limit_s: A guard on VQA training's wall time, well above what the epochs
+            take on the 2-core development VM; only a much slower machine reaches it (the
+            model is then the best one up to that point, and no longer fixed by the seed).
         rl_steps: Environment steps of each of the three agents.
         envs: Parallel environments of each agent.
         n_steps: PPO rollout length.
@@ -53,8 +61,9 @@ class DemoConfig:
 
     out: str = "data/demo"
     frames: int = 12_000
-    vqa_time_limit_s: float = 360.0
-    vqa_epochs: int = 12
+    vqa_recipe: str = "grounded"
+    vqa_epochs: int = 5
+    vqa_time_limit_s: float = 600.0
     rl_steps: int = 12_288
     envs: int = 8
     n_steps: int = 128
@@ -63,8 +72,44 @@ class DemoConfig:
     tiny_models: bool = False
 
 
-QUICK = DemoConfig(frames=240, vqa_time_limit_s=60.0, vqa_epochs=1, rl_steps=64, envs=2,
-                   n_steps=16, eval_episodes=2, tiny_models=True)  # fmt: skip
+QUICK = DemoConfig(
+    frames=240,
+    vqa_epochs=1,
+    vqa_time_limit_s=60.0,
+    rl_steps=64,
+    envs=2,
+    n_steps=16,
+    eval_episodes=2,
+    tiny_models=True,
+)
+
+_TINY_VQA: dict[str, Any] = {
+    "cnn_channels": 8,
+    "keypoints": 6,
+    "wordvec_dim": 16,
+    "rnn_dim": 16,
+    "fc_dims": (32,),
+}
+"""Toy sizes of the VQA model's parts (the quick demo; a position MLP gets one layer of 32)."""
+
+
+def vqa_train_config(config: DemoConfig, data: Path, out: Path) -> VQATrainConfig:
+    """The demo's VQA training run: ``config.vqa_recipe`` (toy-sized parts with
+    ``tiny_models``) with the demo's epochs, time guard and seed.
+
+    Args:
+        config: The demo.
+        data: Its dataset file.
+        out: The VQA run folder.
+    """
+    from vqa.config import TrainConfig
+
+    train = TrainConfig(data=str(data), out=str(out)).with_recipe(config.vqa_recipe)
+    if config.tiny_models:
+        train = replace(train, **_TINY_VQA, aux_hidden=(32,) if train.aux_hidden else ())
+    return replace(
+        train, epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s, seed=config.seed
+    )
 
 
 def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
@@ -77,7 +122,6 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     from vqa.dataset.inspect import summarize
     from vqa.evaluate import evaluate as evaluate_vqa
     from vqa.evaluate import write_report
-    from vqa.train import TrainConfig as VQATrainConfig
     from vqa.train import train as train_vqa
 
     out = Path(config.out)
@@ -100,18 +144,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
 
     stage("vqa")
     vqa_dir = out / "vqa"
-    # the recipe of docs/vqa_model.md
-    vqa_config = VQATrainConfig(data=str(data), out=str(vqa_dir)).with_recipe("keypoints")
-    if config.tiny_models:
-        vqa_config = replace(
-            vqa_config, cnn_channels=8, keypoints=6, wordvec_dim=16, rnn_dim=16, fc_dims=(32,)
-        )
-    vqa_config = replace(
-        vqa_config,
-        epochs=config.vqa_epochs,
-        time_limit_s=config.vqa_time_limit_s,
-        seed=config.seed,
-    )
+    vqa_config = vqa_train_config(config, data, vqa_dir)
     train_vqa(vqa_config, force=True)
     vqa_report = evaluate_vqa(vqa_dir / "best.pt", data, split="test")
     write_report(vqa_report, out / "vqa_eval")
@@ -131,6 +164,25 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     timings["agents"] = time.perf_counter() - timings["agents"]
 
     return _write_report(out, config, dataset, vqa_report, results, timings)
+
+
+def _can_and_cannot(config: DemoConfig) -> list[str]:
+    """What the demo's own runs can and cannot show (the report's second-to-last section)."""
+    return [
+        "## What this run can and cannot show",
+        "",
+        "It **can** show that every stage works together on this machine: frames rendered and "
+        "questions answered by the world, a VQA model that learns to answer them from pixels "
+        "(its test accuracy above), its answers used as the curiosity signal inside RL (their "
+        "accuracy and flip precision and recall on the agent's own states, in the table), and "
+        "three agents trained and evaluated on fresh episodes.",
+        "",
+        f"It **cannot** show which method is better. It is one seed and {config.rl_steps:,} "
+        "steps per agent on the dense goal task, where plain PPO is best by design (the reward "
+        "already says where to go); the paper's claims are about the sparse ordering task, "
+        "which takes 10⁵-10⁶ steps per run and several seeds to separate the methods. Those "
+        "studies are summarised below.",
+    ]
 
 
 def _num(value: float | None, missing: str = "n/a") -> str:
@@ -157,7 +209,7 @@ def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
         f"{dataset['frames']} frames, {dataset['rows']} one-hop questions, true fraction "
         f"{dataset['families']['one_hop']['true_fraction']}, flip rate "
         f"{dataset['families']['one_hop']['flip_rate']} ({timings['dataset']:.0f} s).", "",
-        "## VQA model (keypoint recipe, test split)", "",
+        f"## VQA model (recipe `{config.vqa_recipe}`, test split)", "",
         f"accuracy {_num(accuracy['overall']['acc'])} (majority baseline "
         f"{_num(accuracy['majority_baseline'])}); flip detection precision "
         f"{_num(flip['precision'])}, recall {_num(flip['recall'])}, F1 {_num(flip['f1'])} "
@@ -180,9 +232,11 @@ def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
         )
     lines += [
         "",
-        f"Agents: {timings['agents']:.0f} s. A short budget: the numbers show the "
-        "pipeline works, not which method is better (see docs/results.md).",
+        f"Agents: {timings['agents']:.0f} s.",
         "",
+        *_can_and_cannot(config),
+        "",
+        studies_section(out, checkout_results()),
     ]
     report = out / "report.md"
     with atomic_output(report) as tmp:
@@ -216,3 +270,123 @@ def _plot(curves: dict[str, list[dict[str, float]]], path: Path) -> Path:
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
     return path
+
+
+# --- The report's last section: what the full studies found (docs/results.md of the checkout)
+
+SUMMARY_START = "<!-- summary:start -->"
+"""The line that opens the summary of docs/results.md (the headline figure, the claims table)."""
+SUMMARY_END = "<!-- summary:end -->"
+"""The line that closes it."""
+CLAIMS_HEADING = "## The paper's claims, judged"
+"""The section of docs/results.md the report falls back to where the summary markers are missing."""
+STUDIES_HEADING = "## What the full studies found (docs/results, not this run)"
+"""The heading of the report's last section."""
+HEADLINE_FIGURE = Path("figures") / "headline.png"
+"""The headline figure, relative to docs/."""
+
+_LINK = re.compile(r"(!?\[[^\]]*\]\()([^)\s]+)((?:\s+\"[^\"]*\")?\))")
+_EXTERNAL = re.compile(r"^(?:[a-zA-Z][a-zA-Z0-9+.-]*:|/)")
+
+
+def checkout_results() -> Path | None:
+    """docs/results.md of the checkout this package runs from; None when it runs from an
+    installation without the repository's docs."""
+    path = Path(__file__).resolve().parent.parent / "docs" / "results.md"
+    return path if path.is_file() else None
+
+
+def _link_from(target: str, docs: Path, results: Path, report_dir: Path) -> str:
+    """``target``, a link written in ``results`` (a file in ``docs``), as seen from a file in
+    ``report_dir``: relative paths and bare ``#anchors`` are rewritten (relative within the
+    checkout, absolute from a folder outside it), URLs and absolute paths kept."""
+    if _EXTERNAL.match(target):
+        return target
+    path, sep, anchor = target.partition("#")
+    resolved = ((docs / path) if path else results).resolve()
+    if not report_dir.resolve().is_relative_to(docs.resolve().parent):
+        return resolved.as_posix() + sep + anchor  # a report outside the checkout
+    return Path(os.path.relpath(resolved, report_dir.resolve())).as_posix() + sep + anchor
+
+
+def relink(markdown: str, results: Path, report_dir: Path) -> str:
+    """Markdown written in ``results`` with its relative links and images rewritten to work
+    from a file in ``report_dir``.
+
+    Example:
+        >>> relink("[a](vqa_model.md#x) ![f](figures/h.png) [u](https://e.org)",
+        ...        Path("/r/docs/results.md"), Path("/r/data/demo"))
+        '[a](../../docs/vqa_model.md#x) ![f](../../docs/figures/h.png) [u](https://e.org)'
+    """
+    docs = results.parent
+    return _LINK.sub(lambda m: m[1] + _link_from(m[2], docs, results, report_dir) + m[3], markdown)
+
+
+def _summary(text: str) -> str | None:
+    """The lines between the summary markers (None: no complete pair)."""
+    lines = text.splitlines()
+    starts = [i for i, line in enumerate(lines) if line.strip() == SUMMARY_START]
+    ends = [i for i, line in enumerate(lines) if line.strip() == SUMMARY_END]
+    if not starts or not ends or ends[0] <= starts[0]:
+        return None
+    return "\n".join(lines[starts[0] + 1 : ends[0]]).strip("\n")
+
+
+def _claims_table(text: str) -> str | None:
+    """The claims section of docs/results.md, without its heading (None: no such section)."""
+    lines = text.splitlines()
+    if CLAIMS_HEADING not in (line.strip() for line in lines):
+        return None
+    start = [line.strip() for line in lines].index(CLAIMS_HEADING) + 1
+    end = next((i for i in range(start, len(lines)) if lines[i].startswith("## ")), len(lines))
+    return "\n".join(lines[start:end]).strip("\n")
+
+
+def studies_section(report_dir: Path, results: Path | None) -> str:
+    """The report's last section: the full studies' summary from ``results``
+    (docs/results.md: the text between :data:`SUMMARY_START` and :data:`SUMMARY_END`, or,
+    without them, its claims table and the headline figure where it exists), its links
+    rewritten to work from ``report_dir``; where ``results`` is None or unreadable, where to
+    find them.
+
+    Args:
+        report_dir: The folder the report is written to.
+        results: docs/results.md of a checkout (:func:`checkout_results`), or None.
+    """
+    head = [
+        STUDIES_HEADING,
+        "",
+        "*Not this run:* what the project's full studies measured (several seeds per method, "
+        "up to 10⁶ environment steps per run, on the sparse ordering task as well as the "
+        "dense one), as docs/results.md of this checkout summarises it.",
+        "",
+    ]
+    text = results.read_text(encoding="utf-8") if results is not None else None
+    body = None if text is None else (_summary(text) or _claims_table(text))
+    if results is None or body is None:
+        where = (
+            "not found next to this installation"
+            if results is None
+            else (f"{results} has neither a summary nor the claims table")
+        )
+        return "\n".join(
+            head[:2]
+            + [
+                f"docs/results.md {where}: the full studies' findings (the headline figure "
+                "and the paper's claims, judged) are in docs/results.md of the project's "
+                "repository.",
+                "",
+            ]
+        )
+    if HEADLINE_FIGURE.as_posix() not in body and (results.parent / HEADLINE_FIGURE).is_file():
+        body = f"![what the studies found]({HEADLINE_FIGURE.as_posix()})\n\n{body}"
+    link = _link_from("", results.parent, results, report_dir)
+    return "\n".join(
+        [
+            *head,
+            relink(body, results, report_dir),
+            "",
+            f"The detail, the commands and every study: [docs/results.md]({link}).",
+            "",
+        ]
+    )
