@@ -13,12 +13,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
 from collections.abc import Sequence
 from importlib.metadata import entry_points
 
 from curiosity.errors import CommandError
 from curiosity.io.lock import LockedError
+from curiosity.stopping import interrupts, signal_of
 
 BUILTIN_COMMANDS: dict[str, str] = {
     "answer": "curiosity.commands.answer",
@@ -61,7 +63,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Returns:
         The exit status: 0 on success, 1 when some input failed (the command says which),
-        2 on bad usage or a user-facing error, 130 when interrupted.
+        2 on bad usage or a user-facing error, 128 + the signal when interrupted (130:
+        SIGINT, 143: SIGTERM).
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -75,10 +78,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print(f"ane {args.command}: interrupted", file=sys.stderr)
-        return 130
+        with interrupts():  # SIGTERM (a scheduler's stop) is handled as Ctrl-C is
+            return int(args.func(args) or 0)
+    except KeyboardInterrupt as error:
+        signum = signal_of(error)
+        name = "" if signum == signal.SIGINT else f" ({signal.Signals(signum).name})"
+        print(f"ane {args.command}: interrupted{name}", file=sys.stderr)
+        return 128 + signum
     except (
         CommandError,
         ValueError,

@@ -2,7 +2,12 @@
 
 Every run directory holds the resolved config, metrics (CSV + TensorBoard), the policy, the
 curiosity module and question schedule, and a checkpoint that ``--resume`` continues exactly.
-Ctrl-C saves the policy and exits; the run resumes from its last checkpoint.
+Ctrl-C or SIGTERM (what Slurm, Ray, Kubernetes and ``timeout`` send to stop a job) saves a
+checkpoint at the start of the next rollout, writes the policy and ``status.json``
+("interrupted") and exits with 130 or 143; ``--resume`` continues from there exactly. The stop
+takes at most ANE_STOP_GRACE_S seconds (default 20, below the usual 30 s before a scheduler's
+SIGKILL); past that, or on a second signal, the run stops at once and resumes from its previous
+checkpoint.
 """
 
 from __future__ import annotations
@@ -38,7 +43,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                          help_={"goal": "goal text of the goal task (default: the paper's; "
                                 "--goal-family alone samples one per episode)"})  # fmt: skip
     p.add_argument("--run-dir", required=True, help="e.g. data/runs/NAME")
-    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --run-dir (with "
+        "--steps: train it longer; its steps can only be raised)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing --run-dir")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -65,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from curiosity.training.run import train
 
     config = config_from_args(args)
-    if args.resume and "steps" not in vars(args):  # continue to the run's own length
+    if args.resume:
         from dataclasses import replace
         from pathlib import Path
 
@@ -74,9 +84,16 @@ def run(args: argparse.Namespace) -> int:
         stored = Path(args.run_dir) / rundir.CONFIG
         if stored.is_file():
             try:
-                config = replace(config, steps=int(rundir.read_json(stored)["steps"]))
+                steps = int(rundir.read_json(stored)["steps"])
             except (ValueError, KeyError, TypeError) as error:
                 raise ValueError(f"{stored} is not a readable run config: {error}") from None
+            if "steps" not in vars(args):  # continue to the run's own length
+                config = replace(config, steps=steps)
+            elif args.steps < steps:
+                raise ValueError(
+                    f"--steps {args.steps:,} is below the {steps:,} steps of the run "
+                    f"in {args.run_dir}: --resume can only raise a run's steps"
+                )
     status = train(config, args.run_dir, resume=args.resume, force=args.force,
                    progress=not args.no_progress)  # fmt: skip
     logging.getLogger("ane.train").info(

@@ -11,7 +11,8 @@ needs the ``if __name__ == "__main__":`` guard.
 
 Why processes and not threads: ``mj_step`` releases the GIL (two threads step 1.8x as fast as
 one here), but rendering does not (two threads render only 1.2x as fast), while two processes
-do both at 2x. Workers ignore SIGINT, so the parent can still save a checkpoint after Ctrl-C.
+do both at 2x. Workers ignore SIGINT and SIGTERM, so the parent can still save a checkpoint
+after Ctrl-C or a scheduler's stop.
 """
 
 from __future__ import annotations
@@ -26,13 +27,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.env.batch import StepArrays, WorldBatch, check_actions
+from curiosity.errors import CommandError
 
 if TYPE_CHECKING:
     from gymnasium import spaces
 
 
-class WorkerError(RuntimeError):
-    """A world worker failed or died."""
+class WorkerError(CommandError, RuntimeError):
+    """A world worker failed or died (a one-line error of the command that runs the pool)."""
 
 
 def default_workers(n_envs: int) -> int:
@@ -183,8 +185,11 @@ class WorldPool:
             raise WorkerError("the world pool is closed")
         if any(self._owed):
             self._gather()  # every worker built its worlds
-        for i, (conn, _) in enumerate(self._workers, start=1):
-            conn.send((command, None if args is None else args[i]))
+        for i, (conn, process) in enumerate(self._workers, start=1):
+            try:
+                conn.send((command, None if args is None else args[i]))
+            except OSError:  # BrokenPipeError: the worker is gone
+                raise _died(process) from None
             self._owed[i - 1] += 1
         try:
             local = _COMMANDS[command](self._batch, None if args is None else args[0])
@@ -199,10 +204,7 @@ class WorldPool:
                 status, value = conn.recv()
                 self._owed[i] -= 1
             except (EOFError, OSError):
-                process.join(timeout=1)
-                raise WorkerError(
-                    f"world worker {process.name} died (exit code {process.exitcode})"
-                ) from None
+                raise _died(process) from None
             if status == "error":
                 errors.append(value)
             replies.append(value)
@@ -215,6 +217,24 @@ class WorldPool:
             self.close()
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
+
+
+def _died(process: Any) -> WorkerError:
+    """The error for a worker process that is gone (its exit status, or the signal that
+    killed it)."""
+    process.join(timeout=1)
+    code = process.exitcode
+    how = (
+        f"was killed by {signal.Signals(-code).name}"
+        if code is not None and code < 0
+        else f"exited with status {code}"
+        if code is not None
+        else "stopped answering"
+    )
+    return WorkerError(
+        f"world worker {process.name} (pid {process.pid}) {how}; the run "
+        "stopped (rerun it, with --resume for a training run)"
+    )
 
 
 _COMMANDS: dict[str, Any] = {
@@ -230,7 +250,10 @@ _COMMANDS: dict[str, Any] = {
 def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start: int, stop: int,
            env_kwargs: dict[str, Any], max_episode_steps: int, frames: bool) -> None:  # fmt: skip
     """A worker's loop: build worlds ``start:stop`` on the shared arrays, then serve commands."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    # Ctrl-C and a scheduler's SIGTERM are the parent's to handle: it stops the workers (and a
+    # worker whose parent died gets EOF and exits)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
         arrays = {
             name: np.frombuffer(raw, dtype=np.dtype(dtype), count=int(np.prod(shape))).reshape(

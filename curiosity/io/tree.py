@@ -11,6 +11,8 @@ read.
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any, cast
 
@@ -50,15 +52,29 @@ def load_tree(path: str | Path) -> Any:
             it does not hold.
     """
     path = Path(path)
+    for suffix in (".json", ".npz"):
+        if not path.with_suffix(suffix).is_file():
+            raise TreeError(f"{path.with_suffix(suffix)} is missing")
     try:
         document = json.loads(path.with_suffix(".json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:  # JSONDecodeError, UnicodeDecodeError
+        raise TreeError(f"{path.with_suffix('.json')} is corrupt: {_first_line(error)}") from None
+    try:
         with np.load(path.with_suffix(".npz"), allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}
-    except (OSError, ValueError, EOFError) as error:
-        raise TreeError(f"cannot read {path}.json/.npz: {error}") from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as error:
+        raise TreeError(f"{path.with_suffix('.npz')} is corrupt: {_first_line(error)}") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise TreeError(f"{path}.json is not a {FORMAT} file")
-    return _decode(document["tree"], arrays)
+    try:
+        return _decode(document.get("tree"), arrays)
+    except (TypeError, ValueError, AttributeError) as error:  # a JSON of the wrong shape
+        raise TreeError(f"{path}.json is corrupt: {_first_line(error)}") from None
+
+
+def _first_line(error: BaseException) -> str:
+    text = " ".join(str(error).split()) or type(error).__name__
+    return f"{type(error).__name__}: {text}"[:300]
 
 
 def _encode(value: Any, arrays: dict[str, np.ndarray]) -> Any:

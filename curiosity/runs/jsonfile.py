@@ -36,3 +36,5 @@ def read_json(path: Path) -> Any:
         raise FileNotFoundError(f"missing {path}") from None
     except json.JSONDecodeError as error:
         raise ValueError(f"{path} is not valid JSON: {error.msg}") from None
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path} is not valid JSON: not UTF-8 text (byte {error.start})") from None

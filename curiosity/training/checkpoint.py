@@ -92,12 +92,13 @@ def save_checkpoint(parts: Parts, counters: dict[str, Any], run_dir: Path) -> No
 
 def restore_checkpoint(parts: Parts, run_dir: Path) -> dict[str, Any]:
     """Restore ``parts`` and every RNG from the run's checkpoint; returns the counters of the
-    metrics callback it saved."""
-    from collections import deque
+    metrics callback it saved.
 
+    Raises:
+        ValueError: A checkpoint that cannot be read or is not one of this run (one line that
+            names the file).
+    """
     from curiosity.io.tree import TreeError, load_tree
-    from curiosity.rewards.questions import QuestionSchedule
-    from curiosity.training.envs import restore_envs
 
     folder = run_dir / rundir.CHECKPOINT
     try:
@@ -107,6 +108,22 @@ def restore_checkpoint(parts: Parts, run_dir: Path) -> dict[str, Any]:
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"the checkpoint of {run_dir} has another format than this version's "
                          f"({CHECKPOINT_FORMAT}); start a new run")  # fmt: skip
+    try:
+        return _restore(parts, state, folder)
+    except (KeyError, TypeError, IndexError, AttributeError) as error:
+        raise ValueError(
+            f"{folder / STATE}.json is not a complete checkpoint of this run "
+            f"({type(error).__name__}: {error}); start a new run"
+        ) from None
+
+
+def _restore(parts: Parts, state: dict[str, Any], folder: Path) -> dict[str, Any]:
+    from collections import deque
+
+    from curiosity.rewards.questions import QuestionSchedule
+    from curiosity.training.envs import restore_envs
+
+    run_dir = folder.parent
     model = parts.model
     load_weights(model, folder / "policy.zip")
     ppo = state["ppo"]
@@ -139,3 +156,29 @@ def restore_checkpoint(parts: Parts, run_dir: Path) -> dict[str, Any]:
     np.random.set_state(rng["numpy"])
     random.setstate(rng["python"])
     return dict(state["callback"])
+
+
+def checkpoint_timesteps(run_dir: Path) -> int:
+    """Timesteps of the run's checkpoint as its ``state.json`` records them (0: none readable)."""
+    import json
+
+    try:
+        document = json.loads((run_dir / rundir.CHECKPOINT / f"{STATE}.json").read_text())
+        return int(document["tree"]["timesteps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+
+
+def check_resume_files(run_dir: Path) -> None:
+    """Check the JSON files of a run that ``--resume`` keeps (``metadata.json``,
+    ``questions.json``) before anything is changed: each that is there must be a JSON object.
+
+    Raises:
+        ValueError: One is not (the message names the file).
+    """
+    for name in (rundir.METADATA, "questions.json"):
+        path = run_dir / name
+        if not path.exists():
+            continue
+        if not isinstance(rundir.read_json(path), dict):
+            raise ValueError(f"{path} is not a JSON object; it is corrupt")

@@ -9,6 +9,7 @@ from which ``resume=True`` continues exactly: the resumed curve equals the unint
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import random
 import shutil
@@ -21,11 +22,17 @@ import numpy as np
 import torch
 
 from curiosity.training import rundir
+from curiosity.training.checkpoint import (
+    check_resume_files,
+    checkpoint_timesteps,
+    restore_checkpoint,
+    save_checkpoint,
+)
 from curiosity.training.checkpoint import load_weights as load_weights
-from curiosity.training.checkpoint import restore_checkpoint, save_checkpoint
 from curiosity.training.config import TrainConfig
 
 if TYPE_CHECKING:
+    from curiosity.stopping import StopRequest
     from curiosity.training.callbacks import RolloutMetrics
     from curiosity.training.critic import IntrinsicCritic
     from curiosity.training.vec_env import ClevrVecEnv
@@ -188,17 +195,23 @@ def train(
         force: Overwrite an existing directory (new runs only).
         progress: Show a progress bar.
 
+    SIGINT and SIGTERM stop it at the start of the next rollout with a checkpoint (within
+    :func:`curiosity.stopping.grace_s`; a second signal stops it at once) and raise
+    :class:`curiosity.stopping.Interrupted`; ``status.json`` is rewritten however it ends.
+
     Raises:
         FileExistsError, FileNotFoundError, ValueError: With one-line messages.
         LockedError: Another process is writing the run directory.
     """
     from curiosity.runs import writer_lock
+    from curiosity.stopping import deferred_stop
 
     called = time.perf_counter()
     run_dir = Path(run_dir)
     # One writer per run directory: a second `ane train` (or --force) on it is refused at once.
-    with writer_lock(run_dir):
-        return _train(config, run_dir, resume, force, progress, called)
+    # SIGINT and SIGTERM stop the run at its next rollout, with a checkpoint (curiosity.stopping).
+    with writer_lock(run_dir), deferred_stop() as stop:
+        return _train(config, run_dir, resume, force, progress, called, stop)
 
 
 def _resolve(config: TrainConfig, run_dir: Path, resume: bool) -> TrainConfig:
@@ -236,6 +249,7 @@ def _callbacks(
     bar: Any,
     threads: int,
     counters: dict[str, Any] | None,
+    stop: StopRequest | None = None,
 ) -> tuple[list[Any], RolloutMetrics]:
     """The run's callbacks in the order they run (:mod:`curiosity.training.callbacks`), and
     the metrics callback among them, which holds the run's counters.
@@ -248,6 +262,7 @@ def _callbacks(
         bar: The progress bar.
         threads: Torch threads of the updates.
         counters: The counters of the checkpoint a resumed run continues from (None: new run).
+        stop: The run's stop request (a checkpoint and a stop at the next rollout's start).
     """
     from curiosity.training import callbacks as cb
     from curiosity.training.envs import base_vec_env
@@ -272,6 +287,10 @@ def _callbacks(
         saved=None if counters is None else metrics.rollouts,  # a resumed run's checkpoint
     )
     callbacks: list[Any] = [checkpoints, reward]
+    if stop is not None:
+        from curiosity.training.stop import StopAtRolloutStart
+
+        callbacks.insert(1, StopAtRolloutStart(stop, checkpoints, lambda: metrics.rollouts))
     if parts.critic is not None:  # two-stream GAE with an intrinsic reward
         callbacks.append(cb.TwoStreamReturns(parts.critic, reward, config.n_epochs,
                                              config.batch_size))  # fmt: skip
@@ -288,7 +307,13 @@ def _callbacks(
 
 
 def _train(
-    config: TrainConfig, run_dir: Path, resume: bool, force: bool, progress: bool, called: float
+    config: TrainConfig,
+    run_dir: Path,
+    resume: bool,
+    force: bool,
+    progress: bool,
+    called: float,
+    stop: StopRequest | None = None,
 ) -> dict[str, Any]:
     from stable_baselines3.common.callbacks import CallbackList
     from tqdm import tqdm
@@ -296,50 +321,60 @@ def _train(
     from curiosity.env.tasks import task_rule
     from curiosity.provenance import provenance
 
-    rundir.prepare(run_dir, resume=resume, force=force)
+    if resume:
+        rundir.prepare(run_dir, resume=resume, force=force)
     config = _resolve(config, run_dir, resume)
     change = rundir.rule_change(run_dir, config.task, config.rung) if resume else None
     if change:
         raise ValueError(f"{run_dir} cannot be resumed: {change}; start a new run")
-    threads = _set_up_torch(config)
+    if resume:  # before anything is changed: every file the run goes on from is readable
+        check_resume_files(run_dir)
+    threads = _set_up_torch(config)  # e.g. refuses a seed numpy cannot take
+    if not resume:  # once the config is known to be valid: a refused run leaves no directory
+        rundir.prepare(run_dir, resume=resume, force=force)
     try:  # everything that can refuse the run (e.g. a VQA vocabulary) before anything is saved
         parts = _Parts(config, run_dir)
     except BaseException:
         if not resume:
             shutil.rmtree(run_dir, ignore_errors=True)
         raise
-    rundir.write_json(run_dir / rundir.CONFIG, json_config(config))
-    if not resume:
-        rule = task_rule(config.task, config.rung)
-        meta = {**provenance(seed=config.seed), rundir.TASK_RULE: rule}
-        if config.vqa_checkpoint and config.answers != "oracle":
-            meta[rundir.VQA_SHA256] = rundir.file_sha256(config.vqa_checkpoint)
-        rundir.write_json(run_dir / rundir.METADATA, meta)
-    bar = tqdm(total=config.steps, unit="step", disable=not progress, dynamic_ncols=True,
-               desc=f"{config.method} {config.task}")  # fmt: skip
-    counters = None
-    start_steps = 0
-    if resume:
-        counters = restore_checkpoint(parts, run_dir)
-        start_steps = parts.model.num_timesteps
-        bar.update(start_steps)
-    log_file = rundir.metrics_log(run_dir, truncate_after=start_steps if resume else None)
-    callbacks, metrics = _callbacks(
-        config,
-        parts,
-        write=log_file.append,
-        save=lambda state: save_checkpoint(parts, state, run_dir),
-        bar=bar,
-        threads=threads,
-        counters=counters,
-    )
+    # From here the run directory changes: status.json is rewritten however this ends.
     status: dict[str, Any] = {"state": "running"}
+    run = _Progress(checkpoint_timesteps(run_dir) if resume else 0)
     try:
+        rundir.write_json(run_dir / rundir.CONFIG, json_config(config))
+        if not resume:
+            rule = task_rule(config.task, config.rung)
+            meta = {**provenance(seed=config.seed), rundir.TASK_RULE: rule}
+            if config.vqa_checkpoint and config.answers != "oracle":
+                meta[rundir.VQA_SHA256] = rundir.file_sha256(config.vqa_checkpoint)
+            rundir.write_json(run_dir / rundir.METADATA, meta)
+        run.bar = tqdm(
+            total=config.steps,
+            unit="step",
+            disable=not progress,
+            dynamic_ncols=True,
+            desc=f"{config.method} {config.task}",
+        )
+        counters = restore_checkpoint(parts, run_dir) if resume else None
+        run.restored = True
+        run.bar.update(parts.model.num_timesteps)
+        log_file = rundir.metrics_log(run_dir, truncate_after=run.saved if resume else None)
+        callbacks, run.metrics = _callbacks(
+            config,
+            parts,
+            write=log_file.append,
+            save=lambda state: run.save(parts, state, run_dir),
+            bar=run.bar,
+            threads=threads,
+            counters=counters,
+            stop=stop,
+        )
         remaining = config.steps - parts.model.num_timesteps
         if remaining > 0:
             parts.model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
                               reset_num_timesteps=not resume)  # fmt: skip
-        save_checkpoint(parts, metrics.state_dict(), run_dir)
+        run.save(parts, run.metrics.state_dict(), run_dir)
         status = {"state": "finished"}
     except KeyboardInterrupt:
         status = {"state": "interrupted",
@@ -349,15 +384,54 @@ def _train(
         status = {"state": "failed", "error": f"{type(error).__name__}: {error}"}
         raise
     finally:
-        bar.close()
-        _save_outputs(parts, run_dir)
-        status.update(timesteps=int(parts.model.num_timesteps),
-                      rollouts=metrics.rollouts, wall_s=round(metrics.wall, 2))  # fmt: skip
-        if metrics.started_at is not None:  # set-up before the first environment step
-            status["startup_s"] = round(metrics.started_at - called, 2)
-        rundir.write_json(run_dir / rundir.STATUS, status)
-        parts.venv.close()
+        run.finish(parts, run_dir, status, called)
     return status
+
+
+class _Progress:
+    """Where a run is, for the ``status.json`` that every way out of :func:`_train` writes.
+
+    Args:
+        saved: Timesteps of the checkpoint the run continues from (0: a new run).
+    """
+
+    def __init__(self, saved: int) -> None:
+        self.saved = saved
+        self.restored = False  # the parts hold the run (a new one's, or the restored checkpoint)
+        self.bar: Any = None
+        self.metrics: RolloutMetrics | None = None
+
+    def save(self, parts: _Parts, counters: dict[str, Any], run_dir: Path) -> None:
+        save_checkpoint(parts, counters, run_dir)
+        self.saved = int(parts.model.num_timesteps)
+
+    def finish(self, parts: _Parts, run_dir: Path, status: dict[str, Any], called: float) -> None:
+        """Write the outputs (a run that got going) and ``status.json``, close the envs."""
+        if self.bar is not None:
+            self.bar.close()
+        try:
+            if self.restored:  # else the policy in run_dir is still the checkpoint's
+                _save_outputs(parts, run_dir)
+        except Exception as error:
+            if status["state"] in ("finished", "running"):
+                status.clear()
+                status.update(state="failed", error=f"{type(error).__name__}: {error}")
+            raise
+        finally:
+            steps = int(parts.model.num_timesteps) if self.restored else self.saved
+            status.update(timesteps=steps, checkpoint_timesteps=self.saved)
+            if self.metrics is not None:
+                status.update(rollouts=self.metrics.rollouts, wall_s=round(self.metrics.wall, 2))
+                if self.metrics.started_at is not None:  # set-up before the first env step
+                    status["startup_s"] = round(self.metrics.started_at - called, 2)
+            try:
+                rundir.write_json(run_dir / rundir.STATUS, status)
+            except OSError:  # e.g. a full disk: no status.json rather than a stale one
+                with contextlib.suppress(OSError):
+                    (run_dir / rundir.STATUS).unlink()
+                raise
+            finally:
+                parts.venv.close()
 
 
 def json_config(config: TrainConfig) -> dict[str, Any]:

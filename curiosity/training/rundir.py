@@ -90,6 +90,7 @@ def metrics_log(run_dir: Path, truncate_after: int | None = None) -> CsvLog:
         step="timesteps",
         truncate_after=truncate_after,
         format=compact,
+        reaches=True,  # one row per rollout: the rows must reach the checkpoint's step
     )
 
 
