@@ -105,6 +105,13 @@ def interrupts() -> Iterator[None]:
         yield
 
 
+@contextlib.contextmanager
+def interrupts_forwarded(pids: list[int]) -> Iterator[None]:
+    """SIGINT and SIGTERM are sent on to ``pids`` in the block (and do not raise here)."""
+    with _handlers(lambda signum, _frame: send(pids, signum)):
+        yield
+
+
 class StopRequest:
     """A stop asked for by a signal, honoured at the next safe point (:meth:`check`)."""
 

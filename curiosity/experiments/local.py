@@ -1,9 +1,12 @@
 """Running a sweep's runs in fresh local processes (and the worker function that Ray calls
-too): one run per process, Ctrl-C saves the running ones and cancels the queued ones."""
+too): one run per process; SIGINT or SIGTERM saves the running ones and cancels the queued
+ones."""
 
 from __future__ import annotations
 
 import contextlib
+import logging
+import signal
 import sys
 import time
 import traceback
@@ -12,7 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from curiosity.experiments.plan import inspect_run
+from curiosity.stopping import signal_of
 from curiosity.training import rundir
+
+log = logging.getLogger(__name__)
 
 TRACEBACK = "traceback.txt"
 """Written into a run directory whose run raised (the manifest keeps the one-line error)."""
@@ -62,7 +68,7 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
         result.update(state=status["state"], timesteps=int(status.get("timesteps", 0)))
     except KeyboardInterrupt:
         result.update(state="interrupted", error="interrupted")
-        with contextlib.suppress(FileNotFoundError, ValueError, AttributeError):
+        with contextlib.suppress(FileNotFoundError, ValueError, AttributeError, KeyError):
             result["timesteps"] = int(rundir.read_json(run_dir / rundir.STATUS)["timesteps"])
     except Exception as error:  # noqa: BLE001 - a failed run is a result, not a crashed sweep
         result["error"] = " ".join(f"{type(error).__name__}: {error}".split())
@@ -84,6 +90,7 @@ OnResult = Callable[[dict[str, Any]], None]
 
 
 PRELOAD = [
+    "curiosity.experiments.forkserver_init",  # first: the server ignores SIGTERM
     "curiosity.provenance",  # first: the commit of the code the server loads (LOADED_COMMIT)
     "curiosity.training.run",
     "curiosity.training.envs",
@@ -109,12 +116,21 @@ def _context() -> Any:
     return multiprocessing.get_context("spawn")
 
 
+def worker_init() -> None:
+    """Each worker process of a local sweep stops on SIGTERM again (its fork server ignores
+    it: :mod:`curiosity.experiments.forkserver_init`)."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def run_local(tasks: list[dict[str, Any]], jobs: int, on_result: OnResult) -> None:
     """Run the tasks in a pool of ``jobs`` fresh processes (one run per process).
 
-    On Ctrl-C the running workers save and stop (they get the SIGINT too), queued runs are
-    cancelled (the tasks' ``stop_file`` is made for those already handed to the pool) and the
-    results that came back are still reported before ``KeyboardInterrupt`` goes on.
+    On SIGINT or SIGTERM (to the sweep's PID or its process group) the signal is forwarded to
+    every running worker, whose run saves a checkpoint and stops; queued runs are cancelled (the
+    tasks' ``stop_file`` is made for those already handed to the pool); workers still running
+    after the runs' grace (:func:`curiosity.stopping.grace_s`) plus a margin are killed with
+    their children, and the results that came back are still reported before the
+    ``KeyboardInterrupt`` goes on.
     """
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -123,7 +139,8 @@ def run_local(tasks: list[dict[str, Any]], jobs: int, on_result: OnResult) -> No
     # one run per worker process (Python 3.10 has no max_tasks_per_child: workers are reused)
     extra: dict[str, Any] = {"max_tasks_per_child": 1} if sys.version_info >= (3, 11) else {}
     pool = ProcessPoolExecutor(max_workers=max(1, min(jobs, len(tasks))),
-                               mp_context=_context(), **extra)  # fmt: skip
+                               mp_context=_context(), initializer=worker_init,
+                               **extra)  # fmt: skip
     futures = {pool.submit(execute_run, task): task for task in tasks}
     reported: set[Any] = set()
 
@@ -138,14 +155,45 @@ def run_local(tasks: list[dict[str, Any]], jobs: int, on_result: OnResult) -> No
     try:
         for future in as_completed(futures):
             report(future)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         for stop in {t["stop_file"] for t in tasks if t.get("stop_file")}:
             with contextlib.suppress(OSError):
                 Path(stop).touch()
-        pool.shutdown(wait=True, cancel_futures=True)  # workers got the SIGINT too
+        for future in futures:
+            future.cancel()  # the queued ones
+        running = [f for f in futures if not f.done() and f not in reported]
+        _stop_runs(pool, signal_of(error), running, report)
         for future in futures:
             if future.done() and not future.cancelled() and future not in reported:
                 report(future)
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _stop_runs(pool: Any, signum: int, running: list[Any], report: Callable[[Any], None]) -> None:
+    """Stop the runs of a sweep that got ``signum``: the signal goes on to every worker (a
+    signal to the sweep's PID alone reaches no run; one to its process group reaches each twice,
+    which a run takes as one), their results are reported as they come, and workers still
+    running after the runs' grace are killed with everything they started."""
+    from concurrent.futures import TimeoutError as FutureTimeout
+    from concurrent.futures import as_completed
+
+    from curiosity.stopping import SWEEP_MARGIN_S, grace_s, interrupts_forwarded, kill_all, send
+
+    workers = list(getattr(pool, "_processes", None) or {})
+    send(workers, signum)
+    wait = grace_s() + SWEEP_MARGIN_S
+    log.warning(
+        "%s: stopping %d running run(s); each saves a checkpoint (at most %.0f s)",
+        signal.Signals(signum).name,
+        len(running),
+        wait,
+    )
+    try:
+        with interrupts_forwarded(workers):  # another signal: the runs stop at once
+            for future in as_completed(running, timeout=wait):
+                report(future)
+    except FutureTimeout:
+        log.warning("runs still running %.0f s after the stop: killing them", wait)
+        kill_all(workers)
