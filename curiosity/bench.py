@@ -50,6 +50,7 @@ class BenchConfig:
         batch_questions: Questions in the batched answering measurement.
         resolution: Pixel observation size.
         seed: Seed of the env and of the random scenes.
+        stream_lines: Lines of the ``ane answer`` stream measurement.
     """
 
     steps: int = 500
@@ -59,6 +60,7 @@ class BenchConfig:
     batch_questions: int = 80
     resolution: int = 64
     seed: int = 0
+    stream_lines: int = 20_000
 
 
 def time_per_call(fn: Callable[[], Any], repeats: int) -> float:
@@ -157,6 +159,41 @@ def measure_answering(config: BenchConfig) -> dict[str, float]:
     }
 
 
+def measure_answer_stream(config: BenchConfig) -> dict[str, float]:
+    """``ane answer`` on a stream of random scenes and questions (one line in 100 bad): lines
+    per second, and the peak memory the stream allocates (traced in a second pass)."""
+    import io
+    import json
+    import os
+    import tracemalloc
+
+    from curiosity.commands.answer import answer_stream
+
+    rng = np.random.default_rng(config.seed)
+    questions = [
+        "There is a blue sphere; are there any red spheres left of it?",
+        "There is a red sphere; are there any green balls to the right of it?",
+    ]
+    lines = []
+    for i in range(config.stream_lines):
+        positions = rng.uniform(-0.6, 0.6, size=(NUM_OBJECTS, 2)).round(4).tolist()
+        record = {"id": i, "positions": positions, "question": questions[i % 2]}
+        lines.append("[" * 200 if i % 100 == 99 else json.dumps(record))
+    data = ("\n".join(lines) + "\n").encode()
+    with open(os.devnull, "w", encoding="utf-8") as sink:
+        start = time.perf_counter()
+        answer_stream(io.BytesIO(data), sink)
+        elapsed = time.perf_counter() - start
+        tracemalloc.start()
+        answer_stream(io.BytesIO(data), sink)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+    return {
+        "answer_stream_lines_per_s": config.stream_lines / elapsed,
+        "answer_stream_peak_mib": peak / 2**20,
+    }
+
+
 def run_benchmarks(config: BenchConfig = BenchConfig()) -> dict[str, Any]:
     """Run every measurement and return figures, ratios and whether each target is met."""
     import mujoco
@@ -169,6 +206,7 @@ def run_benchmarks(config: BenchConfig = BenchConfig()) -> dict[str, Any]:
         ("state env", lambda: measure_env(config, "state")),
         ("pixel env", lambda: measure_env(config, "pixels")),
         ("answering", lambda: measure_answering(config)),
+        ("answer stream", lambda: measure_answer_stream(config)),
     ):
         log.info("measuring %s", name)
         figures.update(fn())

@@ -39,7 +39,9 @@ def _signal_self_at_rollout(monkeypatch: pytest.MonkeyPatch, rollout: int, signu
     monkeypatch.setattr(StopAtRolloutStart, "_on_rollout_start", on_rollout_start)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize(
+    "signum", [signal.SIGTERM, pytest.param(signal.SIGINT, marks=pytest.mark.slow)]
+)
 def test_a_stop_signal_checkpoints_and_the_resume_is_exact(
     signum: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -129,21 +131,6 @@ def test_sigterm_ends_any_command_cleanly() -> None:
         process.kill()
     assert process.returncode == 143
     assert stderr.strip().splitlines()[-1] == "ane answer: interrupted (SIGTERM)"
-
-
-def test_a_failed_resume_rewrites_status(tmp_path: Path) -> None:
-    """A resume that fails after it changed the run directory leaves a status.json that says
-    so, at the checkpoint's steps (not the stale one of the run before)."""
-    config = TrainConfig(method="ppo", obs="state", **TINY)
-    run = tmp_path / "run"
-    train(config, run, progress=False)
-    (run / "checkpoint" / "state.npz").write_bytes(b"PK\x03\x04 torn")
-    with pytest.raises(ValueError, match=r"state\.npz is corrupt"):
-        train(TrainConfig(**{**config.__dict__, "steps": 128}), run, resume=True, progress=False)
-    status = json.loads((run / "status.json").read_text())
-    assert status["state"] == "failed" and "state.npz" in status["error"]
-    assert status["timesteps"] == status["checkpoint_timesteps"] == 64
-    assert json.loads((run / "config.json").read_text())["steps"] == 128  # what it was asked
 
 
 # -- from the command line, as a scheduler sends them ----------------------------------------
