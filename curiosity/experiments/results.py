@@ -130,21 +130,24 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
     Raises:
         CommandError: A missing, corrupt or inconsistent file (one line saying which).
     """
+    from curiosity.experiments import checks
     from curiosity.experiments.reading import Run
 
     try:
         study = json.loads((path / STUDY).read_text())
-        if not isinstance(study, dict):
-            raise ValueError("not an object")
     except FileNotFoundError:
-        study = {"preset": path.name}
+        raise CommandError(f"{path}: missing {STUDY} (ane report --export writes one)") from None
     except (OSError, ValueError, UnicodeDecodeError) as error:
         raise CommandError(f"{path / STUDY} is not readable: {error}") from None
+    checks.check_study(path / STUDY, study)
     runs: dict[str, Any] = {}
     try:
         with (path / RUNS).open(newline="") as f:
-            for row in csv.DictReader(f):
+            reader = csv.DictReader(f)
+            checks.check_runs_header(path / RUNS, reader.fieldnames)
+            for row in reader:
                 config = json.loads(row["config"])
+                checks.check_run_row(path / RUNS, row, config)
                 scores = {s: float(row[s]) if row.get(s) not in (None, "") else math.nan
                           for s in SCORE_FIELDS}  # fmt: skip
                 metrics: dict[str, Any] = {k: [] for k in ("timesteps", *CURVE_METRICS)}
@@ -168,6 +171,7 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
         raise CommandError(f"{path}: a corrupt results file ({type(error).__name__}: "
                            f"{error})") from None  # fmt: skip
     for run in runs.values():
+        checks.check_curve(path / CURVES, run.name, run.metrics["success_rate"], "success_rate")
         run.metrics = {k: np.asarray(v, dtype=float) for k, v in run.metrics.items()}
         if not run.metrics["timesteps"].size:
             raise CommandError(f"{path / CURVES} has no curve of run {run.name}")

@@ -49,3 +49,23 @@ def exclusive(lock_file: str | os.PathLike[str], what: str) -> Iterator[None]:
                 path.unlink()  # this file's lock in between
     finally:
         os.close(fd)  # releases the lock
+
+
+def holder(lock_file: str | os.PathLike[str]) -> str | None:
+    """The process holding the lock of :func:`exclusive` on ``lock_file`` (its pid as it
+    recorded it), or None when no live process holds it (the file is left untouched: a
+    missing one is not created).
+    """
+    try:
+        fd = os.open(lock_file, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)

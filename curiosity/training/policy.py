@@ -36,6 +36,14 @@ def read_run_config(run_dir: str | Path) -> TrainConfig:
     if not (run_dir / rundir.CONFIG).is_file():
         raise FileNotFoundError(f"{run_dir} is not a run directory (no {rundir.CONFIG})")
     if not (run_dir / rundir.POLICY).is_file():
+        from curiosity.io.lock import holder
+
+        training = holder(run_dir.parent / f".{run_dir.name}.lock")  # runs.writer_lock's file
+        if training is not None:
+            raise FileNotFoundError(
+                f"{run_dir} is in progress (process {training} is training "
+                f"it): it has no saved policy until that run stops"
+            )
         raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
     return TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
 

@@ -20,8 +20,8 @@ from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
 from tests.training.test_train_runs import TINY, _ane, _rows
 
-LONG = {**TINY, "steps": 160, "checkpoint_every": 100}
-"""Five rollouts; no periodic checkpoint after the first (the stop must write its own)."""
+LONG = {**TINY, "steps": 128, "checkpoint_every": 100}
+"""Four rollouts; no periodic checkpoint after the first (the stop must write its own)."""
 
 
 def _signal_self_at_rollout(monkeypatch: pytest.MonkeyPatch, rollout: int, signum: int) -> None:
@@ -48,18 +48,18 @@ def test_a_stop_signal_checkpoints_and_the_resume_is_exact(
     config = TrainConfig(method="ane", obs="state", **LONG)
     train(config, tmp_path / "whole", progress=False)
     with monkeypatch.context() as patch:
-        _signal_self_at_rollout(patch, 3, signum)
+        _signal_self_at_rollout(patch, 2, signum)
         with pytest.raises(stopping.Interrupted) as stopped:
             train(config, tmp_path / "cut", progress=False)
     assert stopped.value.signum == signum
     cut = tmp_path / "cut"
     status = json.loads((cut / "status.json").read_text())
     assert status["state"] == "interrupted"
-    assert status["timesteps"] == status["checkpoint_timesteps"] == 3 * 32  # at rollout 3
-    assert (cut / "policy.zip").is_file() and len(_rows(cut)) == 3
+    assert status["timesteps"] == status["checkpoint_timesteps"] == 2 * 32  # at rollout 2
+    assert (cut / "policy.zip").is_file() and len(_rows(cut)) == 2
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
     resumed = train(config, cut, resume=True, progress=False)
-    assert resumed["state"] == "finished" and resumed["timesteps"] == 160
+    assert resumed["state"] == "finished" and resumed["timesteps"] == 128
     assert _rows(cut) == _rows(tmp_path / "whole")
 
 

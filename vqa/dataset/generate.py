@@ -220,6 +220,11 @@ def generate(
     index, count = shard if shard is not None else (0, 1)
     episodes = plan.shard(index, count)
     total = int(plan.lengths[episodes.start : episodes.stop].sum())
+    if shard is None and workers > len(plan.lengths):  # no worker without an episode to make
+        log.info(
+            "%d workers for %d episodes: using %d", workers, len(plan.lengths), len(plan.lengths)
+        )
+        workers = max(1, len(plan.lengths))
     prov = provenance(workers=workers, shard=[index, count])
     with atomic_output(out, overwrite=overwrite) as tmp:
         if shard is not None or workers == 1:
