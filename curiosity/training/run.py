@@ -357,7 +357,7 @@ def _train(
             desc=f"{config.method} {config.task}",
         )
         counters = restore_checkpoint(parts, run_dir) if resume else None
-        run.restored = True
+        run.restored, run.saved = True, int(parts.model.num_timesteps)
         run.bar.update(parts.model.num_timesteps)
         log_file = rundir.metrics_log(run_dir, truncate_after=run.saved if resume else None)
         callbacks, run.metrics = _callbacks(
