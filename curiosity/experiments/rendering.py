@@ -104,6 +104,69 @@ def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, res
     return path
 
 
+PROFILE_THRESHOLDS = np.linspace(0.0, 1.0, 101)
+"""The thresholds τ of the performance profiles."""
+
+
+def plot_profiles(
+    groups: list[Group],
+    path: Path,
+    *,
+    title: str,
+    resamples: int,
+    seed: int,
+    score: str = "final_success",
+) -> Path:
+    """Performance profiles of ``score``: one panel per task (and rung), one step line per
+    configuration, the fraction of its runs scoring above τ with a bootstrap 95% band over its
+    runs (:func:`~curiosity.experiments.stats.performance_profile_band`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    settings = list(dict.fromkeys(setting_of(g.config) for g in groups))
+    panels = {s: [g for g in groups if setting_of(g.config) == s] for s in settings}
+    most = max(len(members) for members in panels.values())
+    below = most > LEGEND_INSIDE_MAX
+    height = 3.8 + (0.16 * (most + 2) + 0.3 if below else 0.0)
+    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), height), squeeze=False)
+    for ax, (setting, members) in zip(axes[0], panels.items(), strict=True):
+        for i, g in enumerate(members):
+            values = [r.scores[score] for r in g.runs]
+            profile, low, high = stats.performance_profile_band(
+                [values], PROFILE_THRESHOLDS, resamples=resamples, seed=seed
+            )
+            colour = f"C{i % 10}"
+            label = f"{_without(g.params, 'task', 'rung')} (n={len(g.runs)})"
+            ax.step(PROFILE_THRESHOLDS, profile, where="post", color=colour, label=label, lw=1.5)
+            ax.fill_between(
+                PROFILE_THRESHOLDS, low, high, step="post", color=colour, alpha=0.15, lw=0
+            )
+        ax.set_title(TASK_TITLES.get(setting, setting), fontsize=10)
+        task, _, rung = setting.partition("/")
+        if rung:
+            ax.set_title(f"ordering, rung {rung} (sparse reward)", fontsize=10)
+        ax.set_xlabel(f"τ ({SCORES[score]})")
+        ax.set_ylabel(f"fraction of runs with {SCORES[score]} > τ")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        if below:
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
+        else:
+            ax.legend(fontsize=7, loc="best")
+    fig.suptitle(
+        f"{title}: performance profiles of the {SCORES[score]} (bootstrap 95% band over runs)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _fmt(value: float, score: str) -> str:
     if value is None or math.isnan(value):
         return "-"
@@ -139,28 +202,53 @@ def _csv_number(value: Any) -> Any:
 def _write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[str, Any]],
                   vqa: list[dict[str, Any]]) -> list[Path]:  # fmt: skip
     fields = list(table[0]["params"]) if table else []
-    header = ["configuration", *fields, "n_seeds", "seeds", "succeeded"]
+    header = ["configuration", *fields, "n_seeds", "seeds", "seed_set", "succeeded"]
     for s in SCORES:
-        header += [f"{s}_iqm", f"{s}_ci_low", f"{s}_ci_high", f"{s}_mean"]
+        header += [f"{s}_iqm", f"{s}_ci_low", f"{s}_ci_high", f"{s}_iqm_fractional", f"{s}_mean"]
     rows = []
     for row in table:
-        line: list[Any] = [row["label"], *(row["params"][k] for k in fields), len(row["seeds"]),
-                           " ".join(map(str, row["seeds"])), row["succeeded"]]  # fmt: skip
+        line: list[Any] = [
+            row["label"],
+            *(row["params"][k] for k in fields),
+            len(row["seeds"]),
+            " ".join(map(str, row["seeds"])),
+            row["seed_set"],
+            row["succeeded"],
+        ]
         for s in SCORES:
             sc = row["scores"][s]
-            line += [_csv_number(sc["iqm"]), _csv_number(sc["ci"][0]), _csv_number(sc["ci"][1]),
-                     _csv_number(sc["mean"])]  # fmt: skip
+            line += [
+                _csv_number(sc["iqm"]),
+                _csv_number(sc["ci"][0]),
+                _csv_number(sc["ci"][1]),
+                _csv_number(sc["iqm_fractional"]),
+                _csv_number(sc["mean"]),
+            ]
         rows.append(line)
     _write_csv(out / "summary.csv", header, rows)
     files = [out / "summary.csv"]
     if aggregate:
-        header = ["configuration", "tasks", "runs"]
+        header = ["configuration", "tasks", "runs", "seed_set"]
         for s in AGGREGATED:
-            header += [f"{s}_iqm", f"{s}_ci_low", f"{s}_ci_high"]
-        rows = [[a["label"], " ".join(a["tasks"]), a["runs"],
-                 *(_csv_number(x) for s in AGGREGATED
-                   for x in (a["scores"][s]["iqm"], *a["scores"][s]["ci"]))]
-                for a in aggregate]  # fmt: skip
+            header += [f"{s}_iqm", f"{s}_ci_low", f"{s}_ci_high", f"{s}_iqm_fractional"]
+        rows = [
+            [
+                a["label"],
+                " ".join(a["tasks"]),
+                a["runs"],
+                a["seed_set"],
+                *(
+                    _csv_number(x)
+                    for s in AGGREGATED
+                    for x in (
+                        a["scores"][s]["iqm"],
+                        *a["scores"][s]["ci"],
+                        a["scores"][s]["iqm_fractional"],
+                    )
+                ),
+            ]
+            for a in aggregate
+        ]
         _write_csv(out / "aggregate.csv", header, rows)
         files.append(out / "aggregate.csv")
     if vqa:
@@ -197,8 +285,13 @@ def _percent(value: float) -> str:
 def _markdown(result: dict[str, Any], files: list[str]) -> str:
     lines = [f"# Sweep report: {result['preset']}", "",
              f"{result['runs_used']} runs from `{result['sweep']}` in {len(result['groups'])} "
-             f"configurations. Cells: IQM over seeds [bootstrap 95% CI, {result['resamples']} "
-             f"resamples, seed {result['bootstrap_seed']}]. Final = mean of the last "
+             f"configurations. Cells: IQM over seeds (rliable's: the 25% trimmed mean; for 5 "
+             f"seeds the mean of the middle three) [stratified bootstrap 95% CI, "
+             f"{result['resamples']} resamples, seed {result['bootstrap_seed']}]; the "
+             "fractional-weight IQM of earlier reports is given beside it. Seeds: 'selection' "
+             f"seeds (0-{stats.HELD_OUT_FROM - 1}) chose the project's defaults, 'held-out' "
+             f"seeds ({stats.HELD_OUT_FROM} and up) confirm them, 'pooled' tables hold both "
+             "(docs/confirmation.md). Final = mean of the last "
              f"{result['last']} rollouts; AUC = mean success over training (step-weighted); "
              "steps to first success count a seed that never succeeds as its whole budget."
              + (f" Training time of all runs: {result['wall_s'] / 3600:.2f} h."
@@ -207,17 +300,31 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
                 "are counted once." if result.get("shared_runs") else ""),
              ""]  # fmt: skip
     header = ["configuration", "seeds", *SCORES.values()]
+    header += ["final success per seed", "fractional IQM: final, AUC"]
     rows = []
     for row in result["groups"]:
         cells = [_cell(row["scores"][s], s) for s in SCORES]
         cells[2] += f" ({row['succeeded']}/{len(row['seeds'])} succeeded)"
-        rows.append([f"`{row['label']}`", str(len(row["seeds"])), *cells])
+        final, auc = row["scores"]["final_success"], row["scores"]["auc_success"]
+        per_seed = ", ".join(_fmt(v, "final_success") for v in final["values"])
+        fractional = (
+            f"{_fmt(final['iqm_fractional'], 'final_success')}, "
+            f"{_fmt(auc['iqm_fractional'], 'auc_success')}"
+        )
+        seeds = f"{len(row['seeds'])} ({row['seed_set']})"
+        rows.append([f"`{row['label']}`", seeds, *cells, per_seed, fractional])
     lines += _markdown_table(header, rows)
     if result["aggregate"]:
         lines += ["", "## Across tasks (IQM over all runs, bootstrap stratified by task)", ""]
-        rows = [[f"`{a['label']}`", ", ".join(a["tasks"]), str(a["runs"]),
-                 *(_cell(a["scores"][s], s) for s in AGGREGATED)]
-                for a in result["aggregate"]]  # fmt: skip
+        rows = [
+            [
+                f"`{a['label']}`",
+                ", ".join(a["tasks"]),
+                f"{a['runs']} ({a['seed_set']})",
+                *(_cell(a["scores"][s], s) for s in AGGREGATED),
+            ]
+            for a in result["aggregate"]
+        ]
         lines += _markdown_table(["setting", "tasks", "runs", *(SCORES[s] for s in AGGREGATED)],
                                  rows)  # fmt: skip
     if result["improvement"]:
@@ -229,12 +336,22 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
                   "random run with the baseline value, every other field equal; ties count "
                   "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
                   "settings.", ""]  # fmt: skip
-        rows = [[i["setting"], f"`{i['rest']}`", i["baseline"],
-                 *(f"{i['scores'][s]['p']:.2f} [{i['scores'][s]['ci'][0]:.2f}, "
-                   f"{i['scores'][s]['ci'][1]:.2f}]" for s in AGGREGATED)]
-                for i in result["improvement"]]  # fmt: skip
-        lines += _markdown_table(["setting", "other fields", "baseline",
-                                  *(SCORES[s] for s in AGGREGATED)], rows)  # fmt: skip
+        rows = [
+            [
+                i["setting"],
+                f"`{i['rest']}`",
+                i["baseline"],
+                i["seed_set"],
+                *(
+                    f"{i['scores'][s]['p']:.2f} [{i['scores'][s]['ci'][0]:.2f}, "
+                    f"{i['scores'][s]['ci'][1]:.2f}]"
+                    for s in AGGREGATED
+                ),
+            ]
+            for i in result["improvement"]
+        ]
+        header = ["setting", "other fields", "baseline", "seeds", *(SCORES[s] for s in AGGREGATED)]
+        lines += _markdown_table(header, rows)
     if result.get("blocks"):
         steps = result["blocks"]["steps"]
         lines += ["", f"## Success rate per block of {steps:,} steps (%)", "",
@@ -259,7 +376,7 @@ def _markdown(result: dict[str, Any], files: list[str]) -> str:
         for v in result["vqa"]:
             reward = [f"{_fmt(v[k]['learned'], k)} / {_fmt(v[k]['oracle'], k)} "
                       f"(x{_fmt(v[k]['ratio'], k)})" for k in VQA_REWARD]  # fmt: skip
-            rows.append([f"`{v['label']}`", str(len(v["seeds"])),
+            rows.append([f"`{v['label']}`", f"{len(v['seeds'])} ({v['seed_set']})",
                          *(_cell(v["scores"][s], s) for s in VQA_SCORES), *reward])  # fmt: skip
         lines += _markdown_table(["configuration", "seeds", *VQA_SCORES.values(),
                                   "flips/step learned / oracle",

@@ -16,13 +16,17 @@ ones: threads, device, vec_env, checkpoint_every) and each group gets:
   with a bootstrap stratified by task (rliable's aggregate);
 * for runs with learned answers: answer accuracy, flip precision and recall, and their flips
   per step and raw intrinsic reward against the matching oracle-answer configuration;
+* performance profiles of the final success (``profiles_final_success.png``): per task, the
+  fraction of each configuration's runs whose final success exceeds τ, with a bootstrap band;
+* every table says which seeds it holds: selection (0-4), held-out (5 and up) or pooled
+  (:func:`~curiosity.experiments.stats.seed_set`);
 * with ``blocks``, each run's success rate in each block of that many steps (how fast, seed by
   seed: :func:`~curiosity.experiments.scoring.block_success`).
 
 Files (``--out``, default ``SWEEP/report``): ``summary.md``, ``summary.csv``, ``aggregate.csv``
 (several tasks), ``vqa.csv`` (learned answers), ``blocks.csv`` (with ``blocks``),
-``curves_success_rate.png``, ``curves_ext_return.png`` and ``report.json`` (all of it, with the
-per-seed values).
+``curves_success_rate.png``, ``curves_ext_return.png``, ``profiles_final_success.png`` and
+``report.json`` (all of it, with the per-seed values).
 
 The work is split by stage: :mod:`~curiosity.experiments.reading` (runs and reference rows),
 :mod:`~curiosity.experiments.scoring` (scores, groups, statistics) and
@@ -54,6 +58,7 @@ from curiosity.experiments.rendering import (
     _write_blocks,
     _write_tables,
     plot_curves,
+    plot_profiles,
 )
 from curiosity.experiments.scoring import (
     IMPROVEMENT,
@@ -241,6 +246,7 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         scores = {s: summarize([r.scores[s] for r in g.runs], **opts) for s in SCORES}
         table.append({"label": g.label, "params": g.params, "config": g.config,
                       "seeds": [r.config.get("seed") for r in g.runs],
+                      "seed_set": stats.seed_set([r.config.get("seed") for r in g.runs]),
                       "runs": [r.name for r in g.runs],
                       "succeeded": int(sum(r.scores["succeeded"] for r in g.runs)),
                       "scores": scores})  # fmt: skip
@@ -251,6 +257,7 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
     title = str(manifest.get("preset", first.name))
     files = [plot_curves(groups, m, out / f"curves_{m.replace('_mean', '')}.png", title=title,
                          reference=refs, **opts) for m in CURVES]  # fmt: skip
+    files.append(plot_profiles(groups, out / "profiles_final_success.png", title=title, **opts))
     files += _write_tables(out, table, aggregate, vqa)
     by_block = None
     if blocks is not None:

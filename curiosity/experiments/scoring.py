@@ -102,16 +102,29 @@ def block_success(metrics: dict[str, np.ndarray], steps: int) -> list[float]:
 
 def summarize(values: list[float], *, resamples: int, seed: int,
               strata: list[list[float]] | None = None) -> dict[str, Any]:  # fmt: skip
-    """IQM, bootstrap 95% interval of the IQM, mean and the values (NaNs dropped)."""
+    """IQM (rliable's, :func:`~curiosity.experiments.stats.iqm`), its stratified-bootstrap 95%
+    interval, the fractional-weight IQM, the mean and the values (NaNs dropped)."""
     strata = strata if strata is not None else [values]
     clean = [[v for v in s if not math.isnan(v)] for s in strata]
     flat = [v for s in clean for v in s]
     if not flat:
-        return {"iqm": math.nan, "ci": [math.nan, math.nan], "mean": math.nan, "n": 0,
-                "values": values}  # fmt: skip
+        return {
+            "iqm": math.nan,
+            "ci": [math.nan, math.nan],
+            "iqm_fractional": math.nan,
+            "mean": math.nan,
+            "n": 0,
+            "values": values,
+        }
     low, high = stats.stratified_bootstrap_ci(clean, stats.iqm, resamples=resamples, seed=seed)
-    return {"iqm": stats.iqm(flat), "ci": [low, high], "mean": float(np.mean(flat)),
-            "n": len(flat), "values": values}  # fmt: skip
+    return {
+        "iqm": stats.iqm(flat),
+        "ci": [low, high],
+        "iqm_fractional": stats.iqm_fractional(flat),
+        "mean": float(np.mean(flat)),
+        "n": len(flat),
+        "values": values,
+    }
 
 
 def _key(config: dict[str, Any]) -> str:
@@ -237,6 +250,14 @@ def _improvement(
                 row: dict[str, Any] = {"setting": scope[0] if len(scope) == 1 else "all",
                                        "rest": rest, "field": field_text, "value": value_text,
                                        "baseline": label(other), "scores": {}}  # fmt: skip
+                row["seed_set"] = stats.seed_set(
+                    [
+                        r.config.get("seed")
+                        for s in scope
+                        for g in (ours[s], theirs[s])
+                        for r in g.runs
+                    ]
+                )
                 for score in AGGREGATED:
                     pairs = [
                         (
@@ -264,7 +285,8 @@ def _aggregate(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]
             continue
         strata = {s: [[r.scores[s] for r in gs[0].runs] for gs in by_task.values()]
                   for s in AGGREGATED}  # fmt: skip
-        rows.append({"label": label, "tasks": list(by_task),
+        seeds = [r.config.get("seed") for gs in by_task.values() for r in gs[0].runs]
+        rows.append({"label": label, "tasks": list(by_task), "seed_set": stats.seed_set(seeds),
                      "runs": sum(len(gs[0].runs) for gs in by_task.values()),
                      "scores": {s: summarize([v for st in strata[s] for v in st],
                                              strata=strata[s], **opts)
@@ -280,7 +302,8 @@ def _vqa(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
             continue
         twin_config = {**g.config, "answers": "oracle", "vqa_checkpoint": None}
         twin = next((o for o in groups if o.config == twin_config), None)
-        row: dict[str, Any] = {"label": g.label, "seeds": [r.config.get("seed") for r in g.runs],
+        seeds = [r.config.get("seed") for r in g.runs]
+        row: dict[str, Any] = {"label": g.label, "seeds": seeds, "seed_set": stats.seed_set(seeds),
                                "oracle": twin.label if twin else None,
                                "scores": {s: summarize([r.scores.get(s, math.nan) for r in g.runs],
                                                        **opts) for s in VQA_SCORES}}  # fmt: skip

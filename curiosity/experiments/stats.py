@@ -1,15 +1,25 @@
 """Statistics over seeds, after Agarwal et al. 2021 ("Deep RL at the edge of the statistical
-precipice", the rliable library): the interquartile mean and stratified bootstrap intervals.
+precipice", the rliable library): the interquartile mean, stratified bootstrap intervals and
+performance profiles.
 
-* **IQM**: the mean of the middle 50% of the scores. With ``n`` sorted scores each holding mass
-  ``1/n`` of the empirical distribution, it is the mean of the distribution's values between its
-  25% and 75% quantiles, so a score straddling a quartile counts with the fraction inside: for
-  ``n`` divisible by 4 it is the 25%-trimmed mean, for 3 seeds ``(x1 + 4 x2 + x3) / 6``, for 1 or 2
-  seeds the plain mean.
+* **IQM** (:func:`iqm`, the report's default): rliable's, ``scipy.stats.trim_mean(x, 0.25)``:
+  ``floor(n / 4)`` scores cut from each end of the sorted scores, the rest averaged (for 5 runs
+  the mean of the middle three, for 1-3 runs the plain mean, for 10 runs the middle six).
+* **Fractional IQM** (:func:`iqm_fractional`, printed beside it): the mean of the empirical
+  distribution between its 25% and 75% quantiles, each of ``n`` sorted scores holding mass
+  ``1/n``, so a score straddling a quartile counts with the fraction inside: for ``n``
+  divisible by 4 the same as :func:`iqm`, for 3 seeds ``(x1 + 4 x2 + x3) / 6``, for 5 seeds
+  ``0.3 x2 + 0.4 x3 + 0.3 x4``. Reports before 2026-12-23 gave this one as their IQM.
 * **Stratified bootstrap**: runs are resampled with replacement within each stratum (a task),
   each stratum keeping its size, and the statistic is computed on the union; the 95% interval is
   the 2.5% and 97.5% percentiles of the resampled statistics (seeded: the same numbers give the
   same interval). With one stratum it is the ordinary bootstrap over seeds.
+* **Performance profile** (:func:`performance_profile`): the fraction of runs whose score
+  exceeds each threshold τ, with a stratified-bootstrap band; it shows the bimodality (runs
+  that solve a task and runs that never start) that one IQM hides.
+* **Seed sets** (:func:`seed_set`): seeds below :data:`HELD_OUT_FROM` chose the project's
+  defaults (selection seeds); seeds from it on are held-out confirmation seeds
+  (docs/confirmation.md); a table of both is pooled.
 """
 
 from __future__ import annotations
@@ -24,8 +34,37 @@ RESAMPLES = 2000
 """Bootstrap resamples of the report."""
 
 
+HELD_OUT_FROM = 5
+"""The first held-out seed: seeds 0-4 chose the defaults (selection), 5 and up confirm them."""
+
+
+def trim_mean(scores: ArrayLike, proportion: float, axis: int = -1) -> NDArray[np.float64] | float:
+    """``scipy.stats.trim_mean``: the mean after cutting ``int(proportion * n)`` of the sorted
+    scores from each end along ``axis`` (NaN if empty).
+
+    Raises:
+        ValueError: ``proportion`` is not in [0, 0.5).
+    """
+    if not 0.0 <= proportion < 0.5:
+        raise ValueError(f"proportion must be in [0, 0.5), got {proportion}")
+    x = np.sort(np.asarray(scores, dtype=float), axis=axis)
+    n = x.shape[axis]
+    if n == 0:
+        return float("nan")
+    cut = int(proportion * n)
+    value = np.take(x, np.arange(cut, n - cut), axis=axis).mean(axis=axis)
+    return float(value) if np.ndim(value) == 0 else value
+
+
 def iqm(scores: ArrayLike, axis: int = -1) -> NDArray[np.float64] | float:
-    """Interquartile mean along ``axis`` (fractional weights at the quartiles; NaN if empty)."""
+    """Interquartile mean along ``axis`` as rliable computes it: the 25%-trimmed mean (NaN if
+    empty)."""
+    return trim_mean(scores, 0.25, axis=axis)
+
+
+def iqm_fractional(scores: ArrayLike, axis: int = -1) -> NDArray[np.float64] | float:
+    """Interquartile mean along ``axis`` with fractional weights at the quartiles (NaN if
+    empty)."""
     x = np.sort(np.asarray(scores, dtype=float), axis=axis)
     n = x.shape[axis]
     if n == 0:
@@ -36,6 +75,16 @@ def iqm(scores: ArrayLike, axis: int = -1) -> NDArray[np.float64] | float:
     shape[axis] = n
     value = (x * weights.reshape(shape)).sum(axis=axis) / 0.5
     return float(value) if np.ndim(value) == 0 else value
+
+
+def seed_set(seeds: Sequence[int | None]) -> str:
+    """Which seeds a table holds: ``selection`` (all below :data:`HELD_OUT_FROM`), ``held-out``
+    (all from it on) or ``pooled`` (both); a seed not recorded counts as a selection seed."""
+    held_out = {int(s) >= HELD_OUT_FROM for s in seeds if s is not None}
+    held_out |= {False for s in seeds if s is None}
+    if held_out == {True}:
+        return "held-out"
+    return "pooled" if held_out == {True, False} else "selection"
 
 
 def mean(scores: ArrayLike, axis: int = -1) -> NDArray[np.float64] | float:
@@ -159,3 +208,49 @@ def probability_of_improvement_ci(strata: Sequence[tuple[ArrayLike, ArrayLike]],
     alpha = (1.0 - confidence) / 2
     low, high = np.percentile(values, [100 * alpha, 100 * (1 - alpha)])
     return estimate, float(low), float(high)
+
+
+def performance_profile(scores: ArrayLike, thresholds: ArrayLike) -> NDArray[np.float64]:
+    """The fraction of runs whose score exceeds each threshold (NaNs dropped; NaN if none)."""
+    x = np.asarray(scores, dtype=float).ravel()
+    x = x[~np.isnan(x)]
+    tau = np.asarray(thresholds, dtype=float).ravel()
+    if not x.size:
+        return np.full(tau.shape, np.nan)
+    return np.asarray((x[None, :] > tau[:, None]).mean(axis=1), dtype=float)
+
+
+def performance_profile_band(
+    strata: Sequence[ArrayLike],
+    thresholds: ArrayLike,
+    *,
+    resamples: int = RESAMPLES,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The performance profile of the union of ``strata`` and its stratified-bootstrap band.
+
+    Args:
+        strata: One 1-D array of per-run scores per stratum (e.g. per task); NaNs are dropped.
+        thresholds: The thresholds τ.
+        resamples: Bootstrap resamples.
+        confidence: Coverage of the band.
+        seed: Seed of the resampling.
+
+    Returns:
+        (profile, low, high), each of the thresholds' length; NaNs when there is no score.
+    """
+    tau = np.asarray(thresholds, dtype=float).ravel()
+    groups = [g[~np.isnan(g)] for g in (np.asarray(s, dtype=float).ravel() for s in strata)]
+    groups = [g for g in groups if g.size]
+    if not groups:
+        nan = np.full(tau.shape, np.nan)
+        return nan, nan.copy(), nan.copy()
+    profile = performance_profile(np.concatenate(groups), tau)
+    rng = np.random.default_rng(seed)
+    draws = [g[rng.integers(0, g.size, size=(resamples, g.size))] for g in groups]
+    samples = np.concatenate(draws, axis=1)
+    boot = (samples[:, :, None] > tau[None, None, :]).mean(axis=1)
+    alpha = (1.0 - confidence) / 2
+    low, high = np.percentile(boot, [100 * alpha, 100 * (1 - alpha)], axis=0)
+    return profile, np.asarray(low, dtype=float), np.asarray(high, dtype=float)

@@ -57,7 +57,8 @@ def test_report_command(tiny_sweep: Path, tmp_path: Path) -> None:
     shutil.rmtree(sweep / "method=ane/seed=0")  # a missing run: a warning, not an error
     result = ane("report", str(sweep), "--out", str(tmp_path / "rep"), "--resamples", "100")
     assert result.returncode == 0, result.stderr
-    assert "| `method=ppo` | 2 |" in result.stdout and "| `method=ane` | 1 |" in result.stdout
+    assert "| `method=ppo` | 2 (selection) |" in result.stdout
+    assert "| `method=ane` | 1 (selection) |" in result.stdout
     assert "warning: method=ane/seed=0: missing" in result.stderr
     assert json.loads((tmp_path / "rep" / "report.json").read_text())["runs_used"] == 3
     helped = ane("--help")

@@ -33,7 +33,8 @@ def test_scores_on_known_curves(tmp_path: Path) -> None:
     ppo = groups["task=goal,method=ppo"]
     final = ppo["scores"]["final_success"]
     assert final["values"] == [1.0, 0.75, 0.0]
-    assert final["iqm"] == pytest.approx((0 + 4 * 0.75 + 1) / 6)  # three seeds, interpolated
+    assert final["iqm"] == pytest.approx((0 + 0.75 + 1) / 3)  # three seeds: rliable's, the mean
+    assert final["iqm_fractional"] == pytest.approx((0 + 4 * 0.75 + 1) / 6)  # interpolated
     assert final["ci"][0] <= final["iqm"] <= final["ci"][1]
     # step-weighted mean success; the leading NaN rollout (no episode ended) counts as 0
     assert ppo["scores"]["auc_success"]["values"] == [0.625, 0.375, 0.0]
@@ -49,12 +50,18 @@ def test_scores_on_known_curves(tmp_path: Path) -> None:
     out = sweep / "report"
     with (out / "summary.csv").open() as f:
         table = {r["configuration"]: r for r in csv.DictReader(f)}
-    assert float(table["task=goal,method=ppo"]["steps_to_success_iqm"]) == pytest.approx(
-        (64 + 4 * 96 + 128) / 6)  # fmt: skip
+    ppo_row = table["task=goal,method=ppo"]
+    assert float(ppo_row["steps_to_success_iqm"]) == pytest.approx((64 + 96 + 128) / 3)
+    assert float(ppo_row["steps_to_success_iqm_fractional"]) == pytest.approx(
+        (64 + 4 * 96 + 128) / 6
+    )
+    assert ppo_row["seed_set"] == "selection"
     assert table["task=goal,method=ppo"]["task"] == "goal"
     assert (out / "aggregate.csv").is_file() and not (out / "vqa.csv").exists()
     md = (out / "summary.md").read_text()
     assert "(2/3 succeeded)" in md and "Across tasks" in md
+    assert "| 3 (selection) |" in md and "1.000, 0.750, 0.000" in md  # the per-seed values
+    assert (out / "profiles_final_success.png").is_file()
     saved = json.loads((out / "report.json").read_text())
     assert saved["groups"][0]["label"] == "task=goal,method=ppo"
 
