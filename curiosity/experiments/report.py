@@ -42,6 +42,7 @@ from typing import Any
 from curiosity.errors import CommandError
 from curiosity.experiments import stats
 from curiosity.experiments.naming import Comparison, as_comparison, parse_improvement
+from curiosity.experiments.paths import portable_path, shown_path
 from curiosity.experiments.presets import PRESETS, is_blocks, merged_grid
 from curiosity.experiments.reading import (
     LAST,
@@ -223,7 +224,7 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         raise CommandError("no directory to report")
     if len(paths) > 1 and (out is None or export is not None):
         raise CommandError("several directories make one report: give --out, and no --export")
-    first, source = paths[0], " + ".join(str(p) for p in paths)
+    first, source = paths[0], " + ".join(shown_path(p) for p in paths)
     out = Path(out) if out is not None else first / "report"
     if last <= 0 or resamples <= 0 or (blocks is not None and blocks <= 0):
         raise CommandError("--last, --resamples and --blocks must be positive")
@@ -286,9 +287,10 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         from curiosity.experiments import results
 
         files += results.export_results(manifest, runs, Path(export), provenance={
-            "sweep": source, "last": last, "git_commit": provenance.git_commit(),
+            "sweep": portable_path(first, export), "last": last,
+            "git_commit": provenance.git_commit(),
             "versions": provenance.versions(), "problems": problems})  # fmt: skip
-    result["files"] = [str(f) for f in [*files, out / "report.json"]]
+    result["files"] = [shown_path(f) for f in [*files, out / "report.json"]]
     result["markdown"] = md
     rundir.write_json(out / "report.json", {k: v for k, v in result.items() if k != "markdown"})
     return result

@@ -10,6 +10,9 @@ A results directory (``docs/results/STUDY/``) holds:
   over bins of consecutive rollouts (at most :data:`CURVE_POINTS` points per run);
 * ``study.json``: the study (preset, grid, seeds, steps) and where the files came from.
 
+Paths are recorded relative to the results directory, or by name
+(:mod:`curiosity.experiments.paths`): nothing of the machine that wrote them.
+
 ``ane report SWEEP --export DIR`` writes them from a sweep directory; ``ane report DIR`` reads
 them back and writes every table and figure of the report without the run directories.
 """
@@ -25,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from curiosity.errors import CommandError
+from curiosity.experiments.paths import portable_config
 from curiosity.io import atomic_output
 
 RUNS = "runs.csv"
@@ -92,6 +96,7 @@ def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
         writer.writerow(header)
         for run in runs:
             c = run.config
+            stored = json.dumps(portable_config(c, dest), sort_keys=True)
             wall = run.metrics.get("wall_s")
             writer.writerow([run.name, *(_cell(c.get(k)) for k in KEY_FIELDS), c.get("seed"),
                              c.get("steps"),
@@ -99,7 +104,7 @@ def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
                              _number(float(wall[-1])) if wall is not None else "",
                              run.commit or "",
                              json.dumps(run.task_rule, sort_keys=True) if run.task_rule else "",
-                             run.vqa_sha256 or "", json.dumps(c, sort_keys=True)])  # fmt: skip
+                             run.vqa_sha256 or "", stored])  # fmt: skip
     with atomic_output(dest / CURVES) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["run", "timesteps", *CURVE_METRICS])
