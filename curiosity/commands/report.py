@@ -3,9 +3,13 @@
 Groups the runs by configuration (every field but the seed), plots success rate and extrinsic
 return against steps (mean over seeds with a bootstrap 95% band) and tabulates the final success
 rate, the area under the success curve, the steps to the first success and the final return:
-interquartile mean over seeds with a bootstrap 95% interval. Sweeps with learned answers also
-get answer accuracy, flip precision/recall and their intrinsic reward against oracle answers.
-Missing, unfinished or corrupt runs are listed and left out.
+interquartile mean over seeds (rliable's 25% trimmed mean, the fractional-weight IQM beside it)
+with a stratified bootstrap 95% interval, with the per-seed values and which seeds a table holds
+(selection 0-4, held-out 5 and up, or pooled), and draws performance profiles of the final
+success. Sweeps with learned answers also get answer accuracy, flip precision/recall and their
+intrinsic reward against oracle answers. Missing, unfinished or corrupt runs are listed and left
+out. With ``--headline PNG``, a folder of results directories (docs/results) also gets the
+headline figure (final success per seed on the full rule and r1 at 10^6 steps).
 """
 
 from __future__ import annotations
@@ -17,9 +21,12 @@ from curiosity.commands.args import positive_int
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane report``."""
-    p = subparsers.add_parser("report", help="curves and IQM tables of a sweep directory",
-                              description=__doc__,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p = subparsers.add_parser(
+        "report",
+        help="curves, IQM tables and profiles of sweep or results directories",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument(
         "sweep_dir",
         metavar="DIR",
@@ -65,6 +72,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "sparsity-long, none for the others)",
     )
     p.add_argument(
+        "--headline",
+        metavar="PNG",
+        help="with a folder of results directories (docs/results): also draw the headline "
+        "figure, the final success of every method on the full ordering rule and on r1 at "
+        "10^6 steps (sparsity-long), one dot per seed, with the random policy and the greedy "
+        "planner, to PNG (docs/figures/headline.png), and print its numbers",
+    )
+    p.add_argument(
         "--include-unfinished",
         action="store_true",
         help="also use runs that have not finished (partial curves)",
@@ -95,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
         and not results.is_results_dir(root)
     ):
         studies = sorted(p for p in root.iterdir() if results.is_results_dir(p))
+    if args.headline and not studies:
+        raise CommandError("--headline takes a folder of results directories (docs/results)")
     if studies:  # every study of a results folder, each into its own report/
         if args.out or args.export:
             raise CommandError("--out and --export take one sweep or results directory")
@@ -103,6 +120,16 @@ def run(args: argparse.Namespace) -> int:
                                  seed=args.seed, reference=args.reference,
                                  improvement_of=compare, blocks=args.blocks)  # fmt: skip
             print(result["markdown"])
+        if args.headline:
+            from curiosity.experiments.headline import (
+                headline_data,
+                headline_markdown,
+                plot_headline,
+            )
+
+            data = headline_data(root, resamples=args.resamples, seed=args.seed)
+            plot_headline(data, args.headline)
+            print(headline_markdown(data))
         return 0
     dirs = args.sweep_dir if len(args.sweep_dir) > 1 else args.sweep_dir[0]
     result = make_report(dirs, args.out, last=args.last, resamples=args.resamples,

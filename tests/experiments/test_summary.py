@@ -1,0 +1,166 @@
+"""docs/results.md's summary cannot drift from the committed CSVs: every number in it is one a
+fresh ``ane report`` of the studies its rows cite prints, the committed reports are what the
+code writes from the committed files, and the headline figure's numbers are the study's."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from curiosity.cli import main
+from curiosity.errors import CommandError
+from curiosity.experiments import results
+from curiosity.experiments.headline import STUDY, headline_data, headline_markdown
+from curiosity.experiments.naming import parse_improvement
+from curiosity.experiments.report import make_report
+
+ROOT = Path(__file__).resolve().parents[2]
+RESULTS = ROOT / "docs" / "results"
+PAGE = ROOT / "docs" / "results.md"
+START, END = "<!-- summary:start -->", "<!-- summary:end -->"
+NUMBER = re.compile(r"(?<![\w.])\d[\d,]*\.\d+")
+CROSS = {"density": (["density", "sparsity"], "method=ane,questions_per_step=8")}
+"""A study's cross-study report that its section quotes (``ane report A B --improvement``)."""
+
+
+def summary() -> str:
+    """The summary block of docs/results.md, markers excluded."""
+    text = PAGE.read_text()
+    assert text.count(START) == 1 and text.count(END) == 1
+    return text[text.index(START) + len(START) : text.index(END)]
+
+
+def numbers(text: str) -> set[str]:
+    """The decimal numbers of a text, as written."""
+    return set(NUMBER.findall(text))
+
+
+@pytest.fixture(scope="module")
+def fresh(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
+    """Each committed study's report, rewritten from its CSVs (``ane report docs/results``),
+    the cross-study reports and the headline's table: name -> Markdown."""
+    out = tmp_path_factory.mktemp("fresh")
+    studies = sorted(p.name for p in RESULTS.iterdir() if results.is_results_dir(p))
+    reports = {}
+    cwd = Path.cwd()
+    try:  # as the committed reports were written: from the checkout, with relative paths
+        os.chdir(ROOT)
+        for name in studies:
+            reports[name] = make_report(Path("docs/results") / name, out / name)["markdown"]
+        for name, (dirs, compare) in CROSS.items():
+            paths: list[str | Path] = [Path("docs/results") / d for d in dirs]
+            cross = make_report(
+                paths, out / f"{name}-cross", improvement_of=parse_improvement(compare)
+            )
+            reports[f"{name}-cross"] = cross["markdown"]
+    finally:
+        os.chdir(cwd)
+    reports["headline"] = headline_markdown(headline_data(RESULTS))
+    return reports
+
+
+def test_the_summary_fits_one_screen_and_links_its_studies() -> None:
+    text = summary()
+    lines = text.strip("\n").splitlines()
+    assert len(lines) <= 60
+    assert "](figures/headline.png)" in text and (ROOT / "docs/figures/headline.png").is_file()
+    page = PAGE.read_text()
+    rows = [line for line in lines if line.startswith("| ") and not line.startswith("| claim")]
+    assert len(rows) >= 6
+    for row in rows:
+        verdict = row.split(" | ", 1)[1]
+        words = re.sub(r"\(\[[^\]]*\]\(#[^)]*\)\)", "", verdict).split()
+        assert len(words) <= 45, row
+        cited = re.findall(r"\]\(#study-([\w-]+)\)", verdict)
+        assert cited, f"a verdict that links no study: {row}"
+        for study in cited:
+            assert f'<a id="study-{study}"></a>' in page
+            assert results.is_results_dir(RESULTS / study)
+    for anchor in re.findall(r"\]\(#([\w-]+)\)", text):
+        if not anchor.startswith("study-"):
+            heading = anchor.replace("-", " ")
+            assert any(
+                re.sub(r"[^\w ]", "", h.lower()).strip() == heading
+                for h in re.findall(r"^## (.+)$", page, flags=re.M)
+            ), anchor
+
+
+@pytest.mark.slow
+def test_every_number_of_the_summary_is_a_fresh_reports(fresh: dict[str, str]) -> None:
+    for line in summary().splitlines():
+        written = numbers(line)
+        if not written:
+            continue
+        if line.startswith("| "):  # a claim: the reports of the studies it cites
+            cited = re.findall(r"\]\(#study-([\w-]+)\)", line)
+            sources = [fresh[s] for s in cited] + [fresh[f"{s}-cross"] for s in cited if s in CROSS]
+        else:  # the headline's caption
+            sources = [fresh["headline"], fresh[STUDY]]
+        reported = set().union(*(numbers(s) for s in sources))
+        assert written <= reported, f"not in the reports: {sorted(written - reported)}: {line}"
+
+
+@pytest.mark.slow
+def test_the_committed_reports_are_what_the_committed_files_give(fresh: dict[str, str]) -> None:
+    for name, markdown in fresh.items():
+        committed = RESULTS / name / "report" / "summary.md"
+        if committed.is_file():
+            assert committed.read_text() == markdown, (
+                f"{committed} is stale: ane report docs/results"
+            )
+
+
+def test_the_headline_has_the_studys_numbers() -> None:
+    data = headline_data(RESULTS)
+    report = results.read_results(RESULTS / STUDY)[0]
+    assert data["steps"] == report["steps"]
+    groups = json.loads((RESULTS / STUDY / "report" / "report.json").read_text())["groups"]
+    by_label = {(g["params"].get("rung"), g["params"].get("method")): g for g in groups}
+    for panel in data["panels"]:
+        rung = "full" if panel["setting"] == "ordering" else panel["setting"].split("/")[1]
+        assert set(panel["reference"]) == {"random", "greedy"}
+        for m in panel["methods"]:
+            final = by_label[(rung, m["method"])]["scores"]["final_success"]
+            assert m["values"] == final["values"]
+            assert m["iqm"] == pytest.approx(final["iqm"]) and m["ci"] == final["ci"]
+            assert m["seed_set"] == "selection"
+    full = {m["method"]: m["solved"] for m in data["panels"][0]["methods"]}
+    assert full == {"ppo": 1, "icm": 0, "rnd": 0, "ane": 2}
+
+
+def test_the_headline_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    root = tmp_path / "results"
+    shutil.copytree(RESULTS / STUDY, root / STUDY, ignore=shutil.ignore_patterns("report"))
+    shutil.copy(RESULTS / "reference.csv", root / "reference.csv")
+    png = tmp_path / "figures" / "headline.png"
+    assert main(["report", str(root), "--headline", str(png), "--resamples", "200"]) == 0
+    assert png.stat().st_size > 10_000
+    assert "# Headline: final success (sparsity-long)" in capsys.readouterr().out
+    assert main(["report", str(root / STUDY), "--headline", str(png)]) == 2  # one study: refused
+    shutil.rmtree(root / STUDY)
+    (root / "other").mkdir()
+    shutil.copy(RESULTS / "pixels" / "runs.csv", root / "other" / "runs.csv")
+    shutil.copy(RESULTS / "pixels" / "curves.csv", root / "other" / "curves.csv")
+    with pytest.raises(CommandError, match="needs the sparsity-long results"):
+        headline_data(root)
+
+
+@pytest.mark.slow
+def test_every_number_of_the_readmes_findings_is_a_fresh_reports(fresh: dict[str, str]) -> None:
+    readme = (ROOT / "README.md").read_text()
+    found = readme[readme.index("## What it found") : readme.index("## What is here")]
+    checked = 0
+    for line in re.findall(r"^\d+\. .+$", found, flags=re.M):
+        cited = re.findall(r"\(docs/results\.md#study-([\w-]+)\)", line)
+        assert cited, line
+        sources = [fresh[s] for s in cited] + [fresh[f"{s}-cross"] for s in cited if s in CROSS]
+        written = numbers(line)
+        reported = set().union(*(numbers(s) for s in sources))
+        assert written <= reported, f"not in the reports: {sorted(written - reported)}: {line}"
+        checked += len(written)
+    assert checked >= 3
