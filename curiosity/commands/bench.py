@@ -11,7 +11,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     """Register ``ane bench``."""
     parser = subparsers.add_parser(
         "bench",
-        help="benchmark env steps, resets and question answering (prints JSON)",
+        help="benchmark the env, question answering, datasets, VQA or training (prints JSON)",
         description=__doc__,
     )
     parser.add_argument("--steps", type=positive_int, default=500, help="steps timed (default 500)")

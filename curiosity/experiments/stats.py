@@ -19,7 +19,7 @@ performance profiles.
   that solve a task and runs that never start) that one IQM hides.
 * **Seed sets** (:func:`seed_set`): seeds below :data:`HELD_OUT_FROM` chose the project's
   defaults (selection seeds); seeds from it on are held-out confirmation seeds
-  (docs/confirmation.md); a table of both is pooled.
+  (the `confirm` study, docs/results/confirm/PLAN.md); a table of both is pooled.
 """
 
 from __future__ import annotations
