@@ -224,7 +224,8 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         raise CommandError("no directory to report")
     if len(paths) > 1 and (out is None or export is not None):
         raise CommandError("several directories make one report: give --out, and no --export")
-    first, source = paths[0], " + ".join(shown_path(p) for p in paths)
+    first, given = paths[0], " + ".join(str(p) for p in paths)
+    source = " + ".join(shown_path(p) for p in paths)  # as the report shows it
     out = Path(out) if out is not None else first / "report"
     if last <= 0 or resamples <= 0 or (blocks is not None and blocks <= 0):
         raise CommandError("--last, --resamples and --blocks must be positive")
@@ -235,7 +236,7 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         try:
             blocks = study_blocks(manifest)
         except CommandError as error:
-            raise CommandError(f"{source}: {error}") from None
+            raise CommandError(f"{given}: {error}") from None
     refs = read_reference(_reference_path(first, reference))
     grid = merged_grid((manifest.get("study") or {}).get("grid") or {})
     order = [k for k in manifest.get("fields") or [] if k in grid]

@@ -63,7 +63,7 @@ def test_tiny_sweep_end_to_end(tiny_sweep: Path) -> None:
     assert [r["configuration"] for r in table] == ["method=ppo", "method=ane"]
     assert {r["n_seeds"] for r in table} == {"2"}
     assert all(0 <= float(r["final_success_iqm"]) <= 1 for r in table)
-    assert "| `method=ane` | 2 |" in (out / "summary.md").read_text()
+    assert "| `method=ane` | 2 (selection) |" in (out / "summary.md").read_text()
 
 
 def test_a_sweep_run_is_the_run_ane_train_makes(tiny_sweep: Path, tmp_path: Path) -> None:
