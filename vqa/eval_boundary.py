@@ -17,8 +17,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from curiosity.lang.margin import sector_margin
 
+from curiosity.lang.margin import sector_margin
 from curiosity.lang.program import relation_triples
 from curiosity.lang.relations import RELATION_VECTORS, RELATIONS
 from curiosity.lang.scene import COLORS
