@@ -11,6 +11,8 @@ Sweeps:
   kept, borrowed);
 * :mod:`curiosity.experiments.manifest` -- a sweep directory's ``sweep.json`` and its lock;
 * :mod:`curiosity.experiments.local` -- runs in fresh local processes;
+* :mod:`curiosity.experiments.forkserver_init` -- the fork server's first import (it ignores a
+  group SIGTERM);
 * :mod:`curiosity.experiments.ray_backend` -- the same runs as Ray tasks.
 
 Reports:
@@ -25,6 +27,7 @@ Reports:
 Results and references:
 
 * :mod:`curiosity.experiments.results` -- ``runs.csv``, ``curves.csv`` and ``study.json``;
+* :mod:`curiosity.experiments.checks` -- checks of the files a report reads;
 * :mod:`curiosity.experiments.paths` -- paths as committed results record them;
 * :mod:`curiosity.experiments.reference` -- the random policy and the greedy planner.
 """
