@@ -102,9 +102,9 @@ def split_rollout(ms: dict[str, float], steps: int, floor: float) -> dict[str, f
 def breakdown(
     seed: int = 0, rollouts: int = 5, methods: tuple[_Method, ...] = ("ppo", "ane", "icm", "rnd")
 ) -> dict[str, Any]:
-    """Where a rollout's time goes, per method, state observations, 8 envs: at the study
-    settings (minibatch 16, two-stream returns) and at minibatch 128 for contrast, with the
-    physics floor measured just before and just after each run (their mean is used).
+    """Where a rollout's time goes, per method, state observations, 8 envs, one torch thread:
+    at the study settings (minibatch 16, two-stream returns) and at minibatch 128 for contrast,
+    with the physics floor measured just before and just after each run (their mean is used).
 
     Returns:
         ``{"runs": {"METHOD/mbN": {phase: ms per rollout, ..., "total": ms}},
@@ -132,6 +132,7 @@ def breakdown(
                     steps=rollouts * 128 * 8,
                     seed=seed,
                     checkpoint_every=1000,
+                    threads=1,  # as the sweeps run
                 )
                 key = f"{method}/mb{batch}"
                 before = floor()

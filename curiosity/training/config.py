@@ -88,6 +88,10 @@ class TrainConfig:
         batch_size: PPO minibatch; None = 16 (:data:`AUTHORS_MINIBATCH`, the authors' size,
             capped at n_steps * envs), which the minibatch study measured better than 8
             minibatches per rollout for every method (docs/results.md).
+        aux_batch_size: Minibatch of the curiosity module's (ICM, RND) and the intrinsic
+            critic's updates; None = PPO's ``batch_size`` (the authors' coupling, and every
+            committed study's). A deviation offered for speed: at 128 the module's update costs
+            about a third of its cost at 16 (docs/training.md), with fewer, larger steps.
         learning_rate: Adam learning rate (authors: 1e-4).
         gamma: Discount.
         gae_lambda: GAE lambda.
@@ -143,6 +147,7 @@ class TrainConfig:
     n_steps: int = 128
     n_epochs: int | None = None
     batch_size: int | None = None
+    aux_batch_size: int | None = None
     learning_rate: float = 1e-4
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -181,6 +186,9 @@ class TrainConfig:
             (self.batch_size is None or 2 <= self.batch_size <= self.n_steps * self.envs,
              f"batch size must be between 2 and n_steps x envs ({self.n_steps * self.envs}), "
              f"got {self.batch_size}"),
+            (self.aux_batch_size is None or 2 <= self.aux_batch_size <= self.n_steps * self.envs,
+             f"aux batch size must be between 2 and n_steps x envs ({self.n_steps * self.envs}), "
+             f"got {self.aux_batch_size}"),
             (self.questions_per_step >= 1, "questions per step must be >= 1"),
             (0.0 < self.alpha <= 1.0, f"alpha must be in (0, 1], got {self.alpha}"),
             (self.retire_rate in ("rollouts", "asked"),
@@ -231,7 +239,9 @@ class TrainConfig:
         default_bonus = 10.0 if self.method == "ane-icm" else 1.0
         bonus = self.bonus if self.bonus is not None else default_bonus
         goal = self.goal if self.task == "goal" else None
-        return replace(self, n_epochs=n_epochs, batch_size=batch, bonus=bonus, goal=goal)
+        aux_batch = self.aux_batch_size or batch
+        return replace(self, n_epochs=n_epochs, batch_size=batch, aux_batch_size=aux_batch,
+                       bonus=bonus, goal=goal)  # fmt: skip
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, sort_keys=True)

@@ -280,14 +280,14 @@ def _callbacks(
 
     # resolved(): its None defaults are filled in
     assert config.bonus is not None and config.n_epochs is not None
-    assert config.batch_size is not None
+    assert config.aux_batch_size is not None
     episodic = config.gae in ("episodic", "two-stream")  # two-stream's extrinsic stream
     bonus = config.bonus if config.uses_questions else 0.0
     reward = cb.IntrinsicReward(parts.module, bonus, config.int_coef, parts.normalizer,
                                 add_to_buffer=parts.critic is None)  # fmt: skip
     training = None
     if parts.module is not None:
-        training = cb.TrainModule(parts.module, reward, config.n_epochs, config.batch_size)
+        training = cb.TrainModule(parts.module, reward, config.n_epochs, config.aux_batch_size)
     from curiosity.env.tasks import rung_rule
 
     metrics = cb.RolloutMetrics(
@@ -312,7 +312,7 @@ def _callbacks(
         callbacks.insert(1, StopAtRolloutStart(stop, checkpoints, lambda: metrics.rollouts))
     if parts.critic is not None:  # two-stream GAE with an intrinsic reward
         callbacks.append(cb.TwoStreamReturns(parts.critic, reward, config.n_epochs,
-                                             config.batch_size))  # fmt: skip
+                                             config.aux_batch_size))  # fmt: skip
     elif reward.adds_reward or not episodic:
         callbacks.append(cb.RecomputeReturns(episodic))
     if training is not None:

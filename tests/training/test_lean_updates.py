@@ -119,3 +119,32 @@ def test_settings_outside_the_fast_path_use_sb3s_update() -> None:
     model.target_kl = 0.01  # early stopping is SB3's own
     assert not model._lean()
     model.env.close()
+
+
+def test_the_aux_minibatch_defaults_to_ppos_and_sets_the_module_and_critic_updates(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    assert TrainConfig(method="icm", **TINY).resolved().aux_batch_size == 16
+    assert TrainConfig(method="icm", batch_size=32, **TINY).resolved().aux_batch_size == 32
+    with pytest.raises(ValueError, match="aux batch size"):
+        TrainConfig(method="icm", aux_batch_size=1, **TINY)
+    sizes: dict[str, list[int]] = {"module": [], "critic": []}
+    fit, update = IntrinsicCritic.fit, TrainModule._update
+
+    def spy_fit(self: IntrinsicCritic, obs: Any, returns: Any, n: int, batch: int) -> float:
+        sizes["critic"].append(batch)
+        return fit(self, obs, returns, n, batch)
+
+    def spy_update(self: TrainModule) -> None:
+        sizes["module"].append(self.batch_size)
+        update(self)
+
+    monkeypatch.setattr(IntrinsicCritic, "fit", spy_fit)
+    monkeypatch.setattr(TrainModule, "_update", spy_update)
+    config = TrainConfig(method="icm", aux_batch_size=64, **TINY)
+    train(config, tmp_path / "aux", progress=False)
+    rollouts = TINY["steps"] // (TINY["envs"] * TINY["n_steps"])
+    assert sizes == {"module": [64] * rollouts, "critic": [64] * rollouts}
+    train(TrainConfig(method="icm", **TINY), tmp_path / "default", progress=False)
+    (wa, _), (wb, _) = _fingerprint(tmp_path / "aux"), _fingerprint(tmp_path / "default")
+    assert any(not torch.equal(wa[k], wb[k]) for k in wa if k.startswith("module/"))
