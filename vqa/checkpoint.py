@@ -130,11 +130,6 @@ def model_from_checkpoint(data: Mapping[str, Any], device: str | torch.device = 
     return model.to(device).eval()
 
 
-def vocab_from_checkpoint(data: Mapping[str, Any]) -> Vocabulary:
-    """The question/answer vocabulary stored in a checkpoint."""
-    return Vocabulary.from_json(data["vocab"])
-
-
 def token_map(source: Vocabulary, target: Vocabulary, texts: Iterable[str] = ()) -> np.ndarray:
     """An index array mapping ``source`` token ids to ``target`` token ids.
 

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from curiosity.lang import Answerer, GroundTruthAnswerer, SceneBatch, parse_question
-from tests.vqa.test_model_fixtures import TINY_MODEL, trained_run
+from tests.vqa.helpers import TINY_MODEL, trained_run
 from vqa.answerer import VQAAnswerer
 from vqa.checkpoint import CheckpointError, load_checkpoint, model_from_checkpoint
 from vqa.model import CnnLstm

@@ -16,7 +16,7 @@ import torch
 
 from curiosity.lang import parse_question, relation_holds, relation_triples
 from curiosity.lang.scene import COLORS
-from tests.vqa.test_model_fixtures import TINY_MODEL, trained_run
+from tests.vqa.helpers import TINY_MODEL, trained_run
 from vqa.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
 from vqa.dataset.config import GenerateConfig
 from vqa.dataset.generate import generate

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from curiosity.env.render import object_plane_homography
-from tests.vqa.test_model_fixtures import TINY_MODEL
+from tests.vqa.helpers import TINY_MODEL
 from vqa.model import CnnLstm, InferenceModel
 
 VARIANTS = [

@@ -8,7 +8,7 @@ import pytest
 import torch
 from torch import nn
 
-from tests.vqa.test_model_fixtures import TINY_MODEL
+from tests.vqa.helpers import TINY_MODEL
 from vqa.dataset.torch_data import FrameQADataset, collate_frames
 from vqa.model import CnnLstm, count_parameters
 from vqa.vocab import language_vocabulary

@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 import torch
 
-from tests.vqa.test_model_fixtures import TINY_MODEL
+from tests.vqa.helpers import TINY_MODEL
 from vqa.model import (
     FLAT_NAMES,
     CnnLstm,

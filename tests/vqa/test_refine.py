@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from curiosity.env.render import object_plane_homography
-from tests.vqa.test_model_fixtures import TINY_MODEL, answer_blank_frames, tiny_config
+from tests.vqa.helpers import TINY_MODEL, answer_blank_frames, tiny_config
 from vqa.config import TrainConfig
 from vqa.model import CnnLstm
 from vqa.model.refine import GlimpseRefiner

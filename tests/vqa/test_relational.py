@@ -211,7 +211,7 @@ def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkp
     from vqa.checkpoint import load_checkpoint
     from vqa.train import train
 
-    from .test_model_fixtures import answer_blank_frames, tiny_config
+    from .helpers import answer_blank_frames, tiny_config
 
     config = tiny_config(
         small_dataset, tmp_path / "rel", image_head="keypoints", keypoints=4, coords=True,

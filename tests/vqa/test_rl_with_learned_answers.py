@@ -12,7 +12,7 @@ import pytest
 
 from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
-from tests.vqa.test_model_fixtures import TINY_MODEL, trained_run
+from tests.vqa.helpers import TINY_MODEL, trained_run
 from vqa.vocab import VocabularyError, build_vocabulary, language_vocabulary
 
 TINY = {"envs": 2, "n_steps": 16, "steps": 64, "max_episode_steps": 20, "hidden": 16,

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.vqa.test_model_fixtures import tiny_config, trained_run
+from tests.vqa.helpers import tiny_config, trained_run
 from vqa.checkpoint import FORMAT, load_checkpoint, model_from_checkpoint, save_checkpoint
 from vqa.dataset.torch_data import FrameQADataset
 from vqa.evaluate import predict_rows
