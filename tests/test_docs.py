@@ -81,6 +81,8 @@ def test_the_layout_names_every_package_and_module() -> None:
         ROOT / "curiosity" / "training",
         ROOT / "vqa",
         ROOT / "vqa" / "model",
+        ROOT / "vqa" / "training",
+        ROOT / "vqa" / "evaluation",
     ]
     for folder in modules:
         for module in sorted(folder.glob("*.py")):

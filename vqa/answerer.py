@@ -103,7 +103,7 @@ class VQAAnswerer:
         Raises:
             CheckpointError: Missing path, not a checkpoint, other format version.
         """
-        from vqa.checkpoint import load_checkpoint, model_from_checkpoint
+        from vqa.training.checkpoint import load_checkpoint, model_from_checkpoint
 
         if threads is not None:
             torch.set_num_threads(int(threads))

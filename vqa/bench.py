@@ -177,7 +177,7 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
     jobs.append(("positions recipe, executor float32", POSITIONS, "float32", "positions"))
     checkpoints: dict[str, str | None] = {}
     if vqa is not None:
-        from vqa.checkpoint import load_checkpoint
+        from vqa.training.checkpoint import load_checkpoint
 
         data = load_checkpoint(vqa)  # a bad path fails here, in one line
         jobs.append((f"checkpoint {vqa} float32", {}, "float32", "model"))

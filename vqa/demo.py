@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 if TYPE_CHECKING:
-    from vqa.config import TrainConfig as VQATrainConfig
+    from vqa.training.config import TrainConfig as VQATrainConfig
 
 log = logging.getLogger("ane.demo")
 
@@ -44,7 +44,7 @@ class DemoConfig:
     Attributes:
         out: Output folder (everything the demo writes goes here).
         frames: Frames of the VQA dataset.
-        vqa_recipe: The VQA training recipe (:data:`vqa.config.RECIPES`): ``grounded``, the
+        vqa_recipe: The VQA training recipe (:data:`vqa.training.config.RECIPES`): ``grounded``, the
             default of ``ane train-vqa``, so the learned answers are the project's best.
         vqa_epochs: Epochs of VQA training (the cosine schedule's length; the run ends by
             them, so a demo run is reproducible: same seed, same model).
@@ -102,7 +102,7 @@ def vqa_train_config(config: DemoConfig, data: Path, out: Path) -> VQATrainConfi
         data: Its dataset file.
         out: The VQA run folder.
     """
-    from vqa.config import TrainConfig
+    from vqa.training.config import TrainConfig
 
     train = TrainConfig(data=str(data), out=str(out)).with_recipe(config.vqa_recipe)
     if config.tiny_models:
@@ -120,9 +120,9 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import generate
     from vqa.dataset.inspect import summarize
-    from vqa.evaluate import evaluate as evaluate_vqa
-    from vqa.evaluate import write_report
-    from vqa.train import train as train_vqa
+    from vqa.evaluation.evaluate import evaluate as evaluate_vqa
+    from vqa.evaluation.evaluate import write_report
+    from vqa.training.train import train as train_vqa
 
     out = Path(config.out)
     if out.exists() and any(out.iterdir()) and not force:

@@ -4,7 +4,7 @@ without torch.
 A run directory holds the resolved config and metadata (JSON, written atomically), a metrics CSV
 that grows by one row per rollout or evaluation, TensorBoard events and checkpoints written so
 that an interrupted run never leaves one that looks complete. Each kind of run names its own
-files (:mod:`curiosity.training.rundir`, :mod:`vqa.train`); this package holds how they are
+files (:mod:`curiosity.training.rundir`, :mod:`vqa.training.train`); this package holds how they are
 created, written and read:
 
 * :mod:`~curiosity.runs.folder`: creating a directory for a new run (refusing to overwrite one

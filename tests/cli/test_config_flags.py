@@ -77,8 +77,8 @@ def test_bad_flags_are_usage_errors(argv: list[str], message: str,
 
 def test_every_vqa_config_field_has_its_flag() -> None:
     from vqa.commands.train_vqa import run
-    from vqa.train import RECIPES
-    from vqa.train import TrainConfig as VQATrainConfig
+    from vqa.training.train import RECIPES
+    from vqa.training.train import TrainConfig as VQATrainConfig
 
     parser = _subparser("train-vqa")
     actions = _flags(parser)

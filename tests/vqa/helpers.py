@@ -10,7 +10,7 @@ import functools
 from pathlib import Path
 from typing import Any
 
-from vqa.train import TrainConfig
+from vqa.training.train import TrainConfig
 
 TINY_MODEL: dict[str, Any] = {
     "cnn_channels": 8,
@@ -34,7 +34,7 @@ def tiny_config(data: Path, out: Path, **overrides: Any) -> TrainConfig:
 @functools.cache
 def trained_run(data: Path, root: Path) -> Path:
     """Train the tiny model once (cached per dataset path) and return its run folder."""
-    from vqa.train import train
+    from vqa.training.train import train
 
     out = root / "tiny-run"
     train(tiny_config(data, out, lr=2e-3), show_progress=False)

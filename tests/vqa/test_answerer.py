@@ -13,8 +13,8 @@ import torch
 from curiosity.lang import Answerer, GroundTruthAnswerer, SceneBatch, parse_question
 from tests.vqa.helpers import TINY_MODEL, trained_run
 from vqa.answerer import VQAAnswerer
-from vqa.checkpoint import CheckpointError, load_checkpoint, model_from_checkpoint
 from vqa.model import CnnLstm
+from vqa.training.checkpoint import CheckpointError, load_checkpoint, model_from_checkpoint
 from vqa.vocab import Vocabulary, VocabularyError, build_vocabulary, language_vocabulary
 
 

@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 
 from vqa.commands.train_vqa import DEFAULT_RECIPE
-from vqa.config import TrainConfig
 from vqa.demo import (
     CLAIMS_HEADING,
     QUICK,
@@ -22,6 +21,7 @@ from vqa.demo import (
     studies_section,
     vqa_train_config,
 )
+from vqa.training.config import TrainConfig
 
 CLAIMS = f"""{CLAIMS_HEADING}
 

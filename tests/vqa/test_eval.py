@@ -17,13 +17,13 @@ import torch
 from curiosity.lang import parse_question, relation_holds, relation_triples
 from curiosity.lang.scene import COLORS
 from tests.vqa.helpers import TINY_MODEL, trained_run
-from vqa.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
 from vqa.dataset.config import GenerateConfig
 from vqa.dataset.generate import generate
-from vqa.eval_boundary import sector_margin
-from vqa.eval_metrics import precision_recall_f1
-from vqa.evaluate import evaluate, write_report
+from vqa.evaluation.boundary import sector_margin
+from vqa.evaluation.evaluate import evaluate, write_report
+from vqa.evaluation.metrics import precision_recall_f1
 from vqa.model import CnnLstm
+from vqa.training.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
 from vqa.vocab import VocabularyError, build_vocabulary, language_vocabulary
 
 
@@ -340,7 +340,7 @@ def test_train_vqa_without_recipe_trains_the_grounded_recipe(
     small_dataset: Path, tmp_path: Path
 ) -> None:
     from curiosity.cli import main
-    from vqa.config import RECIPES
+    from vqa.training.config import RECIPES
 
     tiny = ["--cnn-channels", "8", "--keypoints", "4", "--rnn-dim", "16", "--wordvec-dim", "16",
             "--fc-dims", "16", "--aux-hidden", "8", "--epochs", "1", "--threads", "1",

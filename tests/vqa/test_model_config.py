@@ -17,7 +17,7 @@ from vqa.model import (
     PositionConfig,
     QuestionConfig,
 )
-from vqa.train import TrainConfig
+from vqa.training.train import TrainConfig
 
 PARTS = {
     "question": QuestionConfig,

@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from vqa.config import RECIPES, TrainConfig
+from vqa.training.config import RECIPES, TrainConfig
 
 
 def test_recipes_name_fields_and_are_read_only() -> None:

@@ -12,9 +12,9 @@ import torch
 
 from curiosity.env.render import object_plane_homography
 from tests.vqa.helpers import TINY_MODEL, answer_blank_frames, tiny_config
-from vqa.config import TrainConfig
 from vqa.model import CnnLstm
 from vqa.model.refine import GlimpseRefiner
+from vqa.training.config import TrainConfig
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]  # table (x, y) = image (u, v)
 
@@ -91,8 +91,8 @@ def test_a_run_with_a_refiner_answers_from_its_refined_positions(
     small_dataset: Path, tmp_path: Path
 ) -> None:
     from vqa.answerer import PositionAnswerer, VQAAnswerer
-    from vqa.checkpoint import load_checkpoint
-    from vqa.train import train
+    from vqa.training.checkpoint import load_checkpoint
+    from vqa.training.train import train
 
     config = tiny_config(
         small_dataset, tmp_path / "refine", image_head="keypoints", keypoints=4, coords=True,

@@ -12,9 +12,9 @@ import torch
 
 from curiosity.lang.relations import relation_tensor
 from curiosity.world import ARENA_X, ARENA_Y
-from vqa.config import TrainConfig
 from vqa.model import CnnLstm
 from vqa.model.relational import HOPS, RelationalHead
+from vqa.training.config import TrainConfig
 
 TINY = {
     "image_size": 16, "cnn_layers": 2, "cnn_channels": 8, "image_head": "keypoints",
@@ -208,8 +208,8 @@ def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkp
     small_dataset: Path, tmp_path: Path
 ) -> None:
     from vqa.answerer import VQAAnswerer
-    from vqa.checkpoint import load_checkpoint
-    from vqa.train import train
+    from vqa.training.checkpoint import load_checkpoint
+    from vqa.training.train import train
 
     from .helpers import answer_blank_frames, tiny_config
 

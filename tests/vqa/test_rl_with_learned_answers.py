@@ -48,8 +48,8 @@ def test_learned_answers_train_and_log_agreement(checkpoint: Path, obs: str, met
 def test_unencodable_questions_fail_before_training(checkpoint: Path, tmp_path: Path) -> None:
     import torch
 
-    from vqa.checkpoint import load_checkpoint, save_checkpoint
     from vqa.model import CnnLstm
+    from vqa.training.checkpoint import load_checkpoint, save_checkpoint
 
     words = [t for t in language_vocabulary().token_to_idx if "<" not in t and t != "purple"]
     small = build_vocabulary(words)

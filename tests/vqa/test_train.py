@@ -11,10 +11,10 @@ import pytest
 import torch
 
 from tests.vqa.helpers import tiny_config, trained_run
-from vqa.checkpoint import FORMAT, load_checkpoint, model_from_checkpoint, save_checkpoint
 from vqa.dataset.torch_data import FrameQADataset
-from vqa.evaluate import predict_rows
-from vqa.train import TrainConfig, train
+from vqa.evaluation.evaluate import predict_rows
+from vqa.training.checkpoint import FORMAT, load_checkpoint, model_from_checkpoint, save_checkpoint
+from vqa.training.train import TrainConfig, train
 
 
 @pytest.fixture(scope="module")
@@ -137,7 +137,7 @@ def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
 ) -> None:
     from vqa.dataset.torch_data import collate_frames
     from vqa.model import CnnLstm
-    from vqa.train import RECIPES
+    from vqa.training.train import RECIPES
 
     recipe = {**RECIPES[name], "cnn_channels": 8, "keypoints": 5, "wordvec_dim": 16,
               "rnn_dim": 16, "fc_dims": (32,)}  # fmt: skip
@@ -178,7 +178,7 @@ def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
 @pytest.mark.parametrize("name", ["keypoints", "positions", "refined", "relational", "grounded"])
 def test_the_benchmark_measures_the_recipe_models(name: str) -> None:
     from vqa.bench import ARCHITECTURES, KEYPOINTS, POSITIONS, RELATIONAL
-    from vqa.train import RECIPES
+    from vqa.training.train import RECIPES
 
     refined = ARCHITECTURES["refined recipe (positions + glimpse refiner 15)"]
     grounded = ARCHITECTURES["grounded recipe (relational + glimpse refiner 15)"]

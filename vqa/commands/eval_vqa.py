@@ -56,8 +56,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     check_device(args.device)
-    from vqa.eval_report import format_report
-    from vqa.evaluate import evaluate, write_report
+    from vqa.evaluation.evaluate import evaluate, write_report
+    from vqa.evaluation.report import format_report
 
     report = evaluate(args.checkpoint, args.data, split=args.split, families=args.families,
                       batch_frames=args.batch_frames, device=args.device, threads=args.threads,

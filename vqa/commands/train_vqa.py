@@ -47,11 +47,11 @@ POSITIVE = (
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``ane train-vqa``: one flag per field of ``vqa.train.TrainConfig`` (named after
-    it, as in the run's ``config.json``), ``--recipe`` and the run's own options."""
+    """Register ``ane train-vqa``: one flag per field of ``vqa.training.config.TrainConfig``
+    (named after it, as in the run's ``config.json``), ``--recipe`` and the run's own options."""
     from curiosity.commands.config_args import add_config_arguments
     from vqa.commands.generate import parse_families
-    from vqa.config import RECIPES, TrainConfig
+    from vqa.training.config import RECIPES, TrainConfig
 
     p = subparsers.add_parser(
         "train-vqa", help="train the CNN+LSTM VQA model on a dataset file",
@@ -76,8 +76,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         metavar="MINUTES",
         help="stop (evaluate, save) after this many minutes (--time-limit-s in seconds)",
     )
-    config = p.add_argument_group("configuration (vqa.train.TrainConfig; the defaults shown "
-                                  "are the baseline's, before the recipe)")  # fmt: skip
+    config = p.add_argument_group("configuration (vqa.training.config.TrainConfig; the defaults "
+                                  "shown are the baseline's, before the recipe)")  # fmt: skip
     add_config_arguments(
         config, TrainConfig,
         aliases={"classifier_dropout": ["--dropout"]},
@@ -102,8 +102,8 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.commands.config_args import config_kwargs
     from curiosity.errors import CommandError
-    from vqa.config import TrainConfig
-    from vqa.train import train
+    from vqa.training.config import TrainConfig
+    from vqa.training.train import train
 
     given = config_kwargs(TrainConfig, args)
     check_device(given.get("device"))

@@ -7,8 +7,8 @@ consecutive-frame transitions (every row with ``answer_next >= 0`` is answered o
 for the same question, on frame t+1 = the episode's next frame: a flip is predicted when the
 two predictions differ and true when the two ground-truth answers differ); and the distance of
 each question's object pairs to the relation thresholds, to see what limits the errors
-(:mod:`vqa.eval_boundary`). The predictions come from :mod:`vqa.eval_predict` (whose names
-this module re-exports), the counts from :mod:`vqa.eval_metrics`.
+(:mod:`vqa.evaluation.boundary`). The predictions come from :mod:`vqa.evaluation.predict`
+(whose names this module re-exports), the counts from :mod:`vqa.evaluation.metrics`.
 """
 
 from __future__ import annotations
@@ -23,15 +23,15 @@ import numpy as np
 import torch
 
 from vqa.dataset.torch_data import FrameQADataset
-from vqa.eval_boundary import (
+from vqa.evaluation.boundary import (
     NEAR_COSINE,
     NEAR_DISTANCE,
     boundary_report,
     row_boundary,
     triple_table,
 )
-from vqa.eval_metrics import accuracy, confusion, grouped, precision_recall_f1
-from vqa.eval_predict import (
+from vqa.evaluation.metrics import accuracy, confusion, grouped, precision_recall_f1
+from vqa.evaluation.predict import (
     EXECUTORS,
     position_errors,
     predict_pairs,
@@ -121,7 +121,7 @@ def evaluate(
             an unknown executor, or ``executor="positions"`` with a model without a position
             head.
     """
-    from vqa.checkpoint import load_checkpoint, model_from_checkpoint, token_map
+    from vqa.training.checkpoint import load_checkpoint, model_from_checkpoint, token_map
     from vqa.vocab import UNK, Vocabulary
 
     if executor not in EXECUTORS:
@@ -255,7 +255,7 @@ def evaluate(
 def write_report(report: dict[str, Any], prefix: str | Path) -> list[Path]:
     """``PREFIX.json``, ``PREFIX.txt`` (the table) and ``PREFIX.png``, written atomically."""
     from curiosity.io.atomic import atomic_output
-    from vqa.eval_report import format_report, plot_report
+    from vqa.evaluation.report import format_report, plot_report
 
     prefix = Path(prefix)
     prefix.parent.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,6 @@
 """Counting metrics of ``ane eval-vqa``: accuracies (overall and grouped), confusion counts
 and precision/recall/F1. The distances to the relation thresholds are in
-:mod:`vqa.eval_boundary`."""
+:mod:`vqa.evaluation.boundary`."""
 
 from __future__ import annotations
 

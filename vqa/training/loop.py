@@ -2,7 +2,8 @@
 the learning-rate schedule, the training step, and the evaluation on the validation split that
 logs a metrics row, keeps the best checkpoint and decides early stopping.
 
-The run's set-up (datasets, model, optimizer, the run folder, resuming) is :mod:`vqa.train`.
+The run's set-up (datasets, model, optimizer, the run folder, resuming) is
+:mod:`vqa.training.train`.
 """
 
 from __future__ import annotations
@@ -20,11 +21,11 @@ import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
 from curiosity.runs import Board
-from vqa.checkpoint import save_checkpoint
-from vqa.config import TrainConfig
 from vqa.dataset.torch_data import FrameQADataset, collate_frames
 from vqa.model import CnnLstm
 from vqa.model.relational import RelationalHead
+from vqa.training.checkpoint import save_checkpoint
+from vqa.training.config import TrainConfig
 
 log = logging.getLogger("vqa.train")
 
@@ -245,7 +246,7 @@ class TrainLoop:
 
     def _evaluate(self) -> bool:
         """Validate, log, keep the best; True when early stopping says stop."""
-        from vqa.evaluate import predict_rows
+        from vqa.evaluation.evaluate import predict_rows
 
         c, s = self.config, self.state
         t0 = time.perf_counter()

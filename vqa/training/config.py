@@ -1,7 +1,7 @@
 """The configuration of ``ane train-vqa`` and its named recipes, importable without torch (the
 command line is generated from it).
 
-A run's set-up is :mod:`vqa.train`, its steps :mod:`vqa.loop`.
+A run's set-up is :mod:`vqa.training.train`, its steps :mod:`vqa.training.loop`.
 """
 
 from __future__ import annotations

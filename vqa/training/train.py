@@ -5,7 +5,7 @@ the validation split every ``eval_every`` steps (or once per epoch), the best ch
 early stopping on validation accuracy, and a run folder::
 
     NAME/config.json    the TrainConfig
-    NAME/best.pt        the best-validation checkpoint (see vqa.checkpoint)
+    NAME/best.pt        the best-validation checkpoint (see vqa.training.checkpoint)
     NAME/last.pt        the latest state, with optimizer and position, for --resume
     NAME/metrics.csv    one line per evaluation
     NAME/tb/            TensorBoard events
@@ -29,11 +29,11 @@ from typing import Any
 import torch
 
 from curiosity import runs
-from vqa.checkpoint import dataset_identity, load_checkpoint, model_from_checkpoint
-from vqa.config import RECIPES, TrainConfig
 from vqa.dataset.torch_data import FrameQADataset
-from vqa.loop import METRIC_FIELDS, TrainLoop, epoch_batches
 from vqa.model import CnnLstm, count_parameters
+from vqa.training.checkpoint import dataset_identity, load_checkpoint, model_from_checkpoint
+from vqa.training.config import RECIPES, TrainConfig
+from vqa.training.loop import METRIC_FIELDS, TrainLoop, epoch_batches
 from vqa.vocab import Vocabulary
 
 __all__ = ["RECIPES", "RESUME_MAY_CHANGE", "TrainConfig", "epoch_batches", "train"]

@@ -23,7 +23,7 @@ from curiosity.lang.program import relation_triples
 from curiosity.lang.relations import RELATION_VECTORS, RELATIONS
 from curiosity.lang.scene import COLORS
 from curiosity.world import RELATION_MAX_DISTANCE, RELATION_MIN_COSINE
-from vqa.eval_metrics import accuracy
+from vqa.evaluation.metrics import accuracy
 
 NEAR_DISTANCE = 0.02
 """A pair is *near the distance threshold* when
