@@ -122,6 +122,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     from vqa.dataset.inspect import summarize
     from vqa.evaluation.evaluate import evaluate as evaluate_vqa
     from vqa.evaluation.evaluate import write_report
+    from vqa.training.rundir import BEST
     from vqa.training.train import train as train_vqa
 
     out = Path(config.out)
@@ -146,7 +147,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     vqa_dir = out / "vqa"
     vqa_config = vqa_train_config(config, data, vqa_dir)
     train_vqa(vqa_config, force=True)
-    vqa_report = evaluate_vqa(vqa_dir / "best.pt", data, split="test")
+    vqa_report = evaluate_vqa(vqa_dir / BEST, data, split="test")
     write_report(vqa_report, out / "vqa_eval")
     timings["vqa"] = time.perf_counter() - timings["vqa"]
 
@@ -156,7 +157,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
         run_dir = out / "runs" / name
         train_agent(TrainConfig(
             task="goal", method=method, answers=answers,
-            vqa_checkpoint=str(vqa_dir / "best.pt") if answers == "vqa" else None,
+            vqa_checkpoint=str(vqa_dir / BEST) if answers == "vqa" else None,
             obs="pixels", steps=config.rl_steps, envs=config.envs, n_steps=config.n_steps,
             seed=config.seed, hidden=16 if config.tiny_models else 512,
         ), run_dir, force=True)  # fmt: skip

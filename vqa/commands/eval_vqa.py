@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device)
     from vqa.evaluation.evaluate import evaluate, write_report
     from vqa.evaluation.report import format_report
+    from vqa.training.rundir import evaluation_prefix
 
     report = evaluate(args.checkpoint, args.data, split=args.split, families=args.families,
                       batch_frames=args.batch_frames, device=args.device, threads=args.threads,
@@ -65,10 +66,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         prefix = Path(args.out)
     else:
-        ckpt = Path(args.checkpoint)
-        folder = ckpt if ckpt.is_dir() else ckpt.parent
-        suffix = "" if args.executor == "model" else f"-{args.executor}"
-        prefix = folder / f"eval-{Path(args.data).stem}-{args.split}{suffix}"
+        prefix = evaluation_prefix(args.checkpoint, args.data, args.split, args.executor)
     paths = write_report(report, prefix)
     print(json.dumps(report, indent=2) if args.json else format_report(report), end="")
     print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)

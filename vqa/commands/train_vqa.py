@@ -103,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
     from curiosity.commands.config_args import config_kwargs
     from curiosity.errors import CommandError
     from vqa.training.config import TrainConfig
+    from vqa.training.rundir import CONFIG
     from vqa.training.train import train
 
     given = config_kwargs(TrainConfig, args)
@@ -116,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     if args.resume:
         if args.recipe is not None:
             raise CommandError("--recipe applies to a new run, not to --resume")
-        stored_path = Path(args.out) / "config.json"
+        stored_path = Path(args.out) / CONFIG
         if not stored_path.exists():
             raise CommandError(f"cannot resume: {stored_path} does not exist")
         stored = json.loads(stored_path.read_text())

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from vqa.training.rundir import BEST
 from vqa.vocab import Vocabulary, VocabularyError
 
 FORMAT = "ask-and-explore/vqa-checkpoint"
@@ -81,9 +82,9 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     """
     path = Path(path)
     if path.is_dir():
-        if not (path / "best.pt").exists():
-            raise CheckpointError(f"{path} is a folder without best.pt (not a training run)")
-        path = path / "best.pt"
+        if not (path / BEST).exists():
+            raise CheckpointError(f"{path} is a folder without {BEST} (not a training run)")
+        path = path / BEST
     if not path.exists():
         raise CheckpointError(f"no such checkpoint: {path}")
     try:

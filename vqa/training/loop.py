@@ -26,6 +26,7 @@ from vqa.model import CnnLstm
 from vqa.model.relational import RelationalHead
 from vqa.training.checkpoint import save_checkpoint
 from vqa.training.config import TrainConfig
+from vqa.training.rundir import BEST, LAST
 
 log = logging.getLogger("vqa.train")
 
@@ -279,7 +280,7 @@ class TrainLoop:
         row["best_val_acc"] = round(s["best_val_acc"], 5)
         s["history"].append(row)
         if improved:
-            save_checkpoint(self.out / "best.pt", self._payload())
+            save_checkpoint(self.out / BEST, self._payload())
         self.save_last()
         self.write(row)
         log.debug("eval %s", row)
@@ -313,4 +314,4 @@ class TrainLoop:
             "optimizer": self.optimizer.state_dict(),
             "rng_torch": torch.get_rng_state(),
         }
-        save_checkpoint(self.out / "last.pt", payload)
+        save_checkpoint(self.out / LAST, payload)

@@ -11,6 +11,8 @@ early stopping on validation accuracy, and a run folder::
     NAME/tb/            TensorBoard events
     NAME/metadata.json  the summary, written at the end
 
+(their names: :mod:`vqa.training.rundir`).
+
 Reproducibility: the one seed fixes the weight initialisation (torch's global generator) and
 the frame order (epoch e is a permutation drawn from a generator seeded by ``(seed, e)``), and
 DataLoader workers only read, so two CPU runs with the same config and thread count give
@@ -34,11 +36,11 @@ from vqa.model import CnnLstm, count_parameters
 from vqa.training.checkpoint import dataset_identity, load_checkpoint, model_from_checkpoint
 from vqa.training.config import RECIPES, TrainConfig
 from vqa.training.loop import METRIC_FIELDS, TrainLoop, epoch_batches
+from vqa.training.rundir import BOARD, CHECKPOINTS, CONFIG, LAST, METADATA, METRICS, RUN_FILES
 from vqa.vocab import Vocabulary
 
 __all__ = ["RECIPES", "RESUME_MAY_CHANGE", "TrainConfig", "epoch_batches", "train"]
 
-RUN_FILES = ("best.pt", "last.pt", "config.json", "metrics.csv", "metadata.json")
 RESUME_MAY_CHANGE = frozenset(
     {
         "epochs",
@@ -56,8 +58,8 @@ RESUME_MAY_CHANGE = frozenset(
 
 
 def _check_resumable(out: Path) -> None:
-    if not (out / "last.pt").exists():
-        raise FileNotFoundError(f"cannot resume: {out / 'last.pt'} does not exist")
+    if not (out / LAST).exists():
+        raise FileNotFoundError(f"cannot resume: {out / LAST} does not exist")
 
 
 def _check_resume(config: TrainConfig, stored: dict[str, Any]) -> None:
@@ -101,13 +103,13 @@ def train(
         force=force,
         check_resumable=_check_resumable,
         files=RUN_FILES,
-        folders=("tb",),
+        folders=(BOARD,),
     )
     try:
         return _train(config, out, resume, show_progress, on_eval)
     except BaseException:
         # A run that failed before its first checkpoint leaves no folder it created behind.
-        if created and not any((out / name).exists() for name in ("last.pt", "best.pt")):
+        if created and not any((out / name).exists() for name in CHECKPOINTS):
             shutil.rmtree(out, ignore_errors=True)
         raise
 
@@ -141,7 +143,7 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
 
     device = torch.device(config.device)
     torch.set_num_threads(config.threads or usable_cpus())
-    stored = load_checkpoint(out / "last.pt") if resume else None
+    stored = load_checkpoint(out / LAST) if resume else None
     if stored is not None:
         _check_resume(config, stored)
 
@@ -172,16 +174,14 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
         torch.set_rng_state(resume_state["rng_torch"])
         state.update({k: resume_state[k] for k in state})
     else:
-        runs.write_json(out / "config.json", config.to_dict(), sort_keys=False)
+        runs.write_json(out / CONFIG, config.to_dict(), sort_keys=False)
 
     common = {"model_kwargs": kwargs, "vocab": json.loads(vocab.to_json()),
               "train_config": config.to_dict(), "dataset": identity}  # fmt: skip
     resumed_at = state["step"] if stored is not None else None
-    board = runs.Board(out / "tb", purge_step=resumed_at)
+    board = runs.Board(out / BOARD, purge_step=resumed_at)
     # one row per evaluation, appended; a resumed run first drops the rows after its last.pt
-    log_file = runs.CsvLog(
-        out / "metrics.csv", METRIC_FIELDS, step="step", truncate_after=resumed_at
-    )
+    log_file = runs.CsvLog(out / METRICS, METRIC_FIELDS, step="step", truncate_after=resumed_at)
     loop = TrainLoop(
         config,
         model,
@@ -219,5 +219,5 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
         "threads": torch.get_num_threads(), "model_kwargs": kwargs,
         "train_config": config.to_dict(), "dataset": identity, "provenance": provenance(),
     }  # fmt: skip
-    runs.write_json(out / "metadata.json", summary, sort_keys=False)
+    runs.write_json(out / METADATA, summary, sort_keys=False)
     return summary
