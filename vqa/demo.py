@@ -21,7 +21,7 @@ import logging
 import os
 import re
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -106,9 +106,10 @@ def vqa_train_config(config: DemoConfig, data: Path, out: Path) -> VQATrainConfi
 
     train = TrainConfig(data=str(data), out=str(out)).with_recipe(config.vqa_recipe)
     if config.tiny_models:
-        train = replace(train, **_TINY_VQA, aux_hidden=(32,) if train.aux_hidden else ())
-    return replace(
-        train, epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s, seed=config.seed
+        hidden = [32] if train.model["position_hidden"] else []
+        train = train.replace(**_TINY_VQA, position_hidden=hidden)
+    return train.replace(
+        epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s, seed=config.seed
     )
 
 

@@ -76,17 +76,18 @@ def test_bad_flags_are_usage_errors(argv: list[str], message: str,
 
 
 def test_every_vqa_config_field_has_its_flag() -> None:
-    from vqa.commands.train_vqa import run
+    from vqa.commands.train_vqa import model_flags, run
     from vqa.training.train import RECIPES
     from vqa.training.train import TrainConfig as VQATrainConfig
 
     parser = _subparser("train-vqa")
     actions = _flags(parser)
-    docs = attribute_docs(VQATrainConfig)
-    for f in dataclasses.fields(VQATrainConfig):
-        assert f.name in actions, f"vqa TrainConfig.{f.name} has no flag"
-        assert "--" + f.name.replace("_", "-") in actions[f.name].option_strings
-        assert f.name in docs, f"vqa TrainConfig.{f.name} is not documented"
+    docs = {**attribute_docs(VQATrainConfig), **attribute_docs(model_flags())}
+    for name in VQATrainConfig(data="d.h5", out="o").to_dict():  # the flat form, config.json
+        assert name in actions, f"vqa TrainConfig's {name} has no flag"
+        assert "--" + name.replace("_", "-") in actions[name].option_strings
+        assert docs.get(name), f"vqa TrainConfig's {name} is not documented"
+    assert "--aux-hidden" in actions["position_hidden"].option_strings  # the older spelling
     assert actions["fusion"].choices == ["concat", "film", "product", "relational"]
     assert actions["recipe"].choices == tuple(RECIPES)
     args = parser.parse_args(["--out", "o", "--data", "d.h5", "--recipe", "keypoints",

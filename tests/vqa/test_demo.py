@@ -57,20 +57,20 @@ def test_the_demo_trains_train_vqas_default_recipe(tmp_path: Path) -> None:
     assert config.vqa_recipe == DEFAULT_RECIPE == "grounded"
     run = vqa_train_config(config, tmp_path / "d.h5", tmp_path / "vqa")
     expected = TrainConfig(data=str(tmp_path / "d.h5"), out=str(tmp_path / "vqa"))
-    expected = dataclasses.replace(
-        expected.with_recipe("grounded"), epochs=5, time_limit_s=600.0, seed=0
-    )
+    expected = expected.with_recipe("grounded").replace(epochs=5, time_limit_s=600.0, seed=0)
     assert run == expected  # the recipe's own epochs; the time limit only a guard
     assert vqa_train_config(dataclasses.replace(config, seed=3), tmp_path, tmp_path).seed == 3
 
 
 def test_the_quick_demo_shrinks_every_part_of_the_recipe(tmp_path: Path) -> None:
     run = vqa_train_config(QUICK, tmp_path / "d.h5", tmp_path / "vqa")
-    assert run.fusion == "relational" and run.position_refine == 15  # still the recipe
-    assert (run.cnn_channels, run.rnn_dim, run.fc_dims, run.aux_hidden) == (8, 16, (32,), (32,))
+    model = run.model
+    assert model["fusion"] == "relational" and model["position_refine"] == 15  # still the recipe
+    sizes = ("cnn_channels", "rnn_dim", "fc_dims", "position_hidden")
+    assert [model[k] for k in sizes] == [8, 16, [32], [32]]
     assert run.epochs == 1
     keypoints = dataclasses.replace(QUICK, vqa_recipe="keypoints")
-    assert vqa_train_config(keypoints, tmp_path, tmp_path).aux_hidden == ()  # no position MLP
+    assert vqa_train_config(keypoints, tmp_path, tmp_path).model["position_hidden"] == []
 
 
 def test_the_section_is_the_summary_between_the_markers(tmp_path: Path) -> None:
@@ -148,4 +148,4 @@ def test_the_checkout_holds_the_results_page() -> None:
 @pytest.mark.parametrize("recipe", ["keypoints", "grounded"])
 def test_the_demo_config_takes_any_recipe(recipe: str, tmp_path: Path) -> None:
     run = vqa_train_config(dataclasses.replace(DemoConfig(), vqa_recipe=recipe), tmp_path, tmp_path)
-    assert run.fusion == TrainConfig(data="d", out="o").with_recipe(recipe).fusion
+    assert run.model["fusion"] == TrainConfig(data="d", out="o").with_recipe(recipe).model["fusion"]

@@ -233,12 +233,12 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
     assert main(ablation) == 0
     config = json.loads((tmp_path / "ablation" / "config.json").read_text())
     assert config["position_features"] and not config["position_detach"]
-    assert config["aux_hidden"] == [8] and config["epochs"] == 1
+    assert config["position_hidden"] == [8] and config["epochs"] == 1
     bad = ["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "bad"),
            "--recipe", "positions", "--aux-positions", "0", "--no-progress"]  # fmt: skip
     assert main(bad) == 2
     err = capsys.readouterr().err
-    assert "need the auxiliary position loss" in err and len(err.strip().splitlines()) == 1
+    assert "comes with the auxiliary position loss" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "bad" / "config.json").exists()
 
 

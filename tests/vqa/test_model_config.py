@@ -59,12 +59,16 @@ def test_flat_kwargs_round_trip_with_plain_types() -> None:
 
 
 def test_a_checkpoints_stored_kwargs_give_the_same_model() -> None:
-    """Checkpoints store TrainConfig.model_kwargs (a subset: num_answers, rnn_dropout left to
-    their defaults); they load into the same config, and the model is built the same way."""
-    stored = TrainConfig(data="x", out="y", **TINY_MODEL).model_kwargs(47, 64, 5)
-    assert "num_answers" not in stored
-    config = TrainConfig(data="x", out="y", **TINY_MODEL).model_config(47, 64, 5)
-    assert config == ModelConfig.from_kwargs(stored)
+    """Checkpoints store TrainConfig.model_kwargs (every flat argument; older ones a subset,
+    with num_answers and rnn_dropout left to their defaults); they load into the same config,
+    and the model is built the same way."""
+    tiny = TrainConfig(data="x", out="y", model=TINY_MODEL)
+    stored = tiny.model_kwargs(47, 64, 5)
+    assert list(stored) == list(FLAT_NAMES)
+    older = {k: v for k, v in stored.items() if k not in ("num_answers", "rnn_dropout")}
+    config = tiny.model_config(47, 64, 5)
+    assert config == ModelConfig.from_kwargs(stored) == ModelConfig.from_kwargs(older)
+    stored = older
     assert config.fusion.answers == 2 and config.question.rnn_dropout == 0.0
     torch.manual_seed(0)
     flat = CnnLstm(**stored).state_dict()
@@ -102,3 +106,18 @@ def test_construction_errors() -> None:
         CnnLstm(image_size=32)
     with pytest.raises(TypeError, match="multiple values"):
         CnnLstm(30, vocab_size=30)
+
+
+def test_the_training_config_restates_no_model_field() -> None:
+    """The model's fields are written once, in the parts: the training config holds them by
+    their flat names, and each has its flag from the part's field."""
+    from vqa.commands.train_vqa import model_flags
+    from vqa.model.config import CHOSEN_NAMES, DATA_NAMES, flat_defaults
+
+    assert sorted(CHOSEN_NAMES + DATA_NAMES) == sorted(FLAT_NAMES)
+    own = {f.name for f in dataclasses.fields(TrainConfig)}
+    assert not own & set(FLAT_NAMES)
+    assert TrainConfig(data="x", out="y").model == flat_defaults()
+    assert [f.name for f in dataclasses.fields(model_flags())] == list(CHOSEN_NAMES)
+    with pytest.raises(ValueError, match="unknown model fields"):
+        TrainConfig(data="x", out="y", model={"vocab_size": 3})

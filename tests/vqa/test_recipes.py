@@ -1,8 +1,7 @@
-"""Recipes: named presets of training fields, applied with dataclasses.replace."""
+"""Recipes: named presets of training and model fields, applied with TrainConfig.replace."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -13,14 +12,14 @@ from vqa.training.config import RECIPES, TrainConfig
 
 
 def test_recipes_name_fields_and_are_read_only() -> None:
-    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    names = set(TrainConfig(data="d.h5", out="o").to_dict())
     for recipe in RECIPES.values():
         assert set(recipe) <= names - {"data", "out"}
         with pytest.raises(TypeError):
             recipe["epochs"] = 1  # type: ignore[index]
     assert dict(RECIPES["positions"]) == {
         **RECIPES["keypoints"],
-        "aux_hidden": (256, 256),
+        "position_hidden": (256, 256),
         "position_features": True,
         "position_detach": True,
         "epochs": 7,
@@ -38,8 +37,8 @@ def test_recipes_name_fields_and_are_read_only() -> None:
 def test_with_recipe_replaces_the_recipes_fields(name: str) -> None:
     base = TrainConfig(data="d.h5", out="o", seed=4)
     config = base.with_recipe(name)
-    assert config == TrainConfig(data="d.h5", out="o", seed=4, **RECIPES[name])
-    assert dataclasses.replace(config, cnn_channels=8).cnn_channels == 8  # then options win
+    assert config == TrainConfig.from_dict({"data": "d.h5", "out": "o", "seed": 4, **RECIPES[name]})
+    assert config.replace(cnn_channels=8).model["cnn_channels"] == 8  # then options win
 
 
 def test_unknown_recipe() -> None:

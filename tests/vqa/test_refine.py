@@ -79,10 +79,11 @@ def test_only_the_position_loss_trains_the_refiner() -> None:
 
 def test_refine_options_are_checked() -> None:
     with pytest.raises(ValueError, match="needs position_features"):
-        TrainConfig(data="d.h5", out="o", aux_positions=1.0, position_refine=5)
+        TrainConfig(data="d.h5", out="o", aux_positions=1.0).replace(position_refine=5)
     with pytest.raises(ValueError, match="odd"):
-        TrainConfig(data="d.h5", out="o", aux_positions=1.0, position_features=True,
-                    position_refine=6)  # fmt: skip
+        TrainConfig(data="d.h5", out="o", aux_positions=1.0).replace(
+            position_features=True, position_refine=6
+        )
     with pytest.raises(ValueError, match="homography"):
         CnnLstm(30, position_outputs=10, position_features=True, position_refine=5)
 
@@ -96,7 +97,7 @@ def test_a_run_with_a_refiner_answers_from_its_refined_positions(
 
     config = tiny_config(
         small_dataset, tmp_path / "refine", image_head="keypoints", keypoints=4, coords=True,
-        aux_positions=10.0, aux_hidden=(16,), position_features=True, position_detach=True,
+        aux_positions=10.0, position_hidden=(16,), position_features=True, position_detach=True,
         position_refine=5, epochs=1,
     )  # fmt: skip
     assert train(config, show_progress=False)["steps"] > 0

@@ -82,8 +82,10 @@ def test_relational_fusion_needs_position_features() -> None:
     with pytest.raises(ValueError, match="needs position_features"):
         CnnLstm(30, **{**TINY, "position_features": False})
     with pytest.raises(ValueError, match="needs position_features"):
-        TrainConfig(data="d.h5", out="o", fusion="relational", aux_positions=1.0)
-    assert TrainConfig(data="d.h5", out="o").with_recipe("relational").fusion == "relational"
+        TrainConfig(data="d.h5", out="o", aux_positions=1.0).replace(fusion="relational")
+    assert (
+        TrainConfig(data="d.h5", out="o").with_recipe("relational").model["fusion"] == "relational"
+    )
 
 
 def test_it_learns_the_relation_rule_and_the_parse_from_answers() -> None:
@@ -215,7 +217,7 @@ def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkp
 
     config = tiny_config(
         small_dataset, tmp_path / "rel", image_head="keypoints", keypoints=4, coords=True,
-        aux_positions=1.0, aux_hidden=(16,), position_features=True, position_detach=True,
+        aux_positions=1.0, position_hidden=(16,), position_features=True, position_detach=True,
         fusion="relational", fc_dims=(16,), aux_parse=1.0, aux_relations=1.0, epochs=1,
     )  # fmt: skip
     summary = train(config, show_progress=False)

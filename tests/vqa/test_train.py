@@ -142,9 +142,9 @@ def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
     recipe = {**RECIPES[name], "cnn_channels": 8, "keypoints": 5, "wordvec_dim": 16,
               "rnn_dim": 16, "fc_dims": (32,)}  # fmt: skip
     if name == "positions":
-        assert RECIPES[name]["aux_hidden"] == (256, 256) and RECIPES[name]["position_features"]
-        assert RECIPES[name]["position_detach"]
-        recipe["aux_hidden"] = (16,)
+        assert RECIPES[name]["position_hidden"] == (256, 256)
+        assert RECIPES[name]["position_features"] and RECIPES[name]["position_detach"]
+        recipe["position_hidden"] = (16,)
     config = tiny_config(small_dataset, tmp_path / "kp", **{**recipe, "epochs": 10, "lr": 1e-2})
     summary = train(config, show_progress=False)
     stored = load_checkpoint(tmp_path / "kp" / "last.pt")
@@ -169,10 +169,10 @@ def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
     assert mse(trained) < 0.6 * mse(initial)  # an untrained head would stay where it started
     with pytest.raises(ValueError, match="aux_positions"):
         TrainConfig(data="x", out="y", aux_positions=-1)
-    with pytest.raises(ValueError, match="need the auxiliary position loss"):
-        TrainConfig(data="x", out="y", position_features=True)
-    with pytest.raises(ValueError, match="aux_hidden sizes"):
-        TrainConfig(data="x", out="y", aux_positions=1.0, aux_hidden=(0,))
+    with pytest.raises(ValueError, match="comes with the auxiliary position loss"):
+        TrainConfig(data="x", out="y").replace(position_features=True)
+    with pytest.raises(ValueError, match="position_hidden sizes"):
+        TrainConfig(data="x", out="y", aux_positions=1.0).replace(position_hidden=(0,))
 
 
 @pytest.mark.parametrize("name", ["keypoints", "positions", "refined", "relational", "grounded"])
@@ -184,7 +184,7 @@ def test_the_benchmark_measures_the_recipe_models(name: str) -> None:
     grounded = ARCHITECTURES["grounded recipe (relational + glimpse refiner 15)"]
     expected = {"keypoints": KEYPOINTS, "positions": POSITIONS, "refined": refined,
                 "relational": RELATIONAL, "grounded": grounded}[name]  # fmt: skip
-    kwargs = TrainConfig(data="x", out="y", **RECIPES[name]).model_kwargs(47, 64, 5)
+    kwargs = TrainConfig(data="x", out="y").replace(**RECIPES[name]).model_kwargs(47, 64, 5)
     assert {k: kwargs[k] for k in expected} == expected
     defaults = TrainConfig(data="x", out="y").model_kwargs(47, 64, 5)
     assert {k: defaults[k] for k in expected} != expected  # the recipe changes the baseline

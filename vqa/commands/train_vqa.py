@@ -11,6 +11,9 @@ may change).
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
+from typing import Any, get_type_hints
 
 from curiosity.commands.args import check_device, positive_float, positive_int
 
@@ -45,10 +48,35 @@ POSITIVE = (
 )
 """Fields whose flags take positive integers."""
 
+MODEL_ALIASES = {"classifier_dropout": ["--dropout"], "position_hidden": ["--aux-hidden"]}
+"""Older spellings of model flags (``--aux-hidden`` named the training config's field)."""
+
+
+@functools.cache
+def model_flags() -> type:
+    """A dataclass of the model's flat arguments that a training config chooses
+    (:data:`vqa.model.config.CHOSEN_NAMES`), each with its part's annotation, default and
+    documentation: what :func:`~curiosity.commands.config_args.add_config_arguments` makes the
+    model's flags of."""
+    from curiosity.commands.config_args import attribute_docs
+    from vqa.model.config import CHOSEN_NAMES, flat_field
+
+    specs: list[tuple[str, Any, Any]] = []
+    docs = []
+    for name in CHOSEN_NAMES:
+        part, part_field = flat_field(name)
+        hint = get_type_hints(part)[part_field.name]
+        specs.append((name, hint, dataclasses.field(default=part_field.default)))
+        docs.append(f"    {name}: {attribute_docs(part).get(part_field.name, '')}")
+    flags = dataclasses.make_dataclass("ModelFlags", specs, frozen=True)
+    flags.__doc__ = "The model's arguments.\n\nAttributes:\n" + "\n".join(docs)
+    return flags
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``ane train-vqa``: one flag per field of ``vqa.training.config.TrainConfig``
-    (named after it, as in the run's ``config.json``), ``--recipe`` and the run's own options."""
+    """Register ``ane train-vqa``: one flag per key of ``vqa.training.config.TrainConfig``'s flat
+    form (named after it, as in the run's ``config.json``: the training fields and the model's
+    arguments, :func:`model_flags`), ``--recipe`` and the run's own options."""
     from curiosity.commands.config_args import add_config_arguments
     from vqa.commands.generate import parse_families
     from vqa.training.config import RECIPES, TrainConfig
@@ -76,15 +104,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         metavar="MINUTES",
         help="stop (evaluate, save) after this many minutes (--time-limit-s in seconds)",
     )
+    positive = {k: positive_int for k in POSITIVE}
     config = p.add_argument_group("configuration (vqa.training.config.TrainConfig; the defaults "
                                   "shown are the baseline's, before the recipe)")  # fmt: skip
     add_config_arguments(
-        config, TrainConfig,
-        aliases={"classifier_dropout": ["--dropout"]},
-        types_={"families": parse_families, "aux_hidden": _dims, "fc_dims": _dims,
-                "time_limit_s": positive_float, **{k: positive_int for k in POSITIVE}},
+        config, TrainConfig, skip=("model",),
+        types_={"families": parse_families, "time_limit_s": positive_float, **positive},
         help_={"data": "the dataset file (.h5, ane generate); required unless --resume",
                "out": "the run folder, e.g. data/checkpoints/NAME (required)"},
+    )  # fmt: skip
+    model = p.add_argument_group("the model (vqa.model.config.ModelConfig's parts; the defaults "
+                                 "shown are the baseline's, before the recipe)")  # fmt: skip
+    add_config_arguments(
+        model, model_flags(), aliases=MODEL_ALIASES,
+        types_={"position_hidden": _dims, "fc_dims": _dims, **positive},
     )  # fmt: skip
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--force", action="store_true", help="replace an existing run in --out")
@@ -95,7 +128,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Train and print the summary."""
-    import dataclasses
     import json
     import logging
     from pathlib import Path
@@ -106,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     from vqa.training.rundir import CONFIG
     from vqa.training.train import train
 
-    given = config_kwargs(TrainConfig, args)
+    given = {**config_kwargs(TrainConfig, args), **config_kwargs(model_flags(), args)}
     check_device(given.get("device"))
     if "out" not in given:
         raise CommandError("--out is required")
@@ -129,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
         preset = TrainConfig(data=given["data"], out=given["out"]).with_recipe(
             args.recipe or DEFAULT_RECIPE
         )
-        config = dataclasses.replace(preset, **given)  # the options given win over the recipe
+        config = preset.replace(**given)  # the options given win over the recipe
     summary = train(config, resume=args.resume, force=args.force,
                     show_progress=not args.no_progress)  # fmt: skip
     logging.getLogger("ane.train-vqa").info(

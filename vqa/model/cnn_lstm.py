@@ -72,13 +72,8 @@ class CnnLstm(nn.Module):
     Args:
         config: The model's config, or the vocabulary size (then the other arguments are
             keywords).
-        **kwargs: Flat keyword arguments (with an int or no ``config``): ``vocab_size``,
-            ``image_size``, ``wordvec_dim``, ``rnn_dim``, ``rnn_layers``, ``rnn_dropout``,
-            ``rnn_forget_bias``, ``question_pool``, ``cnn_layers``, ``cnn_channels``,
-            ``cnn_proj_dim``, ``image_head``, ``keypoints``, ``position_outputs``,
-            ``position_hidden``, ``position_features``, ``position_detach``, ``coords``,
-            ``fusion``, ``film_layers``, ``fc_dims``, ``classifier_dropout``, ``num_answers``
-            (documented on the config's parts).
+        **kwargs: Flat keyword arguments (with an int or no ``config``): the names of
+            :data:`~vqa.model.config.FLAT_NAMES`, each documented on its part's field.
 
     Raises:
         TypeError: Unknown arguments, no vocabulary size, or a config and keywords.

@@ -8,13 +8,18 @@ each validated on construction, the checks that span parts in :class:`ModelConfi
 Checkpoints store the flat keyword arguments of :class:`~vqa.model.CnnLstm`
 (``model_kwargs``: ``vocab_size``, ``image_size``, ..., ``num_answers``);
 :meth:`ModelConfig.to_kwargs` and :meth:`ModelConfig.from_kwargs` convert, and
-:data:`FLAT_NAMES` is the one table of which flat name is which part's field. This module itself
-uses no torch.
+:data:`FLAT_NAMES` is the one table of which flat name is which part's field. The same flat
+names are the model's fields of a training configuration (:data:`CHOSEN_NAMES`, in
+``vqa.training.config.TrainConfig``) and its ``ane train-vqa`` flags (generated from the parts'
+fields); the others, :data:`DATA_NAMES`, come from the dataset. The parts' fields are the one
+place where the model's options, their defaults, documentation and checks are written. This
+module itself uses no torch.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import dataclasses
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -29,6 +34,13 @@ _KEYPOINT_HEAD_NEEDS = (
 
 def _set(obj: object, name: str, value: Any) -> None:
     object.__setattr__(obj, name, value)  # normalising a frozen dataclass's own field
+
+
+def _at_least_one(values: Mapping[str, Any]) -> None:
+    """Raise for the first of ``values`` (flat name -> size) below 1."""
+    for name, value in values.items():
+        if int(value) < 1:
+            raise ValueError(f"{name} must be at least 1, got {value}")
 
 
 @dataclass(frozen=True)
@@ -52,6 +64,13 @@ class QuestionConfig:
     the element-wise max of its outputs over the question."""
 
     def __post_init__(self) -> None:
+        _at_least_one(
+            {
+                "wordvec_dim": self.wordvec_dim,
+                "rnn_dim": self.rnn_dim,
+                "rnn_layers": self.rnn_layers,
+            }
+        )
         if self.pool not in QUESTION_POOLS:
             raise ValueError(
                 f"unknown question pooling {self.pool!r}; expected one of {QUESTION_POOLS}"
@@ -83,6 +102,7 @@ class ImageConfig:
     """Append x/y coordinate channels to the image input."""
 
     def __post_init__(self) -> None:
+        _at_least_one({"cnn_layers": self.layers, "cnn_channels": self.channels})
         if self.head not in IMAGE_HEADS:
             raise ValueError(f"unknown image head {self.head!r}; expected one of {IMAGE_HEADS}")
         size, layers = int(self.size), int(self.layers)
@@ -108,7 +128,7 @@ class FusionConfig:
     """``concat`` (the baseline), ``film`` (the question modulates the last conv blocks),
     ``product`` (Hadamard product of the question and image projections) or ``relational``
     (a learned parser and pair-relation module on the predicted positions,
-    :mod:`vqa.model.relational`; needs the position head with ``features``)."""
+    :mod:`vqa.model.relational`; needs ``position_features``)."""
     film_layers: int = 1
     """With ``film``: how many of the last conv blocks the question modulates."""
     fc_dims: tuple[int, ...] = (1024,)
@@ -142,20 +162,25 @@ class PositionConfig:
     hidden: tuple[int, ...] = ()
     """Hidden sizes of the position head (empty: one Linear layer)."""
     features: bool = False
-    """Append the head's outputs to the image features the classifier sees."""
+    """Append the head's outputs to the image features the classifier sees (needs the head:
+    in training, ``aux_positions`` > 0)."""
     detach: bool = False
-    """With ``features``: append them without gradient, so only the auxiliary loss trains the
-    position head."""
+    """With ``position_features``: append them without gradient, so only the auxiliary loss
+    trains the position head."""
     refine: int = 0
     """Side in pixels of the glimpse that refines each predicted position (0: no refiner;
-    :mod:`vqa.model.refine`); the classifier then reads the refined positions."""
+    :mod:`vqa.model.refine`; odd, needs ``position_features``); the classifier then reads the
+    refined positions."""
     camera: tuple[float, ...] = ()
     """With ``refine``: the camera's plane homography (9 numbers, row-major), table (x, y) of
     the object centres -> normalised image coordinates."""
 
     def __post_init__(self) -> None:
-        if self.features and not self.outputs:
-            raise ValueError("position_features needs a position head (position_outputs > 0)")
+        for name, value in (("position_features", self.features), ("position_hidden", self.hidden)):
+            if value and not self.outputs:
+                raise ValueError(f"{name} needs a position head (position_outputs > 0)")
+        if any(int(d) < 1 for d in self.hidden):
+            raise ValueError(f"position_hidden sizes must be at least 1, got {list(self.hidden)}")
         if self.refine and not (self.features and self.outputs % 2 == 0):
             raise ValueError("position_refine refines the positions the classifier reads: it "
                              "needs position_features (and (x, y) outputs)")  # fmt: skip
@@ -223,12 +248,7 @@ class ModelConfig:
             raise TypeError(f"unknown model arguments: {', '.join(map(repr, unknown))}")
         if "vocab_size" not in kwargs:
             raise TypeError("the model arguments need vocab_size")
-        parts: dict[str, dict[str, Any]] = {
-            "question": {},
-            "image": {},
-            "fusion": {},
-            "positions": {},
-        }
+        parts: dict[str, dict[str, Any]] = {part: {} for part in PARTS}
         for flat, value in kwargs.items():
             part, name = FLAT_NAMES[flat]
             parts[part][name] = value
@@ -267,3 +287,47 @@ FLAT_NAMES: dict[str, tuple[str, str]] = {
     "num_answers": ("fusion", "answers"),
 }
 """Flat keyword argument -> (part, field): the checkpoint form of a :class:`ModelConfig`."""
+
+DATA_NAMES: tuple[str, ...] = (
+    "vocab_size",
+    "image_size",
+    "position_outputs",
+    "position_camera",
+    "num_answers",
+)
+"""The flat arguments a training run takes from its dataset and the camera (the vocabulary, the
+frame size, two outputs per object, the plane homography, yes/no), not from its configuration."""
+
+CHOSEN_NAMES: tuple[str, ...] = tuple(name for name in FLAT_NAMES if name not in DATA_NAMES)
+"""The flat arguments a training configuration chooses: the model's fields of
+``vqa.training.config.TrainConfig`` and its ``ane train-vqa`` flags, in :data:`FLAT_NAMES`'
+order."""
+
+PARTS: dict[str, type] = {
+    "question": QuestionConfig,
+    "image": ImageConfig,
+    "fusion": FusionConfig,
+    "positions": PositionConfig,
+}
+"""Part name (a field of :class:`ModelConfig`) -> its config class."""
+
+
+def flat_field(name: str) -> tuple[type, dataclasses.Field[Any]]:
+    """The part class and the dataclass field behind a flat argument (:data:`FLAT_NAMES`)."""
+    part, attribute = FLAT_NAMES[name]
+    cls = PARTS[part]
+    return cls, next(f for f in dataclasses.fields(cls) if f.name == attribute)
+
+
+def flat_defaults(names: Iterable[str] = CHOSEN_NAMES) -> dict[str, Any]:
+    """Each flat argument's default (its part's), in plain types (tuples as lists).
+
+    Example:
+        >>> flat_defaults(["cnn_layers", "fc_dims"])
+        {'cnn_layers': 4, 'fc_dims': [1024]}
+    """
+    out: dict[str, Any] = {}
+    for name in names:
+        default = flat_field(name)[1].default
+        out[name] = list(default) if isinstance(default, tuple) else default
+    return out

@@ -1,19 +1,20 @@
 """The configuration of ``ane train-vqa`` and its named recipes, importable without torch (the
 command line is generated from it).
 
-A run's set-up is :mod:`vqa.training.train`, its steps :mod:`vqa.training.loop`.
+The training fields are written here; the model's are :class:`~vqa.model.config.ModelConfig`'s
+parts', held by their flat names in :attr:`TrainConfig.model` (fields, defaults, documentation
+and checks written once, in :mod:`vqa.model.config`). A run's set-up is
+:mod:`vqa.training.train`, its steps :mod:`vqa.training.loop`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
-if TYPE_CHECKING:
-    from vqa.model.config import ModelConfig
+from vqa.model.config import CHOSEN_NAMES, ModelConfig, flat_defaults
 
 _KEYPOINTS: dict[str, Any] = {
     "coords": True,
@@ -35,7 +36,7 @@ _KEYPOINTS: dict[str, Any] = {
 }
 _POSITIONS: dict[str, Any] = {
     **_KEYPOINTS,
-    "aux_hidden": (256, 256),
+    "position_hidden": (256, 256),
     "position_features": True,
     "position_detach": True,
     "epochs": 7,
@@ -63,8 +64,9 @@ RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
         "grounded": MappingProxyType(_GROUNDED),
     }
 )
-"""Named presets of training fields (``ane train-vqa --recipe``), each applied over a
-:class:`TrainConfig` with ``dataclasses.replace`` (:meth:`TrainConfig.with_recipe`; read-only):
+"""Named presets of training and model fields by their flat names (``ane train-vqa --recipe``),
+each applied over a :class:`TrainConfig` with :meth:`TrainConfig.replace`
+(:meth:`TrainConfig.with_recipe`; read-only):
 ``baseline`` is clevr-iep's CNN+LSTM (the :class:`TrainConfig` defaults); ``keypoints`` is the
 variant that learns on this project's CPU budget; ``positions`` is ``keypoints`` plus an MLP
 position head whose (detached) output the classifier also sees, and reaches the accuracy target
@@ -77,9 +79,19 @@ glimpse refiner, the relation module supervised by the rule (``aux_relations``) 
 the network itself answers one-, two- and three-hop questions at 99.6 %."""
 
 
+_HEAD_NEEDS_LOSS = " (a position head comes with the auxiliary position loss, aux_positions > 0)"
+
+_NOMINAL_CAMERA = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+"""A stand-in for the camera's homography when a config is checked without a dataset."""
+
+
 @dataclass(frozen=True)
 class TrainConfig:
-    """Everything that determines a training run."""
+    """Everything that determines a training run.
+
+    Its flat form (:meth:`to_dict`, ``config.json``, the ``ane train-vqa`` flags) has one key
+    per training field and one per name of :attr:`model`.
+    """
 
     data: str
     """The dataset file (``ane generate``); trains on its ``train`` split, validates on ``val``."""
@@ -122,28 +134,10 @@ class TrainConfig:
     """``cpu`` or ``cuda`` (``cuda:N``)."""
     log_every: int = 50
     """Write the training loss to TensorBoard every this many steps."""
-    coords: bool = False
-    """Model: append x/y coordinate channels to the image input."""
-    fusion: Literal["concat", "film", "product", "relational"] = "concat"
-    """Model: ``concat`` (CNN+LSTM baseline), ``film`` (the question modulates conv blocks),
-    ``product`` (Hadamard product of question and image projections) or ``relational`` (a
-    learned parser and pair-relation module on the predicted positions; needs
-    ``position_features``)."""
-    film_layers: int = 1
-    """Model: with FiLM, how many of the last conv blocks are modulated."""
-    cnn_layers: int = 4
-    """Model: stride-2 conv blocks (4: 64 -> 4 pixels)."""
-    cnn_channels: int = 128
-    """Model: channels of each conv block."""
-    cnn_proj_dim: int = 512
-    """Model: channels of the 1x1 projection after the conv blocks (0: none)."""
-    image_head: Literal["flatten", "keypoints"] = "flatten"
-    """Model: ``flatten`` (the baseline) or ``keypoints`` (spatial soft-argmax)."""
-    keypoints: int = 16
-    """Model: heat maps of the keypoint head."""
     aux_positions: float = 0.0
     """Weight of the auxiliary loss: mean squared error of the objects' table (x, y) predicted
-    from the per-frame image features (0: off; answers alone, as the baseline)."""
+    from the per-frame image features (0: off; answers alone, as the baseline). The model has
+    its position head (two outputs per object of the dataset) only with this loss."""
     aux_parse: float = 0.0
     """Weight of the auxiliary parse loss of ``fusion relational``: cross-entropy of its parser
     against each question's program (anchor, relation and target of each hop; 0: off, the
@@ -152,51 +146,18 @@ class TrainConfig:
     """Weight of the auxiliary relation loss of ``fusion relational``: binary cross-entropy of
     its pair-relation module on the frame's true positions against the world's relation rule
     (0: off, the rule is learned from the answers alone; a deviation, as ``aux_parse``)."""
-    aux_hidden: tuple[int, ...] = ()
-    """Model: hidden sizes of the position head (empty: one Linear layer on the image
-    features)."""
-    position_features: bool = False
-    """Model: the classifier also sees the position head's predicted positions (needs
-    ``aux_positions`` > 0)."""
-    position_detach: bool = False
-    """Model: with ``position_features``, the classifier's copy of the predicted positions
-    carries no gradient, so only the auxiliary loss trains the position head."""
-    position_refine: int = 0
-    """Model: side in pixels of a glimpse around each predicted position from which a small
-    net regresses its correction (0: none; :mod:`vqa.model.refine`); trained by the same
-    auxiliary loss on the refined positions, which the classifier then reads (needs
-    ``position_features``)."""
-    wordvec_dim: int = 300
-    """Model: word embedding size."""
-    rnn_dim: int = 256
-    """Model: LSTM hidden size."""
-    rnn_layers: int = 2
-    """Model: LSTM layers."""
-    rnn_forget_bias: float = 0.0
-    """Model: initial LSTM forget-gate bias (0: PyTorch's default initialisation)."""
-    question_pool: Literal["last", "max"] = "last"
-    """Model: ``last`` (the LSTM output at the last token, clevr-iep) or ``max`` (max over the
-    question's outputs)."""
-    fc_dims: tuple[int, ...] = (1024,)
-    """Model: hidden sizes of the classifier MLP (with ``relational``: of the pair-relation
-    MLP)."""
-    classifier_dropout: float = 0.0
-    """Model: dropout in the classifier MLP."""
+    model: Mapping[str, Any] = field(default_factory=dict)
+    """The model's own arguments by their flat names (:data:`~vqa.model.config.CHOSEN_NAMES`:
+    ``cnn_layers``, ``fusion``, ...), documented and checked by the parts of
+    :class:`~vqa.model.config.ModelConfig`; those not given take its defaults (normalised to
+    all of them, tuples as lists). The dataset sets the others (:meth:`model_config`)."""
 
     def __post_init__(self) -> None:
-        for name in ("epochs", "batch_frames", "log_every", "cnn_layers", "cnn_channels",
-                     "wordvec_dim", "rnn_dim", "rnn_layers"):  # fmt: skip
+        for name in ("epochs", "batch_frames", "log_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.aux_positions < 0:
             raise ValueError(f"aux_positions must not be negative, got {self.aux_positions}")
-        if (self.position_features or self.aux_hidden) and not self.aux_positions:
-            raise ValueError("position_features and aux_hidden need the auxiliary position loss "
-                             "(aux_positions > 0)")  # fmt: skip
-        self._check_refine()
-        self._check_relational()
-        if any(int(d) < 1 for d in self.aux_hidden):
-            raise ValueError(f"aux_hidden sizes must be at least 1, got {list(self.aux_hidden)}")
         if self.lr <= 0:
             raise ValueError(f"lr must be positive, got {self.lr}")
         if self.lr_schedule not in ("constant", "cosine"):
@@ -213,31 +174,68 @@ class TrainConfig:
             raise ValueError(f"time limit must be positive, got {self.time_limit_s}")
         if self.families is not None:
             object.__setattr__(self, "families", tuple(self.families))
-        object.__setattr__(self, "fc_dims", tuple(int(d) for d in self.fc_dims))
-        object.__setattr__(self, "aux_hidden", tuple(int(d) for d in self.aux_hidden))
+        unknown = sorted(set(self.model) - set(CHOSEN_NAMES))
+        if unknown:
+            raise ValueError(f"unknown model fields: {unknown} (expected some of {CHOSEN_NAMES})")
+        object.__setattr__(self, "model", {**flat_defaults(), **self.model})
+        nominal = self._checked_model()
+        flat = nominal.to_kwargs()
+        object.__setattr__(self, "model", {name: flat[name] for name in CHOSEN_NAMES})
+        for name in ("aux_parse", "aux_relations"):
+            weight = getattr(self, name)
+            if weight < 0 or (weight and nominal.fusion.kind != "relational"):
+                raise ValueError(
+                    f"{name} must be >= 0 and needs fusion relational, got {weight} with fusion "
+                    f"{nominal.fusion.kind}"
+                )
+
+    def _checked_model(self) -> ModelConfig:
+        """The model of a nominal dataset (one word, the smallest frames its conv blocks take,
+        one object, a stand-in camera): the model's own checks of :attr:`model`."""
+        layers = self.model["cnn_layers"]
+        size = 2 ** int(layers) if int(layers) >= 1 else 2
+        try:
+            return self.model_config(1, size, objects=1, camera=_NOMINAL_CAMERA)
+        except (TypeError, ValueError) as error:
+            hint = "" if self.aux_positions else _HEAD_NEEDS_LOSS
+            raise ValueError(f"{error}{hint}") from None
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready types (tuples become lists)."""
-        out = asdict(self)
+        """The flat form, in plain JSON-ready types (tuples become lists): the training fields,
+        then the model's (``config.json``, a checkpoint's ``train_config``)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "model"}
         out["families"] = list(self.families) if self.families is not None else None
-        out["fc_dims"] = list(self.fc_dims)
-        out["aux_hidden"] = list(self.aux_hidden)
-        return out
+        return {**out, **self.model}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        """Inverse of :meth:`to_dict` (unknown keys are an error)."""
-        names = {f.name for f in fields(cls)}
-        unknown = set(data) - names
+    def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
+        """Inverse of :meth:`to_dict` (unknown keys are an error). The flat form of older runs,
+        which named ``position_hidden`` ``aux_hidden``, is read too.
+
+        Raises:
+            ValueError: Unknown keys, or an invalid config.
+        """
+        values = dict(data)
+        if "aux_hidden" in values:  # the one name the flat form of older runs spelled otherwise
+            values["position_hidden"] = values.pop("aux_hidden")
+        model = dict(values.pop("model", {}))
+        model.update({k: values.pop(k) for k in list(values) if k in CHOSEN_NAMES})
+        names = {f.name for f in fields(cls)} - {"model"}
+        unknown = set(values) - names
         if unknown:
             raise ValueError(f"unknown training config fields: {sorted(unknown)}")
-        values = dict(data)
         if values.get("families") is not None:
             values["families"] = tuple(values["families"])
-        for name in ("fc_dims", "aux_hidden"):
-            if name in values:
-                values[name] = tuple(values[name])
-        return cls(**values)
+        return cls(**values, model=model)
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """This config with fields replaced, training and model ones alike by their flat names
+        (as ``dataclasses.replace`` with the flat form).
+
+        Raises:
+            ValueError: Unknown names, or a config the changes make invalid.
+        """
+        return TrainConfig.from_dict({**self.to_dict(), **changes})
 
     def with_recipe(self, name: str) -> TrainConfig:
         """This config with the fields of recipe ``name`` (:data:`RECIPES`) replaced.
@@ -247,53 +245,40 @@ class TrainConfig:
         """
         if name not in RECIPES:
             raise ValueError(f"unknown recipe {name!r}; expected one of {tuple(RECIPES)}")
-        return dataclasses.replace(self, **RECIPES[name])
+        return self.replace(**RECIPES[name])
 
-    def _check_relational(self) -> None:
-        if self.fusion == "relational" and not self.position_features:
-            raise ValueError("fusion relational answers from the predicted positions: it needs "
-                             "position_features (e.g. --recipe relational)")  # fmt: skip
-        for name in ("aux_parse", "aux_relations"):
-            weight = getattr(self, name)
-            if weight < 0 or (weight and self.fusion != "relational"):
-                raise ValueError(f"{name} must be >= 0 and needs fusion relational, got "
-                                 f"{weight} with fusion {self.fusion}")  # fmt: skip
+    def model_config(
+        self,
+        vocab_size: int,
+        image_size: int,
+        objects: int = 0,
+        camera: tuple[float, ...] | None = None,
+    ) -> ModelConfig:
+        """The model trained on a dataset of ``vocab_size`` words, ``image_size`` pixel frames and
+        ``objects`` objects: :attr:`model` with the arguments the dataset sets
+        (:data:`~vqa.model.config.DATA_NAMES`). The position head has two outputs per object
+        with ``aux_positions``, none without; a refiner reads ``camera`` (default: the
+        renderer's plane homography).
 
-    def _check_refine(self) -> None:
-        refine = self.position_refine
-        if refine and not self.position_features:
-            raise ValueError("position_refine refines the positions the classifier reads: it "
-                             "needs position_features (e.g. --recipe positions)")  # fmt: skip
-        if refine and (refine < 3 or refine % 2 == 0):
-            raise ValueError(f"position_refine must be odd and at least 3, got {refine}")
+        Raises:
+            ValueError: The model's parts reject the combination.
+        """
+        refine = bool(self.model["position_refine"])
+        if refine and camera is None:
+            from curiosity.env.render import object_plane_homography
 
-    def _refiner_kwargs(self) -> dict[str, Any]:
-        if not self.position_refine:
-            return {"position_refine": 0, "position_camera": []}
-        from curiosity.env.render import object_plane_homography
-
-        camera = [float(c) for c in object_plane_homography().ravel()]
-        return {"position_refine": self.position_refine, "position_camera": camera}
-
-    def model_config(self, vocab_size: int, image_size: int, objects: int = 0) -> ModelConfig:
-        """The model's :class:`~vqa.model.ModelConfig` (of :meth:`model_kwargs`)."""
-        from vqa.model.config import ModelConfig
-
-        return ModelConfig.from_kwargs(self.model_kwargs(vocab_size, image_size, objects))
+            camera = tuple(float(c) for c in object_plane_homography().ravel())
+        return ModelConfig.from_kwargs(
+            {
+                **self.model,
+                "vocab_size": vocab_size,
+                "image_size": image_size,
+                "position_outputs": 2 * objects if self.aux_positions else 0,
+                "position_camera": list(camera) if refine and camera is not None else [],
+            }
+        )
 
     def model_kwargs(self, vocab_size: int, image_size: int, objects: int = 0) -> dict[str, Any]:
-        """The flat :class:`~vqa.model.CnnLstm` constructor arguments, as the checkpoint stores
-        them (``objects``: for the position head; the other arguments take their defaults)."""
-        return {
-            "image_head": self.image_head, "keypoints": self.keypoints,
-            "position_outputs": 2 * objects if self.aux_positions else 0,
-            "position_hidden": list(self.aux_hidden), "position_features": self.position_features,
-            "position_detach": self.position_detach, **self._refiner_kwargs(),
-            "vocab_size": vocab_size, "image_size": image_size, "wordvec_dim": self.wordvec_dim,
-            "rnn_dim": self.rnn_dim, "rnn_layers": self.rnn_layers,
-            "rnn_forget_bias": self.rnn_forget_bias, "question_pool": self.question_pool,
-            "cnn_layers": self.cnn_layers,
-            "cnn_channels": self.cnn_channels, "cnn_proj_dim": self.cnn_proj_dim,
-            "coords": self.coords, "fusion": self.fusion, "film_layers": self.film_layers,
-            "fc_dims": list(self.fc_dims), "classifier_dropout": self.classifier_dropout,
-        }  # fmt: skip
+        """The flat :class:`~vqa.model.CnnLstm` constructor arguments of :meth:`model_config`,
+        as the checkpoint stores them."""
+        return self.model_config(vocab_size, image_size, objects).to_kwargs()
