@@ -113,12 +113,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help_={"data": "the dataset file (.h5, ane generate); required unless --resume",
                "out": "the run folder, e.g. data/checkpoints/NAME (required)"},
     )  # fmt: skip
-    model = p.add_argument_group("the model (vqa.model.config.ModelConfig's parts; the defaults "
-                                 "shown are the baseline's, before the recipe)")  # fmt: skip
+    model = p.add_argument_group(
+        "the model (vqa.model.config.ModelConfig's parts; the defaults shown are the baseline's, "
+        "before the recipe)"
+    )
     add_config_arguments(
-        model, model_flags(), aliases=MODEL_ALIASES,
+        model,
+        model_flags(),
+        aliases=MODEL_ALIASES,
         types_={"position_hidden": _dims, "fc_dims": _dims, **positive},
-    )  # fmt: skip
+    )
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--force", action="store_true", help="replace an existing run in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

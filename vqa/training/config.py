@@ -217,7 +217,8 @@ class TrainConfig:
         """
         values = dict(data)
         if "aux_hidden" in values:  # the one name the flat form of older runs spelled otherwise
-            values["position_hidden"] = values.pop("aux_hidden")
+            legacy = values.pop("aux_hidden")
+            values.setdefault("position_hidden", legacy)
         model = dict(values.pop("model", {}))
         model.update({k: values.pop(k) for k in list(values) if k in CHOSEN_NAMES})
         names = {f.name for f in fields(cls)} - {"model"}

@@ -12,6 +12,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,7 @@ from vqa.model.relational import RelationalHead
 from vqa.training.checkpoint import save_checkpoint
 from vqa.training.config import TrainConfig
 from vqa.training.rundir import BEST, LAST
+from vqa.training.state import RunState
 
 log = logging.getLogger("vqa.train")
 
@@ -91,54 +93,76 @@ def _autocast(config: TrainConfig, device: torch.device) -> Any:
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=config.amp == "bf16")
 
 
+@dataclass(frozen=True)
+class Trainee:
+    """What a run trains: the model, its optimizer and where they are."""
+
+    model: CnnLstm
+    """The model being trained."""
+    optimizer: torch.optim.Optimizer
+    """Its optimizer."""
+    device: torch.device
+    """Where the model is."""
+
+
+@dataclass(frozen=True)
+class Frames:
+    """The frames a run reads."""
+
+    train: FrameQADataset
+    """The training frames."""
+    val: Any
+    """The validation frames evaluated (all or the first ``val_frames``; a dataset of frames)."""
+
+
+@dataclass(frozen=True)
+class RunOutput:
+    """Where a run's results go."""
+
+    out: Path
+    """The run folder (``best.pt``, ``last.pt``)."""
+    board: Board
+    """The TensorBoard scalars."""
+    write: Callable[[dict[str, Any]], None]
+    """Receives each evaluation's metrics row (the ``metrics.csv`` log's ``append``)."""
+    common: dict[str, Any]
+    """What every checkpoint holds besides weights, metrics and provenance."""
+    show_progress: bool = True
+    """Show a progress bar."""
+    on_eval: Callable[[dict[str, Any]], None] | None = None
+    """Called with each evaluation's metrics row."""
+
+
 class TrainLoop:
     """The training loop's state and steps.
 
     Args:
         config: The run.
-        model: The model being trained.
-        optimizer: Its optimizer.
-        device: Where the model is.
-        train_set: The training frames.
-        val_set: The validation frames (all or the first ``val_frames``).
-        state: Where the run is (epoch, batch, step, best so far, counters, ``history``);
-            updated in place and saved in ``last.pt``.
-        board: The TensorBoard scalars.
-        write: Receives each evaluation's metrics row (the ``metrics.csv`` log's ``append``).
-        common: What every checkpoint holds besides weights, metrics and provenance.
-        out: The run folder (``best.pt``, ``last.pt``).
-        show_progress: Show a progress bar.
-        on_eval: Called with each evaluation's metrics row.
+        trainee: The model, its optimizer and device.
+        frames: The training and validation frames.
+        state: Where the run is; updated in place and saved in ``last.pt``.
+        output: The run folder, the logs and the checkpoints' common part.
     """
 
     def __init__(
         self,
         config: TrainConfig,
-        model: CnnLstm,
-        optimizer: torch.optim.Optimizer,
-        device: torch.device,
-        train_set: FrameQADataset,
-        val_set: Any,
-        state: dict[str, Any],
-        board: Board,
-        write: Callable[[dict[str, Any]], None],
-        common: dict[str, Any],
-        out: Path,
-        show_progress: bool,
-        on_eval: Callable[[dict[str, Any]], None] | None,
+        trainee: Trainee,
+        frames: Frames,
+        state: RunState,
+        output: RunOutput,
     ) -> None:
-        self.config, self.model, self.optimizer, self.device = config, model, optimizer, device
-        self.train_set, self.val_set, self.state, self.board = train_set, val_set, state, board
-        self.write, self.common, self.out = write, common, out
-        self.show_progress, self.on_eval = show_progress, on_eval
+        self.config, self.state, self.output = config, state, output
+        self.model, self.optimizer, self.device = trainee.model, trainee.optimizer, trainee.device
+        self.train_set, self.val_set = frames.train, frames.val
         self.running = {"loss": 0.0, "correct": 0, "rows": 0}
-        batches = (len(train_set) + config.batch_frames - 1) // config.batch_frames
+        batches = (len(self.train_set) + config.batch_frames - 1) // config.batch_frames
         self.total_steps = config.epochs * batches
         self.parse_targets: torch.Tensor | None = None
         if config.aux_parse:
             from vqa.model.relational import parse_targets
 
-            programs = train_set.question_programs()
+            programs = self.train_set.question_programs()
             self.parse_targets = torch.from_numpy(np.stack([parse_targets(p) for p in programs]))
 
     def learning_rate(self, step: int) -> float:
@@ -152,9 +176,9 @@ class TrainLoop:
 
         bar = tqdm(
             total=self.total_steps,
-            initial=self.state["step"],
+            initial=self.state.step,
             unit="batch",
-            disable=not self.show_progress,
+            disable=not self.output.show_progress,
             dynamic_ncols=True,
             desc="train-vqa",
         )
@@ -165,34 +189,34 @@ class TrainLoop:
 
     def _epochs(self, start: float, bar: Any) -> str:
         c, s = self.config, self.state
-        while s["epoch"] < c.epochs:
-            batches = epoch_batches(len(self.train_set), c.batch_frames, c.seed, s["epoch"])
+        while s.epoch < c.epochs:
+            batches = epoch_batches(len(self.train_set), c.batch_frames, c.seed, s.epoch)
             loader = DataLoader(
                 self.train_set,
-                batch_sampler=batches[s["batch"] :],
+                batch_sampler=batches[s.batch :],
                 num_workers=c.workers,
                 collate_fn=collate_frames,
                 worker_init_fn=_seed_worker,
             )
             for batch in loader:
                 self._step(batch)
-                s["batch"] += 1
+                s.batch += 1
                 bar.update(1)
-                if s["step"] % 10 == 0:
+                if s.step % 10 == 0:
                     bar.set_postfix(
                         loss=f"{self._avg('loss'):.3f}",
                         acc=f"{self._avg('correct'):.3f}",
-                        best=f"{max(s['best_val_acc'], 0):.4f}",
+                        best=f"{max(s.best_val_acc, 0):.4f}",
                     )
-                if c.eval_every and s["step"] % c.eval_every == 0 and self._evaluate():
+                if c.eval_every and s.step % c.eval_every == 0 and self._evaluate():
                     return "early_stopping"
                 if c.time_limit_s is not None and time.perf_counter() - start > c.time_limit_s:
                     if self.running["rows"] and self._evaluate():
                         return "early_stopping"
                     self.save_last()
                     return "time_limit"
-            s["epoch"] += 1
-            s["batch"] = 0
+            s.epoch += 1
+            s.batch = 0
             if not c.eval_every and self._evaluate():
                 return "early_stopping"
         if self.running["rows"] and self._evaluate():
@@ -214,7 +238,7 @@ class TrainLoop:
             questions = model.encode_questions(tokens)
             logits = model.classify(features, questions, batch["row_image"].to(device))
         for group in self.optimizer.param_groups:
-            group["lr"] = self.learning_rate(self.state["step"])
+            group["lr"] = self.learning_rate(self.state.step)
         loss = F.cross_entropy(logits.float(), answers)
         if self.config.aux_positions:
             predicted = model.predict_positions(features.float())
@@ -238,12 +262,12 @@ class TrainLoop:
         self.running["correct"] += int((logits.argmax(1) == answers).sum())
         self.running["rows"] += rows
         s = self.state
-        s["step"] += 1
-        s["rows_seen"] += rows
-        s["frames_seen"] += int(images.shape[0])
-        s["train_time_s"] += time.perf_counter() - t0
-        if s["step"] % self.config.log_every == 0:
-            self.board.scalar("train/loss", float(loss.detach()), s["step"])
+        s.step += 1
+        s.rows_seen += rows
+        s.frames_seen += int(images.shape[0])
+        s.train_time_s += time.perf_counter() - t0
+        if s.step % self.config.log_every == 0:
+            self.output.board.scalar("train/loss", float(loss.detach()), s.step)
 
     def _evaluate(self) -> bool:
         """Validate, log, keep the best; True when early stopping says stop."""
@@ -254,52 +278,46 @@ class TrainLoop:
         result = predict_rows(self.model, self.val_set, batch_frames=256, device=self.device)
         val_acc = float((result["pred"] == result["answer"]).mean())
         row = {
-            "epoch": s["epoch"],
-            "step": s["step"],
-            "frames_seen": s["frames_seen"],
-            "rows_seen": s["rows_seen"],
-            "train_time_s": round(s["train_time_s"], 2),
+            "epoch": s.epoch,
+            "step": s.step,
+            "frames_seen": s.frames_seen,
+            "rows_seen": s.rows_seen,
+            "train_time_s": round(s.train_time_s, 2),
             "train_loss": round(self._avg("loss"), 5),
             "train_acc": round(self._avg("correct"), 5),
             "val_loss": round(result["loss"], 5),
             "val_acc": round(val_acc, 5),
-            "lr": self.learning_rate(max(s["step"] - 1, 0)),
-            "train_rows_per_s": round(s["rows_seen"] / max(s["train_time_s"], 1e-9), 1),
+            "lr": self.learning_rate(max(s.step - 1, 0)),
+            "train_rows_per_s": round(s.rows_seen / max(s.train_time_s, 1e-9), 1),
             "eval_time_s": round(time.perf_counter() - t0, 2),
         }
         self.running = {"loss": 0.0, "correct": 0, "rows": 0}
         for key in BOARD_FIELDS:
-            self.board.scalar(key.replace("_", "/", 1), row[key], s["step"])
-        improved = val_acc > s["best_val_acc"]
+            self.output.board.scalar(key.replace("_", "/", 1), row[key], s.step)
+        improved = s.improve(val_acc)
+        row["best_val_acc"] = round(s.best_val_acc, 5)
+        s.history.append(row)
         if improved:
-            s.update(
-                best_val_acc=val_acc, best_step=s["step"], best_epoch=s["epoch"], evals_since_best=0
-            )
-        else:
-            s["evals_since_best"] += 1
-        row["best_val_acc"] = round(s["best_val_acc"], 5)
-        s["history"].append(row)
-        if improved:
-            save_checkpoint(self.out / BEST, self._payload())
+            save_checkpoint(self.output.out / BEST, self._payload())
         self.save_last()
-        self.write(row)
+        self.output.write(row)
         log.debug("eval %s", row)
-        if self.on_eval is not None:
-            self.on_eval(row)
-        return bool(c.patience and s["evals_since_best"] >= c.patience)
+        if self.output.on_eval is not None:
+            self.output.on_eval(row)
+        return bool(c.patience and s.evals_since_best >= c.patience)
 
     def _payload(self) -> dict[str, Any]:
         from curiosity.provenance import provenance
 
         s = self.state
         metrics = {
-            "best_val_acc": s["best_val_acc"],
-            "best_epoch": s["best_epoch"],
-            "best_step": s["best_step"],
-            "history": list(s["history"]),
+            "best_val_acc": s.best_val_acc,
+            "best_epoch": s.best_epoch,
+            "best_step": s.best_step,
+            "history": list(s.history),
         }
         return {
-            **self.common,
+            **self.output.common,
             "state_dict": self.model.state_dict(),
             "metrics": metrics,
             "provenance": provenance(),
@@ -310,8 +328,8 @@ class TrainLoop:
         from which ``--resume`` continues exactly."""
         payload = self._payload()
         payload["resume"] = {
-            **{k: v for k, v in self.state.items()},
+            **self.state.to_dict(),
             "optimizer": self.optimizer.state_dict(),
             "rng_torch": torch.get_rng_state(),
         }
-        save_checkpoint(self.out / LAST, payload)
+        save_checkpoint(self.output.out / LAST, payload)

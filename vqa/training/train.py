@@ -35,8 +35,9 @@ from vqa.dataset.torch_data import FrameQADataset
 from vqa.model import CnnLstm, count_parameters
 from vqa.training.checkpoint import dataset_identity, load_checkpoint, model_from_checkpoint
 from vqa.training.config import RECIPES, TrainConfig
-from vqa.training.loop import METRIC_FIELDS, TrainLoop, epoch_batches
+from vqa.training.loop import METRIC_FIELDS, Frames, RunOutput, Trainee, TrainLoop, epoch_batches
 from vqa.training.rundir import BOARD, CHECKPOINTS, CONFIG, LAST, METADATA, METRICS, RUN_FILES
+from vqa.training.state import RunState
 from vqa.vocab import Vocabulary
 
 __all__ = ["RECIPES", "RESUME_MAY_CHANGE", "TrainConfig", "epoch_batches", "train"]
@@ -153,8 +154,56 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
     if stored is not None and stored["dataset"]["config"] != identity["config"]:
         raise ValueError(f"cannot resume: {config.data} is not the dataset the run was trained on")
 
+    trainee, kwargs = _trainee(config, stored, len(vocab), train_set, device)
+    state = _state(stored, trainee.optimizer)
+    if stored is None:
+        runs.write_json(out / CONFIG, config.to_dict(), sort_keys=False)
+    common = {"model_kwargs": kwargs, "vocab": json.loads(vocab.to_json()),
+              "train_config": config.to_dict(), "dataset": identity}  # fmt: skip
+    resumed_at = state.step if stored is not None else None
+    board = runs.Board(out / BOARD, purge_step=resumed_at)
+    # one row per evaluation, appended; a resumed run first drops the rows after its last.pt
+    log_file = runs.CsvLog(out / METRICS, METRIC_FIELDS, step="step", truncate_after=resumed_at)
+    output = RunOutput(out, board, log_file.append, common, show_progress, on_eval)
+    loop = TrainLoop(config, trainee, Frames(train_set, val_rows), state, output)
+    start = time.perf_counter()
+    try:
+        stop_reason = loop.run(start)
+    except KeyboardInterrupt:
+        loop.save_last()
+        board.close()
+        raise
+    board.close()
+    wall_time_s = round(time.perf_counter() - start, 2)
+    summary = {
+        "run": str(out),
+        "stop_reason": stop_reason,
+        **_progress(state, wall_time_s),
+        "train_frames": len(train_set),
+        "train_rows": train_set.num_rows,
+        "val_frames": len(val_rows),
+        "parameters": count_parameters(trainee.model),
+        "threads": torch.get_num_threads(),
+        "model_kwargs": kwargs,
+        "train_config": config.to_dict(),
+        "dataset": identity,
+        "provenance": provenance(),
+    }
+    runs.write_json(out / METADATA, summary, sort_keys=False)
+    return summary
+
+
+def _trainee(
+    config: TrainConfig,
+    stored: dict[str, Any] | None,
+    vocab_size: int,
+    train_set: FrameQADataset,
+    device: torch.device,
+) -> tuple[Trainee, dict[str, Any]]:
+    """The model (seeded, or the stored one of a resumed run), its Adam and its flat arguments
+    (what the checkpoints store)."""
     torch.manual_seed(config.seed)
-    kwargs = config.model_kwargs(len(vocab), train_set.resolution, train_set.objects)
+    kwargs = config.model_kwargs(vocab_size, train_set.resolution, train_set.objects)
     if stored is not None:
         model = model_from_checkpoint(stored, device)
         kwargs = dict(stored["model_kwargs"])
@@ -164,60 +213,32 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
     optimizer = torch.optim.Adam(
         model.parameters(), lr=config.lr, weight_decay=config.weight_decay, fused=True
     )
-    state: dict[str, Any] = {"epoch": 0, "batch": 0, "step": 0, "best_val_acc": -1.0,
-                             "best_step": -1, "best_epoch": -1, "evals_since_best": 0,
-                             "train_time_s": 0.0, "rows_seen": 0, "frames_seen": 0,
-                             "history": []}  # fmt: skip
-    if stored is not None:
-        resume_state = stored["resume"]
-        optimizer.load_state_dict(resume_state["optimizer"])
-        torch.set_rng_state(resume_state["rng_torch"])
-        state.update({k: resume_state[k] for k in state})
-    else:
-        runs.write_json(out / CONFIG, config.to_dict(), sort_keys=False)
+    return Trainee(model, optimizer, device), kwargs
 
-    common = {"model_kwargs": kwargs, "vocab": json.loads(vocab.to_json()),
-              "train_config": config.to_dict(), "dataset": identity}  # fmt: skip
-    resumed_at = state["step"] if stored is not None else None
-    board = runs.Board(out / BOARD, purge_step=resumed_at)
-    # one row per evaluation, appended; a resumed run first drops the rows after its last.pt
-    log_file = runs.CsvLog(out / METRICS, METRIC_FIELDS, step="step", truncate_after=resumed_at)
-    loop = TrainLoop(
-        config,
-        model,
-        optimizer,
-        device,
-        train_set,
-        val_rows,
-        state,
-        board,
-        log_file.append,
-        common,
-        out,
-        show_progress,
-        on_eval,
-    )
-    start = time.perf_counter()
-    try:
-        stop_reason = loop.run(start)
-    except KeyboardInterrupt:
-        loop.save_last()
-        board.close()
-        raise
-    board.close()
-    best = state["best_val_acc"]
-    summary = {
-        "run": str(out), "stop_reason": stop_reason, "epochs_done": state["epoch"],
-        "steps": state["step"], "best_val_acc": best, "best_epoch": state["best_epoch"],
-        "best_step": state["best_step"], "train_time_s": round(state["train_time_s"], 2),
-        "wall_time_s": round(time.perf_counter() - start, 2),
-        "train_rows_per_s": round(state["rows_seen"] / max(state["train_time_s"], 1e-9), 1),
-        "train_frames_per_s": round(state["frames_seen"] / max(state["train_time_s"], 1e-9), 2),
-        "rows_seen": state["rows_seen"], "frames_seen": state["frames_seen"],
-        "train_frames": len(train_set), "train_rows": train_set.num_rows,
-        "val_frames": len(val_rows), "parameters": count_parameters(model),
-        "threads": torch.get_num_threads(), "model_kwargs": kwargs,
-        "train_config": config.to_dict(), "dataset": identity, "provenance": provenance(),
-    }  # fmt: skip
-    runs.write_json(out / METADATA, summary, sort_keys=False)
-    return summary
+
+def _state(stored: dict[str, Any] | None, optimizer: torch.optim.Optimizer) -> RunState:
+    """A new run's state, or a resumed one's (with its optimizer state and torch RNG)."""
+    if stored is None:
+        return RunState()
+    resume_state = stored["resume"]
+    optimizer.load_state_dict(resume_state["optimizer"])
+    torch.set_rng_state(resume_state["rng_torch"])
+    return RunState.from_dict(resume_state)
+
+
+def _progress(state: RunState, wall_time_s: float) -> dict[str, Any]:
+    """The summary's account of where the run ended and how fast it trained."""
+    seconds = max(state.train_time_s, 1e-9)
+    return {
+        "epochs_done": state.epoch,
+        "steps": state.step,
+        "best_val_acc": state.best_val_acc,
+        "best_epoch": state.best_epoch,
+        "best_step": state.best_step,
+        "train_time_s": round(state.train_time_s, 2),
+        "wall_time_s": wall_time_s,
+        "train_rows_per_s": round(state.rows_seen / seconds, 1),
+        "train_frames_per_s": round(state.frames_seen / seconds, 2),
+        "rows_seen": state.rows_seen,
+        "frames_seen": state.frames_seen,
+    }
