@@ -7,8 +7,10 @@ consecutive-frame transitions (every row with ``answer_next >= 0`` is answered o
 for the same question, on frame t+1 = the episode's next frame: a flip is predicted when the
 two predictions differ and true when the two ground-truth answers differ); and the distance of
 each question's object pairs to the relation thresholds, to see what limits the errors
-(:mod:`vqa.evaluation.boundary`). The predictions come from :mod:`vqa.evaluation.predict`
-(whose names this module re-exports), the counts from :mod:`vqa.evaluation.metrics`.
+(:mod:`vqa.evaluation.boundary`). This module reads the checkpoint and the file and assembles
+the report: the predictions come from :mod:`vqa.evaluation.predict` (whose names this module
+re-exports), the metric families from the pure functions of :mod:`vqa.evaluation.scores`, the
+counts from :mod:`vqa.evaluation.metrics`.
 """
 
 from __future__ import annotations
@@ -23,20 +25,21 @@ import numpy as np
 import torch
 
 from vqa.dataset.torch_data import FrameQADataset
-from vqa.evaluation.boundary import (
-    NEAR_COSINE,
-    NEAR_DISTANCE,
-    boundary_report,
-    row_boundary,
-    triple_table,
-)
-from vqa.evaluation.metrics import accuracy, confusion, grouped, precision_recall_f1
+from vqa.evaluation.boundary import row_boundary, triple_table
 from vqa.evaluation.predict import (
     EXECUTORS,
     position_errors,
     predict_pairs,
     predict_pairs_from_positions,
     predict_rows,
+)
+from vqa.evaluation.scores import (
+    Rows,
+    accuracy_scores,
+    boundary_scores,
+    confusion_scores,
+    flip_scores,
+    majority_answers,
 )
 
 __all__ = [
@@ -66,18 +69,6 @@ def _read_file(path: str | Path) -> dict[str, Any]:
         }  # fmt: skip
 
 
-def _majority(info: dict[str, Any]) -> dict[int, int]:
-    """Each family's majority answer on the train split (1 = yes; yes when it has no rows)."""
-    row_frame = np.repeat(np.arange(info["split"].size), np.diff(info["frame_rows"]))
-    train = info["split"][row_frame] == 0
-    fam = info["q_family"][info["row_question"]]
-    out = {}
-    for k in range(len(info["families"])):
-        answers = info["row_answer"][train & (fam == k)]
-        out[k] = int(answers.mean() >= 0.5) if answers.size else 1
-    return out
-
-
 def _transitions(
     ds: FrameQADataset, info: dict[str, Any], data: str | Path
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -95,6 +86,151 @@ def _transitions(
     if not ok.all():
         raise ValueError(f"{data}: a row's next frame is not its episode's next step")
     return row_frame, has_next, nxt
+
+
+def _load_model(checkpoint: str | Path, executor: str, device: str) -> tuple[dict[str, Any], Any]:
+    """The checkpoint and its model, checked to answer with ``executor``."""
+    from vqa.training.checkpoint import load_checkpoint, model_from_checkpoint
+
+    ckpt = load_checkpoint(checkpoint)
+    model = model_from_checkpoint(ckpt, device)
+    if executor == "positions" and model.position_head is None:
+        raise ValueError(
+            f"{checkpoint} has no position head (trained without --aux-positions), "
+            "so it cannot answer with --executor positions"
+        )
+    return ckpt, model
+
+
+def _load_split(
+    data: str | Path, split: str, families: Sequence[str] | None, model: Any
+) -> tuple[FrameQADataset, dict[str, Any]]:
+    """The split's rows and the file's arrays, checked against the model."""
+    ds = FrameQADataset(data, split=split, families=families)
+    if ds.resolution != model.image_size:
+        raise ValueError(
+            f"{data} has {ds.resolution}x{ds.resolution} frames; the model was "
+            f"trained on {model.image_size}x{model.image_size}"
+        )
+    if not ds.num_rows:
+        raise ValueError(f"{data} has no {split} rows of {list(families or ds.families)}")
+    return ds, _read_file(data)
+
+
+def _tokens(ds: FrameQADataset, info: dict[str, Any], vocab_json: Any) -> torch.Tensor:
+    """The split's question tokens in the model's vocabulary (``vocab_json``), which may differ
+    from the file's (unknown words are named, see :func:`~vqa.training.checkpoint.token_map`)."""
+    from vqa.training.checkpoint import token_map
+    from vqa.vocab import UNK, Vocabulary
+
+    vocab = Vocabulary.from_json(vocab_json)
+    data_vocab = Vocabulary.from_json(ds.vocab_json)
+    if dict(data_vocab.token_to_idx) == dict(vocab.token_to_idx):
+        return ds.tokens
+    used = np.unique(ds.row_question)
+    mapping = token_map(data_vocab, vocab, [info["texts"][q] for q in used])
+    return torch.from_numpy(np.where(mapping[ds.tokens] < 0, UNK, mapping[ds.tokens]))
+
+
+def _predict(
+    model: Any,
+    images: Any,
+    jobs: tuple[np.ndarray, np.ndarray],
+    answer_with: Any,
+    *,
+    executor: str,
+    batch_frames: int,
+    device: str,
+    progress: bool,
+) -> np.ndarray:
+    """Answers (1 = yes) of ``jobs`` (frames, questions): by the model with ``answer_with`` the
+    tokens, or by the executor on the predicted positions with ``answer_with`` the texts."""
+    frames, questions = jobs
+    if executor == "positions":
+        return predict_pairs_from_positions(
+            model,
+            images,
+            frames,
+            questions,
+            answer_with,
+            batch_frames=batch_frames,
+            device=device,
+            progress=progress,
+        )
+    logits = predict_pairs(
+        model,
+        images,
+        frames,
+        questions,
+        answer_with,
+        batch_frames=batch_frames,
+        device=device,
+        progress=progress,
+    )
+    return logits.argmax(1)
+
+
+def _located(
+    model: Any,
+    images: Any,
+    row_frame: np.ndarray,
+    positions: np.ndarray,
+    batch_frames: int,
+    device: str,
+) -> dict[str, Any] | None:
+    """The position head's errors on the rows' frames (None: the model has no head)."""
+    if model.position_head is None:
+        return None
+    frames = np.unique(row_frame)
+    return position_errors(
+        model, images, frames, positions, batch_frames=batch_frames, device=device
+    )
+
+
+def _majority(info: dict[str, Any]) -> dict[int, int]:
+    """Each family's majority answer on the file's train split."""
+    return majority_answers(
+        info["split"],
+        info["frame_rows"],
+        info["row_question"],
+        info["row_answer"],
+        info["q_family"],
+        len(info["families"]),
+    )
+
+
+def _rows(
+    ds: FrameQADataset,
+    info: dict[str, Any],
+    majority: dict[int, int],
+    answers: np.ndarray,
+    transitions: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> Rows:
+    """The evaluated rows (:class:`~vqa.evaluation.scores.Rows`) of the predictions ``answers``
+    (the rows' on their frames, then the transitions' on the next frames; ``transitions``:
+    :func:`_transitions`)."""
+    row_frame, has_next, nxt = transitions
+    q = ds.row_question
+    family_index = info["q_family"][q]
+    family = np.array(info["families"])[family_index]
+    table, relation_sets, pairs = triple_table(info["programs"])
+    program = info["q_program"][q]
+    return Rows(
+        families=sorted(set(family.tolist()), key=info["families"].index),
+        family=family,
+        hops=info["q_hops"][q],
+        relation_set=np.array(relation_sets)[program],
+        colour_pair=np.array(pairs)[program],
+        heldout=info["q_heldout"][q],
+        answer=ds.row_answer,
+        pred=answers[: ds.num_rows],
+        majority=np.array([majority[int(k)] for k in family_index]),
+        has_next=has_next,
+        answer_next=ds.row_answer_next[has_next],
+        pred_next=answers[ds.num_rows :],
+        geometry=row_boundary(info["positions"], row_frame, table[program]),
+        near_next=row_boundary(info["positions"], nxt, table[program[has_next]])["near"],
+    )
 
 
 def evaluate(
@@ -121,135 +257,93 @@ def evaluate(
             an unknown executor, or ``executor="positions"`` with a model without a position
             head.
     """
-    from vqa.training.checkpoint import load_checkpoint, model_from_checkpoint, token_map
-    from vqa.vocab import UNK, Vocabulary
+    import h5py
 
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; expected one of {EXECUTORS}")
     if threads is not None:
         torch.set_num_threads(threads)
     start = time.perf_counter()
-    ckpt = load_checkpoint(checkpoint)
-    model = model_from_checkpoint(ckpt, device)
-    if executor == "positions" and model.position_head is None:
-        raise ValueError(
-            f"{checkpoint} has no position head (trained without --aux-positions), "
-            "so it cannot answer with --executor positions"
-        )
-    vocab = Vocabulary.from_json(ckpt["vocab"])
-    ds = FrameQADataset(data, split=split, families=families)
-    if ds.resolution != model.image_size:
-        raise ValueError(f"{data} has {ds.resolution}x{ds.resolution} frames; the model was "
-                         f"trained on {model.image_size}x{model.image_size}")  # fmt: skip
-    if not ds.num_rows:
-        raise ValueError(f"{data} has no {split} rows of {list(families or ds.families)}")
-    info = _read_file(data)
-    tokens = ds.tokens
-    data_vocab = Vocabulary.from_json(ds.vocab_json)
-    if executor == "model" and dict(data_vocab.token_to_idx) != dict(vocab.token_to_idx):
-        used = np.unique(ds.row_question)
-        mapping = token_map(data_vocab, vocab, [info["texts"][q] for q in used])
-        tokens = torch.from_numpy(np.where(mapping[tokens] < 0, UNK, mapping[tokens]))
-
-    row_frame, has_next, nxt = _transitions(ds, info, data)
-    jobs_frame = np.concatenate([row_frame, nxt])
-    jobs_q = np.concatenate([ds.row_question, ds.row_question[has_next]])
-    import h5py
-
+    ckpt, model = _load_model(checkpoint, executor, device)
+    ds, info = _load_split(data, split, families, model)
+    answer_with = _tokens(ds, info, ckpt["vocab"]) if executor == "model" else info["texts"]
+    transitions = _transitions(ds, info, data)
+    row_frame, has_next, nxt = transitions
+    # every row on its frame, then every transition's question on the next frame
+    jobs = (
+        np.concatenate([row_frame, nxt]),
+        np.concatenate([ds.row_question, ds.row_question[has_next]]),
+    )
     with h5py.File(data, "r") as f:
-        if executor == "positions":
-            pred_all = predict_pairs_from_positions(
-                model,
-                f["images"],
-                jobs_frame,
-                jobs_q,
-                info["texts"],
-                batch_frames=batch_frames,
-                device=device,
-                progress=show_progress,
-            )
-        else:
-            logits = predict_pairs(
-                model,
-                f["images"],
-                jobs_frame,
-                jobs_q,
-                tokens,
-                batch_frames=batch_frames,
-                device=device,
-                progress=show_progress,
-            )
-            pred_all = logits.argmax(1)
-        located = None
-        if model.position_head is not None:
-            located = position_errors(model, f["images"], np.unique(row_frame), info["positions"],
-                                      batch_frames=batch_frames, device=device)  # fmt: skip
-    m = ds.num_rows
-    pred, pred_next = pred_all[:m], pred_all[m:]
-    answer = ds.row_answer
-    correct = pred == answer
-    q = ds.row_question
-    fam_idx = info["q_family"][q]
-    fam_names = np.array(info["families"])[fam_idx]
-    hops = info["q_hops"][q]
+        answers = _predict(
+            model,
+            f["images"],
+            jobs,
+            answer_with,
+            executor=executor,
+            batch_frames=batch_frames,
+            device=device,
+            progress=show_progress,
+        )
+        located = _located(model, f["images"], row_frame, info["positions"], batch_frames, device)
     majority = _majority(info)
-    base_correct = answer == np.array([majority[int(k)] for k in fam_idx])
-    table, relsets, pairs = triple_table(info["programs"])
-    prog = info["q_program"][q]
-    relset = np.array(relsets)[prog]
-    pair = np.array(pairs)[prog]
-    geo = row_boundary(info["positions"], row_frame, table[prog])
-    report: dict[str, Any] = {
-        "checkpoint": str(checkpoint), "data": str(data), "split": split, "executor": executor,
-        "families": sorted(set(fam_names.tolist()), key=info["families"].index),
-        "frames": len(ds), "rows": int(m), "transitions": int(has_next.sum()),
+    rows = _rows(ds, info, majority, answers, transitions)
+    report = _header(checkpoint, data, split, executor, ds, info, ckpt, rows, majority)
+    report.update(_scores(rows, located), timing=_timing(start, len(jobs[1])))
+    return report
+
+
+def _scores(rows: Rows, located: dict[str, Any] | None) -> dict[str, Any]:
+    """The report's metric families (and the position head's errors, if it has one)."""
+    out = {
+        "accuracy": accuracy_scores(rows),
+        "confusion": confusion_scores(rows),
+        "flip": flip_scores(rows),
+        "boundary": boundary_scores(rows),
+    }
+    if located is not None:
+        out["positions"] = located
+    return out
+
+
+def _timing(start: float, answered: int) -> dict[str, Any]:
+    """How long the evaluation took since ``perf_counter()`` was ``start``."""
+    elapsed = time.perf_counter() - start
+    return {
+        "seconds": round(elapsed, 2),
+        "questions_answered": int(answered),
+        "answers_per_s": round(answered / elapsed, 1),
+        "threads": torch.get_num_threads(),
+    }
+
+
+def _header(
+    checkpoint: str | Path,
+    data: str | Path,
+    split: str,
+    executor: str,
+    ds: FrameQADataset,
+    info: dict[str, Any],
+    ckpt: dict[str, Any],
+    rows: Rows,
+    majority: dict[int, int],
+) -> dict[str, Any]:
+    """What the report evaluated: the checkpoint, the split and its sizes, the baseline."""
+    return {
+        "checkpoint": str(checkpoint),
+        "data": str(data),
+        "split": split,
+        "executor": executor,
+        "families": rows.families,
+        "frames": len(ds),
+        "rows": int(ds.num_rows),
+        "transitions": int(rows.has_next.sum()),
         "model_kwargs": ckpt["model_kwargs"],
         "train_metrics": {k: v for k, v in ckpt.get("metrics", {}).items() if k != "history"},
-        "majority_answer": {info["families"][k]: ("yes" if v else "no")
-                            for k, v in majority.items()},
-    }  # fmt: skip
-    per_relation, per_pair, per_conf, per_flip, per_boundary = {}, {}, {}, {}, {}
-    flip_true = answer[has_next] != ds.row_answer_next[has_next]
-    flip_pred = pred[has_next] != pred_next
-    next_geo = row_boundary(info["positions"], nxt, table[prog[has_next]])
-    for name in report["families"]:
-        mask = fam_names == name
-        per_relation[name] = grouped(relset[mask], correct[mask])
-        if name == "one_hop":
-            per_pair[name] = grouped(pair[mask], correct[mask])
-        per_conf[name] = confusion(pred[mask], answer[mask])
-        fm = mask[has_next]
-        per_flip[name] = precision_recall_f1(flip_pred[fm], flip_true[fm])
-        per_boundary[name] = boundary_report(correct[mask], {k: v[mask] for k, v in geo.items()})
-    flip_wrong = flip_pred != flip_true
-    near_either = geo["near"][has_next] | next_geo["near"]
-    report["accuracy"] = {
-        "overall": accuracy(correct), "majority_baseline": accuracy(base_correct)["acc"],
-        "per_family": grouped(fam_names, correct, base_correct),
-        "per_hops": grouped(hops, correct, base_correct),
-        "per_relation": per_relation, "per_colour_pair": per_pair,
-    }  # fmt: skip
-    heldout = info["q_heldout"][q]
-    if heldout.any():
-        report["accuracy"]["heldout"] = grouped(np.where(heldout, "heldout", "seen"), correct)
-    report["confusion"] = {"overall": confusion(pred, answer), "per_family": per_conf}
-    report["flip"] = {
-        "overall": precision_recall_f1(flip_pred, flip_true), "per_family": per_flip,
-        "false_flips_per_transition": round(float((flip_pred & ~flip_true).mean()), 5)
-        if flip_pred.size else None,
-        "errors_near_any": round(float(near_either[flip_wrong].mean()), 5)
-        if flip_wrong.any() else None,
-        "transitions_near_any": round(float(near_either.mean()), 5) if near_either.size else None,
-    }  # fmt: skip
-    report["boundary"] = {"near_distance": NEAR_DISTANCE, "near_cosine": NEAR_COSINE,
-                          "per_family": per_boundary}  # fmt: skip
-    if located is not None:
-        report["positions"] = located
-    elapsed = time.perf_counter() - start
-    report["timing"] = {"seconds": round(elapsed, 2), "questions_answered": int(len(jobs_q)),
-                        "answers_per_s": round(len(jobs_q) / elapsed, 1),
-                        "threads": torch.get_num_threads()}  # fmt: skip
-    return report
+        "majority_answer": {
+            info["families"][k]: ("yes" if v else "no") for k, v in majority.items()
+        },
+    }
 
 
 def write_report(report: dict[str, Any], prefix: str | Path) -> list[Path]:
