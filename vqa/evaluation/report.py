@@ -14,8 +14,20 @@ def _f(x: Any, digits: int = 4) -> str:
 
 def format_report(report: dict[str, Any]) -> str:
     """The report as a plain-text table."""
-    from curiosity.lang.scene import COLORS
+    sections = (
+        _accuracy_lines(report),
+        _flip_lines(report["flip"]),
+        _position_lines(report.get("positions")),
+        _confusion_lines(report["confusion"]),
+        _relation_lines(report["accuracy"]),
+        _boundary_lines(report["boundary"]),
+        _timing_lines(report["timing"]),
+    )
+    return "\n".join(line for section in sections for line in section) + "\n"
 
+
+def _accuracy_lines(report: dict[str, Any]) -> list[str]:
+    """The header and the accuracy table."""
     acc = report["accuracy"]
     lines = [
         f"{report['checkpoint']} on {report['data']} ({report['split']} split): "
@@ -34,29 +46,53 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(f"{name:<22}{_f(row['acc']):>8}{row['n']:>9}{_f(row['majority_acc']):>10}")
     for name, row in acc.get("heldout", {}).items():
         lines.append(f"{name + ' triples':<22}{_f(row['acc']):>8}{row['n']:>9}")
-    lines += ["", f"{'flip detection':<22}{'prec':>8}{'recall':>8}{'F1':>8}{'tp':>7}{'fp':>7}"
+    return lines
+
+
+def _flip_lines(flip: dict[str, Any]) -> list[str]:
+    """The flip-detection table."""
+    lines = ["", f"{'flip detection':<22}{'prec':>8}{'recall':>8}{'F1':>8}{'tp':>7}{'fp':>7}"
               f"{'fn':>7}{'tn':>8}{'true-rate':>10}"]  # fmt: skip
-    flips = {"overall": report["flip"]["overall"], **report["flip"]["per_family"]}
+    flips = {"overall": flip["overall"], **flip["per_family"]}
     for name, row in flips.items():
         lines.append(f"{name:<22}{_f(row['precision']):>8}{_f(row['recall']):>8}"
                      f"{_f(row['f1']):>8}{row['tp']:>7}{row['fp']:>7}{row['fn']:>7}{row['tn']:>8}"
                      f"{_f(row['true_rate'], 3):>10}")  # fmt: skip
-    lines.append(f"false flips per transition: {_f(report['flip']['false_flips_per_transition'])}"
+    lines.append(f"false flips per transition: {_f(flip['false_flips_per_transition'])}"
                  f"; flip errors with a pair near a threshold (t or t+1): "
-                 f"{_f(report['flip']['errors_near_any'], 3)} "
-                 f"(all transitions: {_f(report['flip']['transitions_near_any'], 3)})")  # fmt: skip
-    located = report.get("positions")
-    if located:
-        line = (f"position error of the head over {located['frames']} frames (cm): mean "
-                f"{located['mean_cm']:.3f}, median {located['median_cm']:.3f}, p99 "
-                f"{located['p99_cm']:.3f}")  # fmt: skip
-        if "coarse" in located:
-            line += f" (refined; before the refiner: mean {located['coarse']['mean_cm']:.3f})"
-        lines.append(line)
-    lines += ["", f"{'confusion (yes = +)':<22}{'tp':>8}{'fp':>8}{'fn':>8}{'tn':>8}"]
-    confusions = {"overall": report["confusion"]["overall"], **report["confusion"]["per_family"]}
+                 f"{_f(flip['errors_near_any'], 3)} "
+                 f"(all transitions: {_f(flip['transitions_near_any'], 3)})")  # fmt: skip
+    return lines
+
+
+def _position_lines(located: dict[str, Any] | None) -> list[str]:
+    """The position head's error, if the model has one."""
+    if not located:
+        return []
+    line = (
+        f"position error of the head over {located['frames']} frames (cm): mean "
+        f"{located['mean_cm']:.3f}, median {located['median_cm']:.3f}, p99 "
+        f"{located['p99_cm']:.3f}"
+    )
+    if "coarse" in located:
+        line += f" (refined; before the refiner: mean {located['coarse']['mean_cm']:.3f})"
+    return [line]
+
+
+def _confusion_lines(confusion: dict[str, Any]) -> list[str]:
+    """The confusion table."""
+    lines = ["", f"{'confusion (yes = +)':<22}{'tp':>8}{'fp':>8}{'fn':>8}{'tn':>8}"]
+    confusions = {"overall": confusion["overall"], **confusion["per_family"]}
     for name, c in confusions.items():
         lines.append(f"{name:<22}{c['tp']:>8}{c['fp']:>8}{c['fn']:>8}{c['tn']:>8}")
+    return lines
+
+
+def _relation_lines(acc: dict[str, Any]) -> list[str]:
+    """Accuracy per relation set and per one-hop colour pair."""
+    from curiosity.lang.scene import COLORS
+
+    lines: list[str] = []
     for family, rels in acc["per_relation"].items():
         lines += [
             "",
@@ -69,8 +105,12 @@ def format_report(report: dict[str, Any]) -> str:
         for a in COLORS:
             cells = [pairs.get(f"{a}/{t}", {}).get("acc") for t in COLORS]
             lines.append(f"{a:<8}" + "".join(f"{_f(x, 3):>8}" for x in cells))
-    near = report["boundary"]
-    lines += ["", f"errors near a threshold (|dist-{RELATION_MAX_DISTANCE}| < "
+    return lines
+
+
+def _boundary_lines(near: dict[str, Any]) -> list[str]:
+    """The errors near a threshold, and accuracy by margin."""
+    lines = ["", f"errors near a threshold (|dist-{RELATION_MAX_DISTANCE}| < "
               f"{near['near_distance']} or |cos-{RELATION_MIN_COSINE}| < {near['near_cosine']}; "
               "margin = distance to the relation region's edge, metres)",
               f"{'family':<12}{'errors':>7}{'near-d':>8}{'near-a':>8}{'near':>7}{'rows-near':>10}"
@@ -93,13 +133,16 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(
             f"{family:<12}" + "  ".join(f"{_f(x['acc'], 3)} ({x['n']})" for x in b["margin_bins"])
         )
-    t = report["timing"]
-    lines += [
+    return lines
+
+
+def _timing_lines(t: dict[str, Any]) -> list[str]:
+    """How long it took."""
+    return [
         "",
         f"{t['questions_answered']} answers in {t['seconds']} s "
         f"({t['answers_per_s']:.0f}/s, {t['threads']} threads)",
     ]
-    return "\n".join(lines) + "\n"
 
 
 def plot_report(report: dict[str, Any], path: str | Path) -> None:
