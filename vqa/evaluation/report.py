@@ -151,14 +151,27 @@ def plot_report(report: dict[str, Any], path: str | Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    acc = report["accuracy"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    _plot_colour_pairs(fig, axes[0], acc["per_colour_pair"].get("one_hop"))
+    _plot_relations(axes[1], acc["per_relation"])
+    _plot_margins(axes[2], report["boundary"]["per_family"])
+    overall = acc["overall"]["acc"]
+    fig.suptitle(f"{Path(report['checkpoint']).parent.name or report['checkpoint']} on "
+                 f"{Path(report['data']).name} ({report['split']}): accuracy {overall:.4f}, "
+                 f"flip F1 {report['flip']['overall']['f1']}")  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(path, dpi=100, format="png")
+    plt.close(fig)
+
+
+def _plot_colour_pairs(fig: Any, ax: Any, pairs: dict[str, Any] | None) -> None:
+    """One-hop accuracy per (anchor, target) colour pair, as a grid."""
     import numpy as np
 
     from curiosity.lang.scene import COLORS
 
-    acc = report["accuracy"]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
-    pairs = acc["per_colour_pair"].get("one_hop")
-    ax = axes[0]
     if pairs:
         grid = np.full((len(COLORS), len(COLORS)), np.nan)
         for i, a in enumerate(COLORS):
@@ -179,9 +192,12 @@ def plot_report(report: dict[str, Any], path: str | Path) -> None:
         ax.set_ylabel("anchor colour")
         fig.colorbar(image, ax=ax, fraction=0.046)
     ax.set_title("one-hop accuracy per colour pair")
-    ax = axes[1]
+
+
+def _plot_relations(ax: Any, per_relation: dict[str, Any]) -> None:
+    """Accuracy per relation set and family, as bars."""
     labels, values = [], []
-    for family, rels in acc["per_relation"].items():
+    for family, rels in per_relation.items():
         for rel, row in rels.items():
             labels.append(f"{family.split('_')[0]}:{rel}")
             values.append(row["acc"] or 0.0)
@@ -190,8 +206,13 @@ def plot_report(report: dict[str, Any], path: str | Path) -> None:
     ax.set_xlim(max(0.0, min(values, default=0.5) - 0.05), 1.0)
     ax.invert_yaxis()
     ax.set_title("accuracy per relation set")
-    ax = axes[2]
-    for family, b in report["boundary"]["per_family"].items():
+
+
+def _plot_margins(ax: Any, per_family: dict[str, Any]) -> None:
+    """Accuracy against the margin to the relation threshold, one line per family."""
+    import numpy as np
+
+    for family, b in per_family.items():
         bins = b["margin_bins"]
         ax.plot(range(len(bins)), [x["acc"] if x["acc"] is not None else np.nan for x in bins],
                 marker="o", label=family)  # fmt: skip
@@ -202,10 +223,3 @@ def plot_report(report: dict[str, Any], path: str | Path) -> None:
     ax.legend()
     ax.grid(alpha=0.3)
     ax.set_title("accuracy vs distance to the threshold")
-    overall = acc["overall"]["acc"]
-    fig.suptitle(f"{Path(report['checkpoint']).parent.name or report['checkpoint']} on "
-                 f"{Path(report['data']).name} ({report['split']}): accuracy {overall:.4f}, "
-                 f"flip F1 {report['flip']['overall']['f1']}")  # fmt: skip
-    fig.tight_layout()
-    fig.savefig(path, dpi=100, format="png")
-    plt.close(fig)
