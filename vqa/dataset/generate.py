@@ -220,31 +220,50 @@ def generate(
     index, count = shard if shard is not None else (0, 1)
     episodes = plan.shard(index, count)
     total = int(plan.lengths[episodes.start : episodes.stop].sum())
-    if shard is None and workers > len(plan.lengths):  # no worker without an episode to make
-        log.info(
-            "%d workers for %d episodes: using %d", workers, len(plan.lengths), len(plan.lengths)
-        )
-        workers = max(1, len(plan.lengths))
+    if shard is None:
+        workers = _usable_workers(workers, len(plan.lengths))
     prov = provenance(workers=workers, shard=[index, count])
     with atomic_output(out, overwrite=overwrite) as tmp:
         if shard is not None or workers == 1:
             jobs = [("generate", (config.to_json(), str(tmp), (index, count), prov))]
             _run_children(jobs, total, show_progress, stats)
             return out
-        parts = [tmp.with_name(f"{tmp.name}.part{i}") for i in range(workers)]
-        try:
-            jobs = [("generate", (config.to_json(), str(p), (i, workers), prov))
-                    for i, p in enumerate(parts)]  # fmt: skip
-            _run_children(jobs, total, show_progress, stats)
-            start = time.perf_counter()
-            _run_children([("merge", ([str(p) for p in parts], str(tmp), prov))], 0, False)
-            if stats is not None:
-                stats["merge_s"] = time.perf_counter() - start
-        finally:
-            for part in parts:
-                with contextlib.suppress(FileNotFoundError):
-                    part.unlink()
+        _generate_in_parts(config, tmp, workers, total, prov, show_progress, stats)
     return out
+
+
+def _usable_workers(workers: int, episodes: int) -> int:
+    """No more workers than episodes: none without an episode to make."""
+    if workers <= episodes:
+        return workers
+    log.info("%d workers for %d episodes: using %d", workers, episodes, episodes)
+    return max(1, episodes)
+
+
+def _generate_in_parts(
+    config: GenerateConfig,
+    tmp: Path,
+    workers: int,
+    total: int,
+    prov: dict[str, Any],
+    show_progress: bool,
+    stats: dict[str, float] | None,
+) -> None:
+    """Generate into ``tmp`` with ``workers`` processes, each a contiguous block of episodes
+    into a part file, then merge the parts (removed afterwards, also on failure)."""
+    parts = [tmp.with_name(f"{tmp.name}.part{i}") for i in range(workers)]
+    try:
+        jobs = [("generate", (config.to_json(), str(p), (i, workers), prov))
+                for i, p in enumerate(parts)]  # fmt: skip
+        _run_children(jobs, total, show_progress, stats)
+        start = time.perf_counter()
+        _run_children([("merge", ([str(p) for p in parts], str(tmp), prov))], 0, False)
+        if stats is not None:
+            stats["merge_s"] = time.perf_counter() - start
+    finally:
+        for part in parts:
+            with contextlib.suppress(FileNotFoundError):
+                part.unlink()
 
 
 def _progress_bar(total: int, show: bool) -> Any:
