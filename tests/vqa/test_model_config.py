@@ -121,3 +121,20 @@ def test_the_training_config_restates_no_model_field() -> None:
     assert [f.name for f in dataclasses.fields(model_flags())] == list(CHOSEN_NAMES)
     with pytest.raises(ValueError, match="unknown model fields"):
         TrainConfig(data="x", out="y", model={"vocab_size": 3})
+
+
+def test_the_training_config_and_its_flags_load_no_torch() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from vqa.commands.train_vqa import model_flags\n"
+        "from vqa.training.config import TrainConfig\n"
+        "model_flags()\n"
+        "TrainConfig(data='d.h5', out='o').with_recipe('grounded').model_config(40, 64, 5,"
+        " camera=(1.0,) * 9)\n"
+        "print(sorted(m for m in ('torch', 'mujoco', 'h5py') if m in sys.modules))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.stdout.strip() == "[]", result.stdout + result.stderr
