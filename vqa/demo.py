@@ -21,12 +21,12 @@ import logging
 import os
 import re
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 if TYPE_CHECKING:
-    from vqa.config import TrainConfig as VQATrainConfig
+    from vqa.training.config import TrainConfig as VQATrainConfig
 
 log = logging.getLogger("ane.demo")
 
@@ -44,7 +44,7 @@ class DemoConfig:
     Attributes:
         out: Output folder (everything the demo writes goes here).
         frames: Frames of the VQA dataset.
-        vqa_recipe: The VQA training recipe (:data:`vqa.config.RECIPES`): ``grounded``, the
+        vqa_recipe: The VQA training recipe (:data:`vqa.training.config.RECIPES`): ``grounded``, the
             default of ``ane train-vqa``, so the learned answers are the project's best.
         vqa_epochs: Epochs of VQA training (the cosine schedule's length; the run ends by
             them, so a demo run is reproducible: same seed, same model).
@@ -102,13 +102,14 @@ def vqa_train_config(config: DemoConfig, data: Path, out: Path) -> VQATrainConfi
         data: Its dataset file.
         out: The VQA run folder.
     """
-    from vqa.config import TrainConfig
+    from vqa.training.config import TrainConfig
 
     train = TrainConfig(data=str(data), out=str(out)).with_recipe(config.vqa_recipe)
     if config.tiny_models:
-        train = replace(train, **_TINY_VQA, aux_hidden=(32,) if train.aux_hidden else ())
-    return replace(
-        train, epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s, seed=config.seed
+        hidden = [32] if train.model["position_hidden"] else []
+        train = train.replace(**_TINY_VQA, position_hidden=hidden)
+    return train.replace(
+        epochs=config.vqa_epochs, time_limit_s=config.vqa_time_limit_s, seed=config.seed
     )
 
 
@@ -120,9 +121,10 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import generate
     from vqa.dataset.inspect import summarize
-    from vqa.evaluate import evaluate as evaluate_vqa
-    from vqa.evaluate import write_report
-    from vqa.train import train as train_vqa
+    from vqa.evaluation.evaluate import evaluate as evaluate_vqa
+    from vqa.evaluation.evaluate import write_report
+    from vqa.training.rundir import BEST
+    from vqa.training.train import train as train_vqa
 
     out = Path(config.out)
     if out.exists() and any(out.iterdir()) and not force:
@@ -146,7 +148,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     vqa_dir = out / "vqa"
     vqa_config = vqa_train_config(config, data, vqa_dir)
     train_vqa(vqa_config, force=True)
-    vqa_report = evaluate_vqa(vqa_dir / "best.pt", data, split="test")
+    vqa_report = evaluate_vqa(vqa_dir / BEST, data, split="test")
     write_report(vqa_report, out / "vqa_eval")
     timings["vqa"] = time.perf_counter() - timings["vqa"]
 
@@ -156,7 +158,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
         run_dir = out / "runs" / name
         train_agent(TrainConfig(
             task="goal", method=method, answers=answers,
-            vqa_checkpoint=str(vqa_dir / "best.pt") if answers == "vqa" else None,
+            vqa_checkpoint=str(vqa_dir / BEST) if answers == "vqa" else None,
             obs="pixels", steps=config.rl_steps, envs=config.envs, n_steps=config.n_steps,
             seed=config.seed, hidden=16 if config.tiny_models else 512,
         ), run_dir, force=True)  # fmt: skip

@@ -16,14 +16,14 @@ import torch
 
 from curiosity.lang import parse_question, relation_holds, relation_triples
 from curiosity.lang.scene import COLORS
-from tests.vqa.test_model_fixtures import TINY_MODEL, trained_run
-from vqa.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
+from tests.vqa.helpers import TINY_MODEL, trained_run
 from vqa.dataset.config import GenerateConfig
 from vqa.dataset.generate import generate
-from vqa.eval_boundary import sector_margin
-from vqa.eval_metrics import precision_recall_f1
-from vqa.evaluate import evaluate, write_report
+from vqa.evaluation.boundary import sector_margin
+from vqa.evaluation.evaluate import evaluate, write_report
+from vqa.evaluation.metrics import precision_recall_f1
 from vqa.model import CnnLstm
+from vqa.training.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
 from vqa.vocab import VocabularyError, build_vocabulary, language_vocabulary
 
 
@@ -233,12 +233,12 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
     assert main(ablation) == 0
     config = json.loads((tmp_path / "ablation" / "config.json").read_text())
     assert config["position_features"] and not config["position_detach"]
-    assert config["aux_hidden"] == [8] and config["epochs"] == 1
+    assert config["position_hidden"] == [8] and config["epochs"] == 1
     bad = ["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "bad"),
            "--recipe", "positions", "--aux-positions", "0", "--no-progress"]  # fmt: skip
     assert main(bad) == 2
     err = capsys.readouterr().err
-    assert "need the auxiliary position loss" in err and len(err.strip().splitlines()) == 1
+    assert "comes with the auxiliary position loss" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "bad" / "config.json").exists()
 
 
@@ -340,7 +340,7 @@ def test_train_vqa_without_recipe_trains_the_grounded_recipe(
     small_dataset: Path, tmp_path: Path
 ) -> None:
     from curiosity.cli import main
-    from vqa.config import RECIPES
+    from vqa.training.config import RECIPES
 
     tiny = ["--cnn-channels", "8", "--keypoints", "4", "--rnn-dim", "16", "--wordvec-dim", "16",
             "--fc-dims", "16", "--aux-hidden", "8", "--epochs", "1", "--threads", "1",

@@ -11,10 +11,10 @@ import pytest
 import torch
 
 from curiosity.env.render import object_plane_homography
-from tests.vqa.test_model_fixtures import TINY_MODEL, answer_blank_frames, tiny_config
-from vqa.config import TrainConfig
+from tests.vqa.helpers import TINY_MODEL, answer_blank_frames, tiny_config
 from vqa.model import CnnLstm
 from vqa.model.refine import GlimpseRefiner
+from vqa.training.config import TrainConfig
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]  # table (x, y) = image (u, v)
 
@@ -79,10 +79,11 @@ def test_only_the_position_loss_trains_the_refiner() -> None:
 
 def test_refine_options_are_checked() -> None:
     with pytest.raises(ValueError, match="needs position_features"):
-        TrainConfig(data="d.h5", out="o", aux_positions=1.0, position_refine=5)
+        TrainConfig(data="d.h5", out="o", aux_positions=1.0).replace(position_refine=5)
     with pytest.raises(ValueError, match="odd"):
-        TrainConfig(data="d.h5", out="o", aux_positions=1.0, position_features=True,
-                    position_refine=6)  # fmt: skip
+        TrainConfig(data="d.h5", out="o", aux_positions=1.0).replace(
+            position_features=True, position_refine=6
+        )
     with pytest.raises(ValueError, match="homography"):
         CnnLstm(30, position_outputs=10, position_features=True, position_refine=5)
 
@@ -91,12 +92,12 @@ def test_a_run_with_a_refiner_answers_from_its_refined_positions(
     small_dataset: Path, tmp_path: Path
 ) -> None:
     from vqa.answerer import PositionAnswerer, VQAAnswerer
-    from vqa.checkpoint import load_checkpoint
-    from vqa.train import train
+    from vqa.training.checkpoint import load_checkpoint
+    from vqa.training.train import train
 
     config = tiny_config(
         small_dataset, tmp_path / "refine", image_head="keypoints", keypoints=4, coords=True,
-        aux_positions=10.0, aux_hidden=(16,), position_features=True, position_detach=True,
+        aux_positions=10.0, position_hidden=(16,), position_features=True, position_detach=True,
         position_refine=5, epochs=1,
     )  # fmt: skip
     assert train(config, show_progress=False)["steps"] > 0

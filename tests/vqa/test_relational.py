@@ -12,9 +12,9 @@ import torch
 
 from curiosity.lang.relations import relation_tensor
 from curiosity.world import ARENA_X, ARENA_Y
-from vqa.config import TrainConfig
 from vqa.model import CnnLstm
 from vqa.model.relational import HOPS, RelationalHead
+from vqa.training.config import TrainConfig
 
 TINY = {
     "image_size": 16, "cnn_layers": 2, "cnn_channels": 8, "image_head": "keypoints",
@@ -82,8 +82,10 @@ def test_relational_fusion_needs_position_features() -> None:
     with pytest.raises(ValueError, match="needs position_features"):
         CnnLstm(30, **{**TINY, "position_features": False})
     with pytest.raises(ValueError, match="needs position_features"):
-        TrainConfig(data="d.h5", out="o", fusion="relational", aux_positions=1.0)
-    assert TrainConfig(data="d.h5", out="o").with_recipe("relational").fusion == "relational"
+        TrainConfig(data="d.h5", out="o", aux_positions=1.0).replace(fusion="relational")
+    assert (
+        TrainConfig(data="d.h5", out="o").with_recipe("relational").model["fusion"] == "relational"
+    )
 
 
 def test_it_learns_the_relation_rule_and_the_parse_from_answers() -> None:
@@ -208,14 +210,14 @@ def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkp
     small_dataset: Path, tmp_path: Path
 ) -> None:
     from vqa.answerer import VQAAnswerer
-    from vqa.checkpoint import load_checkpoint
-    from vqa.train import train
+    from vqa.training.checkpoint import load_checkpoint
+    from vqa.training.train import train
 
-    from .test_model_fixtures import answer_blank_frames, tiny_config
+    from .helpers import answer_blank_frames, tiny_config
 
     config = tiny_config(
         small_dataset, tmp_path / "rel", image_head="keypoints", keypoints=4, coords=True,
-        aux_positions=1.0, aux_hidden=(16,), position_features=True, position_detach=True,
+        aux_positions=1.0, position_hidden=(16,), position_features=True, position_detach=True,
         fusion="relational", fc_dims=(16,), aux_parse=1.0, aux_relations=1.0, epochs=1,
     )  # fmt: skip
     summary = train(config, show_progress=False)

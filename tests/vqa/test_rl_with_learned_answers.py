@@ -12,7 +12,7 @@ import pytest
 
 from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
-from tests.vqa.test_model_fixtures import TINY_MODEL, trained_run
+from tests.vqa.helpers import TINY_MODEL, trained_run
 from vqa.vocab import VocabularyError, build_vocabulary, language_vocabulary
 
 TINY = {"envs": 2, "n_steps": 16, "steps": 64, "max_episode_steps": 20, "hidden": 16,
@@ -48,8 +48,8 @@ def test_learned_answers_train_and_log_agreement(checkpoint: Path, obs: str, met
 def test_unencodable_questions_fail_before_training(checkpoint: Path, tmp_path: Path) -> None:
     import torch
 
-    from vqa.checkpoint import load_checkpoint, save_checkpoint
     from vqa.model import CnnLstm
+    from vqa.training.checkpoint import load_checkpoint, save_checkpoint
 
     words = [t for t in language_vocabulary().token_to_idx if "<" not in t and t != "purple"]
     small = build_vocabulary(words)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from vqa.training.rundir import BEST
 from vqa.vocab import Vocabulary, VocabularyError
 
 FORMAT = "ask-and-explore/vqa-checkpoint"
@@ -81,9 +82,9 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     """
     path = Path(path)
     if path.is_dir():
-        if not (path / "best.pt").exists():
-            raise CheckpointError(f"{path} is a folder without best.pt (not a training run)")
-        path = path / "best.pt"
+        if not (path / BEST).exists():
+            raise CheckpointError(f"{path} is a folder without {BEST} (not a training run)")
+        path = path / BEST
     if not path.exists():
         raise CheckpointError(f"no such checkpoint: {path}")
     try:
@@ -128,11 +129,6 @@ def model_from_checkpoint(data: Mapping[str, Any], device: str | torch.device = 
     except (TypeError, RuntimeError, ValueError) as error:
         raise CheckpointError(f"the checkpoint's model does not load: {error}") from None
     return model.to(device).eval()
-
-
-def vocab_from_checkpoint(data: Mapping[str, Any]) -> Vocabulary:
-    """The question/answer vocabulary stored in a checkpoint."""
-    return Vocabulary.from_json(data["vocab"])
 
 
 def token_map(source: Vocabulary, target: Vocabulary, texts: Iterable[str] = ()) -> np.ndarray:

@@ -10,7 +10,7 @@ import functools
 from pathlib import Path
 from typing import Any
 
-from vqa.train import TrainConfig
+from vqa.training.train import TrainConfig
 
 TINY_MODEL: dict[str, Any] = {
     "cnn_channels": 8,
@@ -23,18 +23,19 @@ TINY_MODEL: dict[str, Any] = {
 
 
 def tiny_config(data: Path, out: Path, **overrides: Any) -> TrainConfig:
-    """A fast TrainConfig (one thread, no workers, no progress bar)."""
+    """A fast TrainConfig (one thread, no workers, no progress bar); ``overrides`` by the flat
+    names of :meth:`TrainConfig.to_dict`."""
     values: dict[str, Any] = {"data": str(data), "out": str(out), "epochs": 2,
                               "batch_frames": 16, "threads": 1, "workers": 0, "seed": 3,
                               **TINY_MODEL}  # fmt: skip
     values.update(overrides)
-    return TrainConfig(**values)
+    return TrainConfig.from_dict(values)
 
 
 @functools.cache
 def trained_run(data: Path, root: Path) -> Path:
     """Train the tiny model once (cached per dataset path) and return its run folder."""
-    from vqa.train import train
+    from vqa.training.train import train
 
     out = root / "tiny-run"
     train(tiny_config(data, out, lr=2e-3), show_progress=False)
