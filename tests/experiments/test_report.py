@@ -71,7 +71,7 @@ def test_missing_and_corrupt_runs_are_reported_not_fatal(tmp_path: Path) -> None
     manifest = json.loads((sweep / "sweep.json").read_text())
     manifest["runs"]["task=goal,method=ppo/seed=7"] = {"state": "pending"}  # never made
     (sweep / "sweep.json").write_text(json.dumps(manifest))
-    (sweep / "task=goal,method=ane/seed=0/metrics.csv").write_text("timesteps,success_rate\n1,x")
+    (sweep / "task=goal,method=ane/seed=0/metrics.csv").write_text("timesteps,success_rate\n1,x\n")
     (sweep / "task=goal,method=ane/seed=1/config.json").write_text("{broken")
     fake_run(sweep / "task=goal,method=ane/seed=2b", [{"timesteps": 32}], state="failed",
              task="goal", method="ane", seed=2)  # fmt: skip

@@ -189,7 +189,12 @@ def test_results_errors_are_one_line(tmp_path: Path) -> None:
     with pytest.raises(CommandError, match="missing curves.csv"):
         make_report(root)
     shutil.copy(FIXTURE / "tiny" / "curves.csv", root / "curves.csv")
-    (root / "runs.csv").write_text("run,config\nx,{not json\n")
+    with (FIXTURE / "tiny" / "runs.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    with (root / "runs.csv").open("w", newline="") as f:  # every column, one config not JSON
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows([{**rows[0], "config": "{not json"}, *rows[1:]])
     with pytest.raises(CommandError, match="corrupt results file"):
         make_report(root)
     with pytest.raises(CommandError, match="--reference .* does not exist"):
