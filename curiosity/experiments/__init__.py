@@ -17,6 +17,7 @@ Sweeps:
 
 Reports:
 
+* :mod:`curiosity.experiments.records` -- a run and a group of runs, as a report reads them;
 * :mod:`curiosity.experiments.reading` -- a sweep's manifest, runs and the reference rows;
 * :mod:`curiosity.experiments.scoring` -- per-run scores, groups, aggregates, improvement;
 * :mod:`curiosity.experiments.stats` -- IQM, stratified bootstrap intervals, profiles;
@@ -30,4 +31,8 @@ Results and references:
 * :mod:`curiosity.experiments.checks` -- checks of the files a report reads;
 * :mod:`curiosity.experiments.paths` -- paths as committed results record them;
 * :mod:`curiosity.experiments.reference` -- the random policy and the greedy planner.
+
+Imports run down this list's layers without a cycle (``tests/test_architecture.py``):
+``records`` and ``results`` under ``plan``, ``manifest`` and ``reading``; those under ``scoring``,
+``rendering`` and ``report``; ``sweep`` over the runners (``local``, ``ray_backend``).
 """

@@ -14,8 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from curiosity.errors import CommandError
-from curiosity.experiments import stats
-from curiosity.experiments.reading import read_reference, setting_of
+from curiosity.experiments import results, stats
+from curiosity.experiments.reading import read_reference
+from curiosity.experiments.records import setting_of
+from curiosity.experiments.scoring import summarize
 from curiosity.io import atomic_output
 
 STUDY = "sparsity-long"
@@ -51,9 +53,6 @@ def headline_data(
     Raises:
         CommandError: The folder lacks the study or one of its settings.
     """
-    from curiosity.experiments import results
-    from curiosity.experiments.scoring import summarize
-
     folder = Path(root) / STUDY
     if not results.is_results_dir(folder):
         raise CommandError(f"the headline figure needs the {STUDY} results in {root}")

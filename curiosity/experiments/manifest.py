@@ -1,9 +1,10 @@
 """A sweep directory's manifest (``sweep.json``: study, seeds, steps, each run's state) and
-its lock."""
+its lock (:func:`curiosity.io.lock.exclusive`)."""
 
 from __future__ import annotations
 
 import contextlib
+import datetime as dt
 from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,7 @@ from typing import Any
 from curiosity.errors import CommandError
 from curiosity.experiments.plan import RunSpec
 from curiosity.experiments.presets import Study, merged_grid
+from curiosity.io.lock import LockedError, exclusive
 from curiosity.training import rundir
 
 MANIFEST = "sweep.json"
@@ -20,9 +22,8 @@ STOP = ".sweep.stop"
 """Made by an interrupted sweep: a run that a worker picks up after it is not started."""
 
 
-def _now() -> str:
-    import datetime as dt
-
+def now() -> str:
+    """The time, as the manifest records it (UTC, ISO 8601, in seconds)."""
     return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
 
 
@@ -49,23 +50,22 @@ def read_manifest(out: Path) -> dict[str, Any]:
 
 
 @contextlib.contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    """Hold the sweep directory's lock (one sweep at a time per directory)."""
-    import fcntl
+def locked(out: Path) -> Iterator[None]:
+    """Hold the sweep directory's lock (one sweep at a time per directory).
 
-    with (out / LOCK).open("w") as handle:
+    Raises:
+        CommandError: Another sweep holds it.
+    """
+    with contextlib.ExitStack() as stack:
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+            stack.enter_context(exclusive(out / LOCK, f"sweep directory {out}"))
+        except LockedError:
             raise CommandError(f"another sweep is running in {out}") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+        yield
 
 
-def _previous_manifest(out: Path, study: Study, log: Callable[[str], None],
-                       groups: Collection[str] = ()) -> dict[str, Any]:  # fmt: skip
+def previous_manifest(out: Path, study: Study, log: Callable[[str], None],
+                      groups: Collection[str] = ()) -> dict[str, Any]:  # fmt: skip
     """The manifest ``out`` holds ({} for none).
 
     A directory without one is accepted when it is empty, or when it holds nothing but
@@ -107,15 +107,30 @@ def runs_vqa(runs: list[RunSpec]) -> str | None:
                 None)  # fmt: skip
 
 
-def _new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dict[str, str],
-                  previous: dict[str, Any], out: Path, *, overrides: dict[str, Any],
-                  backend: str, results: Path | None = None,
-                  sources: dict[str, tuple[str, str]] | None = None) -> dict[str, Any]:  # fmt: skip
+def new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dict[str, str],
+                 previous: dict[str, Any], out: Path, *, overrides: dict[str, Any],
+                 backend: str, results: Path | None = None,
+                 sources: dict[str, tuple[str, str]] | None = None) -> dict[str, Any]:  # fmt: skip
+    """The manifest of a sweep about to run: the study, the plan of each run (``plan``: its
+    action, ``sources``: a borrowed run's origin) over what ``previous`` recorded.
+
+    Args:
+        study: The study.
+        seeds: Its seeds.
+        runs: Its runs.
+        plan: Each run's action (:data:`curiosity.experiments.plan.ACTIONS`).
+        previous: The manifest the sweep directory holds ({} for none).
+        out: The sweep directory.
+        overrides: The sweep's overrides of the study (steps, obs, envs, VQA checkpoint).
+        backend: ``local`` or ``ray``.
+        results: The results directory the sweep keeps runs from (``--results``).
+        sources: Borrowed runs: (results directory, the run's name there).
+    """
     manifest = {
         "kind": KIND, "version": 1, "preset": study.name, "study": study.to_json(),
         "fields": list(merged_grid(study.grid)),  # the grid's field order (keys get sorted)
         "seeds": seeds, "steps": runs[0].config["steps"], "overrides": overrides,
-        "backend": backend, "created": previous.get("created", _now()), "updated": _now(),
+        "backend": backend, "created": previous.get("created", now()), "updated": now(),
         "results": str(results) if results is not None else None,
         "runs": dict(previous.get("runs", {})),
     }  # fmt: skip

@@ -6,17 +6,18 @@ another study's, by configuration (borrowed)."""
 from __future__ import annotations
 
 import itertools
+import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from curiosity.errors import CommandError
+from curiosity.experiments import results
 from curiosity.experiments.naming import group_name
 from curiosity.experiments.presets import SWEEP_BASE, Study
+from curiosity.experiments.records import Run
 from curiosity.training import rundir
-
-OPERATIONAL = ("threads", "device", "vec_env", "workers", "checkpoint_every")
-"""Config fields that do not change what a run learns: ignored when matching a stored run."""
+from curiosity.training.config import OPERATIONAL, TrainConfig, json_config
 
 ACTIONS = ("new", "skip", "kept", "extend", "resume", "rerun", "left")
 """``kept``: no run directory, but the results directory given to the sweep holds the run
@@ -75,8 +76,6 @@ def expand(study: Study, seeds: list[int], *, steps: int | None = None, obs: str
     Raises:
         CommandError: A missing checkpoint, an override of a grid field, an invalid config.
     """
-    from curiosity.training.config import TrainConfig
-
     overrides = {k: v for k, v in (("steps", steps), ("obs", obs), ("envs", envs)) if v is not None}
     clash = sorted(set(overrides) & set(study.fields))
     if clash:
@@ -111,21 +110,22 @@ def expand(study: Study, seeds: list[int], *, steps: int | None = None, obs: str
     return runs
 
 
-def _comparable(config: dict[str, Any], vqa_sha256: str | None = None) -> dict[str, Any]:
+def comparable(config: dict[str, Any], vqa_sha256: str | None = None) -> dict[str, Any]:
     """The resolved config as stored in config.json, less steps and operational fields, with
     the VQA checkpoint named by its content (``sha256:...``: ``vqa_sha256`` where the run
     recorded it, else the file's where it exists; else its path), so the same checkpoint
-    matches in any clone and a retrained one at the same path does not."""
-    from curiosity.training.config import TrainConfig
-    from curiosity.training.run import json_config
+    matches in any clone and a retrained one at the same path does not.
 
+    Raises:
+        TypeError, ValueError: A config this version cannot read.
+    """
     resolved = json_config(TrainConfig.from_dict(config).resolved())
-    comparable = {k: v for k, v in resolved.items() if k not in OPERATIONAL and k != "steps"}
-    if comparable.get("vqa_checkpoint"):
-        digest = vqa_sha256 or rundir.file_sha256(comparable["vqa_checkpoint"])
+    kept = {k: v for k, v in resolved.items() if k not in OPERATIONAL and k != "steps"}
+    if kept.get("vqa_checkpoint"):
+        digest = vqa_sha256 or rundir.file_sha256(kept["vqa_checkpoint"])
         if digest:
-            comparable["vqa_checkpoint"] = f"sha256:{digest[:16]}"
-    return comparable
+            kept["vqa_checkpoint"] = f"sha256:{digest[:16]}"
+    return kept
 
 
 def _differences(have: dict[str, Any], want: dict[str, Any]) -> str:
@@ -159,11 +159,11 @@ def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
     except (FileNotFoundError, ValueError) as error:
         return Decision("rerun", str(error))
     try:
-        have = _comparable(stored, rundir.vqa_sha256(run_dir, stored))
+        have = comparable(stored, rundir.vqa_sha256(run_dir, stored))
     except (TypeError, ValueError) as error:
         raise ConfigMismatch(f"{run_dir} holds a run this version cannot read ({error}); use "
                              "another --out or remove it") from None  # fmt: skip
-    what = _differences(have, _comparable(config))
+    what = _differences(have, comparable(config))
     stored_steps = int(stored.get("steps", 0))
     if what or stored_steps > config["steps"]:
         what = what or f"steps {stored_steps} -> {config['steps']}"
@@ -212,8 +212,6 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         ConfigMismatch: A row of the same name from another configuration, or trained under
             another version's thresholds for its rung.
     """
-    from curiosity.experiments import results
-
     if not results.is_results_dir(results_dir):
         raise CommandError(f"--results {results_dir} is not a results directory (no "
                            f"{results.RUNS}: ane report --export writes one)")  # fmt: skip
@@ -225,11 +223,11 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         if row is None:
             continue
         try:
-            have = _comparable(row.config, row.vqa_sha256)
+            have = comparable(row.config, row.vqa_sha256)
         except (TypeError, ValueError) as error:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} in a form this version "
                                  f"cannot read ({error})") from None  # fmt: skip
-        what = _differences(have, _comparable(spec.config))
+        what = _differences(have, comparable(spec.config))
         if what:
             raise ConfigMismatch(f"{results_dir} holds run {spec.name} of another configuration "
                                  f"({what}); give another --results or none")  # fmt: skip
@@ -246,7 +244,7 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
     return kept
 
 
-def _rule_change(row: Any, config: dict[str, Any]) -> str | None:
+def _rule_change(row: Run, config: dict[str, Any]) -> str | None:
     """How the task rule a stored row recorded differs from this version's rule for the planned
     config's task and rung (None: the same, or a row that recorded none)."""
     from curiosity.env.tasks import task_rule_change
@@ -254,7 +252,7 @@ def _rule_change(row: Any, config: dict[str, Any]) -> str | None:
     return task_rule_change(row.task_rule, str(config["task"]), str(config["rung"]))
 
 
-def _finished_at(row: Any, steps: int) -> bool:
+def _finished_at(row: Run, steps: int) -> bool:
     """Whether a stored results row is a run finished at exactly ``steps`` (not a partial
     export)."""
     return int(row.config.get("steps", 0)) == steps and row.metrics["timesteps"][-1] >= steps
@@ -274,11 +272,7 @@ def borrowed_runs(results_dirs: list[Path], runs: list[RunSpec]) -> dict[str, De
     Raises:
         CommandError: A path that is not a results directory, or unreadable.
     """
-    import json
-
-    from curiosity.experiments import results
-
-    lenders: dict[str, tuple[str, Any]] = {}
+    lenders: dict[str, tuple[str, Run]] = {}
     for path in results_dirs:
         where = str(path)
         if not results.is_results_dir(path):
@@ -290,14 +284,14 @@ def borrowed_runs(results_dirs: list[Path], runs: list[RunSpec]) -> dict[str, De
             if not _finished_at(row, steps):
                 continue  # a partial export
             try:
-                key = json.dumps([_comparable(row.config, row.vqa_sha256), steps],
+                key = json.dumps([comparable(row.config, row.vqa_sha256), steps],
                                  sort_keys=True)  # fmt: skip
             except (TypeError, ValueError):
                 continue  # a row of an older version: not borrowed
             lenders.setdefault(key, (where, row))
     borrowed: dict[str, Decision] = {}
     for spec in runs:
-        key = json.dumps([_comparable(spec.config), spec.config["steps"]], sort_keys=True)
+        key = json.dumps([comparable(spec.config), spec.config["steps"]], sort_keys=True)
         if key not in lenders:
             continue
         where, row = lenders[key]

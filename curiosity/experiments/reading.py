@@ -5,60 +5,17 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from curiosity.errors import CommandError
+from curiosity.experiments import results
 from curiosity.experiments.manifest import read_manifest
-from curiosity.experiments.plan import OPERATIONAL
+from curiosity.experiments.records import Run, setting_of
 from curiosity.training import rundir
-
-LAST = 10
-
-
-"""Rollouts averaged into the final success rate and return."""
-
-
-IGNORED = ("seed", *OPERATIONAL)
-
-
-def setting_of(config: dict[str, Any]) -> str:
-    """The panel (and stratum) of a run: its task, with the rung of the ordering ladder
-    (``goal``, ``ordering``, ``ordering/r3``)."""
-    task = str(config.get("task"))
-    rung = config.get("rung", "full")
-    return f"{task}/{rung}" if task == "ordering" and rung not in (None, "full") else task
-
-
-@dataclass
-class Run:
-    """A readable run: its config, state and metrics (one array per column)."""
-
-    name: str
-    config: dict[str, Any]
-    state: str
-    metrics: dict[str, np.ndarray]
-    scores: dict[str, float] = field(default_factory=dict)
-    commit: str | None = None
-    task_rule: dict[str, float] | None = None
-    """The task rule the run recorded (``metadata.json``; None: a run that recorded none)."""
-    vqa_sha256: str | None = None
-    """SHA-256 of the VQA checkpoint of a run with learned answers (None: oracle answers, or
-    neither recorded nor still on disk)."""
-
-
-@dataclass
-class Group:
-    """The runs of one configuration (all seeds)."""
-
-    key: str
-    config: dict[str, Any]
-    runs: list[Run]
-    label: str = ""
-    params: dict[str, Any] = field(default_factory=dict)
 
 
 def _discover(sweep: Path, skip: Path) -> list[str]:
@@ -132,8 +89,6 @@ def _kept(sweep: Path, manifest: dict[str, Any]) -> dict[str, Run | str]:
     """The runs the manifest says are kept in a results directory (the study's own, or another
     study's for a borrowed run): each run as stored there (scores and down-sampled curves), under
     this sweep's name, or what is wrong."""
-    from curiosity.experiments import results
-
     entries = {n: e for n, e in (manifest.get("runs") or {}).items()
                if isinstance(e, dict) and e.get("state") == "kept"}  # fmt: skip
     stores: dict[str, dict[str, Run] | str] = {}
@@ -189,7 +144,13 @@ def collect(sweep: Path, *, skip: Path | None = None, include_unfinished: bool =
     return manifest, runs, problems
 
 
-def _reference_path(sweep: Path, given: str | Path | None) -> Path | None:
+def reference_path(sweep: Path, given: str | Path | None) -> Path | None:
+    """The reference CSV of a report: ``given``, else ``reference.csv`` in or beside ``sweep``
+    (None: none).
+
+    Raises:
+        CommandError: ``given`` does not exist.
+    """
     if given is not None:
         path = Path(given)
         if not path.is_file():

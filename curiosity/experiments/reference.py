@@ -26,6 +26,8 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from curiosity.experiments.presets import LADDER
+
 POLICIES: tuple[str, ...] = ("random", "greedy")
 RELAXATIONS: tuple[tuple[float, float], ...] = (
     (0.6, 0.7), (0.45, 0.8), (0.3, 0.9), (0.15, 1.0), (0.0, 1.2), (-0.3, 1.5), (-0.6, 2.0),
@@ -49,8 +51,6 @@ class Setting:
 
 def default_settings() -> list[Setting]:
     """The dense goal task and the ordering task on every rung (easiest first)."""
-    from curiosity.experiments.presets import LADDER
-
     return [Setting("goal"), *(Setting("ordering", r) for r in LADDER)]
 
 

@@ -10,14 +10,14 @@ from typing import Any
 import numpy as np
 
 from curiosity.experiments import stats
-from curiosity.experiments.reading import Group, setting_of
+from curiosity.experiments.records import Group, setting_of
 from curiosity.experiments.scoring import (
     AGGREGATED,
     SCORES,
     VQA_REWARD,
     VQA_SCORES,
-    _ffill,
-    _without,
+    ffill,
+    label_without,
 )
 from curiosity.io import atomic_output
 
@@ -49,7 +49,7 @@ def group_curve(group: Group, metric: str, *, resamples: int, seed: int) -> dict
     t = shortest.metrics["timesteps"]
     rows = []
     for run in group.runs:
-        values = _ffill(run.metrics.get(metric, np.full(len(run.metrics["timesteps"]), np.nan)))
+        values = ffill(run.metrics.get(metric, np.full(len(run.metrics["timesteps"]), np.nan)))
         rows.append(np.interp(t, run.metrics["timesteps"], values))
     centre, low, high = stats.curve_band(np.vstack(rows), resamples=resamples, seed=seed)
     return {"timesteps": t, "mean": centre, "low": low, "high": high}
@@ -78,7 +78,7 @@ def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, res
         for i, g in enumerate(members):
             curve = group_curve(g, metric, resamples=resamples, seed=seed)
             colour = f"C{i % 10}"
-            label = f"{_without(g.params, 'task', 'rung')} (n={len(g.runs)})"
+            label = f"{label_without(g.params, 'task', 'rung')} (n={len(g.runs)})"
             ax.plot(curve["timesteps"], curve["mean"], color=colour, label=label, lw=1.5)
             ax.fill_between(curve["timesteps"], curve["low"], curve["high"], color=colour,
                             alpha=0.2, lw=0)  # fmt: skip
@@ -138,7 +138,7 @@ def plot_profiles(
                 [values], PROFILE_THRESHOLDS, resamples=resamples, seed=seed
             )
             colour = f"C{i % 10}"
-            label = f"{_without(g.params, 'task', 'rung')} (n={len(g.runs)})"
+            label = f"{label_without(g.params, 'task', 'rung')} (n={len(g.runs)})"
             ax.step(PROFILE_THRESHOLDS, profile, where="post", color=colour, label=label, lw=1.5)
             ax.fill_between(
                 PROFILE_THRESHOLDS, low, high, step="post", color=colour, alpha=0.15, lw=0
@@ -199,8 +199,15 @@ def _csv_number(value: Any) -> Any:
     return "" if value is None or (isinstance(value, float) and math.isnan(value)) else value
 
 
-def _write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[str, Any]],
+def write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[str, Any]],
                   vqa: list[dict[str, Any]]) -> list[Path]:  # fmt: skip
+    """The report's CSV tables in ``out``: the groups' scores (``summary.csv``), and where there
+    are rows, the aggregate over settings (``aggregate.csv``) and the learned answers against
+    the oracle (``vqa.csv``).
+
+    Returns:
+        The files written.
+    """
     fields = list(table[0]["params"]) if table else []
     header = ["configuration", *fields, "n_seeds", "seeds", "seed_set", "succeeded"]
     for s in SCORES:
@@ -266,7 +273,7 @@ def _write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[s
     return files
 
 
-def _write_blocks(out: Path, blocks: dict[str, Any]) -> Path:
+def write_blocks(out: Path, blocks: dict[str, Any]) -> Path:
     """``blocks.csv``: one row per run and block (its first and last step, its success rate)."""
     steps = blocks["steps"]
     rows = [[b["configuration"], b["seed"], b["run"], i + 1, i * steps + 1, (i + 1) * steps,
@@ -282,7 +289,9 @@ def _percent(value: float) -> str:
     return "-" if math.isnan(value) else f"{100 * value:.1f}"
 
 
-def _markdown(result: dict[str, Any], files: list[str]) -> str:
+def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
+    """``summary.md`` of a report: its tables in Markdown, from the report's content
+    (``report.json``) and the names of the files it wrote."""
     lines = [f"# Sweep report: {result['preset']}", "",
              f"{result['runs_used']} runs from `{result['sweep']}` in {len(result['groups'])} "
              f"configurations. Cells: IQM over seeds (rliable's: the 25% trimmed mean; for 5 "

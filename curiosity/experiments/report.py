@@ -39,38 +39,33 @@ import json
 from pathlib import Path
 from typing import Any
 
+from curiosity import provenance
 from curiosity.errors import CommandError
-from curiosity.experiments import stats
+from curiosity.experiments import results, stats
 from curiosity.experiments.naming import Comparison, as_comparison, parse_improvement
 from curiosity.experiments.paths import portable_path, shown_path
+from curiosity.experiments.plan import comparable
 from curiosity.experiments.presets import PRESETS, is_blocks, merged_grid
-from curiosity.experiments.reading import (
-    LAST,
-    Group,
-    Run,
-    _reference_path,
-    collect,
-    read_reference,
-    setting_of,
-)
+from curiosity.experiments.reading import collect, read_reference, reference_path
+from curiosity.experiments.records import LAST, Group, Run, setting_of
 from curiosity.experiments.rendering import (
     CURVES,
-    _markdown,
-    _write_blocks,
-    _write_tables,
     plot_curves,
     plot_profiles,
+    summary_markdown,
+    write_blocks,
+    write_tables,
 )
 from curiosity.experiments.scoring import (
     IMPROVEMENT,
     SCORES,
-    _aggregate,
-    _improvement,
-    _vqa,
+    aggregate_rows,
     block_success,
     group_runs,
+    improvement_rows,
     run_scores,
     summarize,
+    vqa_rows,
 )
 from curiosity.io import atomic_output
 from curiosity.training import rundir
@@ -87,8 +82,6 @@ Loaded = tuple[dict[str, Any], list[Run], list[dict[str, str]]]
 def _load(path: Path, out: Path, *, last: int, include_unfinished: bool,
           export: str | Path | None) -> Loaded:  # fmt: skip
     """The manifest (or study), the scored runs and the problems of one directory."""
-    from curiosity.experiments import results
-
     if results.is_results_dir(path):
         if export is not None:
             raise CommandError(f"{path} is already a results directory; --export needs a sweep")
@@ -107,10 +100,8 @@ def _load(path: Path, out: Path, *, last: int, include_unfinished: bool,
 def _run_key(run: Run) -> str:
     """What makes two stored runs the same run: the comparable config (the seed included, the
     operational fields left out), the steps and the task rule it was trained under."""
-    from curiosity.experiments.plan import _comparable
-
     try:
-        config: Any = _comparable(run.config, run.vqa_sha256)
+        config: Any = comparable(run.config, run.vqa_sha256)
     except (TypeError, ValueError):  # a row of an older version: compared as stored
         config = run.config
     return json.dumps([config, run.config.get("steps"), run.task_rule], sort_keys=True,
@@ -237,7 +228,7 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
             blocks = study_blocks(manifest)
         except CommandError as error:
             raise CommandError(f"{given}: {error}") from None
-    refs = read_reference(_reference_path(first, reference))
+    refs = read_reference(reference_path(first, reference))
     grid = merged_grid((manifest.get("study") or {}).get("grid") or {})
     order = [k for k in manifest.get("fields") or [] if k in grid]
     grid = {k: grid[k] for k in [*order, *(k for k in grid if k not in order)]}
@@ -252,22 +243,22 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
                       "runs": [r.name for r in g.runs],
                       "succeeded": int(sum(r.scores["succeeded"] for r in g.runs)),
                       "scores": scores})  # fmt: skip
-    aggregate = _aggregate(groups, opts)
-    vqa = _vqa(groups, opts)
-    improvement = _improvement(groups, opts, improvement_of or study_improvement(manifest))
+    aggregate = aggregate_rows(groups, opts)
+    vqa = vqa_rows(groups, opts)
+    improvement = improvement_rows(groups, opts, improvement_of or study_improvement(manifest))
     out.mkdir(parents=True, exist_ok=True)
     title = str(manifest.get("preset", first.name))
     files = [plot_curves(groups, m, out / f"curves_{m.replace('_mean', '')}.png", title=title,
                          reference=refs, **opts) for m in CURVES]  # fmt: skip
     files.append(plot_profiles(groups, out / "profiles_final_success.png", title=title, **opts))
-    files += _write_tables(out, table, aggregate, vqa)
+    files += write_tables(out, table, aggregate, vqa)
     by_block = None
     if blocks is not None:
         by_block = {"steps": blocks, "runs": [
             {"configuration": g.label, "seed": r.config.get("seed"), "run": r.name,
              "success_rate": block_success(r.metrics, blocks)}
             for g in groups for r in g.runs]}  # fmt: skip
-        files.append(_write_blocks(out, by_block))
+        files.append(write_blocks(out, by_block))
     wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
     result = {"sweep": source, "preset": title, "last": last, "resamples": resamples,
               "bootstrap_seed": seed, "groups": table, "aggregate": aggregate, "vqa": vqa,
@@ -279,14 +270,11 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         result["blocks"] = by_block
     if manifest.get("shared_runs"):  # several studies holding the same runs: counted once
         result["shared_runs"] = manifest["shared_runs"]
-    md = _markdown(result, [f.name for f in files])
+    md = summary_markdown(result, [f.name for f in files])
     with atomic_output(out / "summary.md") as tmp:
         tmp.write_text(md)
     files.append(out / "summary.md")
     if export is not None:
-        from curiosity import provenance
-        from curiosity.experiments import results
-
         files += results.export_results(manifest, runs, Path(export), provenance={
             "sweep": portable_path(first, export), "last": last,
             "git_commit": provenance.git_commit(),

@@ -30,7 +30,9 @@ from typing import Any
 import numpy as np
 
 from curiosity.errors import CommandError
+from curiosity.experiments import checks
 from curiosity.experiments.paths import portable_config
+from curiosity.experiments.records import Run
 from curiosity.io import atomic_output
 
 RUNS = "runs.csv"
@@ -89,13 +91,13 @@ def _number(value: Any) -> Any:
     return value
 
 
-def export_results(manifest: dict[str, Any], runs: list[Any], dest: Path, *,
+def export_results(manifest: dict[str, Any], runs: list[Run], dest: Path, *,
                    provenance: dict[str, Any]) -> list[Path]:  # fmt: skip
     """Write ``runs.csv``, ``curves.csv`` and ``study.json`` of scored runs into ``dest``.
 
     Args:
         manifest: The sweep's manifest.
-        runs: ``report.Run`` objects with their ``scores`` filled in.
+        runs: The runs, with their ``scores`` filled in.
         dest: The results directory (created).
         provenance: Where the export came from (sweep directory, versions, commit).
 
@@ -142,16 +144,13 @@ def _cell(value: Any) -> Any:
     return value
 
 
-def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
-    """The study and the runs (``report.Run`` with stored scores and down-sampled metrics) of a
-    results directory.
+def read_results(path: Path) -> tuple[dict[str, Any], list[Run]]:
+    """The study and the runs (with stored scores and down-sampled metrics) of a results
+    directory.
 
     Raises:
         CommandError: A missing, corrupt or inconsistent file (one line saying which).
     """
-    from curiosity.experiments import checks
-    from curiosity.experiments.reading import Run
-
     try:
         study = json.loads((path / STUDY).read_text())
     except FileNotFoundError:
@@ -159,7 +158,8 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
     except (OSError, ValueError, UnicodeDecodeError) as error:
         raise CommandError(f"{path / STUDY} is not readable: {error}") from None
     checks.check_study(path / STUDY, study)
-    runs: dict[str, Any] = {}
+    runs: dict[str, Run] = {}
+    curves: dict[str, dict[str, list[float]]] = {}
     try:
         with (path / RUNS).open(newline="") as f:
             reader = csv.DictReader(f)
@@ -169,18 +169,19 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
                 checks.check_run_row(path / RUNS, row, config)
                 scores = {s: float(row[s]) if row.get(s) not in (None, "") else math.nan
                           for s in SCORE_FIELDS}  # fmt: skip
-                metrics: dict[str, Any] = {k: [] for k in ("timesteps", *ALL_CURVES)}
+                metrics: dict[str, list[float]] = {k: [] for k in ("timesteps", *ALL_CURVES)}
                 if row.get("wall_s"):
                     metrics["wall_s"] = [float(row["wall_s"])]
+                curves[row["run"]] = metrics
                 rule = json.loads(row["task_rule"]) if row.get("task_rule") else None
                 if rule is not None and not isinstance(rule, dict):
                     raise ValueError(f"task_rule of {row['run']} is not an object")
-                runs[row["run"]] = Run(row["run"], config, "finished", metrics, scores,
+                runs[row["run"]] = Run(row["run"], config, "finished", {}, scores,
                                        commit=row.get("commit") or None, task_rule=rule,
                                        vqa_sha256=row.get("vqa_sha256") or None)  # fmt: skip
         with (path / CURVES).open(newline="") as f:
             for row in csv.DictReader(f):
-                curve = runs[row["run"]].metrics
+                curve = curves[row["run"]]
                 curve["timesteps"].append(float(row["timesteps"]))
                 for k in ALL_CURVES:
                     value = row[k] if k in CURVE_METRICS else row.get(k, "")
@@ -191,8 +192,9 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Any]]:
         raise CommandError(f"{path}: a corrupt results file ({type(error).__name__}: "
                            f"{error})") from None  # fmt: skip
     for run in runs.values():
-        checks.check_curve(path / CURVES, run.name, run.metrics["success_rate"], "success_rate")
-        run.metrics = {k: np.asarray(v, dtype=float) for k, v in run.metrics.items()}
+        curve = curves[run.name]
+        checks.check_curve(path / CURVES, run.name, curve["success_rate"], "success_rate")
+        run.metrics = {k: np.asarray(v, dtype=float) for k, v in curve.items()}
         if not run.metrics["timesteps"].size:
             raise CommandError(f"{path / CURVES} has no curve of run {run.name}")
     if not runs:

@@ -13,7 +13,8 @@ import numpy as np
 
 from curiosity.experiments import stats
 from curiosity.experiments.naming import Comparison, as_comparison, format_value
-from curiosity.experiments.reading import IGNORED, LAST, Group, Run, setting_of
+from curiosity.experiments.records import IGNORED, LAST, Group, Run, setting_of
+from curiosity.experiments.results import downsample
 
 SCORES = {
     "final_success": "final success rate",
@@ -53,7 +54,7 @@ GEOMETRY = ("x_span", "pair_distance", "ordered_pairs")
 ``final_NAME``."""
 
 
-def _ffill(values: np.ndarray) -> np.ndarray:
+def ffill(values: np.ndarray) -> np.ndarray:
     """Carry the last known value over NaNs (rollouts in which no episode ended)."""
     out = values.astype(float).copy()
     for i in range(1, len(out)):
@@ -72,7 +73,7 @@ def run_scores(metrics: dict[str, np.ndarray], last: int = LAST) -> dict[str, fl
     """A run's scores (see the module's description); ``succeeded`` is 1.0 or 0.0."""
     t = metrics["timesteps"]
     success = metrics["success_rate"]
-    filled = np.nan_to_num(_ffill(success), nan=0.0)
+    filled = np.nan_to_num(ffill(success), nan=0.0)
     steps = np.diff(np.concatenate([[0.0], t]))
     hits = np.flatnonzero(success > 0)
     return {
@@ -102,8 +103,6 @@ def block_success(metrics: dict[str, np.ndarray], steps: int) -> list[float]:
     Raises:
         ValueError: ``steps`` is not positive.
     """
-    from curiosity.experiments.results import downsample
-
     if steps <= 0:
         raise ValueError(f"blocks must be a positive number of steps, got {steps}")
     curve = downsample(metrics)
@@ -217,12 +216,17 @@ def _distinct(groups: list[Group], keys: list[str]) -> bool:
     return bool(keys) and len(labels) == len(groups)
 
 
-def _without(params: dict[str, Any], *keys: str) -> str:
+def label_without(params: dict[str, Any], *keys: str) -> str:
+    """The grid values of a group but ``keys``, as ``field=value,...`` (``all``: none left).
+
+    >>> label_without({"task": "goal", "method": "ane", "hops": 1}, "task")
+    'method=ane,hops=1'
+    """
     rest = {k: v for k, v in params.items() if k not in keys}
     return ",".join(f"{k}={format_value(v)}" for k, v in rest.items()) or "all"
 
 
-def _improvement(
+def improvement_rows(
     groups: list[Group], opts: dict[str, Any], compare: tuple[str, str] | Comparison = IMPROVEMENT
 ) -> list[dict[str, Any]]:
     """Probability of improvement of the groups with the compared values (``field == value``,
@@ -245,7 +249,7 @@ def _improvement(
 
     by_rest: dict[str, dict[tuple[str, ...], dict[str, Group]]] = {}
     for g in groups:
-        rest = _without(g.params, *keys, "task", "rung")
+        rest = label_without(g.params, *keys, "task", "rung")
         mine = tuple(format_value(g.params[k]) for k in keys)
         by_rest.setdefault(rest, {}).setdefault(mine, {})[setting_of(g.config)] = g
     field_text = keys[0] if len(keys) == 1 else ",".join(keys)
@@ -287,13 +291,14 @@ def _improvement(
     return rows
 
 
-def _aggregate(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
-    """Success scores across tasks: strata = tasks, for every setting of the other fields."""
+def aggregate_rows(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
+    """Success scores across tasks: strata = tasks, for every setting of the other fields
+    (``opts``: the keyword arguments of :func:`summarize`)."""
     if not groups or "task" not in groups[0].params:
         return []
     settings: dict[str, dict[str, list[Group]]] = {}
     for g in groups:
-        settings.setdefault(_without(g.params, "task", "rung"), {})[setting_of(g.config)] = [g]
+        settings.setdefault(label_without(g.params, "task", "rung"), {})[setting_of(g.config)] = [g]
     rows = []
     for label, by_task in settings.items():
         if len(by_task) < 2:
@@ -309,7 +314,7 @@ def _aggregate(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]
     return rows
 
 
-def _vqa(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
+def vqa_rows(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
     """Learned-answer groups: answer quality, and their intrinsic reward against the oracle's."""
     rows = []
     for g in groups:

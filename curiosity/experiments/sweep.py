@@ -47,17 +47,16 @@ from curiosity.experiments.manifest import (
     LOCK,
     MANIFEST,
     STOP,
-    _locked,
-    _new_manifest,
-    _now,
-    _previous_manifest,
+    locked,
+    new_manifest,
+    now,
+    previous_manifest,
     read_manifest,
     runs_vqa,
 )
 from curiosity.experiments.naming import format_value, group_name, matches, parse_seeds
 from curiosity.experiments.plan import (
     ACTIONS,
-    OPERATIONAL,
     ConfigMismatch,
     Decision,
     RunSpec,
@@ -67,9 +66,10 @@ from curiosity.experiments.plan import (
     kept_runs,
 )
 from curiosity.experiments.presets import Study
+from curiosity.experiments.ray_backend import preflight, run_ray
 from curiosity.training import rundir
 
-__all__ = ["ACTIONS", "KIND", "LOCK", "MANIFEST", "OPERATIONAL", "STOP", "TRACEBACK",
+__all__ = ["ACTIONS", "KIND", "LOCK", "MANIFEST", "STOP", "TRACEBACK",
            "ConfigMismatch", "Decision", "OnResult", "RunSpec", "borrowed_runs", "execute_run",
            "expand", "failed_result", "format_value", "group_name", "inspect_run", "kept_runs",
            "parse_seeds", "read_manifest", "run_local", "run_sweep", "runs_vqa"]  # fmt: skip
@@ -82,7 +82,7 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
     from tqdm import tqdm
 
     def save() -> None:
-        manifest["updated"] = _now()
+        manifest["updated"] = now()
         rundir.write_json(out / MANIFEST, manifest)
 
     stop = out / STOP
@@ -107,7 +107,7 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
             return
         entry = manifest["runs"][result["name"]]
         entry.update({k: result.get(k) for k in ("state", "action", "timesteps", "wall_s",
-                                                 "error", "host")}, updated=_now())  # fmt: skip
+                                                 "error", "host")}, updated=now())  # fmt: skip
         summary["results"][result["name"]] = result
         save()
         bar.update(1)
@@ -122,8 +122,6 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
 
     try:
         if ray:
-            from curiosity.experiments.ray_backend import run_ray
-
             run_ray(tasks, ray, on_result, num_cpus=jobs)
         else:
             run_local(tasks, jobs or 1, on_result)
@@ -179,15 +177,13 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
         if not any(matches(r.config, only) for r in runs):
             wanted = " ".join(f"{k}={','.join(sorted(v))}" for k, v in only.items())
             raise CommandError(f"--only {wanted} selects no run of {study.name}")
-    previous = _previous_manifest(out, study, log, {r.group for r in runs})
+    previous = previous_manifest(out, study, log, {r.group for r in runs})
     if ray and not dry_run:
-        from curiosity.experiments.ray_backend import preflight
-
         preflight(ray)
     with contextlib.ExitStack() as stack:
         if not dry_run:  # decide and run under the lock: no other sweep changes the runs
             out.mkdir(parents=True, exist_ok=True)
-            stack.enter_context(_locked(out))
+            stack.enter_context(locked(out))
         decisions = {r.name: inspect_run(out / r.name, r.config) for r in runs}
         decisions.update({n: d for n, d in kept.items() if decisions[n].action == "new"})
         if only:
@@ -208,9 +204,9 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
             return summary
         overrides = {"steps": steps, "obs": obs, "envs": envs, "vqa_checkpoint": runs_vqa(runs)}
         backend = f"ray {ray}" if ray else f"local, {jobs or 1} jobs"
-        manifest = _new_manifest(study, seeds, runs, plan, previous, out, overrides=overrides,
-                                 backend=backend, results=results_dir,
-                                 sources=sources)  # fmt: skip
+        manifest = new_manifest(study, seeds, runs, plan, previous, out, overrides=overrides,
+                                backend=backend, results=results_dir,
+                                sources=sources)  # fmt: skip
         _execute(runs, plan, manifest, summary, out, study, jobs=jobs, ray=ray,
                  progress=progress, log=log)  # fmt: skip
     states = [manifest["runs"][r.name].get("state") for r in runs]

@@ -17,7 +17,7 @@ import torch
 from curiosity.training import rundir
 
 if TYPE_CHECKING:
-    from curiosity.training.run import _Parts as Parts
+    from curiosity.training.run import Parts
 
 
 def load_weights(model: Any, path: Path) -> None:

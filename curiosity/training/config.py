@@ -16,6 +16,8 @@ AUTHORS_MINIBATCH = 16
 """PPO minibatch of the authors' code (128 steps x 1 env / 8 minibatches): the default."""
 PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front of it?"
 """The dense goal of the paper's figure 2."""
+OPERATIONAL: tuple[str, ...] = ("threads", "device", "vec_env", "workers", "checkpoint_every")
+"""Config fields that do not change what a run learns: ignored when matching a stored run."""
 
 
 def answer_sources() -> tuple[str, ...]:
@@ -243,3 +245,9 @@ class TrainConfig:
         if unknown:
             raise ValueError(f"unknown training config fields {sorted(unknown)}")
         return cls(**data)
+
+
+def json_config(config: TrainConfig) -> dict[str, Any]:
+    """The config as a JSON-ready dict (as ``config.json`` of a run directory stores it)."""
+    loaded: dict[str, Any] = json.loads(config.to_json())
+    return loaded

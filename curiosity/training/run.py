@@ -29,7 +29,7 @@ from curiosity.training.checkpoint import (
     save_checkpoint,
 )
 from curiosity.training.checkpoint import load_weights as load_weights
-from curiosity.training.config import TrainConfig
+from curiosity.training.config import TrainConfig, json_config
 
 if TYPE_CHECKING:
     from curiosity.stopping import StopRequest
@@ -78,7 +78,7 @@ def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
     )  # fmt: skip
 
 
-class _Parts:
+class Parts:
     """What a run is made of (built fresh, then possibly restored from a checkpoint)."""
 
     def __init__(self, config: TrainConfig, run_dir: Path) -> None:
@@ -180,7 +180,7 @@ def _curiosity_module(config: TrainConfig, model: Any) -> Any:
     return None
 
 
-def _save_outputs(parts: _Parts, run_dir: Path) -> None:
+def _save_outputs(parts: Parts, run_dir: Path) -> None:
     parts.model.save(run_dir / rundir.POLICY)
     if parts.module is not None:
         torch.save(parts.module.state_dict(), run_dir / "curiosity.pt")
@@ -253,7 +253,7 @@ def _set_up_torch(config: TrainConfig) -> int:
 
 def _callbacks(
     config: TrainConfig,
-    parts: _Parts,
+    parts: Parts,
     *,
     write: Callable[[dict[str, Any]], None],
     save: Callable[[dict[str, Any]], None],
@@ -352,7 +352,7 @@ def _train(
     if not resume:  # once the config is known to be valid: a refused run leaves no directory
         rundir.prepare(run_dir, resume=resume, force=force)
     try:  # everything that can refuse the run (e.g. a VQA vocabulary) before anything is saved
-        parts = _Parts(config, run_dir)
+        parts = Parts(config, run_dir)
     except BaseException:
         if not resume:
             shutil.rmtree(run_dir, ignore_errors=True)
@@ -420,11 +420,11 @@ class _Progress:
         self.bar: Any = None
         self.metrics: RolloutMetrics | None = None
 
-    def save(self, parts: _Parts, counters: dict[str, Any], run_dir: Path) -> None:
+    def save(self, parts: Parts, counters: dict[str, Any], run_dir: Path) -> None:
         save_checkpoint(parts, counters, run_dir)
         self.saved = int(parts.model.num_timesteps)
 
-    def finish(self, parts: _Parts, run_dir: Path, status: dict[str, Any], called: float) -> None:
+    def finish(self, parts: Parts, run_dir: Path, status: dict[str, Any], called: float) -> None:
         """Write the outputs (a run that got going) and ``status.json``, close the envs."""
         if self.bar is not None:
             self.bar.close()
@@ -451,10 +451,3 @@ class _Progress:
                 raise
             finally:
                 parts.venv.close()
-
-
-def json_config(config: TrainConfig) -> dict[str, Any]:
-    """The config as a JSON-ready dict."""
-    import json
-
-    return json.loads(config.to_json())

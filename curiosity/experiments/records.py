@@ -1,0 +1,55 @@
+"""The records a report works on: a run (config, state, metrics, scores) and a group of runs
+of one configuration, whether read from a run directory (:mod:`curiosity.experiments.reading`)
+or from a results directory (:mod:`curiosity.experiments.results`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from curiosity.training.config import OPERATIONAL
+
+LAST = 10
+"""Rollouts averaged into the final success rate and return."""
+
+IGNORED = ("seed", *OPERATIONAL)
+"""Config fields that do not tell one configuration from another (the seed, operational
+fields)."""
+
+
+def setting_of(config: dict[str, Any]) -> str:
+    """The panel (and stratum) of a run: its task, with the rung of the ordering ladder
+    (``goal``, ``ordering``, ``ordering/r3``)."""
+    task = str(config.get("task"))
+    rung = config.get("rung", "full")
+    return f"{task}/{rung}" if task == "ordering" and rung not in (None, "full") else task
+
+
+@dataclass
+class Run:
+    """A readable run: its config, state and metrics (one array per column)."""
+
+    name: str
+    config: dict[str, Any]
+    state: str
+    metrics: dict[str, np.ndarray]
+    scores: dict[str, float] = field(default_factory=dict)
+    commit: str | None = None
+    task_rule: dict[str, float] | None = None
+    """The task rule the run recorded (``metadata.json``; None: a run that recorded none)."""
+    vqa_sha256: str | None = None
+    """SHA-256 of the VQA checkpoint of a run with learned answers (None: oracle answers, or
+    neither recorded nor still on disk)."""
+
+
+@dataclass
+class Group:
+    """The runs of one configuration (all seeds)."""
+
+    key: str
+    config: dict[str, Any]
+    runs: list[Run]
+    label: str = ""
+    params: dict[str, Any] = field(default_factory=dict)
