@@ -32,7 +32,6 @@ Results and references:
 * :mod:`curiosity.experiments.paths` -- paths as committed results record them;
 * :mod:`curiosity.experiments.reference` -- the random policy and the greedy planner.
 
-Imports run down this list's layers without a cycle (``tests/test_architecture.py``):
-``records`` and ``results`` under ``plan``, ``manifest`` and ``reading``; those under ``scoring``,
-``rendering`` and ``report``; ``sweep`` over the runners (``local``, ``ray_backend``).
+The modules import each other without a cycle and through their public names
+(``docs/architecture.md`` draws the direction; ``tests/test_architecture.py`` checks it).
 """
