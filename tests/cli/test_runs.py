@@ -98,7 +98,8 @@ def test_artefacts_record_the_commit_of_the_code_as_loaded(monkeypatch: pytest.M
     from curiosity import provenance
     from curiosity.experiments.local import PRELOAD
 
-    assert PRELOAD[0] == "curiosity.provenance"  # loaded with (before) the training code
+    # loaded before the training code (after forkserver_init, which only handles SIGTERM)
+    assert PRELOAD.index("curiosity.provenance") < PRELOAD.index("curiosity.training.run")
     assert provenance.LOADED_COMMIT == provenance.git_commit()  # nothing moved in this test
     monkeypatch.setattr(provenance, "git_commit", lambda *_: "moved-on")
     assert provenance.provenance(seed=3)["git_commit"] == provenance.LOADED_COMMIT != "moved-on"
