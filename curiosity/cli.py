@@ -6,6 +6,11 @@ Subcommands are modules with an ``add_parser(subparsers)`` function that registe
 ``ane.commands`` entry-point group, so ``curiosity`` never imports them. Command modules import
 only ``argparse`` at module level, so ``ane --help`` stays fast; heavy imports (torch, mujoco)
 happen inside the command.
+
+A command fails in one of two ways: the user's error (:mod:`curiosity.errors`, raised where the
+input is checked) is one line and exit status 2; anything else is a bug, reported in one line
+that names a temporary file holding its traceback, and exit status 1. ``ane --debug COMMAND``
+lets both raise.
 """
 
 from __future__ import annotations
@@ -13,13 +18,15 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import signal
 import sys
+import tempfile
+import traceback
 from collections.abc import Sequence
 from importlib.metadata import entry_points
 
 from curiosity.errors import CommandError
-from curiosity.io.lock import LockedError
 from curiosity.stopping import interrupts, signal_of
 
 BUILTIN_COMMANDS: dict[str, str] = {
@@ -31,6 +38,15 @@ BUILTIN_COMMANDS: dict[str, str] = {
     "report": "curiosity.commands.report",
     "reference": "curiosity.commands.reference",
 }
+
+USER_ERRORS: tuple[type[Exception], ...] = (CommandError,)
+"""What a built-in command reports as the user's error (one line, exit status 2): the family of
+:mod:`curiosity.errors` (a held lock, :class:`curiosity.io.lock.LockedError`, among them)."""
+
+PLUGIN_USER_ERRORS: tuple[type[Exception], ...] = (CommandError, ValueError, OSError)
+"""The same for the commands of other packages (``ane.commands`` entry points), which also
+report ``ValueError`` and ``OSError`` as the user's error until they raise
+:class:`~curiosity.errors.CommandError` where their input is checked."""
 
 
 def _command_modules() -> dict[str, str]:
@@ -61,10 +77,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ane`` console script.
 
+    A user's error (:class:`~curiosity.errors.CommandError`, raised where the input is checked)
+    is one line and exit status 2; any other exception is a bug: one line naming the file that
+    holds its traceback, and exit status 1. ``--debug`` raises both.
+
     Returns:
-        The exit status: 0 on success, 1 when some input failed (the command says which),
-        2 on bad usage or a user-facing error, 128 + the signal when interrupted (130:
-        SIGINT, 143: SIGTERM).
+        The exit status: 0 on success, 1 when some input failed (the command says which) or on
+        an internal error, 2 on bad usage or a user-facing error, 128 + the signal when
+        interrupted (130: SIGINT, 143: SIGTERM).
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -77,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    user_errors = USER_ERRORS if args.command in BUILTIN_COMMANDS else PLUGIN_USER_ERRORS
     try:
         with interrupts():  # SIGTERM (a scheduler's stop) is handled as Ctrl-C is
             return int(args.func(args) or 0)
@@ -85,27 +106,36 @@ def main(argv: Sequence[str] | None = None) -> int:
         name = "" if signum == signal.SIGINT else f" ({signal.Signals(signum).name})"
         print(f"ane {args.command}: interrupted{name}", file=sys.stderr)
         return 128 + signum
-    except (
-        CommandError,
-        ValueError,
-        FileNotFoundError,
-        PermissionError,
-        OSError,
-        LockedError,
-    ) as error:
+    except user_errors as error:
         if args.debug:
             raise
         print(f"ane {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return 2
-    except Exception as error:  # noqa: BLE001 - never a bare traceback without --debug
+    except Exception as error:  # noqa: BLE001 - a bug: one line, the traceback in a file
         if args.debug:
             raise
+        where = _write_traceback(args.command, argv, error)
         print(
             f"ane {args.command}: internal error: {type(error).__name__}: {_one_line(error)} "
-            "(rerun with --debug for the traceback)",
+            f"(traceback in {where}; --debug raises it)",
             file=sys.stderr,
         )
         return 1
+
+
+def _write_traceback(command: str, argv: Sequence[str] | None, error: BaseException) -> str:
+    """Write the command line and the error's traceback to a new temporary file; its path (or,
+    where no file can be written, where else the traceback went)."""
+    given = list(sys.argv[1:] if argv is None else argv)
+    text = f"ane {' '.join(given)}\n" + "".join(traceback.format_exception(error))
+    try:
+        fd, path = tempfile.mkstemp(prefix=f"ane-{command}-", suffix=".traceback.txt")
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+    except OSError as write_error:  # e.g. no writable temporary directory: to the log
+        logging.getLogger("ane").error("no file for the traceback (%s):\n%s", write_error, text)
+        return "the log above"
+    return path
 
 
 def _log_unraisable(unraisable: sys.UnraisableHookArgs) -> None:

@@ -41,9 +41,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     """Answer every line of the input; return 1 if any line failed."""
+    from curiosity.errors import CommandError
     from curiosity.io import atomic_output
 
-    source = sys.stdin.buffer if args.input == "-" else open(args.input, "rb")
+    try:
+        source = sys.stdin.buffer if args.input == "-" else open(args.input, "rb")
+    except OSError as error:
+        raise CommandError(f"--input {args.input}: {error.strerror}") from None
     try:
         if args.output == "-":
             failed = answer_stream(source, sys.stdout, sys.stderr)

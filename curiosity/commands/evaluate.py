@@ -41,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
     """Evaluate, print JSON, write eval.json into the run directory."""
     import json
 
+    from curiosity.errors import CommandError
     from curiosity.training.evaluate import evaluate
 
     if args.video is not None:
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(result, indent=2))
         return 0
     if args.episodes <= 0:
-        raise ValueError(f"--episodes must be positive, got {args.episodes}")
+        raise CommandError(f"--episodes must be positive, got {args.episodes}")
     result = evaluate(args.run_dir, args.episodes, args.seed, args.deterministic)
     print(json.dumps(result, indent=2))
     return 0

@@ -54,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
+    from curiosity.errors import CommandError
     from curiosity.experiments.reference import (
         POLICIES,
         REFERENCE_FIELDS,
@@ -66,10 +67,10 @@ def run(args: argparse.Namespace) -> int:
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     bad = [p for p in policies if p not in POLICIES]
     if bad or not policies:
-        raise ValueError(f"--policies: expected random and/or greedy, got {args.policies!r}")
+        raise CommandError(f"--policies: expected random and/or greedy, got {args.policies!r}")
     out = Path(args.out)
     if not out.parent.is_dir():
-        raise FileNotFoundError(f"--out: directory {out.parent} does not exist")
+        raise CommandError(f"--out: directory {out.parent} does not exist")
     counts = {"random": args.random_episodes, "greedy": args.greedy_episodes}
     total = len(settings) * sum(counts[p] for p in policies)
     with tqdm(total=total, unit="episode", disable=args.no_progress, dynamic_ncols=True) as bar:

@@ -79,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
         from pathlib import Path
 
+        from curiosity.errors import CommandError
         from curiosity.training import rundir
 
         stored = Path(args.run_dir) / rundir.CONFIG
@@ -86,11 +87,11 @@ def run(args: argparse.Namespace) -> int:
             try:
                 steps = int(rundir.read_json(stored)["steps"])
             except (ValueError, KeyError, TypeError) as error:
-                raise ValueError(f"{stored} is not a readable run config: {error}") from None
+                raise CommandError(f"{stored} is not a readable run config: {error}") from None
             if "steps" not in vars(args):  # continue to the run's own length
                 config = replace(config, steps=steps)
             elif args.steps < steps:
-                raise ValueError(
+                raise CommandError(
                     f"--steps {args.steps:,} is below the {steps:,} steps of the run "
                     f"in {args.run_dir}: --resume can only raise a run's steps"
                 )

@@ -26,6 +26,7 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from curiosity.errors import InputError
 from curiosity.experiments.presets import LADDER
 
 POLICIES: tuple[str, ...] = ("random", "greedy")
@@ -68,11 +69,11 @@ def parse_settings(text: str) -> list[Setting]:
         rung = rung or "full"
         known = task == "ordering" and rung in RUNGS or task == "goal" and rung == "full"
         if not known:
-            raise ValueError(f"unknown setting {item!r}; expected goal, ordering or "
+            raise InputError(f"unknown setting {item!r}; expected goal, ordering or "
                              f"ordering/RUNG with RUNG in {RUNGS}")  # fmt: skip
         settings.append(Setting(task, rung))
     if not settings:
-        raise ValueError("no setting given")
+        raise InputError("no setting given")
     return settings
 
 

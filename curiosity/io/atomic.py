@@ -9,6 +9,13 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from curiosity.errors import (
+    AlreadyExistsError,
+    NoDirectoryError,
+    NoRoomError,
+    NoSuchFileError,
+    NotAFileError,
+)
 from curiosity.io.lock import LockedError, exclusive
 
 __all__ = ["LockedError", "atomic_output", "make_parent"]
@@ -35,13 +42,13 @@ def atomic_output(path: str | os.PathLike[str], *, overwrite: bool = True) -> It
     """
     final = Path(path)
     if final.is_dir():
-        raise IsADirectoryError(f"{final} is a directory; name a file to write")
+        raise NotAFileError(f"{final} is a directory; name a file to write")
     parent = final.parent if str(final.parent) else Path(".")
     if not parent.is_dir():
-        raise FileNotFoundError(f"directory {parent} does not exist")
+        raise NoSuchFileError(f"directory {parent} does not exist")
     with exclusive(parent / f".{final.name}.lock", str(final)):
         if not overwrite and final.exists():
-            raise FileExistsError(f"{final} already exists (pass --overwrite to replace it)")
+            raise AlreadyExistsError(f"{final} already exists (pass --overwrite to replace it)")
         # Holding the lock, no live process writes this output: partial files of it are left
         # from a killed writer.
         for stale in parent.glob(f".{glob.escape(final.name)}.partial-*"):
@@ -75,9 +82,9 @@ def make_parent(path: str | os.PathLike[str]) -> None:
         parent.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
         message = f"cannot create directory {parent}: a file is in the way"
-        raise NotADirectoryError(message) from None
+        raise NoDirectoryError(message) from None
     except OSError as error:
-        raise NotADirectoryError(f"cannot create directory {parent}: {error.strerror}") from None
+        raise NoDirectoryError(f"cannot create directory {parent}: {error.strerror}") from None
 
 
 def _umask() -> int:
@@ -108,7 +115,7 @@ def ensure_room(path: str | os.PathLike[str], needed: int) -> None:
     target = Path(path)
     free = shutil.disk_usage(target.parent if str(target.parent) else ".").free
     if free < needed + SPACE_MARGIN:
-        raise OSError(
+        raise NoRoomError(
             errno.ENOSPC,
             f"no space left on the device of {target.name}: {free / 2**20:.0f} MiB free, the "
             f"next write needs about {needed / 2**20:.0f} MiB",
@@ -116,6 +123,6 @@ def ensure_room(path: str | os.PathLike[str], needed: int) -> None:
     soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
     size = target.stat().st_size if target.exists() else 0
     if soft != resource.RLIM_INFINITY and size + needed > soft:
-        raise OSError(
+        raise NoRoomError(
             errno.EFBIG, f"writing {target.name} would pass the file size limit of {soft} bytes"
         )

@@ -13,9 +13,11 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
+from curiosity.errors import CommandError
 
-class LockedError(RuntimeError):
-    """Another live process holds the lock."""
+
+class LockedError(CommandError, RuntimeError):
+    """Another live process holds the lock (a user's error: one line, exit status 2)."""
 
 
 @contextlib.contextmanager

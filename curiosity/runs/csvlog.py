@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from curiosity.errors import InputError, NoSuchFileError
 from curiosity.io import atomic_output
 
 log = logging.getLogger(__name__)
@@ -70,7 +71,7 @@ class CsvLog:
         if truncate_after is not None and path.exists():
             self._truncate(truncate_after, reaches)
         elif truncate_after and reaches:
-            raise FileNotFoundError(
+            raise NoSuchFileError(
                 f"{path} is missing; the checkpoint the run continues from "
                 f"is at step {truncate_after:,}"
             )
@@ -91,7 +92,7 @@ class CsvLog:
         kept = [row for _, row in rows if int(float(row[self.step])) <= step]
         if reaches and step > 0 and (not kept or int(float(kept[-1][self.step])) != step):
             end = f"ends at step {int(float(kept[-1][self.step])):,}" if kept else "has no rows"
-            raise ValueError(
+            raise InputError(
                 f"{self.path} {end} but the checkpoint the run continues from is at "
                 f"step {step:,} (rows are missing); start a new run"
             )
@@ -131,25 +132,25 @@ def _rows(path: Path, step: str | None) -> tuple[list[tuple[int, dict[str, str]]
         lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
     except UnicodeDecodeError as error:
         message = f"{path} is not UTF-8 text (byte {error.start:,}); it is corrupt"
-        raise ValueError(message) from None
+        raise InputError(message) from None
     torn = len(lines) > 1 and not lines[-1].endswith(("\n", "\r"))
     if torn:
         lines.pop()
     try:
         table = list(csv.reader(lines))
     except csv.Error as error:
-        raise ValueError(f"{path} is not a readable CSV file: {error}") from None
+        raise InputError(f"{path} is not a readable CSV file: {error}") from None
     if not table:
-        raise ValueError(f"{path} is empty (not even a header); it is corrupt")
+        raise InputError(f"{path} is empty (not even a header); it is corrupt")
     if step is not None and step not in table[0]:
-        raise ValueError(f"{path} has no {step!r} column in its header; it is corrupt")
+        raise InputError(f"{path} has no {step!r} column in its header; it is corrupt")
     header = table[0]
     column = None if step is None else header.index(step)
     rows = []
     for number, cells in enumerate(table[1:], start=2):
         if len(cells) != len(header) or (column is not None and not _is_number(cells[column])):
             what = "" if step is None else f" with a number in {step!r}"
-            raise ValueError(
+            raise InputError(
                 f"{path} line {number} is not a complete row of {len(header)} "
                 f"columns{what}; it is corrupt"
             )
@@ -176,5 +177,5 @@ def read_metrics(path: Path) -> list[dict[str, float]]:
         try:
             rows.append({k: float(v) if v != "" else float("nan") for k, v in row.items()})
         except ValueError:
-            raise ValueError(f"{path} line {number} holds a cell that is not a number") from None
+            raise InputError(f"{path} line {number} holds a cell that is not a number") from None
     return rows

@@ -7,6 +7,7 @@ import shutil
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+from curiosity.errors import AlreadyExistsError
 from curiosity.io.lock import exclusive
 
 
@@ -49,7 +50,7 @@ def prepare(
     if files is None:
         if run_dir.exists() and any(run_dir.iterdir()):
             if not force:
-                raise FileExistsError(
+                raise AlreadyExistsError(
                     f"run directory {run_dir} already exists; pass --force to overwrite it or "
                     "--resume to continue it"
                 )
@@ -57,7 +58,7 @@ def prepare(
     else:
         existing = [name for name in files if (run_dir / name).exists()]
         if existing and not force:
-            raise FileExistsError(
+            raise AlreadyExistsError(
                 f"{run_dir} already holds a training run ({', '.join(existing)}); pass --force "
                 "to replace it or --resume to continue it"
             )

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from curiosity.errors import InputError, NoSuchFileError
 from curiosity.io import atomic_output
 
 
@@ -33,8 +34,8 @@ def read_json(path: Path) -> Any:
     try:
         return json.loads(path.read_text())
     except FileNotFoundError:
-        raise FileNotFoundError(f"missing {path}") from None
+        raise NoSuchFileError(f"missing {path}") from None
     except json.JSONDecodeError as error:
-        raise ValueError(f"{path} is not valid JSON: {error.msg}") from None
+        raise InputError(f"{path} is not valid JSON: {error.msg}") from None
     except UnicodeDecodeError as error:
-        raise ValueError(f"{path} is not valid JSON: not UTF-8 text (byte {error.start})") from None
+        raise InputError(f"{path} is not valid JSON: not UTF-8 text (byte {error.start})") from None

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from curiosity.errors import InputError, NoSuchFileError
 from curiosity.training import rundir
 
 if TYPE_CHECKING:
@@ -29,14 +30,14 @@ def load_weights(model: Any, path: Path) -> None:
         ValueError: The file is not a policy of this run's shape.
     """
     if not path.is_file():
-        raise FileNotFoundError(f"no saved policy at {path}")
+        raise NoSuchFileError(f"no saved policy at {path}")
     try:
         model.set_parameters(str(path), exact_match=True, device=model.device)
     except (RuntimeError, ValueError, KeyError, OSError) as error:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise ValueError(f"{path} is not a policy of this run's configuration: {first}") from None
+        raise InputError(f"{path} is not a policy of this run's configuration: {first}") from None
     except Exception as error:  # noqa: BLE001 - e.g. a zip error or a refused unpickle
-        raise ValueError(f"{path} cannot be read as a policy: {type(error).__name__}: "
+        raise InputError(f"{path} cannot be read as a policy: {type(error).__name__}: "
                          f"{error}") from None  # fmt: skip
 
 
@@ -104,14 +105,14 @@ def restore_checkpoint(parts: Parts, run_dir: Path) -> dict[str, Any]:
     try:
         state = load_tree(folder / STATE)
     except TreeError as error:
-        raise ValueError(f"the checkpoint of {run_dir} cannot be read: {error}") from None
+        raise InputError(f"the checkpoint of {run_dir} cannot be read: {error}") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"the checkpoint of {run_dir} has another format than this version's "
+        raise InputError(f"the checkpoint of {run_dir} has another format than this version's "
                          f"({CHECKPOINT_FORMAT}); start a new run")  # fmt: skip
     try:
         return _restore(parts, state, folder)
     except (KeyError, TypeError, IndexError, AttributeError) as error:
-        raise ValueError(
+        raise InputError(
             f"{folder / STATE}.json is not a complete checkpoint of this run "
             f"({type(error).__name__}: {error}); start a new run"
         ) from None
@@ -144,7 +145,7 @@ def _restore(parts: Parts, state: dict[str, Any], folder: Path) -> dict[str, Any
         parts.normalizer.load_state_dict(state["normalizer"])
     if parts.critic is not None:  # two-stream GAE's V_int
         if state.get("int_critic") is None:
-            raise ValueError(f"the checkpoint of {run_dir} holds no intrinsic critic")
+            raise InputError(f"the checkpoint of {run_dir} holds no intrinsic critic")
         parts.critic.load_checkpoint_state(state["int_critic"])
     if parts.schedule is not None:
         assert parts.flip_env is not None  # made with the schedule
@@ -181,4 +182,4 @@ def check_resume_files(run_dir: Path) -> None:
         if not path.exists():
             continue
         if not isinstance(rundir.read_json(path), dict):
-            raise ValueError(f"{path} is not a JSON object; it is corrupt")
+            raise InputError(f"{path} is not a JSON object; it is corrupt")

@@ -6,6 +6,8 @@ import json
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Literal
 
+from curiosity.errors import InputError
+
 METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
 GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic", "two-stream")
 RUNGS: tuple[str, ...] = ("full", "r1", "r3", "r10")
@@ -217,9 +219,9 @@ class TrainConfig:
         ]
         for ok, message in checks:
             if not ok:
-                raise ValueError(message)
+                raise InputError(message)
         if self.task != "goal" and self.goal is not None and self.goal != PAPER_GOAL:
-            raise ValueError(f"a goal was given but the task is {self.task!r}")
+            raise InputError(f"a goal was given but the task is {self.task!r}")
 
     @property
     def uses_questions(self) -> bool:
@@ -243,7 +245,7 @@ class TrainConfig:
         names = {f.name for f in fields(cls)}
         unknown = set(data) - names
         if unknown:
-            raise ValueError(f"unknown training config fields {sorted(unknown)}")
+            raise InputError(f"unknown training config fields {sorted(unknown)}")
         return cls(**data)
 
 

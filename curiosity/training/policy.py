@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from curiosity.errors import NoSuchFileError
 from curiosity.training import rundir
 from curiosity.training.config import TrainConfig
 
@@ -34,17 +35,17 @@ def read_run_config(run_dir: str | Path) -> TrainConfig:
     """
     run_dir = Path(run_dir)
     if not (run_dir / rundir.CONFIG).is_file():
-        raise FileNotFoundError(f"{run_dir} is not a run directory (no {rundir.CONFIG})")
+        raise NoSuchFileError(f"{run_dir} is not a run directory (no {rundir.CONFIG})")
     if not (run_dir / rundir.POLICY).is_file():
         from curiosity.io.lock import holder
 
         training = holder(run_dir.parent / f".{run_dir.name}.lock")  # runs.writer_lock's file
         if training is not None:
-            raise FileNotFoundError(
+            raise NoSuchFileError(
                 f"{run_dir} is in progress (process {training} is training "
                 f"it): it has no saved policy until that run stops"
             )
-        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
+        raise NoSuchFileError(f"{run_dir} has no saved policy ({rundir.POLICY})")
     return TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
 
 

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import torch
 
+from curiosity.errors import InputError
 from curiosity.training import rundir
 from curiosity.training.checkpoint import (
     check_resume_files,
@@ -52,10 +53,10 @@ def resolve_device(name: str) -> str:
         return name
     if name == "cuda" or name.startswith("cuda:"):
         if not torch.cuda.is_available():
-            raise ValueError(f"--device {name}: no CUDA GPU is visible here; use --device cpu "
+            raise InputError(f"--device {name}: no CUDA GPU is visible here; use --device cpu "
                              "or auto")  # fmt: skip
         return name
-    raise ValueError(f"unknown device {name!r}; expected cpu, cuda, cuda:N or auto")
+    raise InputError(f"unknown device {name!r}; expected cpu, cuda, cuda:N or auto")
 
 
 def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
@@ -345,7 +346,7 @@ def _train(
     config = _resolve(config, run_dir, resume)
     change = rundir.rule_change(run_dir, config.task, config.rung) if resume else None
     if change:
-        raise ValueError(f"{run_dir} cannot be resumed: {change}; start a new run")
+        raise InputError(f"{run_dir} cannot be resumed: {change}; start a new run")
     if resume:  # before anything is changed: every file the run goes on from is readable
         check_resume_files(run_dir)
     threads = _set_up_torch(config)  # e.g. refuses a seed numpy cannot take

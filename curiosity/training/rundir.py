@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from curiosity import runs
+from curiosity.errors import InputError, NoSuchFileError
 from curiosity.runs import CsvLog, compact, read_json, read_metrics, write_json
 
 __all__ = ["METRIC_FIELDS", "metrics_log", "prepare", "read_json", "read_metrics", "rule_change",
@@ -70,15 +71,15 @@ def prepare(run_dir: Path, *, resume: bool, force: bool) -> None:
 
 def _check_resumable(run_dir: Path) -> None:
     if not (run_dir / CONFIG).is_file():
-        raise FileNotFoundError(f"{run_dir} is not a run directory (no {CONFIG}); cannot resume")
+        raise NoSuchFileError(f"{run_dir} is not a run directory (no {CONFIG}); cannot resume")
     checkpoint = run_dir / CHECKPOINT
     if (checkpoint / "state.pkl").is_file() and not (checkpoint / CHECKPOINT_MARKER).is_file():
-        raise ValueError(
+        raise InputError(
             f"{run_dir} was written by an older version (a pickled checkpoint, which is not "
             "loaded because unpickling a file can run code); start a new run"
         )
     if not (checkpoint / CHECKPOINT_MARKER).is_file():
-        raise FileNotFoundError(f"{run_dir} has no checkpoint yet; cannot resume")
+        raise NoSuchFileError(f"{run_dir} has no checkpoint yet; cannot resume")
 
 
 def metrics_log(run_dir: Path, truncate_after: int | None = None) -> CsvLog:

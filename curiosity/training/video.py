@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from curiosity.errors import InputError, NoSuchFileError
 from curiosity.training import rundir
 
 if TYPE_CHECKING:
@@ -91,11 +92,11 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
 
     run_dir, path = Path(run_dir), Path(path)
     if path.suffix.lower() != ".gif":
-        raise ValueError(f"--video {path}: only animated GIFs (.gif) are written")
+        raise InputError(f"--video {path}: only animated GIFs (.gif) are written")
     if not 64 <= size <= 1024:
-        raise ValueError(f"the video size must be between 64 and 1024 pixels, got {size}")
+        raise InputError(f"the video size must be between 64 and 1024 pixels, got {size}")
     if not path.parent.is_dir():
-        raise FileNotFoundError(f"--video: directory {path.parent} does not exist")
+        raise NoSuchFileError(f"--video: directory {path.parent} does not exist")
     config = read_run_config(run_dir)
     schedule = None
     if config.uses_questions and (run_dir / "questions.json").is_file():

@@ -1,0 +1,59 @@
+"""How ``ane`` fails: the user's error in one line (exit 2); a bug in one line naming the file
+that holds its traceback (exit 1), a ``ValueError`` from deep inside included; ``--debug``
+raises both."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from curiosity.cli import main
+from curiosity.commands import evaluate
+from curiosity.errors import CommandError
+
+
+def _a_bug(args: argparse.Namespace) -> int:
+    raise ValueError("an index past the end, deep inside")
+
+
+def _stderr_lines(capsys: pytest.CaptureFixture[str]) -> list[str]:
+    return capsys.readouterr().err.strip().splitlines()
+
+
+def test_a_bad_input_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evaluate", "no-such-run", "--episodes", "0"]) == 2
+    assert _stderr_lines(capsys) == ["ane evaluate: error: --episodes must be positive, got 0"]
+
+
+def test_a_bug_names_the_file_of_its_traceback_and_exits_1(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(evaluate, "run", _a_bug)
+    assert main(["evaluate", "some-run"]) == 1
+    (line,) = _stderr_lines(capsys)
+    found = re.fullmatch(
+        r"ane evaluate: internal error: ValueError: an index past the end, deep inside "
+        r"\(traceback in (.+); --debug raises it\)",
+        line,
+    )
+    assert found, line
+    saved = Path(found[1])
+    assert saved.parent == tmp_path and saved.name.startswith("ane-evaluate-")
+    text = saved.read_text()
+    assert text.startswith("ane evaluate some-run\n")
+    assert "Traceback (most recent call last)" in text and "in _a_bug" in text
+
+
+@pytest.mark.parametrize("error", [ValueError("a bug"), CommandError("bad input")])
+def test_debug_raises_either(error: Exception, monkeypatch: pytest.MonkeyPatch) -> None:
+    def fail(args: argparse.Namespace) -> int:
+        raise error
+
+    monkeypatch.setattr(evaluate, "run", fail)
+    with pytest.raises(type(error), match=str(error)):
+        main(["--debug", "evaluate", "some-run"])
