@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -20,10 +19,10 @@ def policy_digest(run_dir: str | Path) -> str:
     Raises:
         FileNotFoundError: The run has no saved policy.
     """
-    path = Path(run_dir) / rundir.POLICY
-    if not path.is_file():
-        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    digest = rundir.file_sha256(Path(run_dir) / rundir.POLICY)
+    if digest is None:
+        raise NoSuchFileError(f"{run_dir} has no saved policy ({rundir.POLICY})")
+    return digest
 
 
 def read_run_config(run_dir: str | Path) -> TrainConfig:

@@ -31,6 +31,7 @@ from curiosity.training.checkpoint import (
 )
 from curiosity.training.checkpoint import load_weights as load_weights
 from curiosity.training.config import TrainConfig, json_config
+from curiosity.training.torch_scope import restored_globals
 
 if TYPE_CHECKING:
     from curiosity.stopping import StopRequest
@@ -210,6 +211,9 @@ def train(
     SIGINT and SIGTERM stop it at the start of the next rollout with a checkpoint (within
     :func:`curiosity.stopping.grace_s`; a second signal stops it at once) and raise
     :class:`curiosity.stopping.Interrupted`; ``status.json`` is rewritten however it ends.
+    Torch's threads, denormal flushing and distribution validation and the global generators,
+    which the run sets, are restored when it returns or raises
+    (:func:`curiosity.training.torch_scope.restored_globals`).
 
     Raises:
         FileExistsError, FileNotFoundError, ValueError: With one-line messages.
@@ -222,7 +226,8 @@ def train(
     run_dir = Path(run_dir)
     # One writer per run directory: a second `ane train` (or --force) on it is refused at once.
     # SIGINT and SIGTERM stop the run at its next rollout, with a checkpoint (curiosity.stopping).
-    with writer_lock(run_dir), deferred_stop() as stop:
+    # The process-wide torch settings and global seeds the run sets are given back afterwards.
+    with writer_lock(run_dir), deferred_stop() as stop, restored_globals():
         return _train(config, run_dir, resume, force, progress, called, stop)
 
 

@@ -7,6 +7,8 @@ train-vqa``; ``write_json``, ``read_json`` and ``read_metrics`` are re-exported 
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -107,12 +109,14 @@ VQA_SHA256 = "vqa_checkpoint_sha256"
 answers): the checkpoint's identity wherever the file lies (a sweep matches stored runs by it,
 not by the path, which differs between clones)."""
 
-_DIGESTS: dict[tuple[str, int, int], str] = {}
+DIGEST_CACHE_SIZE = 64
+"""Files whose SHA-256 :func:`file_sha256` keeps (a sweep asks for its one VQA checkpoint's
+once per run; the oldest are dropped first)."""
 
 
 def file_sha256(path: str | Path | None) -> str | None:
     """SHA-256 (hex) of a file, None where there is no such file (cached by path, size and
-    modification time)."""
+    modification time: :data:`DIGEST_CACHE_SIZE` files at most)."""
     if not path:
         return None
     path = Path(path)
@@ -122,16 +126,17 @@ def file_sha256(path: str | Path | None) -> str | None:
         return None
     if not path.is_file():
         return None
-    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
-    if key not in _DIGESTS:
-        import hashlib
+    return _sha256(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
 
-        digest = hashlib.sha256()
-        with path.open("rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
-        _DIGESTS[key] = digest.hexdigest()
-    return _DIGESTS[key]
+
+@functools.lru_cache(maxsize=DIGEST_CACHE_SIZE)
+def _sha256(path: str, size: int, mtime_ns: int) -> str:
+    """The digest of the file at ``path``; ``size`` and ``mtime_ns`` only key the cache."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def vqa_digest(meta: Any, config: Any) -> str | None:
