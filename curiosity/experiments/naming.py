@@ -87,11 +87,6 @@ def as_comparison(compare: tuple[str, str] | Comparison) -> Comparison:
     return tuple((str(k), str(v)) for k, v in (first, *rest))
 
 
-def comparison_text(compare: tuple[str, str] | Comparison) -> str:
-    """``method=ane`` / ``method=ane,questions_per_step=8``: a comparison as it is written."""
-    return ",".join(f"{k}={v}" for k, v in as_comparison(compare))
-
-
 def parse_only(items: list[str] | None) -> dict[str, set[str]]:
     """``["rung=full,r1", "method=ane"]`` -> ``{"rung": {"full", "r1"}, "method": {"ane"}}``.
 

@@ -60,7 +60,7 @@ def save_checkpoint(parts: Parts, counters: dict[str, Any], run_dir: Path) -> No
 
     model = parts.model
     with replace_folder(run_dir / rundir.CHECKPOINT) as tmp:
-        model.save(tmp / "policy.zip")
+        model.save(tmp / rundir.POLICY)
         state = {
             "format": CHECKPOINT_FORMAT,
             "timesteps": model.num_timesteps,
@@ -126,7 +126,7 @@ def _restore(parts: Parts, state: dict[str, Any], folder: Path) -> dict[str, Any
 
     run_dir = folder.parent
     model = parts.model
-    load_weights(model, folder / "policy.zip")
+    load_weights(model, folder / rundir.POLICY)
     ppo = state["ppo"]
     model.num_timesteps = int(state["timesteps"])
     model._n_updates = int(ppo["n_updates"])
@@ -177,7 +177,7 @@ def check_resume_files(run_dir: Path) -> None:
     Raises:
         ValueError: One is not (the message names the file).
     """
-    for name in (rundir.METADATA, "questions.json"):
+    for name in (rundir.METADATA, rundir.QUESTIONS):
         path = run_dir / name
         if not path.exists():
             continue

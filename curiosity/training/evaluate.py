@@ -72,5 +72,5 @@ def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
         "trained_steps": rundir.read_json(run_dir / rundir.STATUS).get("timesteps")
         if (run_dir / rundir.STATUS).exists() else None,
     }  # fmt: skip
-    rundir.write_json(run_dir / "eval.json", result)
+    rundir.write_json(run_dir / rundir.EVALUATION, result)
     return result

@@ -86,6 +86,7 @@ class Parts:
     def __init__(self, config: TrainConfig, run_dir: Path) -> None:
         from stable_baselines3.common.logger import configure
 
+        from curiosity.lang import family_for_hops
         from curiosity.lang.answerer import GroundTruthAnswerer
         from curiosity.rewards.flips import AnswerFlipVecEnv
         from curiosity.rewards.normalize import IntrinsicNormalizer
@@ -99,7 +100,7 @@ class Parts:
         self.flip_env = None
         answerer = None
         if config.uses_questions:
-            family = ("one_hop", "two_hop", "three_hop")[config.hops - 1]
+            family = family_for_hops(config.hops)
             self.schedule = QuestionSchedule(
                 ScheduleConfig(family=family, questions_per_step=config.questions_per_step,
                                rollout_length=config.n_steps, pool_size=config.pool_size,
@@ -137,7 +138,7 @@ class Parts:
             venv = VecZeroReward(venv)
         self.venv = venv
         self.model = build_model(config, venv, self.device)
-        self.model.set_logger(configure(str(run_dir / "tb"), ["tensorboard"]))
+        self.model.set_logger(configure(str(run_dir / rundir.TENSORBOARD), ["tensorboard"]))
         self.module = _curiosity_module(config, self.model)
         if self.module is not None:
             self.module.to(self.device)
@@ -185,9 +186,9 @@ def _curiosity_module(config: TrainConfig, model: Any) -> Any:
 def _save_outputs(parts: Parts, run_dir: Path) -> None:
     parts.model.save(run_dir / rundir.POLICY)
     if parts.module is not None:
-        torch.save(parts.module.state_dict(), run_dir / "curiosity.pt")
+        torch.save(parts.module.state_dict(), run_dir / rundir.CURIOSITY)
     if parts.schedule is not None:
-        rundir.write_json(run_dir / "questions.json", parts.schedule.state_dict())
+        rundir.write_json(run_dir / rundir.QUESTIONS, parts.schedule.state_dict())
 
 
 def train(

@@ -27,6 +27,14 @@ POLICY = "policy.zip"
 CHECKPOINT = "checkpoint"
 CHECKPOINT_MARKER = "state.json"
 """The file of ``checkpoint/`` written last: its presence marks a complete checkpoint."""
+QUESTIONS = "questions.json"
+"""The Ask & Explore question schedule (its pool and counts) of a run that asks questions."""
+CURIOSITY = "curiosity.pt"
+"""The weights of the ICM or RND module of a run that has one."""
+TENSORBOARD = "tb"
+"""The folder of the run's TensorBoard events."""
+EVALUATION = "eval.json"
+"""What ``ane evaluate`` measured of the run's policy."""
 
 METRIC_FIELDS: tuple[str, ...] = (
     "timesteps",

@@ -99,8 +99,8 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
         raise NoSuchFileError(f"--video: directory {path.parent} does not exist")
     config = read_run_config(run_dir)
     schedule = None
-    if config.uses_questions and (run_dir / "questions.json").is_file():
-        schedule = QuestionSchedule.from_state_dict(rundir.read_json(run_dir / "questions.json"))
+    if config.uses_questions and (run_dir / rundir.QUESTIONS).is_file():
+        schedule = QuestionSchedule.from_state_dict(rundir.read_json(run_dir / rundir.QUESTIONS))
         schedule.n_envs = 1
     trained = TrainedPolicy(run_dir, seed)
     venv, model, seed = trained.venv, trained.model, trained.seed

@@ -29,7 +29,9 @@ def test_env_and_language_agree_with_the_facts() -> None:
     from curiosity.env.tasks import ORDERING
     from curiosity.lang import relations, scene
 
-    assert scene.COLORS == world.OBJECT_COLORS == tuple(OBJECT_RGBA)
+    # scene.COLORS is world.OBJECT_COLORS itself: what can differ is what each layer built
+    assert tuple(OBJECT_RGBA) == world.OBJECT_COLORS  # the renderer's colours, in order
+    assert tuple(o.color for o in scene.DEFAULT_OBJECTS) == world.OBJECT_COLORS
     assert sorted(ORDERING) == sorted(world.OBJECT_COLORS)
     assert all((o.shape, o.size, o.material) == ("sphere", "large", "rubber")
                for o in scene.DEFAULT_OBJECTS)  # fmt: skip

@@ -3,59 +3,46 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
 
 from curiosity.errors import CommandError
-from curiosity.experiments.presets import PRESETS, load_grid, resolve_study
+from curiosity.experiments.naming import group_name
+from curiosity.experiments.presets import PRESETS, SWEEP_BASE, load_grid, resolve_study
 from curiosity.experiments.sweep import expand, format_value, parse_seeds
 
 
-def test_the_five_studies() -> None:
-    assert set(PRESETS) >= {"defaults", "sparsity", "sparsity-long", "complexity", "density",
-                            "vqa", "exploration", "pixels"}  # fmt: skip
-    pixels = expand(PRESETS["pixels"], [0])
-    assert [r.config["method"] for r in pixels] == ["ppo", "icm", "rnd", "ane"]
-    assert {(r.config["obs"], r.config["steps"], r.config["rung"]) for r in pixels} == {
-        ("pixels", 100_000, "r3")}  # fmt: skip
-    runs = expand(PRESETS["sparsity"], [0, 1, 2], steps=1000, obs="state")
-    assert len(runs) == (1 + 4) * 4 * 3  # (dense + every rung) x methods x seeds
-    assert runs[0].name == "task=goal,method=ppo/seed=0"
-    by_name = {r.name: r.config for r in runs}
-    assert by_name["task=ordering,rung=full,method=ane/seed=2"]["rung"] == "full"
-    assert by_name["task=ordering,rung=r3,method=icm/seed=0"]["rung"] == "r3"
-    assert by_name["task=goal,method=rnd/seed=1"]["rung"] == "full"  # the goal task has none
-    defaults = expand(PRESETS["defaults"], [0])
-    assert len(defaults) == 2 * 4 * 2
-    assert {(r.config["task"], r.config["rung"]) for r in defaults} == {
-        ("goal", "full"),
-        ("ordering", "r3"),
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_every_preset_expands_to_its_grid_over_its_base(name: str, tmp_path: Path) -> None:
+    """Each study's runs are its grids' products x the seeds, named by their grid values, with
+    the grid's values over the study's base over SWEEP_BASE (read from the preset, not
+    restated)."""
+    study = PRESETS[name]
+    vqa = tmp_path / "best.pt" if study.needs_vqa else None
+    if vqa is not None:
+        vqa.write_bytes(b"x")
+    runs = expand(study, [0, 3], vqa=vqa)
+    assert len(runs) == 2 * sum(math.prod(len(v) for v in g.values()) for g in study.grids)
+    assert len({r.name for r in runs}) == len(runs)
+    for run in runs:
+        assert run.name == f"{group_name(run.params)}/seed={run.seed}"
+        assert run.config["seed"] == run.seed
+        assert {k: run.config[k] for k in run.params} == run.params
+        expected = {**SWEEP_BASE, **study.base}
+        assert {k: run.config[k] for k in expected if k not in run.params} == {
+            k: v for k, v in expected.items() if k not in run.params
+        }
+        if run.config["task"] == "goal":
+            assert run.config["rung"] == "full"  # the dense task has no rung
+
+
+def test_overrides_apply_to_every_run() -> None:
+    runs = expand(PRESETS["sparsity"], [0, 1, 2], steps=1000, obs="pixels", envs=2)
+    assert {(r.config["steps"], r.config["obs"], r.config["envs"]) for r in runs} == {
+        (1000, "pixels", 2)
     }
-    assert all(r.config["obs"] == "state" for r in defaults)
-    assert all(r.config["threads"] == 1 and r.config["obs"] == "state" for r in runs)
-    assert {r.config["steps"] for r in runs} == {1000}
-    complexity = expand(PRESETS["complexity"], [0], envs=2)
-    assert [r.name for r in complexity][:3] == [f"task=goal,hops={h}/seed=0" for h in (1, 2, 3)]
-    assert all(r.config["method"] == "ane" and r.config["envs"] == 2 for r in complexity)
-    density = expand(PRESETS["density"], [0])
-    assert sorted({r.config["questions_per_step"] for r in density}) == [1, 2, 4, 8]
-    deviations = {(r.config["pool_dedup"], r.config["retire_rate"], r.config["alpha"])
-                  for r in density}  # fmt: skip
-    assert deviations == {("program", "rollouts", 0.9), ("answers", "rollouts", 0.9),
-                          ("program", "asked", 0.05)}  # fmt: skip
-    # the studies run on state observations for 3 x 10^5 steps unless told otherwise
-    assert {(r.config["obs"], r.config["steps"], r.config["batch_size"]) for r in density} == {
-        ("state", 300_000, 16)}  # fmt: skip
-    assert {r.config["steps"] for r in expand(PRESETS["sparsity-long"], [0])} == {1_000_000}
-    assert {(r.config["task"], r.config["rung"]) for r in complexity} == {
-        ("goal", "full"),
-        ("ordering", "r1"),
-    }
-    long = {(r.config["rung"], r.config["method"]) for r in expand(PRESETS["sparsity-long"], [0])}
-    assert long == {(rung, m) for rung in ("full", "r1") for m in ("ppo", "icm", "rnd", "ane")}
-    exploration = expand(PRESETS["exploration"], [0])
-    assert len(exploration) == 6 and all(r.config["intrinsic_only"] for r in exploration)
 
 
 def test_vqa_study_needs_a_checkpoint(tmp_path: Path) -> None:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import builtins
 import csv
+import importlib
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -15,6 +17,8 @@ from curiosity.experiments.report import make_report
 from curiosity.experiments.sweep import run_sweep
 from tests.experiments.conftest import SEEDS, STEPS, write_grid
 
+ROOT = Path(__file__).resolve().parents[2]
+
 
 def _rows(run: Path) -> list[dict[str, str]]:
     with (run / "metrics.csv").open() as f:
@@ -22,9 +26,20 @@ def _rows(run: Path) -> list[dict[str, str]]:
                 for r in csv.DictReader(f)]  # fmt: skip
 
 
+def _require_ray() -> None:
+    """Ray is part of the test extra (``make install``): a missing Ray fails these tests instead
+    of skipping them unseen."""
+    importlib.import_module("ray")
+
+
+def test_ray_is_in_the_test_extra() -> None:
+    (test_extra,) = re.findall(r"^test = \[(.*)\]$", (ROOT / "pyproject.toml").read_text(), re.M)
+    assert re.search(r'"ray\b', test_extra)
+
+
 @pytest.mark.slow
 def test_ray_sweep_end_to_end(tiny_sweep: Path, tmp_path: Path) -> None:
-    pytest.importorskip("ray")
+    _require_ray()
     out = tmp_path / "out"
     study = load_grid(write_grid(tmp_path / "grid.json"))
     # "local" starts ray.init(num_cpus=2, include_dashboard=False) here and shuts it down after
@@ -60,7 +75,7 @@ def test_missing_ray_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_an_unreachable_cluster_fails_before_anything_is_written(tmp_path: Path) -> None:
-    pytest.importorskip("ray")
+    _require_ray()
     study = load_grid(write_grid(tmp_path / "grid.json"))
     for address, message in (("127.0.0.1:1", "cannot reach the Ray cluster"),
                              ("nonsense", "expected auto, local, HOST:PORT")):  # fmt: skip
