@@ -7,6 +7,8 @@ NVIDIA's driver on a GPU machine). MuJoCo itself is imported lazily, when an env
 
 import os
 
+from curiosity.world import EPISODE_STEPS
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from gymnasium.envs.registration import register  # noqa: E402
@@ -17,7 +19,7 @@ ENV_ID = "ClevrRobot-v0"
 register(
     id=ENV_ID,
     entry_point="curiosity.env.clevr_env:ClevrRobotEnv",
-    max_episode_steps=100,
+    max_episode_steps=EPISODE_STEPS,
 )
 
 __all__ = ["ENV_ID", "__version__"]

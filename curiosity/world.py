@@ -51,3 +51,7 @@ RELATION_MAX_DISTANCE = 0.7
 
 ORDERING: tuple[str, ...] = ("cyan", "purple", "green", "blue", "red")
 """The ordering task's colour order, left to right (the paper's)."""
+
+EPISODE_STEPS = 100
+"""The time limit of an episode, in steps (the paper's; ``ClevrRobot-v0`` is registered with it,
+and ``ane train`` and ``ane reference`` use it unless told otherwise)."""

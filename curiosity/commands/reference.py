@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from curiosity.commands.args import positive_int
+from curiosity.world import EPISODE_STEPS
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -37,7 +38,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=200,
         help="episodes of the greedy planner per setting (200)",
     )
-    p.add_argument("--max-episode-steps", type=positive_int, default=100)
+    p.add_argument(
+        "--max-episode-steps",
+        type=positive_int,
+        default=EPISODE_STEPS,
+        help=f"the time limit of an episode ({EPISODE_STEPS})",
+    )
     p.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i (0)")
     p.add_argument("--jobs", type=positive_int, default=1, help="worker processes (1)")
     p.add_argument("--out", default="data/reference.csv", help="CSV (default data/reference.csv)")

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from curiosity.errors import InputError
 from curiosity.experiments.presets import LADDER
+from curiosity.world import EPISODE_STEPS
 
 POLICIES: tuple[str, ...] = ("random", "greedy")
 RELAXATIONS: tuple[tuple[float, float], ...] = (
@@ -143,7 +144,7 @@ def greedy_action(env: Any, progress: Progress, rng: np.random.Generator) -> int
     return int(rng.choice(best))
 
 
-def env_for(setting: Setting, max_episode_steps: int = 100) -> Any:
+def env_for(setting: Setting, max_episode_steps: int = EPISODE_STEPS) -> Any:
     """The (state-observation) env a study's run on ``setting`` trains in."""
     from curiosity.env.clevr_env import ClevrRobotEnv
     from curiosity.training.config import TrainConfig
@@ -159,8 +160,14 @@ def env_for(setting: Setting, max_episode_steps: int = 100) -> Any:
     return ClevrRobotEnv(**kwargs)
 
 
-def run_episodes(setting: Setting, policy: str, episodes: Sequence[int], *, seed: int,
-                 max_episode_steps: int = 100) -> list[tuple[int, bool, int]]:  # fmt: skip
+def run_episodes(
+    setting: Setting,
+    policy: str,
+    episodes: Sequence[int],
+    *,
+    seed: int,
+    max_episode_steps: int = EPISODE_STEPS,
+) -> list[tuple[int, bool, int]]:
     """Play the given episode indices; ``(index, success, steps)`` for each."""
     if policy not in POLICIES:
         raise ValueError(f"unknown reference policy {policy!r}; expected one of {POLICIES}")
@@ -210,7 +217,7 @@ REFERENCE_FIELDS: tuple[str, ...] = (
 
 def evaluate_references(settings: Iterable[Setting], *, policies: Sequence[str] = POLICIES,
                         episodes: dict[str, int] | None = None, seed: int = 0,
-                        max_episode_steps: int = 100, jobs: int = 1,
+                        max_episode_steps: int = EPISODE_STEPS, jobs: int = 1,
                         on_progress: Callable[[int], None] | None = None,
                         ) -> list[dict[str, Any]]:  # fmt: skip
     """Success per episode of each policy on each setting.

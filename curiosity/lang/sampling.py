@@ -17,7 +17,11 @@ from curiosity.lang.text import render_text
 log = logging.getLogger(__name__)
 
 
-@lru_cache(maxsize=16)
+POOL_CACHE_SIZE = 16
+"""(family, materials) pairs whose questions :func:`family_pool` keeps compiled."""
+
+
+@lru_cache(maxsize=POOL_CACHE_SIZE)
 def family_pool(
     family: str, materials: tuple[str, ...] = DEFAULT_MATERIALS
 ) -> tuple[tuple[Question, ...], CompiledQuestions]:

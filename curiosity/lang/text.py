@@ -152,7 +152,12 @@ def render_params(
     return compose(pieces, choices)
 
 
-@lru_cache(maxsize=200_000)
+PATTERN_CACHE_SIZE = 200_000
+"""Questions (programs) whose pattern forms :func:`render_uniforms` keeps, the oldest dropped
+first."""
+
+
+@lru_cache(maxsize=PATTERN_CACHE_SIZE)
 def _all_pattern_forms(question: Question) -> tuple[tuple[Piece, ...], ...]:
     """:func:`pattern_forms` of every pattern of the question's family (cached per program)."""
     family = load_grammar().family(question.family)

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Literal
 
 from curiosity.errors import InputError
+from curiosity.world import EPISODE_STEPS
 
 METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
 GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic", "two-stream")
@@ -20,6 +21,13 @@ PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front 
 """The dense goal of the paper's figure 2."""
 OPERATIONAL: tuple[str, ...] = ("threads", "device", "vec_env", "workers", "checkpoint_every")
 """Config fields that do not change what a run learns: ignored when matching a stored run."""
+CURIOSITY_SEED_OFFSET = 1
+"""A run's ICM or RND module draws its weights after ``torch.manual_seed(seed + this)``."""
+CRITIC_SEED_OFFSET = 2
+"""A run's intrinsic critic (two-stream GAE) has its own generator, seeded ``seed + this``."""
+EVALUATION_SEED_OFFSET = 10_000
+"""Evaluation episodes (``ane evaluate``, videos) are seeded ``seed + this`` by default, far from
+the seeds of the run's own envs."""
 
 
 def answer_sources() -> tuple[str, ...]:
@@ -138,7 +146,7 @@ class TrainConfig:
     obs: Literal["pixels", "state"] = "pixels"
     resolution: int = 64
     multisamples: Literal[0, 1, 2, 4, 8, 16] = 4
-    max_episode_steps: int = 100
+    max_episode_steps: int = EPISODE_STEPS
     steps: int = 100_000
     envs: int = 8
     vec_env: Literal["batched", "dummy", "subproc"] = "batched"

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from curiosity.errors import NoSuchFileError
 from curiosity.training import rundir
-from curiosity.training.config import TrainConfig
+from curiosity.training.config import EVALUATION_SEED_OFFSET, TrainConfig
 
 
 def policy_digest(run_dir: str | Path) -> str:
@@ -70,7 +70,7 @@ class TrainedPolicy:
 
         self.run_dir = Path(run_dir)
         self.config = read_run_config(self.run_dir)
-        self.seed = self.config.seed + 10_000 if seed is None else int(seed)
+        self.seed = self.config.seed + EVALUATION_SEED_OFFSET if seed is None else int(seed)
         one_env = {**self.config.__dict__, "envs": 1, "vec_env": "dummy", "workers": None}
         eval_config = TrainConfig.from_dict(one_env).resolved()
         self.venv = make_vec_env(eval_config, seed=self.seed)

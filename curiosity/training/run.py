@@ -30,7 +30,12 @@ from curiosity.training.checkpoint import (
     save_checkpoint,
 )
 from curiosity.training.checkpoint import load_weights as load_weights
-from curiosity.training.config import TrainConfig, json_config
+from curiosity.training.config import (
+    CRITIC_SEED_OFFSET,
+    CURIOSITY_SEED_OFFSET,
+    TrainConfig,
+    json_config,
+)
 from curiosity.training.torch_scope import restored_globals
 
 if TYPE_CHECKING:
@@ -165,7 +170,7 @@ def _intrinsic_critic(
 
     return IntrinsicCritic(model.observation_space, config.hidden, lr=config.learning_rate,
                            max_grad_norm=config.max_grad_norm, device=device,
-                           seed=config.seed + 2)  # fmt: skip
+                           seed=config.seed + CRITIC_SEED_OFFSET)  # fmt: skip
 
 
 def _curiosity_module(config: TrainConfig, model: Any) -> Any:
@@ -173,12 +178,12 @@ def _curiosity_module(config: TrainConfig, model: Any) -> Any:
     if config.method in ("icm", "ane-icm"):
         from curiosity.rewards.icm import ICM
 
-        torch.manual_seed(config.seed + 1)
+        torch.manual_seed(config.seed + CURIOSITY_SEED_OFFSET)
         return ICM(shape, int(model.action_space.n))
     if config.method == "rnd":
         from curiosity.rewards.rnd import RND
 
-        torch.manual_seed(config.seed + 1)
+        torch.manual_seed(config.seed + CURIOSITY_SEED_OFFSET)
         return RND(shape)
     return None
 
