@@ -33,6 +33,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def run(args: argparse.Namespace) -> int:
     """Run the benchmarks, print them as JSON."""
     import json
+    from pathlib import Path
 
     from curiosity.bench import BenchConfig, machine, run_benchmarks, suites
     from curiosity.errors import CommandError
@@ -45,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(
             f"unknown suite {unknown[0]!r}; available: env, {', '.join(available)}, all"
         )
+    if args.vqa and not Path(args.vqa).is_file():  # checked before any suite runs
+        raise CommandError(f"--vqa {args.vqa}: no such checkpoint")
     if args.quick:
         config = BenchConfig(steps=50, resets=50, answer_repeats=20, seed=args.seed)
     else:
