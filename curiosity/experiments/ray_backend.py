@@ -11,6 +11,8 @@ the project must be installed on every node (the same Python, Ray and working tr
 from __future__ import annotations
 
 import os
+import signal
+import threading
 from typing import Any
 
 from curiosity.errors import CommandError
@@ -62,11 +64,15 @@ def preflight(address: str) -> None:
 
 
 def _init(ray: Any, address: str, num_cpus: int | None) -> None:
+    """Connect to (or start) Ray. ``ray.init`` installs a SIGTERM handler of its own (an exit),
+    which would replace the sweep's (:func:`curiosity.stopping.interrupts`: a stop like Ctrl-C)
+    for the rest of the process; the handler in place before is put back."""
     _probe(address)
     env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
     kwargs: dict[str, Any] = {"log_to_driver": False}
     if env:
         kwargs["runtime_env"] = {"env_vars": env}
+    sigterm = signal.getsignal(signal.SIGTERM)
     try:
         if address == "local":
             ray.init(num_cpus=num_cpus, include_dashboard=False, **kwargs)
@@ -75,6 +81,9 @@ def _init(ray: Any, address: str, num_cpus: int | None) -> None:
     except (ConnectionError, RuntimeError, ValueError) as error:
         raise CommandError(f"cannot connect to the Ray cluster at {address!r}: "
                            f"{' '.join(str(error).split())[:300]}") from None  # fmt: skip
+    finally:
+        if sigterm is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, sigterm)
 
 
 def _resources(config: dict[str, Any]) -> dict[str, Any]:
