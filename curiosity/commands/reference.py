@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from curiosity.commands.args import positive_int
+from curiosity.world import EPISODE_STEPS
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -37,7 +38,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=200,
         help="episodes of the greedy planner per setting (200)",
     )
-    p.add_argument("--max-episode-steps", type=positive_int, default=100)
+    p.add_argument(
+        "--max-episode-steps",
+        type=positive_int,
+        default=EPISODE_STEPS,
+        help=f"the time limit of an episode ({EPISODE_STEPS})",
+    )
     p.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i (0)")
     p.add_argument("--jobs", type=positive_int, default=1, help="worker processes (1)")
     p.add_argument("--out", default="data/reference.csv", help="CSV (default data/reference.csv)")
@@ -54,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
+    from curiosity.errors import CommandError
     from curiosity.experiments.reference import (
         POLICIES,
         REFERENCE_FIELDS,
@@ -66,10 +73,10 @@ def run(args: argparse.Namespace) -> int:
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     bad = [p for p in policies if p not in POLICIES]
     if bad or not policies:
-        raise ValueError(f"--policies: expected random and/or greedy, got {args.policies!r}")
+        raise CommandError(f"--policies: expected random and/or greedy, got {args.policies!r}")
     out = Path(args.out)
     if not out.parent.is_dir():
-        raise FileNotFoundError(f"--out: directory {out.parent} does not exist")
+        raise CommandError(f"--out: directory {out.parent} does not exist")
     counts = {"random": args.random_episodes, "greedy": args.greedy_episodes}
     total = len(settings) * sum(counts[p] for p in policies)
     with tqdm(total=total, unit="episode", disable=args.no_progress, dynamic_ncols=True) as bar:

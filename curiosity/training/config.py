@@ -6,6 +6,9 @@ import json
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Literal
 
+from curiosity.errors import InputError
+from curiosity.world import EPISODE_STEPS
+
 METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
 GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic", "two-stream")
 RUNGS: tuple[str, ...] = ("full", "r1", "r3", "r10")
@@ -16,6 +19,15 @@ AUTHORS_MINIBATCH = 16
 """PPO minibatch of the authors' code (128 steps x 1 env / 8 minibatches): the default."""
 PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front of it?"
 """The dense goal of the paper's figure 2."""
+OPERATIONAL: tuple[str, ...] = ("threads", "device", "vec_env", "workers", "checkpoint_every")
+"""Config fields that do not change what a run learns: ignored when matching a stored run."""
+CURIOSITY_SEED_OFFSET = 1
+"""A run's ICM or RND module draws its weights after ``torch.manual_seed(seed + this)``."""
+CRITIC_SEED_OFFSET = 2
+"""A run's intrinsic critic (two-stream GAE) has its own generator, seeded ``seed + this``."""
+EVALUATION_SEED_OFFSET = 10_000
+"""Evaluation episodes (``ane evaluate``, videos) are seeded ``seed + this`` by default, far from
+the seeds of the run's own envs."""
 
 
 def answer_sources() -> tuple[str, ...]:
@@ -138,7 +150,7 @@ class TrainConfig:
     obs: Literal["pixels", "state"] = "pixels"
     resolution: int = 64
     multisamples: Literal[0, 1, 2, 4, 8, 16] = 4
-    max_episode_steps: int = 100
+    max_episode_steps: int = EPISODE_STEPS
     steps: int = 100_000
     envs: int = 8
     vec_env: Literal["batched", "dummy", "subproc"] = "batched"
@@ -223,9 +235,9 @@ class TrainConfig:
         ]
         for ok, message in checks:
             if not ok:
-                raise ValueError(message)
+                raise InputError(message)
         if self.task != "goal" and self.goal is not None and self.goal != PAPER_GOAL:
-            raise ValueError(f"a goal was given but the task is {self.task!r}")
+            raise InputError(f"a goal was given but the task is {self.task!r}")
 
     @property
     def uses_questions(self) -> bool:
@@ -251,5 +263,11 @@ class TrainConfig:
         names = {f.name for f in fields(cls)}
         unknown = set(data) - names
         if unknown:
-            raise ValueError(f"unknown training config fields {sorted(unknown)}")
+            raise InputError(f"unknown training config fields {sorted(unknown)}")
         return cls(**data)
+
+
+def json_config(config: TrainConfig) -> dict[str, Any]:
+    """The config as a JSON-ready dict (as ``config.json`` of a run directory stores it)."""
+    loaded: dict[str, Any] = json.loads(config.to_json())
+    return loaded

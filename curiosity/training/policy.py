@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from curiosity.errors import NoSuchFileError
 from curiosity.training import rundir
-from curiosity.training.config import TrainConfig
+from curiosity.training.config import EVALUATION_SEED_OFFSET, TrainConfig
 
 
 def policy_digest(run_dir: str | Path) -> str:
@@ -19,10 +19,10 @@ def policy_digest(run_dir: str | Path) -> str:
     Raises:
         FileNotFoundError: The run has no saved policy.
     """
-    path = Path(run_dir) / rundir.POLICY
-    if not path.is_file():
-        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    digest = rundir.file_sha256(Path(run_dir) / rundir.POLICY)
+    if digest is None:
+        raise NoSuchFileError(f"{run_dir} has no saved policy ({rundir.POLICY})")
+    return digest
 
 
 def read_run_config(run_dir: str | Path) -> TrainConfig:
@@ -34,17 +34,17 @@ def read_run_config(run_dir: str | Path) -> TrainConfig:
     """
     run_dir = Path(run_dir)
     if not (run_dir / rundir.CONFIG).is_file():
-        raise FileNotFoundError(f"{run_dir} is not a run directory (no {rundir.CONFIG})")
+        raise NoSuchFileError(f"{run_dir} is not a run directory (no {rundir.CONFIG})")
     if not (run_dir / rundir.POLICY).is_file():
         from curiosity.io.lock import holder
 
         training = holder(run_dir.parent / f".{run_dir.name}.lock")  # runs.writer_lock's file
         if training is not None:
-            raise FileNotFoundError(
+            raise NoSuchFileError(
                 f"{run_dir} is in progress (process {training} is training "
                 f"it): it has no saved policy until that run stops"
             )
-        raise FileNotFoundError(f"{run_dir} has no saved policy ({rundir.POLICY})")
+        raise NoSuchFileError(f"{run_dir} has no saved policy ({rundir.POLICY})")
     return TrainConfig.from_dict(rundir.read_json(run_dir / rundir.CONFIG))
 
 
@@ -70,7 +70,7 @@ class TrainedPolicy:
 
         self.run_dir = Path(run_dir)
         self.config = read_run_config(self.run_dir)
-        self.seed = self.config.seed + 10_000 if seed is None else int(seed)
+        self.seed = self.config.seed + EVALUATION_SEED_OFFSET if seed is None else int(seed)
         one_env = {**self.config.__dict__, "envs": 1, "vec_env": "dummy", "workers": None}
         eval_config = TrainConfig.from_dict(one_env).resolved()
         self.venv = make_vec_env(eval_config, seed=self.seed)

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import torch
 
+from curiosity.errors import InputError
 from curiosity.training import rundir
 from curiosity.training.checkpoint import (
     check_resume_files,
@@ -29,7 +30,13 @@ from curiosity.training.checkpoint import (
     save_checkpoint,
 )
 from curiosity.training.checkpoint import load_weights as load_weights
-from curiosity.training.config import TrainConfig
+from curiosity.training.config import (
+    CRITIC_SEED_OFFSET,
+    CURIOSITY_SEED_OFFSET,
+    TrainConfig,
+    json_config,
+)
+from curiosity.training.torch_scope import restored_globals
 
 if TYPE_CHECKING:
     from curiosity.stopping import StopRequest
@@ -52,10 +59,10 @@ def resolve_device(name: str) -> str:
         return name
     if name == "cuda" or name.startswith("cuda:"):
         if not torch.cuda.is_available():
-            raise ValueError(f"--device {name}: no CUDA GPU is visible here; use --device cpu "
+            raise InputError(f"--device {name}: no CUDA GPU is visible here; use --device cpu "
                              "or auto")  # fmt: skip
         return name
-    raise ValueError(f"unknown device {name!r}; expected cpu, cuda, cuda:N or auto")
+    raise InputError(f"unknown device {name!r}; expected cpu, cuda, cuda:N or auto")
 
 
 def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
@@ -78,12 +85,13 @@ def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
     )  # fmt: skip
 
 
-class _Parts:
+class Parts:
     """What a run is made of (built fresh, then possibly restored from a checkpoint)."""
 
     def __init__(self, config: TrainConfig, run_dir: Path) -> None:
         from stable_baselines3.common.logger import configure
 
+        from curiosity.lang import family_for_hops
         from curiosity.lang.answerer import GroundTruthAnswerer
         from curiosity.rewards.flips import AnswerFlipVecEnv
         from curiosity.rewards.normalize import IntrinsicNormalizer
@@ -97,7 +105,7 @@ class _Parts:
         self.flip_env = None
         answerer = None
         if config.uses_questions:
-            family = ("one_hop", "two_hop", "three_hop")[config.hops - 1]
+            family = family_for_hops(config.hops)
             self.schedule = QuestionSchedule(
                 ScheduleConfig(family=family, questions_per_step=config.questions_per_step,
                                rollout_length=config.n_steps, pool_size=config.pool_size,
@@ -135,7 +143,7 @@ class _Parts:
             venv = VecZeroReward(venv)
         self.venv = venv
         self.model = build_model(config, venv, self.device)
-        self.model.set_logger(configure(str(run_dir / "tb"), ["tensorboard"]))
+        self.model.set_logger(configure(str(run_dir / rundir.TENSORBOARD), ["tensorboard"]))
         self.module = _curiosity_module(config, self.model)
         if self.module is not None:
             self.module.to(self.device)
@@ -162,7 +170,7 @@ def _intrinsic_critic(
 
     return IntrinsicCritic(model.observation_space, config.hidden, lr=config.learning_rate,
                            max_grad_norm=config.max_grad_norm, device=device,
-                           seed=config.seed + 2)  # fmt: skip
+                           seed=config.seed + CRITIC_SEED_OFFSET)  # fmt: skip
 
 
 def _curiosity_module(config: TrainConfig, model: Any) -> Any:
@@ -170,22 +178,22 @@ def _curiosity_module(config: TrainConfig, model: Any) -> Any:
     if config.method in ("icm", "ane-icm"):
         from curiosity.rewards.icm import ICM
 
-        torch.manual_seed(config.seed + 1)
+        torch.manual_seed(config.seed + CURIOSITY_SEED_OFFSET)
         return ICM(shape, int(model.action_space.n))
     if config.method == "rnd":
         from curiosity.rewards.rnd import RND
 
-        torch.manual_seed(config.seed + 1)
+        torch.manual_seed(config.seed + CURIOSITY_SEED_OFFSET)
         return RND(shape)
     return None
 
 
-def _save_outputs(parts: _Parts, run_dir: Path) -> None:
+def _save_outputs(parts: Parts, run_dir: Path) -> None:
     parts.model.save(run_dir / rundir.POLICY)
     if parts.module is not None:
-        torch.save(parts.module.state_dict(), run_dir / "curiosity.pt")
+        torch.save(parts.module.state_dict(), run_dir / rundir.CURIOSITY)
     if parts.schedule is not None:
-        rundir.write_json(run_dir / "questions.json", parts.schedule.state_dict())
+        rundir.write_json(run_dir / rundir.QUESTIONS, parts.schedule.state_dict())
 
 
 def train(
@@ -209,6 +217,9 @@ def train(
     SIGINT and SIGTERM stop it at the start of the next rollout with a checkpoint (within
     :func:`curiosity.stopping.grace_s`; a second signal stops it at once) and raise
     :class:`curiosity.stopping.Interrupted`; ``status.json`` is rewritten however it ends.
+    Torch's threads, denormal flushing and distribution validation and the global generators,
+    which the run sets, are restored when it returns or raises
+    (:func:`curiosity.training.torch_scope.restored_globals`).
 
     Raises:
         FileExistsError, FileNotFoundError, ValueError: With one-line messages.
@@ -221,7 +232,8 @@ def train(
     run_dir = Path(run_dir)
     # One writer per run directory: a second `ane train` (or --force) on it is refused at once.
     # SIGINT and SIGTERM stop the run at its next rollout, with a checkpoint (curiosity.stopping).
-    with writer_lock(run_dir), deferred_stop() as stop:
+    # The process-wide torch settings and global seeds the run sets are given back afterwards.
+    with writer_lock(run_dir), deferred_stop() as stop, restored_globals():
         return _train(config, run_dir, resume, force, progress, called, stop)
 
 
@@ -253,7 +265,7 @@ def _set_up_torch(config: TrainConfig) -> int:
 
 def _callbacks(
     config: TrainConfig,
-    parts: _Parts,
+    parts: Parts,
     *,
     write: Callable[[dict[str, Any]], None],
     save: Callable[[dict[str, Any]], None],
@@ -345,14 +357,14 @@ def _train(
     config = _resolve(config, run_dir, resume)
     change = rundir.rule_change(run_dir, config.task, config.rung) if resume else None
     if change:
-        raise ValueError(f"{run_dir} cannot be resumed: {change}; start a new run")
+        raise InputError(f"{run_dir} cannot be resumed: {change}; start a new run")
     if resume:  # before anything is changed: every file the run goes on from is readable
         check_resume_files(run_dir)
     threads = _set_up_torch(config)  # e.g. refuses a seed numpy cannot take
     if not resume:  # once the config is known to be valid: a refused run leaves no directory
         rundir.prepare(run_dir, resume=resume, force=force)
     try:  # everything that can refuse the run (e.g. a VQA vocabulary) before anything is saved
-        parts = _Parts(config, run_dir)
+        parts = Parts(config, run_dir)
     except BaseException:
         if not resume:
             shutil.rmtree(run_dir, ignore_errors=True)
@@ -420,11 +432,11 @@ class _Progress:
         self.bar: Any = None
         self.metrics: RolloutMetrics | None = None
 
-    def save(self, parts: _Parts, counters: dict[str, Any], run_dir: Path) -> None:
+    def save(self, parts: Parts, counters: dict[str, Any], run_dir: Path) -> None:
         save_checkpoint(parts, counters, run_dir)
         self.saved = int(parts.model.num_timesteps)
 
-    def finish(self, parts: _Parts, run_dir: Path, status: dict[str, Any], called: float) -> None:
+    def finish(self, parts: Parts, run_dir: Path, status: dict[str, Any], called: float) -> None:
         """Write the outputs (a run that got going) and ``status.json``, close the envs."""
         if self.bar is not None:
             self.bar.close()
@@ -451,10 +463,3 @@ class _Progress:
                 raise
             finally:
                 parts.venv.close()
-
-
-def json_config(config: TrainConfig) -> dict[str, Any]:
-    """The config as a JSON-ready dict."""
-    import json
-
-    return json.loads(config.to_json())

@@ -7,10 +7,13 @@ train-vqa``; ``write_json``, ``read_json`` and ``read_metrics`` are re-exported 
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from pathlib import Path
 from typing import Any
 
 from curiosity import runs
+from curiosity.errors import InputError, NoSuchFileError
 from curiosity.runs import CsvLog, compact, read_json, read_metrics, write_json
 
 __all__ = ["METRIC_FIELDS", "metrics_log", "prepare", "read_json", "read_metrics", "rule_change",
@@ -24,6 +27,14 @@ POLICY = "policy.zip"
 CHECKPOINT = "checkpoint"
 CHECKPOINT_MARKER = "state.json"
 """The file of ``checkpoint/`` written last: its presence marks a complete checkpoint."""
+QUESTIONS = "questions.json"
+"""The Ask & Explore question schedule (its pool and counts) of a run that asks questions."""
+CURIOSITY = "curiosity.pt"
+"""The weights of the ICM or RND module of a run that has one."""
+TENSORBOARD = "tb"
+"""The folder of the run's TensorBoard events."""
+EVALUATION = "eval.json"
+"""What ``ane evaluate`` measured of the run's policy."""
 
 METRIC_FIELDS: tuple[str, ...] = (
     "timesteps",
@@ -70,15 +81,15 @@ def prepare(run_dir: Path, *, resume: bool, force: bool) -> None:
 
 def _check_resumable(run_dir: Path) -> None:
     if not (run_dir / CONFIG).is_file():
-        raise FileNotFoundError(f"{run_dir} is not a run directory (no {CONFIG}); cannot resume")
+        raise NoSuchFileError(f"{run_dir} is not a run directory (no {CONFIG}); cannot resume")
     checkpoint = run_dir / CHECKPOINT
     if (checkpoint / "state.pkl").is_file() and not (checkpoint / CHECKPOINT_MARKER).is_file():
-        raise ValueError(
+        raise InputError(
             f"{run_dir} was written by an older version (a pickled checkpoint, which is not "
             "loaded because unpickling a file can run code); start a new run"
         )
     if not (checkpoint / CHECKPOINT_MARKER).is_file():
-        raise FileNotFoundError(f"{run_dir} has no checkpoint yet; cannot resume")
+        raise NoSuchFileError(f"{run_dir} has no checkpoint yet; cannot resume")
 
 
 def metrics_log(run_dir: Path, truncate_after: int | None = None) -> CsvLog:
@@ -106,12 +117,14 @@ VQA_SHA256 = "vqa_checkpoint_sha256"
 answers): the checkpoint's identity wherever the file lies (a sweep matches stored runs by it,
 not by the path, which differs between clones)."""
 
-_DIGESTS: dict[tuple[str, int, int], str] = {}
+DIGEST_CACHE_SIZE = 64
+"""Files whose SHA-256 :func:`file_sha256` keeps (a sweep asks for its one VQA checkpoint's
+once per run; the oldest are dropped first)."""
 
 
 def file_sha256(path: str | Path | None) -> str | None:
     """SHA-256 (hex) of a file, None where there is no such file (cached by path, size and
-    modification time)."""
+    modification time: :data:`DIGEST_CACHE_SIZE` files at most)."""
     if not path:
         return None
     path = Path(path)
@@ -121,16 +134,17 @@ def file_sha256(path: str | Path | None) -> str | None:
         return None
     if not path.is_file():
         return None
-    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
-    if key not in _DIGESTS:
-        import hashlib
+    return _sha256(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
 
-        digest = hashlib.sha256()
-        with path.open("rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
-        _DIGESTS[key] = digest.hexdigest()
-    return _DIGESTS[key]
+
+@functools.lru_cache(maxsize=DIGEST_CACHE_SIZE)
+def _sha256(path: str, size: int, mtime_ns: int) -> str:
+    """The digest of the file at ``path``; ``size`` and ``mtime_ns`` only key the cache."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def vqa_digest(meta: Any, config: Any) -> str | None:
