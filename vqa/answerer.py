@@ -232,14 +232,21 @@ class PositionAnswerer:
         from curiosity.lang.answerer import GroundTruthAnswerer
 
         if answerer.model.position_head is None:
-            raise ValueError("this VQA model has no position head (it was trained without "
-                             "--aux-positions)")  # fmt: skip
+            raise ValueError(
+                "this VQA model has no position head (it was trained without --aux-positions)"
+            )
         self.vqa = answerer
         self.executor = GroundTruthAnswerer()
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, device: str = "cpu", threads: int | None = None,
-                        *, frame_cache: int = 0) -> PositionAnswerer:  # fmt: skip
+    def from_checkpoint(
+        cls,
+        path: str | Path,
+        device: str = "cpu",
+        threads: int | None = None,
+        *,
+        frame_cache: int = 0,
+    ) -> PositionAnswerer:
         """Load ``best.pt`` (or its run folder); see :meth:`VQAAnswerer.from_checkpoint`."""
         return cls(VQAAnswerer.from_checkpoint(path, device, threads, frame_cache=frame_cache))
 

@@ -14,10 +14,17 @@ import time
 from typing import Any
 
 KEYPOINTS: dict[str, Any] = {
-    "coords": True, "image_head": "keypoints", "cnn_layers": 2, "cnn_channels": 32,
-    "keypoints": 16, "fusion": "product", "wordvec_dim": 64, "rnn_dim": 64, "fc_dims": [256, 256],
+    "coords": True,
+    "image_head": "keypoints",
+    "cnn_layers": 2,
+    "cnn_channels": 32,
+    "keypoints": 16,
+    "fusion": "product",
+    "wordvec_dim": 64,
+    "rnn_dim": 64,
+    "fc_dims": [256, 256],
     "position_outputs": 10,
-}  # fmt: skip
+}
 """The model of ``ane train-vqa --recipe keypoints`` (tests check it matches the recipe)."""
 
 POSITIONS: dict[str, Any] = {
@@ -66,9 +73,16 @@ def _median_ms(fn: Any, repeats: int) -> float:
     return 1000 * statistics.median(times)
 
 
-def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "float32",
-            batches: tuple[int, ...] = (1, 8), seed: int = 0, executor: str = "model",
-            checkpoint: str | None = None) -> dict[str, Any]:  # fmt: skip
+def latency(
+    model_kwargs: dict[str, Any],
+    *,
+    repeats: int = 100,
+    dtype: str = "float32",
+    batches: tuple[int, ...] = (1, 8),
+    seed: int = 0,
+    executor: str = "model",
+    checkpoint: str | None = None,
+) -> dict[str, Any]:
     """Milliseconds per call and per frame of ``answer`` for n = 1..8 questions (one thread);
     ``executor="positions"`` times :class:`~vqa.answerer.PositionAnswerer` instead; with a
     ``checkpoint`` its trained model is timed instead of a fresh ``model_kwargs`` one."""
@@ -99,9 +113,12 @@ def latency(model_kwargs: dict[str, Any], *, repeats: int = 100, dtype: str = "f
             frames = rng.integers(0, 256, (b, 64, 64, 3), dtype=np.uint8)
             for n in (1, 2, 4, 8):
                 answerer.answer(questions[:n], SceneBatch(frames=frames))  # fill the cache
-                ms = _median_ms(lambda n=n, frames=frames: answerer.answer(
-                    questions[:n], SceneBatch(frames=frames)),
-                                repeats)  # fmt: skip
+                ms = _median_ms(
+                    lambda n=n, frames=frames: answerer.answer(
+                        questions[:n], SceneBatch(frames=frames)
+                    ),
+                    repeats,
+                )
                 out[f"B{b}_n{n}_ms"] = round(ms, 3)
                 out[f"B{b}_n{n}_ms_per_frame"] = round(ms / b, 3)
         return out
@@ -146,12 +163,16 @@ def training_throughput(
     for _ in range(steps):
         step()
     seconds = (time.perf_counter() - start) / steps
-    return {"s_per_step": round(seconds, 3), "rows_per_s": round(640 / seconds, 1),
-            "frames_per_s": round(64 / seconds, 1)}  # fmt: skip
+    return {
+        "s_per_step": round(seconds, 3),
+        "rows_per_s": round(640 / seconds, 1),
+        "frames_per_s": round(64 / seconds, 1),
+    }
 
 
-def run(quick: bool = False, frames: int | None = None, seed: int = 0,
-        vqa: str | None = None) -> dict[str, Any]:  # fmt: skip
+def run(
+    quick: bool = False, frames: int | None = None, seed: int = 0, vqa: str | None = None
+) -> dict[str, Any]:
     """Latency of every architecture (fp32 and bf16) and training throughput of the default
     and the recipes.
 
@@ -170,10 +191,17 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
     from curiosity.provenance import usable_cpus
 
     repeats = 20 if quick else 200
-    out: dict[str, Any] = {"cpu_cores": usable_cpus(), "target_ms_per_frame": TARGET_MS,
-                           "latency_1_thread": {}, "training": {}}  # fmt: skip
-    jobs = [(f"{name} {dtype}", kwargs, dtype, "model") for name, kwargs in ARCHITECTURES.items()
-            for dtype in ("float32", "bfloat16")]  # fmt: skip
+    out: dict[str, Any] = {
+        "cpu_cores": usable_cpus(),
+        "target_ms_per_frame": TARGET_MS,
+        "latency_1_thread": {},
+        "training": {},
+    }
+    jobs = [
+        (f"{name} {dtype}", kwargs, dtype, "model")
+        for name, kwargs in ARCHITECTURES.items()
+        for dtype in ("float32", "bfloat16")
+    ]
     jobs.append(("positions recipe, executor float32", POSITIONS, "float32", "positions"))
     checkpoints: dict[str, str | None] = {}
     if vqa is not None:
@@ -186,8 +214,14 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
             jobs.append((f"checkpoint {vqa}, executor float32", {}, "float32", "positions"))
             checkpoints[jobs[-1][0]] = vqa
     for key, kwargs, dtype, executor in jobs:
-        figures = latency(kwargs, repeats=repeats, dtype=dtype, seed=seed, executor=executor,
-                          checkpoint=checkpoints.get(key))  # fmt: skip
+        figures = latency(
+            kwargs,
+            repeats=repeats,
+            dtype=dtype,
+            seed=seed,
+            executor=executor,
+            checkpoint=checkpoints.get(key),
+        )
         figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
         figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
         out["latency_1_thread"][key] = figures
@@ -200,8 +234,7 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
             ("relational recipe", RELATIONAL),
         ):
             try:
-                figures = training_throughput(kwargs, steps=2 if quick else 8, amp=amp,
-                                              seed=seed)  # fmt: skip
+                figures = training_throughput(kwargs, steps=2 if quick else 8, amp=amp, seed=seed)
             except RuntimeError as error:  # e.g. oneDNN's bf16 LSTM on a CPU without bf16
                 if amp == "none":
                     raise

@@ -139,8 +139,14 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
 
     stage("dataset")
     data = out / "dataset.h5"
-    generate(GenerateConfig(frames=config.frames, questions_per_frame=10, seed=config.seed,
-                            families=("one_hop",)), data, workers=2, overwrite=True)  # fmt: skip
+    generate(
+        GenerateConfig(
+            frames=config.frames, questions_per_frame=10, seed=config.seed, families=("one_hop",)
+        ),
+        data,
+        workers=2,
+        overwrite=True,
+    )
     dataset = summarize(data)
     timings["dataset"] = time.perf_counter() - timings["dataset"]
 
@@ -156,12 +162,22 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     results: dict[str, Any] = {}
     for name, method, answers in RUNS:
         run_dir = out / "runs" / name
-        train_agent(TrainConfig(
-            task="goal", method=method, answers=answers,
-            vqa_checkpoint=str(vqa_dir / BEST) if answers == "vqa" else None,
-            obs="pixels", steps=config.rl_steps, envs=config.envs, n_steps=config.n_steps,
-            seed=config.seed, hidden=16 if config.tiny_models else 512,
-        ), run_dir, force=True)  # fmt: skip
+        train_agent(
+            TrainConfig(
+                task="goal",
+                method=method,
+                answers=answers,
+                vqa_checkpoint=str(vqa_dir / BEST) if answers == "vqa" else None,
+                obs="pixels",
+                steps=config.rl_steps,
+                envs=config.envs,
+                n_steps=config.n_steps,
+                seed=config.seed,
+                hidden=16 if config.tiny_models else 512,
+            ),
+            run_dir,
+            force=True,
+        )
         results[name] = evaluate_policy(run_dir, episodes=config.eval_episodes)
     timings["agents"] = time.perf_counter() - timings["agents"]
 
@@ -193,9 +209,14 @@ def _num(value: float | None, missing: str = "n/a") -> str:
     return missing if value is None or value != value else f"{value:.3f}"
 
 
-def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
-                  vqa_report: dict[str, Any], results: dict[str, Any],
-                  timings: dict[str, float]) -> Path:  # fmt: skip
+def _write_report(
+    out: Path,
+    config: DemoConfig,
+    dataset: dict[str, Any],
+    vqa_report: dict[str, Any],
+    results: dict[str, Any],
+    timings: dict[str, float],
+) -> Path:
     from curiosity.io import atomic_output
     from curiosity.provenance import provenance
     from curiosity.training.rundir import read_metrics
@@ -205,24 +226,32 @@ def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
     accuracy = vqa_report["accuracy"]
     flip = vqa_report["flip"]["overall"]
     lines = [
-        "# Ask & Explore demo", "",
-        f"Every stage ran for real (seed {config.seed}); sizes: {json.dumps(asdict(config))}.", "",
-        "## VQA dataset", "",
+        "# Ask & Explore demo",
+        "",
+        f"Every stage ran for real (seed {config.seed}); sizes: {json.dumps(asdict(config))}.",
+        "",
+        "## VQA dataset",
+        "",
         f"{dataset['frames']} frames, {dataset['rows']} one-hop questions, true fraction "
         f"{dataset['families']['one_hop']['true_fraction']}, flip rate "
-        f"{dataset['families']['one_hop']['flip_rate']} ({timings['dataset']:.0f} s).", "",
-        f"## VQA model (recipe `{config.vqa_recipe}`, test split)", "",
+        f"{dataset['families']['one_hop']['flip_rate']} ({timings['dataset']:.0f} s).",
+        "",
+        f"## VQA model (recipe `{config.vqa_recipe}`, test split)",
+        "",
         f"accuracy {_num(accuracy['overall']['acc'])} (majority baseline "
         f"{_num(accuracy['majority_baseline'])}); flip detection precision "
         f"{_num(flip['precision'])}, recall {_num(flip['recall'])}, F1 {_num(flip['f1'])} "
         f"({timings['vqa']:.0f} s). Details: "
-        "`vqa_eval.txt`, `vqa_eval.png`.", "",
-        "## Agents on the dense goal task", "",
-        f"![learning curves]({png.name})", "",
+        "`vqa_eval.txt`, `vqa_eval.png`.",
+        "",
+        "## Agents on the dense goal task",
+        "",
+        f"![learning curves]({png.name})",
+        "",
         "| agent | train steps | eval success | eval return | learned-answer accuracy "
         "| flip precision | flip recall |",
         "|---|---|---|---|---|---|---|",
-    ]  # fmt: skip
+    ]
     for name, _, _ in RUNS:
         last = curves[name][-1] if curves[name] else {}
         learned = [
@@ -244,10 +273,21 @@ def _write_report(out: Path, config: DemoConfig, dataset: dict[str, Any],
     with atomic_output(report) as tmp:
         tmp.write_text("\n".join(lines))
     with atomic_output(out / "summary.json") as tmp:
-        tmp.write_text(json.dumps({"config": asdict(config), "timings_s": timings,
-                                   "dataset": dataset, "vqa": {"accuracy": accuracy, "flip": flip},
-                                   "agents": results, "provenance": provenance()},
-                                  indent=2, default=str) + "\n")  # fmt: skip
+        tmp.write_text(
+            json.dumps(
+                {
+                    "config": asdict(config),
+                    "timings_s": timings,
+                    "dataset": dataset,
+                    "vqa": {"accuracy": accuracy, "flip": flip},
+                    "agents": results,
+                    "provenance": provenance(),
+                },
+                indent=2,
+                default=str,
+            )
+            + "\n"
+        )
     return report
 
 

@@ -78,8 +78,9 @@ def get_policy(name: str, digest: str = "") -> Policy:
     if name in POLICIES:
         return POLICIES[name]
     if not digest:
-        raise ValueError(f"unknown policy {name!r}; expected one of {tuple(POLICIES)} or a run "
-                         "directory")  # fmt: skip
+        raise ValueError(
+            f"unknown policy {name!r}; expected one of {tuple(POLICIES)} or a run directory"
+        )
     return RunPolicy(name, digest)
 
 
@@ -97,8 +98,9 @@ def run_policy_digest(run_dir: str | Path, *, resolution: int, render_quality: s
     from curiosity.training.policy import policy_digest, read_run_config
 
     config = read_run_config(run_dir)
-    if config.obs == "pixels" and (config.resolution != resolution or render_quality != "fast"
-                                   or config.multisamples != 4):  # fmt: skip
+    if config.obs == "pixels" and (
+        config.resolution != resolution or render_quality != "fast" or config.multisamples != 4
+    ):
         raise ValueError(
             f"{run_dir} was trained on {config.resolution}x{config.resolution} frames "
             f"(fast rendering, MSAA {config.multisamples}); generate at --resolution "
@@ -118,8 +120,10 @@ def check_run_policy(run_dir: str | Path, digest: str) -> None:
 
     found = policy_digest(run_dir)
     if found != digest:
-        raise ValueError(f"the policy of {run_dir} changed since the dataset's config was made "
-                         f"(sha256 {found[:12]}, expected {digest[:12]})")  # fmt: skip
+        raise ValueError(
+            f"the policy of {run_dir} changed since the dataset's config was made "
+            f"(sha256 {found[:12]}, expected {digest[:12]})"
+        )
 
 
 class RunPolicy:
@@ -142,8 +146,12 @@ class RunPolicy:
         self.policy = TrainedPolicy(run_dir)
         self.needs_frame = self.policy.obs_type == "pixels"
 
-    def __call__(self, positions: NDArray[np.float64], rng: np.random.Generator,
-                 frame: NDArray[np.uint8] | None = None) -> int:  # fmt: skip
+    def __call__(
+        self,
+        positions: NDArray[np.float64],
+        rng: np.random.Generator,
+        frame: NDArray[np.uint8] | None = None,
+    ) -> int:
         """One push drawn from the policy's probabilities on ``positions`` (or ``frame``)."""
         obs: Any
         if self.needs_frame:

@@ -19,10 +19,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--quick", action="store_true", help="a few seconds, rougher figures")
     parser.add_argument("--seed", type=int, default=0, help="seed of env and scenes")
     parser.add_argument(
-        "--suite", default="env",
+        "--suite",
+        default="env",
         help="what to measure: env (the world and question engine, default), a registered "
         "suite such as dataset, or all",
-    )  # fmt: skip
+    )
     parser.add_argument("--frames", type=positive_int, help="frames per run of the dataset suite")
     parser.add_argument("--vqa", help="a VQA checkpoint, for suites that measure learned answers")
     parser.add_argument("--out", help="also write the JSON to this file")
@@ -58,8 +59,9 @@ def run(args: argparse.Namespace) -> int:
             result["env"] = run_benchmarks(config)
         else:
             options = {"vqa": args.vqa} if args.vqa else {}
-            result[name] = available[name](quick=args.quick, frames=args.frames, seed=args.seed,
-                                           **options)  # fmt: skip
+            result[name] = available[name](
+                quick=args.quick, frames=args.frames, seed=args.seed, **options
+            )
             result[name].setdefault("machine", machine())
     if len(result) == 1:
         result = next(iter(result.values()))

@@ -33,9 +33,13 @@ def attribute_docs(cls: type) -> dict[str, str]:
         return docs
     body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
     for node, after in zip(body, body[1:], strict=False):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
-                and isinstance(after.value.value, str)):  # fmt: skip
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
             docs[node.target.id] = " ".join(after.value.value.split())
     return docs
 
@@ -48,7 +52,7 @@ def _section_docs(cls: type) -> dict[str, str]:
     docs: dict[str, str] = {}
     current: str | None = None
     indent: int | None = None
-    for line in doc[match.end():].splitlines():  # fmt: skip
+    for line in doc[match.end() :].splitlines():
         if not line.strip():
             continue
         width = len(line) - len(line.lstrip())
@@ -121,8 +125,11 @@ def add_config_arguments(
         default = f.default if f.default is not dataclasses.MISSING else None
         text = _plain(help_.get(f.name, docs.get(f.name, "")))
         shown = "none" if default is None else default
-        kwargs: dict[str, Any] = {"dest": f.name, "default": argparse.SUPPRESS,
-                                  "help": f"{text} (default {shown})".strip()}  # fmt: skip
+        kwargs: dict[str, Any] = {
+            "dest": f.name,
+            "default": argparse.SUPPRESS,
+            "help": f"{text} (default {shown})".strip(),
+        }
         if base is bool:
             kwargs["action"] = argparse.BooleanOptionalAction
         else:

@@ -47,10 +47,14 @@ def run(args: argparse.Namespace) -> int:
     if args.video is not None:
         from curiosity.training.video import record_video
 
-        result = record_video(args.run_dir, args.video,
-                              episodes=args.video_episodes,
-                              seed=args.seed, deterministic=args.deterministic,
-                              size=args.video_size)  # fmt: skip
+        result = record_video(
+            args.run_dir,
+            args.video,
+            episodes=args.video_episodes,
+            seed=args.seed,
+            deterministic=args.deterministic,
+            size=args.video_size,
+        )
         print(json.dumps(result, indent=2))
         return 0
     if args.episodes <= 0:

@@ -17,9 +17,12 @@ from curiosity.world import EPISODE_STEPS
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane reference``."""
-    p = subparsers.add_parser("reference", help="random-policy and greedy-planner success rates",
-                              description=__doc__,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p = subparsers.add_parser(
+        "reference",
+        help="random-policy and greedy-planner success rates",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument(
         "--settings",
         default="goal,ordering/r10,ordering/r3,ordering/r1,ordering",
@@ -80,9 +83,15 @@ def run(args: argparse.Namespace) -> int:
     counts = {"random": args.random_episodes, "greedy": args.greedy_episodes}
     total = len(settings) * sum(counts[p] for p in policies)
     with tqdm(total=total, unit="episode", disable=args.no_progress, dynamic_ncols=True) as bar:
-        rows = evaluate_references(settings, policies=policies, episodes=counts, seed=args.seed,
-                                   max_episode_steps=args.max_episode_steps, jobs=args.jobs,
-                                   on_progress=bar.update)  # fmt: skip
+        rows = evaluate_references(
+            settings,
+            policies=policies,
+            episodes=counts,
+            seed=args.seed,
+            max_episode_steps=args.max_episode_steps,
+            jobs=args.jobs,
+            on_progress=bar.update,
+        )
     with atomic_output(out) as tmp, tmp.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(REFERENCE_FIELDS))
         writer.writeheader()
@@ -91,8 +100,10 @@ def run(args: argparse.Namespace) -> int:
     print("|---|---|---|---|---|---|")
     for r in rows:
         steps = r["median_steps_to_success"]
-        print(f"| {r['task']} | {r['rung']} | {r['policy']} | {r['episodes']} | "
-              f"{r['success_rate']:.4f} [{r['ci_low']:.4f}, {r['ci_high']:.4f}] | "
-              f"{'-' if math.isnan(steps) else f'{steps:g}'} |")  # fmt: skip
+        print(
+            f"| {r['task']} | {r['rung']} | {r['policy']} | {r['episodes']} | "
+            f"{r['success_rate']:.4f} [{r['ci_low']:.4f}, {r['ci_high']:.4f}] | "
+            f"{'-' if math.isnan(steps) else f'{steps:g}'} |"
+        )
     print(f"written {out}")
     return 0

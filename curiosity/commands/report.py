@@ -116,9 +116,15 @@ def run(args: argparse.Namespace) -> int:
         if args.out or args.export:
             raise CommandError("--out and --export take one sweep or results directory")
         for study in studies:
-            result = make_report(study, last=args.last, resamples=args.resamples,
-                                 seed=args.seed, reference=args.reference,
-                                 improvement_of=compare, blocks=args.blocks)  # fmt: skip
+            result = make_report(
+                study,
+                last=args.last,
+                resamples=args.resamples,
+                seed=args.seed,
+                reference=args.reference,
+                improvement_of=compare,
+                blocks=args.blocks,
+            )
             print(result["markdown"])
         if args.headline:
             from curiosity.experiments.headline import (
@@ -132,10 +138,18 @@ def run(args: argparse.Namespace) -> int:
             print(headline_markdown(data))
         return 0
     dirs = args.sweep_dir if len(args.sweep_dir) > 1 else args.sweep_dir[0]
-    result = make_report(dirs, args.out, last=args.last, resamples=args.resamples,
-                         seed=args.seed, include_unfinished=args.include_unfinished,
-                         export=args.export, reference=args.reference,
-                         improvement_of=compare, blocks=args.blocks)  # fmt: skip
+    result = make_report(
+        dirs,
+        args.out,
+        last=args.last,
+        resamples=args.resamples,
+        seed=args.seed,
+        include_unfinished=args.include_unfinished,
+        export=args.export,
+        reference=args.reference,
+        improvement_of=compare,
+        blocks=args.blocks,
+    )
     print(result["markdown"])
     for problem in result["problems"]:
         print(f"ane report: warning: {problem['run']}: {problem['problem']}", file=sys.stderr)

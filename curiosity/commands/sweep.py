@@ -33,24 +33,41 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
     from curiosity.experiments.presets import PRESETS
 
-    listing = "\n".join(textwrap.fill(f"{name}: {study.description}", 96, initial_indent="  ",
-                                      subsequent_indent="      ")
-                        for name, study in PRESETS.items())  # fmt: skip
-    p = subparsers.add_parser("sweep", help="train a study over seeds (local processes or Ray)",
-                              description=__doc__, epilog=f"presets:\n{listing}",
-                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    listing = "\n".join(
+        textwrap.fill(
+            f"{name}: {study.description}", 96, initial_indent="  ", subsequent_indent="      "
+        )
+        for name, study in PRESETS.items()
+    )
+    p = subparsers.add_parser(
+        "sweep",
+        help="train a study over seeds (local processes or Ray)",
+        description=__doc__,
+        epilog=f"presets:\n{listing}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument(
         "study",
         metavar="PRESET|GRID.json",
         help=f"a preset ({', '.join(PRESETS)}) or a grid file",
     )
-    p.add_argument("--seeds", default="3", help="a count (3: seeds 0-2), a list (0,1,2) or a "
-                   "range (0-4); default 3")  # fmt: skip
-    p.add_argument("--steps", type=positive_int, help="environment steps of every run (default: "
-                   "the grid's base, else ane train's 100000)")  # fmt: skip
+    p.add_argument(
+        "--seeds",
+        default="3",
+        help="a count (3: seeds 0-2), a list (0,1,2) or a range (0-4); default 3",
+    )
+    p.add_argument(
+        "--steps",
+        type=positive_int,
+        help="environment steps of every run (default: the grid's base, else ane train's 100000)",
+    )
     p.add_argument("--out", required=True, help="the sweep directory, e.g. data/sweeps/sparsity")
-    p.add_argument("--jobs", type=positive_int, help="runs in parallel (local: default 1; with "
-                   "--ray local: the local Ray's CPUs, default all)")  # fmt: skip
+    p.add_argument(
+        "--jobs",
+        type=positive_int,
+        help="runs in parallel (local: default 1; with "
+        "--ray local: the local Ray's CPUs, default all)",
+    )
     p.add_argument(
         "--ray",
         metavar="auto|ADDRESS|local",
@@ -64,16 +81,30 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--envs", type=positive_int, help="parallel envs per run (default 8)")
     p.add_argument("--vqa", metavar="CKPT", help="VQA checkpoint for runs with learned answers")
-    p.add_argument("--results", metavar="RESULTS_DIR", help="a results directory of this "
-                   "study (ane report --export, e.g. docs/results/sparsity): runs it holds "
-                   "finished with the same config are kept, not trained again")  # fmt: skip
-    p.add_argument("--borrow", action="append", metavar="RESULTS_DIR", help="another study's "
-                   "results directory (repeatable; e.g. docs/results/sparsity): runs it holds "
-                   "finished with a planned run's configuration, seed and steps are kept from "
-                   "there, under this study's names, not trained again")  # fmt: skip
-    p.add_argument("--only", action="append", metavar="FIELD=VALUE[,VALUE]", help="train only "
-                   "the runs with these values (repeatable, all must hold; e.g. rung=full,r1): "
-                   "the rest are left for another sitting")  # fmt: skip
+    p.add_argument(
+        "--results",
+        metavar="RESULTS_DIR",
+        help="a results directory of this "
+        "study (ane report --export, e.g. docs/results/sparsity): runs it holds "
+        "finished with the same config are kept, not trained again",
+    )
+    p.add_argument(
+        "--borrow",
+        action="append",
+        metavar="RESULTS_DIR",
+        help="another study's "
+        "results directory (repeatable; e.g. docs/results/sparsity): runs it holds "
+        "finished with a planned run's configuration, seed and steps are kept from "
+        "there, under this study's names, not trained again",
+    )
+    p.add_argument(
+        "--only",
+        action="append",
+        metavar="FIELD=VALUE[,VALUE]",
+        help="train only "
+        "the runs with these values (repeatable, all must hold; e.g. rung=full,r1): "
+        "the rest are left for another sitting",
+    )
     p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -87,11 +118,22 @@ def run(args: argparse.Namespace) -> int:
     from curiosity.experiments.sweep import parse_seeds, run_sweep
 
     study = resolve_study(args.study)
-    summary = run_sweep(study, parse_seeds(args.seeds), args.out, steps=args.steps, obs=args.obs,
-                        envs=args.envs, vqa=args.vqa, jobs=args.jobs, ray=args.ray,
-                        dry_run=args.dry_run, progress=not args.no_progress,
-                        results=args.results, only=parse_only(args.only),
-                        borrow=args.borrow)  # fmt: skip
+    summary = run_sweep(
+        study,
+        parse_seeds(args.seeds),
+        args.out,
+        steps=args.steps,
+        obs=args.obs,
+        envs=args.envs,
+        vqa=args.vqa,
+        jobs=args.jobs,
+        ray=args.ray,
+        dry_run=args.dry_run,
+        progress=not args.no_progress,
+        results=args.results,
+        only=parse_only(args.only),
+        borrow=args.borrow,
+    )
     if args.dry_run:
         width = max(len(a) for a in summary["plan"].values())
         for name, action in summary["plan"].items():

@@ -20,11 +20,25 @@ from curiosity.commands.args import positive_int
 if TYPE_CHECKING:
     from curiosity.training.config import TrainConfig
 
-POSITIVE = ("questions_per_step", "pool_size", "max_episode_steps", "steps", "envs", "n_steps",
-            "n_epochs", "batch_size", "hidden", "threads", "checkpoint_every")  # fmt: skip
+POSITIVE = (
+    "questions_per_step",
+    "pool_size",
+    "max_episode_steps",
+    "steps",
+    "envs",
+    "n_steps",
+    "n_epochs",
+    "batch_size",
+    "hidden",
+    "threads",
+    "checkpoint_every",
+)
 """Fields whose flags take positive integers (a one-line argparse error otherwise)."""
-ALIASES = {"learning_rate": ["--lr"], "vqa_checkpoint": ["--vqa"],
-           "normalize_intrinsic": ["--int-norm"]}  # fmt: skip
+ALIASES = {
+    "learning_rate": ["--lr"],
+    "vqa_checkpoint": ["--vqa"],
+    "normalize_intrinsic": ["--int-norm"],
+}
 """Older spellings of some flags, kept working (``--no-int-norm`` included)."""
 
 
@@ -34,14 +48,23 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     from curiosity.commands.config_args import add_config_arguments
     from curiosity.training.config import TrainConfig
 
-    p = subparsers.add_parser("train", help="train an agent (PPO + AnE / ICM / RND)",
-                              description=__doc__,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p = subparsers.add_parser(
+        "train",
+        help="train an agent (PPO + AnE / ICM / RND)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     config = p.add_argument_group("configuration (TrainConfig; with --resume, the run's own)")
-    add_config_arguments(config, TrainConfig, aliases=ALIASES,
-                         types_={name: positive_int for name in POSITIVE},
-                         help_={"goal": "goal text of the goal task (default: the paper's; "
-                                "--goal-family alone samples one per episode)"})  # fmt: skip
+    add_config_arguments(
+        config,
+        TrainConfig,
+        aliases=ALIASES,
+        types_={name: positive_int for name in POSITIVE},
+        help_={
+            "goal": "goal text of the goal task (default: the paper's; "
+            "--goal-family alone samples one per episode)"
+        },
+    )
     p.add_argument("--run-dir", required=True, help="e.g. data/runs/NAME")
     p.add_argument(
         "--resume",
@@ -95,8 +118,9 @@ def run(args: argparse.Namespace) -> int:
                     f"--steps {args.steps:,} is below the {steps:,} steps of the run "
                     f"in {args.run_dir}: --resume can only raise a run's steps"
                 )
-    status = train(config, args.run_dir, resume=args.resume, force=args.force,
-                   progress=not args.no_progress)  # fmt: skip
+    status = train(
+        config, args.run_dir, resume=args.resume, force=args.force, progress=not args.no_progress
+    )
     logging.getLogger("ane.train").info(
         "run %s: %s at %d steps (%.0f s)",
         args.run_dir,

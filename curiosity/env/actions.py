@@ -38,9 +38,15 @@ DIRECTIONS: NDArray[np.float64] = np.array(
 """Push directions in the original's index order: +x, +y, -x, -y, then the four diagonals."""
 
 DIRECTION_NAMES: tuple[str, ...] = (
-    "right", "front", "left", "behind",
-    "front-right", "front-left", "behind-right", "behind-left",
-)  # fmt: skip
+    "right",
+    "front",
+    "left",
+    "behind",
+    "front-right",
+    "front-left",
+    "behind-right",
+    "behind-left",
+)
 
 PUSH_SUBSTEPS = 40
 PUSH_OFFSET = 0.15

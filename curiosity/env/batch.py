@@ -65,8 +65,14 @@ class StepArrays:
     start_frames: NDArray[np.uint8] | None = None
 
     @classmethod
-    def allocate(cls, n: int, observation_space: spaces.Box, action_space: spaces.Space,
-                 resolution: int | None, allocator: Any = np.zeros) -> StepArrays:  # fmt: skip
+    def allocate(
+        cls,
+        n: int,
+        observation_space: spaces.Box,
+        action_space: spaces.Space,
+        resolution: int | None,
+        allocator: Any = np.zeros,
+    ) -> StepArrays:
         """Arrays for ``n`` worlds (``allocator(shape, dtype)``, e.g. a shared-memory one);
         frames only when ``resolution`` is given."""
         obs_shape = (n, *observation_space.shape)
@@ -105,13 +111,20 @@ def check_actions(action_space: spaces.Space, actions: NDArray[Any], n: int) -> 
     """
     array = np.asarray(actions)
     if isinstance(action_space, spaces.Discrete):
-        valid = (array.shape == (n,) and np.issubdtype(array.dtype, np.integer)
-                 and bool(np.all((array >= action_space.start)
-                                 & (array < action_space.start + action_space.n))))  # fmt: skip
+        valid = (
+            array.shape == (n,)
+            and np.issubdtype(array.dtype, np.integer)
+            and bool(
+                np.all(
+                    (array >= action_space.start) & (array < action_space.start + action_space.n)
+                )
+            )
+        )
     else:
         assert action_space.shape is not None  # a Box
-        valid = array.shape == (n, *action_space.shape) and all(action_space.contains(
-            np.asarray(a, action_space.dtype)) for a in array)  # fmt: skip
+        valid = array.shape == (n, *action_space.shape) and all(
+            action_space.contains(np.asarray(a, action_space.dtype)) for a in array
+        )
     if not valid:
         raise ValueError(f"invalid actions {array.tolist()!r} for {n} worlds of {action_space}")
     return array
@@ -128,8 +141,14 @@ class WorldBatch:
         frames: Also render frames for state observations (pixel observations are frames).
     """
 
-    def __init__(self, n: int, env_kwargs: dict[str, Any], max_episode_steps: int,
-                 out: StepArrays, frames: bool = False) -> None:  # fmt: skip
+    def __init__(
+        self,
+        n: int,
+        env_kwargs: dict[str, Any],
+        max_episode_steps: int,
+        out: StepArrays,
+        frames: bool = False,
+    ) -> None:
         if n < 1:
             raise ValueError(f"a world batch needs at least one world, got {n}")
         if max_episode_steps < 1:
@@ -145,9 +164,12 @@ class WorldBatch:
             raise ValueError("frames=True needs StepArrays with frames")
         self.out = out
         self.tasks = TaskBatch([env.task for env in self.envs])
-        self.renderer = SceneRenderer(first.physics.model, first.resolution,
-                                      first._init_kwargs["render_quality"],
-                                      top_down=first._init_kwargs["top_down"])  # fmt: skip
+        self.renderer = SceneRenderer(
+            first.physics.model,
+            first.resolution,
+            first._init_kwargs["render_quality"],
+            top_down=first._init_kwargs["top_down"],
+        )
         self.elapsed = np.zeros(n, np.int64)
         self.returns = np.zeros(n, np.float64)
 
@@ -161,8 +183,9 @@ class WorldBatch:
             if seeds[k] is not None:  # what the env's own reset(seed=...) does first
                 gym.Env.reset(env, seed=int(seeds[k]))  # type: ignore[arg-type]
             self._start(k)
-        self._observe(np.arange(self.n), self.out.obs, self.out.start_positions,
-                      self.out.start_frames)  # fmt: skip
+        self._observe(
+            np.arange(self.n), self.out.obs, self.out.start_positions, self.out.start_frames
+        )
 
     def _start(self, k: int) -> None:
         self.envs[k].sample_start()  # an unseeded world's np_random draws fresh entropy
@@ -199,8 +222,13 @@ class WorldBatch:
 
     # -- observations -----------------------------------------------------------------------------
 
-    def _observe(self, worlds: NDArray[np.intp], obs: NDArray[Any], positions: NDArray[np.float64],
-                 frames: NDArray[np.uint8] | None) -> None:  # fmt: skip
+    def _observe(
+        self,
+        worlds: NDArray[np.intp],
+        obs: NDArray[Any],
+        positions: NDArray[np.float64],
+        frames: NDArray[np.uint8] | None,
+    ) -> None:
         for k in worlds:
             env = self.envs[k]
             positions[k] = env.physics.object_positions()
@@ -225,8 +253,10 @@ class WorldBatch:
 
     def get_state(self) -> list[dict[str, Any]]:
         """Per world, everything needed to continue exactly, as JSON-ready values."""
-        return [{**env.state_dict(), "elapsed": int(self.elapsed[k]),
-                 "return": float(self.returns[k])} for k, env in enumerate(self.envs)]  # fmt: skip
+        return [
+            {**env.state_dict(), "elapsed": int(self.elapsed[k]), "return": float(self.returns[k])}
+            for k, env in enumerate(self.envs)
+        ]
 
     def set_state(self, states: list[dict[str, Any]]) -> None:
         """Restore :meth:`get_state`'s output (refills ``start_positions`` and ``obs``).
@@ -243,8 +273,9 @@ class WorldBatch:
                 self.returns[k] = float(state["return"])
             except (KeyError, TypeError, ValueError) as error:
                 raise ValueError(f"world {k}: {error}") from None
-        self._observe(np.arange(self.n), self.out.obs, self.out.start_positions,
-                      self.out.start_frames)  # fmt: skip
+        self._observe(
+            np.arange(self.n), self.out.obs, self.out.start_positions, self.out.start_frames
+        )
 
     def close(self) -> None:
         """Release the GL context."""

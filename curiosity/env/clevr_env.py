@@ -271,11 +271,13 @@ class ClevrRobotEnv(gym.Env):
         if isinstance(self.task, GoalTask):
             task = {"goal": self.task.description, "candidate": self.task.candidate}
         return {
-            "qpos": qpos.tolist(), "qvel": qvel.tolist(),
+            "qpos": qpos.tolist(),
+            "qvel": qvel.tolist(),
             "rng": None if rng is None else rng.bit_generator.state,
             "rng_seed": getattr(self, "_np_random_seed", None),
-            "positions": self._positions.tolist(), "task": task,
-        }  # fmt: skip
+            "positions": self._positions.tolist(),
+            "task": task,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`'s output (into an env made with the same arguments).

@@ -57,16 +57,18 @@ class ClevrPhysics:
         self._qvel[:] = 0.0
         self._write_state(qpos, self._qvel)
 
-    def _write_state(self, qpos: NDArray[np.float64], qvel: NDArray[np.float64],
-                     forward: bool = True) -> None:  # fmt: skip
+    def _write_state(
+        self, qpos: NDArray[np.float64], qvel: NDArray[np.float64], forward: bool = True
+    ) -> None:
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = qpos
         self.data.qvel[:] = qvel
         if forward:
             mujoco.mj_forward(self.model, self.data)
 
-    def teleport_agent(self, xy: NDArray[np.float64] | tuple[float, float],
-                       forward: bool = True) -> None:  # fmt: skip
+    def teleport_agent(
+        self, xy: NDArray[np.float64] | tuple[float, float], forward: bool = True
+    ) -> None:
         """Move the point mass to ``xy`` with zero velocity, leaving the objects as they are.
 
         Args:

@@ -79,8 +79,9 @@ _BLOCK = 96
 """Candidates drawn at once (a reset takes about 75 on average)."""
 
 
-def _compatibility(candidates: NDArray[np.float64], min_centre_dist: float,
-                   min_margin: float) -> list[int]:  # fmt: skip
+def _compatibility(
+    candidates: NDArray[np.float64], min_centre_dist: float, min_margin: float
+) -> list[int]:
     """Row i as a bit mask: bit j set if candidates i and j may both be placed.
 
     The same floating-point tests as the one-candidate-at-a-time rule: the squared centre

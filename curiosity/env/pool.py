@@ -62,8 +62,15 @@ class WorldPool:
         shares: ``(start, stop)`` of each share; the first is this process's.
     """
 
-    def __init__(self, n: int, env_kwargs: dict[str, Any], max_episode_steps: int, *,
-                 workers: int | None = None, frames: bool = False) -> None:  # fmt: skip
+    def __init__(
+        self,
+        n: int,
+        env_kwargs: dict[str, Any],
+        max_episode_steps: int,
+        *,
+        workers: int | None = None,
+        frames: bool = False,
+    ) -> None:
         from curiosity.env.clevr_env import ClevrRobotEnv
 
         self.n = int(n)
@@ -71,8 +78,10 @@ class WorldPool:
             raise ValueError(f"a world pool needs at least one world, got {n}")
         workers = default_workers(self.n) if workers is None else int(workers)
         if not 0 <= workers < self.n:
-            raise ValueError(f"workers must be between 0 and the number of worlds less one "
-                             f"({self.n - 1}), got {workers}")  # fmt: skip
+            raise ValueError(
+                f"workers must be between 0 and the number of worlds less one "
+                f"({self.n - 1}), got {workers}"
+            )
         probe = ClevrRobotEnv(**{**env_kwargs, "frame_in_info": False})  # validates the kwargs
         self.observation_space = probe.observation_space
         self.action_space = probe.action_space
@@ -91,8 +100,9 @@ class WorldPool:
 
         allocator = shared if workers else np.zeros
         observation_space = cast("spaces.Box", probe.observation_space)  # always a Box
-        self.out = StepArrays.allocate(self.n, observation_space, probe.action_space,
-                                       resolution, allocator=allocator)  # fmt: skip
+        self.out = StepArrays.allocate(
+            self.n, observation_space, probe.action_space, resolution, allocator=allocator
+        )
         bounds = np.linspace(0, self.n, workers + 2).round().astype(int)
         self.shares = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         specs = {}
@@ -105,9 +115,11 @@ class WorldPool:
             for start, stop in self.shares[1:]:
                 parent, child = ctx.Pipe()
                 process = ctx.Process(
-                    target=_serve, daemon=True, name=f"clevr-worlds-{start}-{stop}",
+                    target=_serve,
+                    daemon=True,
+                    name=f"clevr-worlds-{start}-{stop}",
                     args=(child, specs, start, stop, env_kwargs, max_episode_steps, frames),
-                )  # fmt: skip
+                )
                 process.start()
                 child.close()
                 self._workers.append((parent, process))
@@ -247,8 +259,15 @@ _COMMANDS: dict[str, Any] = {
 """What each command does on one share (in this process or in a worker)."""
 
 
-def _serve(conn: Any, specs: dict[str, tuple[Any, tuple[int, ...], str]], start: int, stop: int,
-           env_kwargs: dict[str, Any], max_episode_steps: int, frames: bool) -> None:  # fmt: skip
+def _serve(
+    conn: Any,
+    specs: dict[str, tuple[Any, tuple[int, ...], str]],
+    start: int,
+    stop: int,
+    env_kwargs: dict[str, Any],
+    max_episode_steps: int,
+    frames: bool,
+) -> None:
     """A worker's loop: build worlds ``start:stop`` on the shared arrays, then serve commands."""
     # Ctrl-C and a scheduler's SIGTERM are the parent's to handle: it stops the workers (and a
     # worker whose parent died gets EOF and exits)

@@ -47,8 +47,9 @@ def make_camera(top_down: bool = False) -> mujoco.MjvCamera:
     return camera
 
 
-def plane_homography(model: mujoco.MjModel, height: float,
-                     top_down: bool = False) -> NDArray[np.float64]:  # fmt: skip
+def plane_homography(
+    model: mujoco.MjModel, height: float, top_down: bool = False
+) -> NDArray[np.float64]:
     """The observation camera's map from the horizontal plane ``z = height`` to the image.
 
     ``H @ (x, y, 1)`` is ``w * (u, v, 1)`` with ``(u, v)`` the point's image position in
@@ -67,8 +68,15 @@ def plane_homography(model: mujoco.MjModel, height: float,
     mujoco.mj_forward(model, data)
     scene = mujoco.MjvScene(model, maxgeom=100)
     everything = int(mujoco.mjtCatBit.mjCAT_ALL)
-    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), mujoco.MjvPerturb(),
-                           make_camera(top_down), everything, scene)  # fmt: skip
+    mujoco.mjv_updateScene(
+        model,
+        data,
+        mujoco.MjvOption(),
+        mujoco.MjvPerturb(),
+        make_camera(top_down),
+        everything,
+        scene,
+    )
     eyes = [scene.camera[0], scene.camera[1]]
     centre = np.mean([np.asarray(e.pos, dtype=np.float64) for e in eyes], axis=0)
     forward = np.asarray(eyes[0].forward, dtype=np.float64)
@@ -179,8 +187,9 @@ class SceneRenderer:
                 raise RenderError(_gl_help(error)) from error
         return self._renderer
 
-    def render(self, data: mujoco.MjData,
-               out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:  # fmt: skip
+    def render(
+        self, data: mujoco.MjData, out: NDArray[np.uint8] | None = None
+    ) -> NDArray[np.uint8]:
         """Render the current state as an (H, W, 3) uint8 array.
 
         Args:

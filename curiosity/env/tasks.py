@@ -300,8 +300,10 @@ class TaskBatch:
         self._rewards = np.array([getattr(t, "reward", 0.0) for t in self.tasks], np.float64)
         self._answerer = GroundTruthAnswerer(cache_size=64)  # compiled goal sets, LRU
 
-    def evaluate(self, positions: NDArray[np.float64],
-                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:  # fmt: skip
+    def evaluate(
+        self,
+        positions: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Rewards and successes of (B, 5, 3) states, world b under task b.
 
         Returns:

@@ -62,9 +62,13 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
             from curiosity.training.config import TrainConfig
             from curiosity.training.run import train
 
-            status = train(TrainConfig.from_dict(task["config"]), run_dir,
-                           resume=decision.action in ("resume", "extend"),
-                           force=decision.action in ("new", "rerun"), progress=False)  # fmt: skip
+            status = train(
+                TrainConfig.from_dict(task["config"]),
+                run_dir,
+                resume=decision.action in ("resume", "extend"),
+                force=decision.action in ("new", "rerun"),
+                progress=False,
+            )
         result.update(state=status["state"], timesteps=int(status.get("timesteps", 0)))
     except KeyboardInterrupt:
         result.update(state="interrupted", error="interrupted")
@@ -82,8 +86,15 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
 def failed_result(task: dict[str, Any], error: BaseException | str) -> dict[str, Any]:
     """The result of a task whose worker died (no result came back)."""
     text = error if isinstance(error, str) else f"{type(error).__name__}: {error}"
-    return {"name": task["name"], "action": None, "state": "failed", "timesteps": 0,
-            "error": " ".join(text.split())[:500], "host": None, "wall_s": None}  # fmt: skip
+    return {
+        "name": task["name"],
+        "action": None,
+        "state": "failed",
+        "timesteps": 0,
+        "error": " ".join(text.split())[:500],
+        "host": None,
+        "wall_s": None,
+    }
 
 
 OnResult = Callable[[dict[str, Any]], None]
@@ -138,9 +149,12 @@ def run_local(tasks: list[dict[str, Any]], jobs: int, on_result: OnResult) -> No
         return
     # one run per worker process (Python 3.10 has no max_tasks_per_child: workers are reused)
     extra: dict[str, Any] = {"max_tasks_per_child": 1} if sys.version_info >= (3, 11) else {}
-    pool = ProcessPoolExecutor(max_workers=max(1, min(jobs, len(tasks))),
-                               mp_context=_context(), initializer=worker_init,
-                               **extra)  # fmt: skip
+    pool = ProcessPoolExecutor(
+        max_workers=max(1, min(jobs, len(tasks))),
+        mp_context=_context(),
+        initializer=worker_init,
+        **extra,
+    )
     futures = {pool.submit(execute_run, task): task for task in tasks}
     reported: set[Any] = set()
 

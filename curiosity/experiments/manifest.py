@@ -64,8 +64,9 @@ def locked(out: Path) -> Iterator[None]:
         yield
 
 
-def previous_manifest(out: Path, study: Study, log: Callable[[str], None],
-                      groups: Collection[str] = ()) -> dict[str, Any]:  # fmt: skip
+def previous_manifest(
+    out: Path, study: Study, log: Callable[[str], None], groups: Collection[str] = ()
+) -> dict[str, Any]:
     """The manifest ``out`` holds ({} for none).
 
     A directory without one is accepted when it is empty, or when it holds nothing but
@@ -83,12 +84,16 @@ def previous_manifest(out: Path, study: Study, log: Callable[[str], None],
     if not (out / MANIFEST).exists():
         entries = [p for p in out.iterdir() if p.name not in (LOCK, STOP)]
         if any(not p.is_dir() or p.name not in groups for p in entries):
-            raise CommandError(f"{out} exists and is not a sweep directory (no {MANIFEST}) nor "
-                               f"holds only run directories of {study.name}'s configurations; "
-                               "use a new or empty --out")  # fmt: skip
+            raise CommandError(
+                f"{out} exists and is not a sweep directory (no {MANIFEST}) nor "
+                f"holds only run directories of {study.name}'s configurations; "
+                "use a new or empty --out"
+            )
         if entries:
-            log(f"{out}: no {MANIFEST}; planning the run directories of {len(entries)} "
-                f"configurations found there")  # fmt: skip
+            log(
+                f"{out}: no {MANIFEST}; planning the run directories of {len(entries)} "
+                f"configurations found there"
+            )
         return {}
     try:
         previous = read_manifest(out)
@@ -96,21 +101,31 @@ def previous_manifest(out: Path, study: Study, log: Callable[[str], None],
         log(f"warning: {error}; writing a new manifest (runs are checked one by one)")
         return {}
     if previous.get("preset") != study.name:
-        raise CommandError(f"{out} holds the sweep {previous.get('preset')!r}, not "
-                           f"{study.name!r}; use another --out")  # fmt: skip
+        raise CommandError(
+            f"{out} holds the sweep {previous.get('preset')!r}, not "
+            f"{study.name!r}; use another --out"
+        )
     return previous
 
 
 def runs_vqa(runs: list[RunSpec]) -> str | None:
     """The VQA checkpoint the runs use (None: oracle answers only)."""
-    return next((r.config["vqa_checkpoint"] for r in runs if r.config.get("vqa_checkpoint")),
-                None)  # fmt: skip
+    return next((r.config["vqa_checkpoint"] for r in runs if r.config.get("vqa_checkpoint")), None)
 
 
-def new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dict[str, str],
-                 previous: dict[str, Any], out: Path, *, overrides: dict[str, Any],
-                 backend: str, results: Path | None = None,
-                 sources: dict[str, tuple[str, str]] | None = None) -> dict[str, Any]:  # fmt: skip
+def new_manifest(
+    study: Study,
+    seeds: list[int],
+    runs: list[RunSpec],
+    plan: dict[str, str],
+    previous: dict[str, Any],
+    out: Path,
+    *,
+    overrides: dict[str, Any],
+    backend: str,
+    results: Path | None = None,
+    sources: dict[str, tuple[str, str]] | None = None,
+) -> dict[str, Any]:
     """The manifest of a sweep about to run: the study, the plan of each run (``plan``: its
     action, ``sources``: a borrowed run's origin) over what ``previous`` recorded.
 
@@ -127,21 +142,35 @@ def new_manifest(study: Study, seeds: list[int], runs: list[RunSpec], plan: dict
         sources: Borrowed runs: (results directory, the run's name there).
     """
     manifest = {
-        "kind": KIND, "version": 1, "preset": study.name, "study": study.to_json(),
+        "kind": KIND,
+        "version": 1,
+        "preset": study.name,
+        "study": study.to_json(),
         "fields": list(merged_grid(study.grid)),  # the grid's field order (keys get sorted)
-        "seeds": seeds, "steps": runs[0].config["steps"], "overrides": overrides,
-        "backend": backend, "created": previous.get("created", now()), "updated": now(),
+        "seeds": seeds,
+        "steps": runs[0].config["steps"],
+        "overrides": overrides,
+        "backend": backend,
+        "created": previous.get("created", now()),
+        "updated": now(),
         "results": str(results) if results is not None else None,
         "runs": dict(previous.get("runs", {})),
-    }  # fmt: skip
+    }
     for r in runs:
         entry = manifest["runs"].get(r.name, {})
-        entry.update(group=r.group, seed=r.seed, params=r.params, action=plan[r.name],
-                     state="pending", error=None)  # fmt: skip
+        entry.update(
+            group=r.group,
+            seed=r.seed,
+            params=r.params,
+            action=plan[r.name],
+            state="pending",
+            error=None,
+        )
         if plan[r.name] == "skip":
             status = rundir.read_json(out / r.name / rundir.STATUS)
-            entry.update(state="finished", timesteps=status.get("timesteps"),
-                         wall_s=status.get("wall_s"))  # fmt: skip
+            entry.update(
+                state="finished", timesteps=status.get("timesteps"), wall_s=status.get("wall_s")
+            )
         elif plan[r.name] == "kept":
             entry.update(state="kept", timesteps=r.config["steps"])
         source = (sources or {}).get(r.name)

@@ -47,8 +47,9 @@ def parse_seeds(text: str | int) -> list[int]:
         else:
             seeds = list(range(int(text)))
     except ValueError:
-        raise CommandError(f"--seeds must be a count (3), a list (0,1,2) or a range (0-4), "
-                           f"got {text!r}") from None  # fmt: skip
+        raise CommandError(
+            f"--seeds must be a count (3), a list (0,1,2) or a range (0-4), got {text!r}"
+        ) from None
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise CommandError(f"--seeds {text!r}: need at least one seed, none negative or repeated")
     return seeds
@@ -71,8 +72,10 @@ def parse_improvement(text: str) -> Comparison:
     for item in text.split(","):
         field_name, sep, value = item.strip().partition("=")
         if not sep or not field_name.strip() or not value.strip():
-            raise CommandError("--improvement must be FIELD=VALUE[,FIELD=VALUE...] (e.g. "
-                               f"method=ane), got {text!r}")  # fmt: skip
+            raise CommandError(
+                "--improvement must be FIELD=VALUE[,FIELD=VALUE...] (e.g. "
+                f"method=ane), got {text!r}"
+            )
         pairs.append((field_name.strip(), value.strip()))
     if len({k for k, _ in pairs}) != len(pairs):
         raise CommandError(f"--improvement names a field twice: {text!r}")

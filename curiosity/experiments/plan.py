@@ -65,8 +65,15 @@ class ConfigMismatch(CommandError):
     """A run directory holds a run of another configuration."""
 
 
-def expand(study: Study, seeds: list[int], *, steps: int | None = None, obs: str | None = None,
-           envs: int | None = None, vqa: str | Path | None = None) -> list[RunSpec]:  # fmt: skip
+def expand(
+    study: Study,
+    seeds: list[int],
+    *,
+    steps: int | None = None,
+    obs: str | None = None,
+    envs: int | None = None,
+    vqa: str | Path | None = None,
+) -> list[RunSpec]:
     """The study's runs: every grid combination x every seed.
 
     A run's config is, by priority: seed, grid values, the overrides given here, the study's
@@ -85,10 +92,15 @@ def expand(study: Study, seeds: list[int], *, steps: int | None = None, obs: str
         if not vqa.is_file():
             raise CommandError(f"no VQA checkpoint at {vqa}")
     elif study.needs_vqa:
-        raise CommandError(f"the {study.name} study needs --vqa CHECKPOINT (a learned answerer "
-                           "trained by ane train-vqa)")  # fmt: skip
-    combos = [dict(zip(grid, values, strict=True)) for grid in study.grids
-              for values in itertools.product(*grid.values())]  # fmt: skip
+        raise CommandError(
+            f"the {study.name} study needs --vqa CHECKPOINT (a learned answerer "
+            "trained by ane train-vqa)"
+        )
+    combos = [
+        dict(zip(grid, values, strict=True))
+        for grid in study.grids
+        for values in itertools.product(*grid.values())
+    ]
     runs: list[RunSpec] = []
     for params in combos:
         group = group_name(params)
@@ -161,18 +173,24 @@ def inspect_run(run_dir: Path, config: dict[str, Any]) -> Decision:
     try:
         have = comparable(stored, rundir.vqa_sha256(run_dir, stored))
     except (TypeError, ValueError) as error:
-        raise ConfigMismatch(f"{run_dir} holds a run this version cannot read ({error}); use "
-                             "another --out or remove it") from None  # fmt: skip
+        raise ConfigMismatch(
+            f"{run_dir} holds a run this version cannot read ({error}); use "
+            "another --out or remove it"
+        ) from None
     what = _differences(have, comparable(config))
     stored_steps = int(stored.get("steps", 0))
     if what or stored_steps > config["steps"]:
         what = what or f"steps {stored_steps} -> {config['steps']}"
-        raise ConfigMismatch(f"{run_dir} was trained with another configuration ({what}); use "
-                             "another --out or remove that run directory")  # fmt: skip
+        raise ConfigMismatch(
+            f"{run_dir} was trained with another configuration ({what}); use "
+            "another --out or remove that run directory"
+        )
     change = rundir.rule_change(run_dir, str(config["task"]), str(config["rung"]))
     if change:
-        raise ConfigMismatch(f"{run_dir} was trained under another task rule ({change}); use "
-                             "another --out or remove that run directory")  # fmt: skip
+        raise ConfigMismatch(
+            f"{run_dir} was trained under another task rule ({change}); use "
+            "another --out or remove that run directory"
+        )
     has_checkpoint = (run_dir / rundir.CHECKPOINT / rundir.CHECKPOINT_MARKER).is_file()
     metrics_ok = _metrics_ok(run_dir / rundir.METRICS)
     try:
@@ -213,8 +231,10 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
             another version's thresholds for its rung.
     """
     if not results.is_results_dir(results_dir):
-        raise CommandError(f"--results {results_dir} is not a results directory (no "
-                           f"{results.RUNS}: ane report --export writes one)")  # fmt: skip
+        raise CommandError(
+            f"--results {results_dir} is not a results directory (no "
+            f"{results.RUNS}: ane report --export writes one)"
+        )
     _, stored = results.read_results(results_dir)
     by_name = {r.name: r for r in stored}
     kept: dict[str, Decision] = {}
@@ -225,20 +245,27 @@ def kept_runs(results_dir: Path, runs: list[RunSpec]) -> dict[str, Decision]:
         try:
             have = comparable(row.config, row.vqa_sha256)
         except (TypeError, ValueError) as error:
-            raise ConfigMismatch(f"{results_dir} holds run {spec.name} in a form this version "
-                                 f"cannot read ({error})") from None  # fmt: skip
+            raise ConfigMismatch(
+                f"{results_dir} holds run {spec.name} in a form this version cannot read ({error})"
+            ) from None
         what = _differences(have, comparable(spec.config))
         if what:
-            raise ConfigMismatch(f"{results_dir} holds run {spec.name} of another configuration "
-                                 f"({what}); give another --results or none")  # fmt: skip
+            raise ConfigMismatch(
+                f"{results_dir} holds run {spec.name} of another configuration "
+                f"({what}); give another --results or none"
+            )
         change = _rule_change(row, spec.config)
         if change:
-            raise ConfigMismatch(f"{results_dir} holds run {spec.name} trained under another "
-                                 f"task rule ({change}); give another --results")  # fmt: skip
+            raise ConfigMismatch(
+                f"{results_dir} holds run {spec.name} trained under another "
+                f"task rule ({change}); give another --results"
+            )
         stored_steps = int(row.config.get("steps", 0))
         if stored_steps > spec.config["steps"]:
-            raise ConfigMismatch(f"{results_dir} holds run {spec.name} at {stored_steps} steps, "
-                                 f"more than the {spec.config['steps']} planned")  # fmt: skip
+            raise ConfigMismatch(
+                f"{results_dir} holds run {spec.name} at {stored_steps} steps, "
+                f"more than the {spec.config['steps']} planned"
+            )
         if _finished_at(row, spec.config["steps"]):
             kept[spec.name] = Decision("kept", f"finished in {results_dir}")
     return kept
@@ -276,16 +303,17 @@ def borrowed_runs(results_dirs: list[Path], runs: list[RunSpec]) -> dict[str, De
     for path in results_dirs:
         where = str(path)
         if not results.is_results_dir(path):
-            raise CommandError(f"--borrow {where} is not a results directory (no "
-                               f"{results.RUNS}: ane report --export writes one)")  # fmt: skip
+            raise CommandError(
+                f"--borrow {where} is not a results directory (no "
+                f"{results.RUNS}: ane report --export writes one)"
+            )
         _, stored = results.read_results(path)
         for row in stored:
             steps = int(row.config.get("steps", 0))
             if not _finished_at(row, steps):
                 continue  # a partial export
             try:
-                key = json.dumps([comparable(row.config, row.vqa_sha256), steps],
-                                 sort_keys=True)  # fmt: skip
+                key = json.dumps([comparable(row.config, row.vqa_sha256), steps], sort_keys=True)
             except (TypeError, ValueError):
                 continue  # a row of an older version: not borrowed
             lenders.setdefault(key, (where, row))
@@ -297,6 +325,7 @@ def borrowed_runs(results_dirs: list[Path], runs: list[RunSpec]) -> dict[str, De
         where, row = lenders[key]
         if _rule_change(row, spec.config):
             continue  # trained under another version's rule for its rung
-        borrowed[spec.name] = Decision("kept", f"borrowed from {where} ({row.name})",
-                                       source=(where, row.name))  # fmt: skip
+        borrowed[spec.name] = Decision(
+            "kept", f"borrowed from {where} ({row.name})", source=(where, row.name)
+        )
     return borrowed

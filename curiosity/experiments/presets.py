@@ -62,9 +62,15 @@ class Study:
         return list(dict.fromkeys(k for g in self.grids for k in g))
 
     def to_json(self) -> dict[str, Any]:
-        return {"name": self.name, "description": self.description, "base": self.base,
-                "grid": self.grid, "needs_vqa": self.needs_vqa,
-                "improvement": self.improvement, "blocks": self.blocks}  # fmt: skip
+        return {
+            "name": self.name,
+            "description": self.description,
+            "base": self.base,
+            "grid": self.grid,
+            "needs_vqa": self.needs_vqa,
+            "improvement": self.improvement,
+            "blocks": self.blocks,
+        }
 
 
 METHODS = ["ppo", "icm", "rnd", "ane"]
@@ -109,65 +115,114 @@ _SETTINGS = [SEPARATING_RUNG]
 PRESETS: dict[str, Study] = {
     s.name: s
     for s in (
-        Study("defaults", "the paper-study defaults decided by evidence: GAE mode for every "
-              "method on the dense task and the r3 rung (state observations, 10^5 steps)",
-              {"obs": "state"},
-              _dense_and([DEFAULTS_RUNG], method=METHODS, gae=["episodic", "non-episodic"]),
-              improvement="gae=non-episodic"),
-        Study("sparsity", "figure 3: PPO, ICM, RND and Ask & Explore on the dense task and on "
-              "every rung of the ordering ladder", dict(STUDY_BASE),
-              _dense_and(LADDER, method=METHODS), blocks=100_000),
-        Study("sparsity-long", "figure 3 at 10^6 steps: the four methods on the full ordering "
-              "rule and on the separating rung", {**STUDY_BASE, "steps": 1_000_000},
-              {"task": ["ordering"], "rung": ["full", SEPARATING_RUNG], "method": METHODS},
-              blocks=100_000),
-        Study("complexity", "figure 4: Ask & Explore with one-, two- and three-hop questions",
-              {**STUDY_BASE, "method": "ane"}, _dense_and(_SETTINGS, hops=[1, 2, 3]),
-              improvement="hops=1"),
-        Study("density", "figure 5 (appendix C.1): Ask & Explore with n questions per step, with "
-              "the faithful pool and with two deviations: S de-duplicated by answer function, "
-              "and a retirement rate that can trigger (flips per time asked >= 0.05)",
-              {**STUDY_BASE, "method": "ane"},
-              [*_dense_and(_SETTINGS, questions_per_step=[1, 2, 4, 8]),
-               *_dense_and(_SETTINGS, questions_per_step=[1, 4], pool_dedup=["answers"]),
-               *_dense_and(_SETTINGS, questions_per_step=[1, 4], retire_rate=["asked"],
-                           alpha=[0.05])], improvement="questions_per_step=1"),
-        Study("vqa", "figure 6 (appendix C.2): Ask & Explore with ground-truth vs learned (VQA) "
-              "answers", {**STUDY_BASE, "method": "ane"},
-              _dense_and(_SETTINGS, answers=["oracle", "vqa", "vqa-positions"]), needs_vqa=True,
-              improvement="answers=oracle"),
-        Study("exploration", "appendix C.3: pure exploration (intrinsic reward only) with ICM, "
-              "RND and Ask & Explore", {**STUDY_BASE, "intrinsic_only": True},
-              _dense_and(_SETTINGS, method=["icm", "rnd", "ane"])),
-        Study("confirm", "the pre-registered confirmation of the sparse claim "
-              "(docs/results/confirm/PLAN.md): PPO, ICM, RND, Ask & Explore and Ask & Explore "
-              "with 8 questions per step on the full ordering rule at 10^6 steps; held-out "
-              "seeds 5-14, n = 8 also on 0-4; the others' seeds 0-4 borrowed from "
-              "sparsity-long", dict(CONFIRM_BASE),
-              [{"method": METHODS}, {"method": ["ane"], "questions_per_step": [8]}],
-              blocks=100_000),
-        Study("confirm-vqa", "the confirmation's conditional arm (docs/results/confirm/"
-              "PLAN.md): Ask & Explore, 8 questions per step, learned (VQA) answers, on the full "
-              "ordering rule at 10^6 steps, held-out seeds 5-9",
-              {**CONFIRM_BASE, "method": "ane", "questions_per_step": 8},
-              {"answers": ["vqa"]}, needs_vqa=True, improvement="answers=vqa",
-              blocks=100_000),
-        Study("noise", "what answer errors do to the bonus (docs/results/confirm/PLAN.md): Ask "
-              "& Explore on r1 at 3 x 10^5 steps with ground-truth answers made wrong "
-              "symmetrically (p = 0.01, 0.03, 0.1) or as coin flips within 0.02 m of a "
-              "relation's edge, against exact answers; seeds 0-9",
-              {**STUDY_BASE, "method": "ane", "task": "ordering", "rung": SEPARATING_RUNG},
-              [{"answer_noise": ["none"]},
-               {"answer_noise": ["symmetric"], "noise_rate": [0.01, 0.03, 0.1]},
-               {"answer_noise": ["band"], "noise_band": [NOISE_BAND]}],
-              improvement="answer_noise=none", blocks=100_000),
-        Study("pixels", "spot check of the headline comparison from pixels: the four methods on "
-              "the r3 rung, 64x64 frames, 10^5 steps, the rung and budget of the defaults "
-              "study's state runs (a pixel run costs about 5x a state run)",
-              {**STUDY_BASE, "obs": "pixels", "steps": 100_000},
-              {"task": ["ordering"], "rung": [DEFAULTS_RUNG], "method": METHODS}),
+        Study(
+            "defaults",
+            "the paper-study defaults decided by evidence: GAE mode for every "
+            "method on the dense task and the r3 rung (state observations, 10^5 steps)",
+            {"obs": "state"},
+            _dense_and([DEFAULTS_RUNG], method=METHODS, gae=["episodic", "non-episodic"]),
+            improvement="gae=non-episodic",
+        ),
+        Study(
+            "sparsity",
+            "figure 3: PPO, ICM, RND and Ask & Explore on the dense task and on "
+            "every rung of the ordering ladder",
+            dict(STUDY_BASE),
+            _dense_and(LADDER, method=METHODS),
+            blocks=100_000,
+        ),
+        Study(
+            "sparsity-long",
+            "figure 3 at 10^6 steps: the four methods on the full ordering "
+            "rule and on the separating rung",
+            {**STUDY_BASE, "steps": 1_000_000},
+            {"task": ["ordering"], "rung": ["full", SEPARATING_RUNG], "method": METHODS},
+            blocks=100_000,
+        ),
+        Study(
+            "complexity",
+            "figure 4: Ask & Explore with one-, two- and three-hop questions",
+            {**STUDY_BASE, "method": "ane"},
+            _dense_and(_SETTINGS, hops=[1, 2, 3]),
+            improvement="hops=1",
+        ),
+        Study(
+            "density",
+            "figure 5 (appendix C.1): Ask & Explore with n questions per step, with "
+            "the faithful pool and with two deviations: S de-duplicated by answer function, "
+            "and a retirement rate that can trigger (flips per time asked >= 0.05)",
+            {**STUDY_BASE, "method": "ane"},
+            [
+                *_dense_and(_SETTINGS, questions_per_step=[1, 2, 4, 8]),
+                *_dense_and(_SETTINGS, questions_per_step=[1, 4], pool_dedup=["answers"]),
+                *_dense_and(
+                    _SETTINGS, questions_per_step=[1, 4], retire_rate=["asked"], alpha=[0.05]
+                ),
+            ],
+            improvement="questions_per_step=1",
+        ),
+        Study(
+            "vqa",
+            "figure 6 (appendix C.2): Ask & Explore with ground-truth vs learned (VQA) answers",
+            {**STUDY_BASE, "method": "ane"},
+            _dense_and(_SETTINGS, answers=["oracle", "vqa", "vqa-positions"]),
+            needs_vqa=True,
+            improvement="answers=oracle",
+        ),
+        Study(
+            "exploration",
+            "appendix C.3: pure exploration (intrinsic reward only) with ICM, "
+            "RND and Ask & Explore",
+            {**STUDY_BASE, "intrinsic_only": True},
+            _dense_and(_SETTINGS, method=["icm", "rnd", "ane"]),
+        ),
+        Study(
+            "confirm",
+            "the pre-registered confirmation of the sparse claim "
+            "(docs/results/confirm/PLAN.md): PPO, ICM, RND, Ask & Explore and Ask & Explore "
+            "with 8 questions per step on the full ordering rule at 10^6 steps; held-out "
+            "seeds 5-14, n = 8 also on 0-4; the others' seeds 0-4 borrowed from "
+            "sparsity-long",
+            dict(CONFIRM_BASE),
+            [{"method": METHODS}, {"method": ["ane"], "questions_per_step": [8]}],
+            blocks=100_000,
+        ),
+        Study(
+            "confirm-vqa",
+            "the confirmation's conditional arm (docs/results/confirm/"
+            "PLAN.md): Ask & Explore, 8 questions per step, learned (VQA) answers, on the full "
+            "ordering rule at 10^6 steps, held-out seeds 5-9",
+            {**CONFIRM_BASE, "method": "ane", "questions_per_step": 8},
+            {"answers": ["vqa"]},
+            needs_vqa=True,
+            improvement="answers=vqa",
+            blocks=100_000,
+        ),
+        Study(
+            "noise",
+            "what answer errors do to the bonus (docs/results/confirm/PLAN.md): Ask "
+            "& Explore on r1 at 3 x 10^5 steps with ground-truth answers made wrong "
+            "symmetrically (p = 0.01, 0.03, 0.1) or as coin flips within 0.02 m of a "
+            "relation's edge, against exact answers; seeds 0-9",
+            {**STUDY_BASE, "method": "ane", "task": "ordering", "rung": SEPARATING_RUNG},
+            [
+                {"answer_noise": ["none"]},
+                {"answer_noise": ["symmetric"], "noise_rate": [0.01, 0.03, 0.1]},
+                {"answer_noise": ["band"], "noise_band": [NOISE_BAND]},
+            ],
+            improvement="answer_noise=none",
+            blocks=100_000,
+        ),
+        Study(
+            "pixels",
+            "spot check of the headline comparison from pixels: the four methods on "
+            "the r3 rung, 64x64 frames, 10^5 steps, the rung and budget of the defaults "
+            "study's state runs (a pixel run costs about 5x a state run)",
+            {**STUDY_BASE, "obs": "pixels", "steps": 100_000},
+            {"task": ["ordering"], "rung": [DEFAULTS_RUNG], "method": METHODS},
+        ),
     )
-}  # fmt: skip
+}
 
 
 def merged_grid(grid: dict[str, list[Any]] | list[dict[str, list[Any]]]) -> dict[str, list[Any]]:
@@ -220,21 +275,25 @@ def load_grid(path: str | Path) -> Study:
     except (OSError, UnicodeDecodeError) as error:
         raise CommandError(f"cannot read grid file {path}: {error}") from None
     except json.JSONDecodeError as error:
-        raise CommandError(f"grid file {path} is not valid JSON: {error.msg} at line "
-                           f"{error.lineno}") from None  # fmt: skip
+        raise CommandError(
+            f"grid file {path} is not valid JSON: {error.msg} at line {error.lineno}"
+        ) from None
     if not isinstance(data, dict):
         raise CommandError(f'grid file {path}: expected an object {{"base": ..., "grid": ...}}')
     unknown = set(data) - _GRID_KEYS
     if unknown:
-        raise CommandError(f"grid file {path}: unknown keys {sorted(unknown)}; expected "
-                           f"{sorted(_GRID_KEYS)}")  # fmt: skip
+        raise CommandError(
+            f"grid file {path}: unknown keys {sorted(unknown)}; expected {sorted(_GRID_KEYS)}"
+        )
     base, grid = data.get("base", {}), data.get("grid", {})
     if not isinstance(base, dict):
         raise CommandError(f'grid file {path}: "base" must be an object of TrainConfig fields')
     grids = grid if isinstance(grid, list) and grid else [grid]
     if not all(isinstance(g, dict) for g in grids):
-        raise CommandError(f'grid file {path}: "grid" must be an object field -> list of values, '
-                           "or a non-empty list of such objects")  # fmt: skip
+        raise CommandError(
+            f'grid file {path}: "grid" must be an object field -> list of values, '
+            "or a non-empty list of such objects"
+        )
     _check_grids(path, base, grids)
     improvement = data.get("improvement", "method=ane")
     try:
@@ -242,15 +301,23 @@ def load_grid(path: str | Path) -> Study:
             raise CommandError("not a string")
         parse_improvement(improvement)
     except CommandError:
-        raise CommandError(f'grid file {path}: "improvement" must be "FIELD=VALUE" '
-                           f"(e.g. method=ane), got {improvement!r}") from None  # fmt: skip
+        raise CommandError(
+            f'grid file {path}: "improvement" must be "FIELD=VALUE" '
+            f"(e.g. method=ane), got {improvement!r}"
+        ) from None
     blocks = data.get("blocks")
     if not is_blocks(blocks):
-        raise CommandError(f'grid file {path}: "blocks" must be a positive number of steps, '
-                           f"got {blocks!r}")  # fmt: skip
-    return Study(name=str(data.get("name") or f"grid:{path.name}"),
-                 description=str(data.get("description", f"custom grid {path}")),
-                 base=base, grid=grid, improvement=improvement, blocks=blocks)  # fmt: skip
+        raise CommandError(
+            f'grid file {path}: "blocks" must be a positive number of steps, got {blocks!r}'
+        )
+    return Study(
+        name=str(data.get("name") or f"grid:{path.name}"),
+        description=str(data.get("description", f"custom grid {path}")),
+        base=base,
+        grid=grid,
+        improvement=improvement,
+        blocks=blocks,
+    )
 
 
 def _check_grids(path: Path, base: dict[str, Any], grids: list[dict[str, Any]]) -> None:
@@ -282,5 +349,6 @@ def resolve_study(spec: str) -> Study:
         return PRESETS[spec]
     if spec.endswith(".json") or Path(spec).is_file():
         return load_grid(spec)
-    raise CommandError(f"unknown preset {spec!r}; expected one of {sorted(PRESETS)} or a grid "
-                       "file (.json)")  # fmt: skip
+    raise CommandError(
+        f"unknown preset {spec!r}; expected one of {sorted(PRESETS)} or a grid file (.json)"
+    )

@@ -26,8 +26,10 @@ def _import_ray() -> Any:
     try:
         import ray
     except ImportError:
-        raise CommandError("--ray needs Ray, which is not installed: pip install "
-                           "'ask-and-explore[ray]' (or 'ray>=2.9')") from None  # fmt: skip
+        raise CommandError(
+            "--ray needs Ray, which is not installed: pip install "
+            "'ask-and-explore[ray]' (or 'ray>=2.9')"
+        ) from None
     return ray
 
 
@@ -44,13 +46,14 @@ def _probe(address: str) -> None:
     target = address.split("://", 1)[-1]
     host, _, port = target.rpartition(":")
     if not host or not port.isdigit():
-        raise CommandError(f"--ray {address!r}: expected auto, local, HOST:PORT or "
-                           "ray://HOST:PORT")  # fmt: skip
+        raise CommandError(f"--ray {address!r}: expected auto, local, HOST:PORT or ray://HOST:PORT")
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=PROBE_TIMEOUT_S).close()
     except OSError as error:
-        raise CommandError(f"cannot reach the Ray cluster at {address}: {error} (is `ray start "
-                           "--head` running there?)") from None  # fmt: skip
+        raise CommandError(
+            f"cannot reach the Ray cluster at {address}: {error} (is `ray start "
+            "--head` running there?)"
+        ) from None
 
 
 def preflight(address: str) -> None:
@@ -79,8 +82,10 @@ def _init(ray: Any, address: str, num_cpus: int | None) -> None:
         else:
             ray.init(address=address, **kwargs)
     except (ConnectionError, RuntimeError, ValueError) as error:
-        raise CommandError(f"cannot connect to the Ray cluster at {address!r}: "
-                           f"{' '.join(str(error).split())[:300]}") from None  # fmt: skip
+        raise CommandError(
+            f"cannot connect to the Ray cluster at {address!r}: "
+            f"{' '.join(str(error).split())[:300]}"
+        ) from None
     finally:
         if sigterm is not None and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, sigterm)
@@ -93,8 +98,9 @@ def _resources(config: dict[str, Any]) -> dict[str, Any]:
     return options
 
 
-def run_ray(tasks: list[dict[str, Any]], address: str, on_result: OnResult, *,
-            num_cpus: int | None = None) -> None:  # fmt: skip
+def run_ray(
+    tasks: list[dict[str, Any]], address: str, on_result: OnResult, *, num_cpus: int | None = None
+) -> None:
     """Run the tasks on Ray and pass each result to ``on_result`` as it arrives.
 
     Args:
@@ -121,8 +127,9 @@ def run_ray(tasks: list[dict[str, Any]], address: str, on_result: OnResult, *,
         remote = ray.remote(max_calls=1, max_retries=2)(execute_run)
         pending: dict[Any, dict[str, Any]] = {}
         for task in tasks:
-            ref = remote.options(name=f"ane-run {task['name']}",
-                                 **_resources(task["config"])).remote(task)  # fmt: skip
+            ref = remote.options(
+                name=f"ane-run {task['name']}", **_resources(task["config"])
+            ).remote(task)
             pending[ref] = task
         try:
             while pending:

@@ -81,16 +81,18 @@ def _read_run(path: Path, name: str, include_unfinished: bool) -> tuple[Run | No
         pass
     learned = config.get("answers", "oracle") != "oracle"
     digest = rundir.vqa_digest(meta, config) if learned else None
-    return Run(name, config, state, metrics, commit=commit, task_rule=rule,
-               vqa_sha256=digest), note  # fmt: skip
+    return Run(name, config, state, metrics, commit=commit, task_rule=rule, vqa_sha256=digest), note
 
 
 def _kept(sweep: Path, manifest: dict[str, Any]) -> dict[str, Run | str]:
     """The runs the manifest says are kept in a results directory (the study's own, or another
     study's for a borrowed run): each run as stored there (scores and down-sampled curves), under
     this sweep's name, or what is wrong."""
-    entries = {n: e for n, e in (manifest.get("runs") or {}).items()
-               if isinstance(e, dict) and e.get("state") == "kept"}  # fmt: skip
+    entries = {
+        n: e
+        for n, e in (manifest.get("runs") or {}).items()
+        if isinstance(e, dict) and e.get("state") == "kept"
+    }
     stores: dict[str, dict[str, Run] | str] = {}
     found: dict[str, Run | str] = {}
     for name, entry in entries.items():
@@ -114,8 +116,12 @@ def _kept(sweep: Path, manifest: dict[str, Any]) -> dict[str, Run | str]:
     return found
 
 
-def collect(sweep: Path, *, skip: Path | None = None, include_unfinished: bool = False,
-            ) -> tuple[dict[str, Any], list[Run], list[dict[str, str]]]:  # fmt: skip
+def collect(
+    sweep: Path,
+    *,
+    skip: Path | None = None,
+    include_unfinished: bool = False,
+) -> tuple[dict[str, Any], list[Run], list[dict[str, str]]]:
     """The manifest, the readable runs and the problems of a sweep directory (runs it keeps
     in a results directory are read from there, with their stored scores).
 
@@ -173,7 +179,9 @@ def read_reference(path: Path | None) -> dict[tuple[str, str], float]:
         return {}
     try:
         with path.open(newline="") as f:
-            return {(setting_of(row), row["policy"]): float(row["success_rate"])
-                    for row in csv.DictReader(f)}  # fmt: skip
+            return {
+                (setting_of(row), row["policy"]): float(row["success_rate"])
+                for row in csv.DictReader(f)
+            }
     except (OSError, KeyError, ValueError, csv.Error, UnicodeDecodeError) as error:
         raise CommandError(f"{path} is not a reference CSV of ane reference: {error}") from None

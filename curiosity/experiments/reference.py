@@ -32,8 +32,14 @@ from curiosity.world import EPISODE_STEPS
 
 POLICIES: tuple[str, ...] = ("random", "greedy")
 RELAXATIONS: tuple[tuple[float, float], ...] = (
-    (0.6, 0.7), (0.45, 0.8), (0.3, 0.9), (0.15, 1.0), (0.0, 1.2), (-0.3, 1.5), (-0.6, 2.0),
-)  # fmt: skip
+    (0.6, 0.7),
+    (0.45, 0.8),
+    (0.3, 0.9),
+    (0.15, 1.0),
+    (0.0, 1.2),
+    (-0.3, 1.5),
+    (-0.6, 2.0),
+)
 """(min_cosine, max_distance) of the relation, from the world's own outwards (the greedy
 planner's measure of progress; each is looser than the one before)."""
 
@@ -70,8 +76,10 @@ def parse_settings(text: str) -> list[Setting]:
         rung = rung or "full"
         known = task == "ordering" and rung in RUNGS or task == "goal" and rung == "full"
         if not known:
-            raise InputError(f"unknown setting {item!r}; expected goal, ordering or "
-                             f"ordering/RUNG with RUNG in {RUNGS}")  # fmt: skip
+            raise InputError(
+                f"unknown setting {item!r}; expected goal, ordering or "
+                f"ordering/RUNG with RUNG in {RUNGS}"
+            )
         settings.append(Setting(task, rung))
     if not settings:
         raise InputError("no setting given")
@@ -92,15 +100,18 @@ class Progress:
         self._ordering: list[OrderingTask] = []
         self._goal: list[Any] = []
         self._base: OrderingTask | None = None
-        levels = [(min(c, getattr(task, "min_cosine", c)), max(d, getattr(task, "max_distance", d)))
-                  for c, d in RELAXATIONS]  # fmt: skip
+        levels = [
+            (min(c, getattr(task, "min_cosine", c)), max(d, getattr(task, "max_distance", d)))
+            for c, d in RELAXATIONS
+        ]
         if isinstance(task, OrderingTask):
             self._base = task
             self._ordering = [_relaxed_ordering(task, c, d) for c, d in levels]
         elif isinstance(task, GoalTask):
             assert task.question is not None, "the goal task has no goal yet"
-            self._goal = [compile_questions([task.question], min_cosine=c, max_distance=d)
-                          for c, d in levels]  # fmt: skip
+            self._goal = [
+                compile_questions([task.question], min_cosine=c, max_distance=d) for c, d in levels
+            ]
         else:
             raise ValueError(f"no progress measure for task {task.name!r}")
 
@@ -122,8 +133,12 @@ def _relaxed_ordering(task: Any, min_cosine: float, max_distance: float) -> Any:
     """An ordering task like ``task`` with other relation thresholds."""
     from curiosity.env.tasks import OrderingTask
 
-    return OrderingTask(reward=task.reward, min_cosine=min_cosine, max_distance=max_distance,
-                        y_spread_max=task.y_spread_max)  # fmt: skip
+    return OrderingTask(
+        reward=task.reward,
+        min_cosine=min_cosine,
+        max_distance=max_distance,
+        y_spread_max=task.y_spread_max,
+    )
 
 
 def greedy_action(env: Any, progress: Progress, rng: np.random.Generator) -> int:
@@ -153,8 +168,7 @@ def env_for(setting: Setting, max_episode_steps: int = EPISODE_STEPS) -> Any:
     # parse_settings() and default_settings() give known tasks and rungs only
     task = cast("Literal['goal', 'ordering']", setting.task)
     rung = cast("Literal['full', 'r1', 'r3', 'r10']", setting.rung)
-    config = TrainConfig(task=task, rung=rung, obs="state",
-                         max_episode_steps=max_episode_steps)  # fmt: skip
+    config = TrainConfig(task=task, rung=rung, obs="state", max_episode_steps=max_episode_steps)
     kwargs = env_kwargs(config, False)
     kwargs.pop("frame_in_info", None)
     return ClevrRobotEnv(**kwargs)
@@ -210,16 +224,30 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
 
 
 REFERENCE_FIELDS: tuple[str, ...] = (
-    "task", "rung", "policy", "episodes", "successes", "success_rate", "ci_low", "ci_high",
-    "median_steps_to_success", "max_episode_steps", "seed",
-)  # fmt: skip
+    "task",
+    "rung",
+    "policy",
+    "episodes",
+    "successes",
+    "success_rate",
+    "ci_low",
+    "ci_high",
+    "median_steps_to_success",
+    "max_episode_steps",
+    "seed",
+)
 
 
-def evaluate_references(settings: Iterable[Setting], *, policies: Sequence[str] = POLICIES,
-                        episodes: dict[str, int] | None = None, seed: int = 0,
-                        max_episode_steps: int = EPISODE_STEPS, jobs: int = 1,
-                        on_progress: Callable[[int], None] | None = None,
-                        ) -> list[dict[str, Any]]:  # fmt: skip
+def evaluate_references(
+    settings: Iterable[Setting],
+    *,
+    policies: Sequence[str] = POLICIES,
+    episodes: dict[str, int] | None = None,
+    seed: int = 0,
+    max_episode_steps: int = EPISODE_STEPS,
+    jobs: int = 1,
+    on_progress: Callable[[int], None] | None = None,
+) -> list[dict[str, Any]]:
     """Success per episode of each policy on each setting.
 
     Args:
@@ -240,8 +268,12 @@ def evaluate_references(settings: Iterable[Setting], *, policies: Sequence[str] 
         if p not in POLICIES:
             raise ValueError(f"unknown reference policy {p!r}; expected one of {POLICIES}")
     chunk = 50
-    items = [(s, p, list(range(lo, min(lo + chunk, counts[p]))), seed, max_episode_steps)
-             for s in settings for p in policies for lo in range(0, counts[p], chunk)]  # fmt: skip
+    items = [
+        (s, p, list(range(lo, min(lo + chunk, counts[p]))), seed, max_episode_steps)
+        for s in settings
+        for p in policies
+        for lo in range(0, counts[p], chunk)
+    ]
     outcomes: dict[tuple[Setting, str], list[tuple[int, bool, int]]] = {}
     if jobs <= 1:
         results: Iterable[list[tuple[int, bool, int]]] = map(_work, items)
@@ -257,23 +289,46 @@ def evaluate_references(settings: Iterable[Setting], *, policies: Sequence[str] 
             done = sorted(outcomes[(s, p)])
             wins = [steps for _, ok, steps in done if ok]
             low, high = wilson_interval(len(wins), len(done))
-            rows.append({"task": s.task, "rung": s.rung, "policy": p, "episodes": len(done),
-                         "successes": len(wins), "success_rate": len(wins) / len(done),
-                         "ci_low": low, "ci_high": high,
-                         "median_steps_to_success": float(np.median(wins)) if wins else math.nan,
-                         "max_episode_steps": max_episode_steps, "seed": seed})  # fmt: skip
+            rows.append(
+                {
+                    "task": s.task,
+                    "rung": s.rung,
+                    "policy": p,
+                    "episodes": len(done),
+                    "successes": len(wins),
+                    "success_rate": len(wins) / len(done),
+                    "ci_low": low,
+                    "ci_high": high,
+                    "median_steps_to_success": float(np.median(wins)) if wins else math.nan,
+                    "max_episode_steps": max_episode_steps,
+                    "seed": seed,
+                }
+            )
     return rows
 
 
-def _collect(items: list[Any], results: Iterable[list[tuple[int, bool, int]]],
-             outcomes: dict[Any, list[tuple[int, bool, int]]],
-             on_progress: Callable[[int], None] | None) -> None:  # fmt: skip
+def _collect(
+    items: list[Any],
+    results: Iterable[list[tuple[int, bool, int]]],
+    outcomes: dict[Any, list[tuple[int, bool, int]]],
+    on_progress: Callable[[int], None] | None,
+) -> None:
     for item, result in zip(items, results, strict=True):
         outcomes.setdefault((item[0], item[1]), []).extend(result)
         if on_progress is not None:
             on_progress(len(result))
 
 
-__all__ = ["POLICIES", "RELAXATIONS", "REFERENCE_FIELDS", "Progress", "Setting",
-           "default_settings", "evaluate_references", "greedy_action", "parse_settings",
-           "run_episodes", "wilson_interval"]  # fmt: skip
+__all__ = [
+    "POLICIES",
+    "RELAXATIONS",
+    "REFERENCE_FIELDS",
+    "Progress",
+    "Setting",
+    "default_settings",
+    "evaluate_references",
+    "greedy_action",
+    "parse_settings",
+    "run_episodes",
+    "wilson_interval",
+]

@@ -24,8 +24,11 @@ from curiosity.io import atomic_output
 CURVES = {"success_rate": "success rate", "ext_return_mean": "extrinsic return"}
 
 
-TASK_TITLES = {"goal": "goal (dense reward)", "ordering": "ordering (sparse reward)",
-               "none": "no task"}  # fmt: skip
+TASK_TITLES = {
+    "goal": "goal (dense reward)",
+    "ordering": "ordering (sparse reward)",
+    "none": "no task",
+}
 
 
 LEGEND_INSIDE_MAX = 4
@@ -55,9 +58,16 @@ def group_curve(group: Group, metric: str, *, resamples: int, seed: int) -> dict
     return {"timesteps": t, "mean": centre, "low": low, "high": high}
 
 
-def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, resamples: int,
-                seed: int, reference: dict[tuple[str, str], float] | None = None,
-                ) -> Path:  # fmt: skip
+def plot_curves(
+    groups: list[Group],
+    metric: str,
+    path: Path,
+    *,
+    title: str,
+    resamples: int,
+    seed: int,
+    reference: dict[tuple[str, str], float] | None = None,
+) -> Path:
     """One panel per task (and rung), one line (mean) and band (bootstrap 95%) per
     configuration, and the reference policies' success rates as horizontal lines."""
     import matplotlib
@@ -72,16 +82,16 @@ def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, res
     # More lines than fit beside the curves: each panel's legend goes below it.
     below = most > LEGEND_INSIDE_MAX
     height = 3.8 + (0.16 * (most + 2) + 0.3 if below else 0.0)
-    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), height),
-                             squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), height), squeeze=False)
     for ax, (setting, members) in zip(axes[0], panels.items(), strict=True):
         for i, g in enumerate(members):
             curve = group_curve(g, metric, resamples=resamples, seed=seed)
             colour = f"C{i % 10}"
             label = f"{label_without(g.params, 'task', 'rung')} (n={len(g.runs)})"
             ax.plot(curve["timesteps"], curve["mean"], color=colour, label=label, lw=1.5)
-            ax.fill_between(curve["timesteps"], curve["low"], curve["high"], color=colour,
-                            alpha=0.2, lw=0)  # fmt: skip
+            ax.fill_between(
+                curve["timesteps"], curve["low"], curve["high"], color=colour, alpha=0.2, lw=0
+            )
         if metric == "success_rate":
             for policy, style in (("random", ":"), ("greedy", "--")):
                 rate = reference.get((setting, policy))
@@ -95,8 +105,7 @@ def plot_curves(groups: list[Group], metric: str, path: Path, *, title: str, res
             ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
         else:
             ax.legend(fontsize=7, loc="best")
-    fig.suptitle(f"{title}: {CURVES[metric]} (mean, bootstrap 95% band over seeds)",
-                 fontsize=10)  # fmt: skip
+    fig.suptitle(f"{title}: {CURVES[metric]} (mean, bootstrap 95% band over seeds)", fontsize=10)
     fig.tight_layout()
     with atomic_output(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
@@ -199,8 +208,12 @@ def _csv_number(value: Any) -> Any:
     return "" if value is None or (isinstance(value, float) and math.isnan(value)) else value
 
 
-def write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[str, Any]],
-                  vqa: list[dict[str, Any]]) -> list[Path]:  # fmt: skip
+def write_tables(
+    out: Path,
+    table: list[dict[str, Any]],
+    aggregate: list[dict[str, Any]],
+    vqa: list[dict[str, Any]],
+) -> list[Path]:
     """The report's CSV tables in ``out``: the groups' scores (``summary.csv``), and where there
     are rows, the aggregate over settings (``aggregate.csv``) and the learned answers against
     the oracle (``vqa.csv``).
@@ -262,12 +275,19 @@ def write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[st
         header = ["configuration", "oracle_configuration"]
         header += [f"{s}_{x}" for s in VQA_SCORES for x in ("iqm", "ci_low", "ci_high")]
         header += [f"{k}_{x}" for k in VQA_REWARD for x in ("learned", "oracle", "ratio")]
-        rows = [[v["label"], v["oracle"] or "",
-                 *(_csv_number(x) for s in VQA_SCORES
-                   for x in (v["scores"][s]["iqm"], *v["scores"][s]["ci"])),
-                 *(_csv_number(v[k][x]) for k in VQA_REWARD
-                   for x in ("learned", "oracle", "ratio"))]
-                for v in vqa]  # fmt: skip
+        rows = [
+            [
+                v["label"],
+                v["oracle"] or "",
+                *(
+                    _csv_number(x)
+                    for s in VQA_SCORES
+                    for x in (v["scores"][s]["iqm"], *v["scores"][s]["ci"])
+                ),
+                *(_csv_number(v[k][x]) for k in VQA_REWARD for x in ("learned", "oracle", "ratio")),
+            ]
+            for v in vqa
+        ]
         _write_csv(out / "vqa.csv", header, rows)
         files.append(out / "vqa.csv")
     return files
@@ -276,12 +296,25 @@ def write_tables(out: Path, table: list[dict[str, Any]], aggregate: list[dict[st
 def write_blocks(out: Path, blocks: dict[str, Any]) -> Path:
     """``blocks.csv``: one row per run and block (its first and last step, its success rate)."""
     steps = blocks["steps"]
-    rows = [[b["configuration"], b["seed"], b["run"], i + 1, i * steps + 1, (i + 1) * steps,
-             _csv_number(v)]
-            for b in blocks["runs"] for i, v in enumerate(b["success_rate"])]  # fmt: skip
+    rows = [
+        [
+            b["configuration"],
+            b["seed"],
+            b["run"],
+            i + 1,
+            i * steps + 1,
+            (i + 1) * steps,
+            _csv_number(v),
+        ]
+        for b in blocks["runs"]
+        for i, v in enumerate(b["success_rate"])
+    ]
     path = out / "blocks.csv"
-    _write_csv(path, ["configuration", "seed", "run", "block", "first_step", "last_step",
-                      "success_rate"], rows)  # fmt: skip
+    _write_csv(
+        path,
+        ["configuration", "seed", "run", "block", "first_step", "last_step", "success_rate"],
+        rows,
+    )
     return path
 
 
@@ -292,22 +325,32 @@ def _percent(value: float) -> str:
 def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
     """``summary.md`` of a report: its tables in Markdown, from the report's content
     (``report.json``) and the names of the files it wrote."""
-    lines = [f"# Sweep report: {result['preset']}", "",
-             f"{result['runs_used']} runs from `{result['sweep']}` in {len(result['groups'])} "
-             f"configurations. Cells: IQM over seeds (rliable's: the 25% trimmed mean; for 5 "
-             f"seeds the mean of the middle three) [stratified bootstrap 95% CI, "
-             f"{result['resamples']} resamples, seed {result['bootstrap_seed']}]; the "
-             "fractional-weight IQM of earlier reports is given beside it. Seeds: 'selection' "
-             f"seeds (0-{stats.HELD_OUT_FROM - 1}) chose the project's defaults, 'held-out' "
-             f"seeds ({stats.HELD_OUT_FROM} and up) confirm them, 'pooled' tables hold both. "
-             "Final = mean of the last "
-             f"{result['last']} rollouts; AUC = mean success over training (step-weighted); "
-             "steps to first success count a seed that never succeeds as its whole budget."
-             + (f" Training time of all runs: {result['wall_s'] / 3600:.2f} h."
-                if result.get("wall_s") else "")
-             + (f" {len(result['shared_runs'])} runs that two of the studies hold (borrowed) "
-                "are counted once." if result.get("shared_runs") else ""),
-             ""]  # fmt: skip
+    lines = [
+        f"# Sweep report: {result['preset']}",
+        "",
+        f"{result['runs_used']} runs from `{result['sweep']}` in {len(result['groups'])} "
+        f"configurations. Cells: IQM over seeds (rliable's: the 25% trimmed mean; for 5 "
+        f"seeds the mean of the middle three) [stratified bootstrap 95% CI, "
+        f"{result['resamples']} resamples, seed {result['bootstrap_seed']}]; the "
+        "fractional-weight IQM of earlier reports is given beside it. Seeds: 'selection' "
+        f"seeds (0-{stats.HELD_OUT_FROM - 1}) chose the project's defaults, 'held-out' "
+        f"seeds ({stats.HELD_OUT_FROM} and up) confirm them, 'pooled' tables hold both. "
+        "Final = mean of the last "
+        f"{result['last']} rollouts; AUC = mean success over training (step-weighted); "
+        "steps to first success count a seed that never succeeds as its whole budget."
+        + (
+            f" Training time of all runs: {result['wall_s'] / 3600:.2f} h."
+            if result.get("wall_s")
+            else ""
+        )
+        + (
+            f" {len(result['shared_runs'])} runs that two of the studies hold (borrowed) "
+            "are counted once."
+            if result.get("shared_runs")
+            else ""
+        ),
+        "",
+    ]
     header = ["configuration", "seeds", *SCORES.values()]
     header += ["final success per seed", "fractional IQM: final, AUC"]
     rows = []
@@ -334,17 +377,24 @@ def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
             ]
             for a in result["aggregate"]
         ]
-        lines += _markdown_table(["setting", "tasks", "runs", *(SCORES[s] for s in AGGREGATED)],
-                                 rows)  # fmt: skip
+        lines += _markdown_table(
+            ["setting", "tasks", "runs", *(SCORES[s] for s in AGGREGATED)], rows
+        )
     if result["improvement"]:
         first = result["improvement"][0]
-        compared = (f"{first['field']}={first['value']}" if "," not in first["field"]
-                    else first["value"])  # fmt: skip
-        lines += ["", f"## Probability of improvement of {compared}", "",
-                  f"P(a random run with {compared} scores higher than a "
-                  "random run with the baseline value, every other field equal; ties count "
-                  "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
-                  "settings.", ""]  # fmt: skip
+        compared = (
+            f"{first['field']}={first['value']}" if "," not in first["field"] else first["value"]
+        )
+        lines += [
+            "",
+            f"## Probability of improvement of {compared}",
+            "",
+            f"P(a random run with {compared} scores higher than a "
+            "random run with the baseline value, every other field equal; ties count "
+            "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
+            "settings.",
+            "",
+        ]
         rows = [
             [
                 i["setting"],
@@ -363,33 +413,65 @@ def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
         lines += _markdown_table(header, rows)
     if result.get("blocks"):
         steps = result["blocks"]["steps"]
-        lines += ["", f"## Success rate per block of {steps:,} steps (%)", "",
-                  "Each run's success rate in blocks 1, 2, ... of its steps (the mean of its "
-                  "curve's points that end in the block; the steps past the last whole block "
-                  "count in it).", ""]  # fmt: skip
-        rows = [[f"`{b['configuration']}`", str(b["seed"]),
-                 ", ".join(_percent(v) for v in b["success_rate"])]
-                for b in result["blocks"]["runs"]]  # fmt: skip
+        lines += [
+            "",
+            f"## Success rate per block of {steps:,} steps (%)",
+            "",
+            "Each run's success rate in blocks 1, 2, ... of its steps (the mean of its "
+            "curve's points that end in the block; the steps past the last whole block "
+            "count in it).",
+            "",
+        ]
+        rows = [
+            [
+                f"`{b['configuration']}`",
+                str(b["seed"]),
+                ", ".join(_percent(v) for v in b["success_rate"]),
+            ]
+            for b in result["blocks"]["runs"]
+        ]
         lines += _markdown_table(["configuration", "seed", "success rate per block"], rows)
     if result["reference"]:
         lines += ["", "## Reference policies (success per episode, ane reference)", ""]
-        lines += _markdown_table(["setting", "policy", "success per episode"],
-                                 [[r["setting"], r["policy"], f"{r['success_rate']:.4f}"]
-                                  for r in result["reference"]])  # fmt: skip
+        lines += _markdown_table(
+            ["setting", "policy", "success per episode"],
+            [[r["setting"], r["policy"], f"{r['success_rate']:.4f}"] for r in result["reference"]],
+        )
     if result["vqa"]:
-        lines += ["", "## Learned answers", "",
-                  "Answer quality against the ground truth (IQM over seeds [95% CI]) and the "
-                  "intrinsic reward against the same configuration with oracle answers (means "
-                  "over rollouts and seeds; ratio = learned / oracle).", ""]  # fmt: skip
+        lines += [
+            "",
+            "## Learned answers",
+            "",
+            "Answer quality against the ground truth (IQM over seeds [95% CI]) and the "
+            "intrinsic reward against the same configuration with oracle answers (means "
+            "over rollouts and seeds; ratio = learned / oracle).",
+            "",
+        ]
         rows = []
         for v in result["vqa"]:
-            reward = [f"{_fmt(v[k]['learned'], k)} / {_fmt(v[k]['oracle'], k)} "
-                      f"(x{_fmt(v[k]['ratio'], k)})" for k in VQA_REWARD]  # fmt: skip
-            rows.append([f"`{v['label']}`", f"{len(v['seeds'])} ({v['seed_set']})",
-                         *(_cell(v["scores"][s], s) for s in VQA_SCORES), *reward])  # fmt: skip
-        lines += _markdown_table(["configuration", "seeds", *VQA_SCORES.values(),
-                                  "flips/step learned / oracle",
-                                  "raw int. reward learned / oracle"], rows)  # fmt: skip
+            reward = [
+                f"{_fmt(v[k]['learned'], k)} / {_fmt(v[k]['oracle'], k)} "
+                f"(x{_fmt(v[k]['ratio'], k)})"
+                for k in VQA_REWARD
+            ]
+            rows.append(
+                [
+                    f"`{v['label']}`",
+                    f"{len(v['seeds'])} ({v['seed_set']})",
+                    *(_cell(v["scores"][s], s) for s in VQA_SCORES),
+                    *reward,
+                ]
+            )
+        lines += _markdown_table(
+            [
+                "configuration",
+                "seeds",
+                *VQA_SCORES.values(),
+                "flips/step learned / oracle",
+                "raw int. reward learned / oracle",
+            ],
+            rows,
+        )
     if result["problems"]:
         lines += ["", f"## Left out or incomplete ({len(result['problems'])})", ""]
         lines += [f"* `{p['run']}`: {p['problem']}" for p in result["problems"]]

@@ -70,17 +70,29 @@ from curiosity.experiments.scoring import (
 from curiosity.io import atomic_output
 from curiosity.training import rundir
 
-__all__ = ["Group", "Run", "collect", "group_runs", "make_report", "parse_improvement",
-           "read_reference", "run_scores", "setting_of", "study_blocks", "study_improvement",
-           "summarize"]  # fmt: skip
+__all__ = [
+    "Group",
+    "Run",
+    "collect",
+    "group_runs",
+    "make_report",
+    "parse_improvement",
+    "read_reference",
+    "run_scores",
+    "setting_of",
+    "study_blocks",
+    "study_improvement",
+    "summarize",
+]
 
 
 Loaded = tuple[dict[str, Any], list[Run], list[dict[str, str]]]
 """A directory's manifest (or study), scored runs and problems."""
 
 
-def _load(path: Path, out: Path, *, last: int, include_unfinished: bool,
-          export: str | Path | None) -> Loaded:  # fmt: skip
+def _load(
+    path: Path, out: Path, *, last: int, include_unfinished: bool, export: str | Path | None
+) -> Loaded:
     """The manifest (or study), the scored runs and the problems of one directory."""
     if results.is_results_dir(path):
         if export is not None:
@@ -90,8 +102,10 @@ def _load(path: Path, out: Path, *, last: int, include_unfinished: bool,
     manifest, runs, problems = collect(path, skip=out, include_unfinished=include_unfinished)
     if not runs:
         hint = "" if include_unfinished else " (--include-unfinished uses unfinished ones)"
-        raise CommandError(f"no usable run in {path}: {len(problems)} runs are missing, "
-                           f"unfinished or corrupt{hint}")  # fmt: skip
+        raise CommandError(
+            f"no usable run in {path}: {len(problems)} runs are missing, "
+            f"unfinished or corrupt{hint}"
+        )
     for run in runs:  # kept runs come with the scores of their export
         run.scores = run.scores or run_scores(run.metrics, last)
     return manifest, runs, problems
@@ -104,8 +118,7 @@ def _run_key(run: Run) -> str:
         config: Any = comparable(run.config, run.vqa_sha256)
     except (TypeError, ValueError):  # a row of an older version: compared as stored
         config = run.config
-    return json.dumps([config, run.config.get("steps"), run.task_rule], sort_keys=True,
-                      default=str)  # fmt: skip
+    return json.dumps([config, run.config.get("steps"), run.task_rule], sort_keys=True, default=str)
 
 
 def _combine(paths: list[Path], loaded: list[Loaded]) -> Loaded:
@@ -169,13 +182,19 @@ def study_blocks(manifest: dict[str, Any]) -> int | None:
     return preset.blocks if preset is not None else None
 
 
-def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = None, *,
-                last: int = LAST,
-                resamples: int = stats.RESAMPLES, seed: int = 0,
-                include_unfinished: bool = False, export: str | Path | None = None,
-                reference: str | Path | None = None,
-                improvement_of: tuple[str, str] | Comparison | None = None,
-                blocks: int | None = None) -> dict[str, Any]:  # fmt: skip
+def make_report(
+    sweep: str | Path | list[str | Path],
+    out: str | Path | None = None,
+    *,
+    last: int = LAST,
+    resamples: int = stats.RESAMPLES,
+    seed: int = 0,
+    include_unfinished: bool = False,
+    export: str | Path | None = None,
+    reference: str | Path | None = None,
+    improvement_of: tuple[str, str] | Comparison | None = None,
+    blocks: int | None = None,
+) -> dict[str, Any]:
     """Read a sweep directory (or a results directory, or several) and write its report.
 
     Args:
@@ -220,8 +239,10 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
     out = Path(out) if out is not None else first / "report"
     if last <= 0 or resamples <= 0 or (blocks is not None and blocks <= 0):
         raise CommandError("--last, --resamples and --blocks must be positive")
-    loaded = [_load(p, out, last=last, include_unfinished=include_unfinished, export=export)
-              for p in paths]  # fmt: skip
+    loaded = [
+        _load(p, out, last=last, include_unfinished=include_unfinished, export=export)
+        for p in paths
+    ]
     manifest, runs, problems = loaded[0] if len(loaded) == 1 else _combine(paths, loaded)
     if blocks is None:  # checked before anything is written
         try:
@@ -237,35 +258,70 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
     table = []
     for g in groups:
         scores = {s: summarize([r.scores[s] for r in g.runs], **opts) for s in SCORES}
-        table.append({"label": g.label, "params": g.params, "config": g.config,
-                      "seeds": [r.config.get("seed") for r in g.runs],
-                      "seed_set": stats.seed_set([r.config.get("seed") for r in g.runs]),
-                      "runs": [r.name for r in g.runs],
-                      "succeeded": int(sum(r.scores["succeeded"] for r in g.runs)),
-                      "scores": scores})  # fmt: skip
+        table.append(
+            {
+                "label": g.label,
+                "params": g.params,
+                "config": g.config,
+                "seeds": [r.config.get("seed") for r in g.runs],
+                "seed_set": stats.seed_set([r.config.get("seed") for r in g.runs]),
+                "runs": [r.name for r in g.runs],
+                "succeeded": int(sum(r.scores["succeeded"] for r in g.runs)),
+                "scores": scores,
+            }
+        )
     aggregate = aggregate_rows(groups, opts)
     vqa = vqa_rows(groups, opts)
     improvement = improvement_rows(groups, opts, improvement_of or study_improvement(manifest))
     out.mkdir(parents=True, exist_ok=True)
     title = str(manifest.get("preset", first.name))
-    files = [plot_curves(groups, m, out / f"curves_{m.replace('_mean', '')}.png", title=title,
-                         reference=refs, **opts) for m in CURVES]  # fmt: skip
+    files = [
+        plot_curves(
+            groups,
+            m,
+            out / f"curves_{m.replace('_mean', '')}.png",
+            title=title,
+            reference=refs,
+            **opts,
+        )
+        for m in CURVES
+    ]
     files.append(plot_profiles(groups, out / "profiles_final_success.png", title=title, **opts))
     files += write_tables(out, table, aggregate, vqa)
     by_block = None
     if blocks is not None:
-        by_block = {"steps": blocks, "runs": [
-            {"configuration": g.label, "seed": r.config.get("seed"), "run": r.name,
-             "success_rate": block_success(r.metrics, blocks)}
-            for g in groups for r in g.runs]}  # fmt: skip
+        by_block = {
+            "steps": blocks,
+            "runs": [
+                {
+                    "configuration": g.label,
+                    "seed": r.config.get("seed"),
+                    "run": r.name,
+                    "success_rate": block_success(r.metrics, blocks),
+                }
+                for g in groups
+                for r in g.runs
+            ],
+        }
         files.append(write_blocks(out, by_block))
     wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
-    result = {"sweep": source, "preset": title, "last": last, "resamples": resamples,
-              "bootstrap_seed": seed, "groups": table, "aggregate": aggregate, "vqa": vqa,
-              "improvement": improvement, "problems": problems, "runs_used": len(runs),
-              "reference": [{"setting": k[0], "policy": k[1], "success_rate": v}
-                            for k, v in refs.items()],
-              "wall_s": sum(wall) if wall else None}  # fmt: skip
+    result = {
+        "sweep": source,
+        "preset": title,
+        "last": last,
+        "resamples": resamples,
+        "bootstrap_seed": seed,
+        "groups": table,
+        "aggregate": aggregate,
+        "vqa": vqa,
+        "improvement": improvement,
+        "problems": problems,
+        "runs_used": len(runs),
+        "reference": [
+            {"setting": k[0], "policy": k[1], "success_rate": v} for k, v in refs.items()
+        ],
+        "wall_s": sum(wall) if wall else None,
+    }
     if by_block is not None:
         result["blocks"] = by_block
     if manifest.get("shared_runs"):  # several studies holding the same runs: counted once
@@ -275,10 +331,18 @@ def make_report(sweep: str | Path | list[str | Path], out: str | Path | None = N
         tmp.write_text(md)
     files.append(out / "summary.md")
     if export is not None:
-        files += results.export_results(manifest, runs, Path(export), provenance={
-            "sweep": portable_path(first, export), "last": last,
-            "git_commit": provenance.git_commit(),
-            "versions": provenance.versions(), "problems": problems})  # fmt: skip
+        files += results.export_results(
+            manifest,
+            runs,
+            Path(export),
+            provenance={
+                "sweep": portable_path(first, export),
+                "last": last,
+                "git_commit": provenance.git_commit(),
+                "versions": provenance.versions(),
+                "problems": problems,
+            },
+        )
     result["files"] = [shown_path(f) for f in [*files, out / "report.json"]]
     result["markdown"] = md
     rundir.write_json(out / "report.json", {k: v for k, v in result.items() if k != "markdown"})

@@ -52,14 +52,37 @@ MECHANISM_CURVES: tuple[str, ...] = (
 """The curves of what a run did besides succeeding (flips per question and step, the normalised
 intrinsic reward, the spheres' geometry: :mod:`curiosity.env.geometry`); optional when read."""
 ALL_CURVES: tuple[str, ...] = (*CURVE_METRICS, *MECHANISM_CURVES)
-KEY_FIELDS: tuple[str, ...] = ("task", "rung", "method", "answers", "hops",
-                               "questions_per_step", "intrinsic_only", "gae", "batch_size",
-                               "obs", "answer_noise", "noise_rate", "noise_band")  # fmt: skip
+KEY_FIELDS: tuple[str, ...] = (
+    "task",
+    "rung",
+    "method",
+    "answers",
+    "hops",
+    "questions_per_step",
+    "intrinsic_only",
+    "gae",
+    "batch_size",
+    "obs",
+    "answer_noise",
+    "noise_rate",
+    "noise_band",
+)
 SCORE_FIELDS: tuple[str, ...] = (
-    "final_success", "auc_success", "steps_to_success", "succeeded", "final_return",
-    "answer_accuracy", "flip_precision", "flip_recall", "flips_per_step", "int_reward_raw_mean",
-    "flips_per_question", "final_x_span", "final_pair_distance", "final_ordered_pairs",
-)  # fmt: skip
+    "final_success",
+    "auc_success",
+    "steps_to_success",
+    "succeeded",
+    "final_return",
+    "answer_accuracy",
+    "flip_precision",
+    "flip_recall",
+    "flips_per_step",
+    "int_reward_raw_mean",
+    "flips_per_question",
+    "final_x_span",
+    "final_pair_distance",
+    "final_ordered_pairs",
+)
 
 
 def is_results_dir(path: Path) -> bool:
@@ -67,8 +90,10 @@ def is_results_dir(path: Path) -> bool:
     return (path / RUNS).is_file()
 
 
-def downsample(metrics: dict[str, np.ndarray], points: int = CURVE_POINTS,
-               ) -> dict[str, np.ndarray]:  # fmt: skip
+def downsample(
+    metrics: dict[str, np.ndarray],
+    points: int = CURVE_POINTS,
+) -> dict[str, np.ndarray]:
     """The curves averaged over at most ``points`` bins of consecutive rollouts (each bin ends at
     its last rollout's timesteps; NaN rollouts, where no episode ended, are skipped)."""
     t = np.asarray(metrics["timesteps"], dtype=float)
@@ -91,8 +116,9 @@ def _number(value: Any) -> Any:
     return value
 
 
-def export_results(manifest: dict[str, Any], runs: list[Run], dest: Path, *,
-                   provenance: dict[str, Any]) -> list[Path]:  # fmt: skip
+def export_results(
+    manifest: dict[str, Any], runs: list[Run], dest: Path, *, provenance: dict[str, Any]
+) -> list[Path]:
     """Write ``runs.csv``, ``curves.csv`` and ``study.json`` of scored runs into ``dest``.
 
     Args:
@@ -105,8 +131,18 @@ def export_results(manifest: dict[str, Any], runs: list[Run], dest: Path, *,
         The files written.
     """
     dest.mkdir(parents=True, exist_ok=True)
-    header = ["run", *KEY_FIELDS, "seed", "steps", *SCORE_FIELDS, "wall_s", "commit", "task_rule",
-              "vqa_sha256", "config"]  # fmt: skip
+    header = [
+        "run",
+        *KEY_FIELDS,
+        "seed",
+        "steps",
+        *SCORE_FIELDS,
+        "wall_s",
+        "commit",
+        "task_rule",
+        "vqa_sha256",
+        "config",
+    ]
     with atomic_output(dest / RUNS) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(header)
@@ -114,13 +150,20 @@ def export_results(manifest: dict[str, Any], runs: list[Run], dest: Path, *,
             c = run.config
             stored = json.dumps(portable_config(c, dest), sort_keys=True)
             wall = run.metrics.get("wall_s")
-            writer.writerow([run.name, *(_cell(c.get(k)) for k in KEY_FIELDS), c.get("seed"),
-                             c.get("steps"),
-                             *(_number(float(run.scores.get(s, math.nan))) for s in SCORE_FIELDS),
-                             _number(float(wall[-1])) if wall is not None else "",
-                             run.commit or "",
-                             json.dumps(run.task_rule, sort_keys=True) if run.task_rule else "",
-                             run.vqa_sha256 or "", stored])  # fmt: skip
+            writer.writerow(
+                [
+                    run.name,
+                    *(_cell(c.get(k)) for k in KEY_FIELDS),
+                    c.get("seed"),
+                    c.get("steps"),
+                    *(_number(float(run.scores.get(s, math.nan))) for s in SCORE_FIELDS),
+                    _number(float(wall[-1])) if wall is not None else "",
+                    run.commit or "",
+                    json.dumps(run.task_rule, sort_keys=True) if run.task_rule else "",
+                    run.vqa_sha256 or "",
+                    stored,
+                ]
+            )
     with atomic_output(dest / CURVES) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["run", "timesteps", *ALL_CURVES])
@@ -129,10 +172,17 @@ def export_results(manifest: dict[str, Any], runs: list[Run], dest: Path, *,
             for i, t in enumerate(d["timesteps"]):
                 values = (_number(float(d[k][i])) for k in ALL_CURVES)
                 writer.writerow([run.name, int(t), *values])
-    study = {"kind": "ane-results", "version": 1, "preset": manifest.get("preset"),
-             "study": manifest.get("study"), "fields": manifest.get("fields"),
-             "seeds": manifest.get("seeds"), "steps": manifest.get("steps"), "runs": len(runs),
-             "provenance": provenance}  # fmt: skip
+    study = {
+        "kind": "ane-results",
+        "version": 1,
+        "preset": manifest.get("preset"),
+        "study": manifest.get("study"),
+        "fields": manifest.get("fields"),
+        "seeds": manifest.get("seeds"),
+        "steps": manifest.get("steps"),
+        "runs": len(runs),
+        "provenance": provenance,
+    }
     with atomic_output(dest / STUDY) as tmp:
         tmp.write_text(json.dumps(study, indent=2) + "\n")  # unsorted: grid order is meaningful
     return [dest / RUNS, dest / CURVES, dest / STUDY]
@@ -167,8 +217,10 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Run]]:
             for row in reader:
                 config = json.loads(row["config"])
                 checks.check_run_row(path / RUNS, row, config)
-                scores = {s: float(row[s]) if row.get(s) not in (None, "") else math.nan
-                          for s in SCORE_FIELDS}  # fmt: skip
+                scores = {
+                    s: float(row[s]) if row.get(s) not in (None, "") else math.nan
+                    for s in SCORE_FIELDS
+                }
                 metrics: dict[str, list[float]] = {k: [] for k in ("timesteps", *ALL_CURVES)}
                 if row.get("wall_s"):
                     metrics["wall_s"] = [float(row["wall_s"])]
@@ -176,9 +228,16 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Run]]:
                 rule = json.loads(row["task_rule"]) if row.get("task_rule") else None
                 if rule is not None and not isinstance(rule, dict):
                     raise ValueError(f"task_rule of {row['run']} is not an object")
-                runs[row["run"]] = Run(row["run"], config, "finished", {}, scores,
-                                       commit=row.get("commit") or None, task_rule=rule,
-                                       vqa_sha256=row.get("vqa_sha256") or None)  # fmt: skip
+                runs[row["run"]] = Run(
+                    row["run"],
+                    config,
+                    "finished",
+                    {},
+                    scores,
+                    commit=row.get("commit") or None,
+                    task_rule=rule,
+                    vqa_sha256=row.get("vqa_sha256") or None,
+                )
         with (path / CURVES).open(newline="") as f:
             for row in csv.DictReader(f):
                 curve = curves[row["run"]]
@@ -189,8 +248,9 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Run]]:
     except FileNotFoundError as error:
         raise CommandError(f"{path}: missing {Path(str(error.filename)).name}") from None
     except (KeyError, ValueError, TypeError, csv.Error, UnicodeDecodeError) as error:
-        raise CommandError(f"{path}: a corrupt results file ({type(error).__name__}: "
-                           f"{error})") from None  # fmt: skip
+        raise CommandError(
+            f"{path}: a corrupt results file ({type(error).__name__}: {error})"
+        ) from None
     for run in runs.values():
         curve = curves[run.name]
         checks.check_curve(path / CURVES, run.name, curve["success_rate"], "success_rate")

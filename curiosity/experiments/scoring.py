@@ -37,8 +37,11 @@ IMPROVEMENT = ("method", "ane")
 method."""
 
 
-VQA_SCORES = {"answer_accuracy": "answer accuracy", "flip_precision": "flip precision",
-              "flip_recall": "flip recall"}  # fmt: skip
+VQA_SCORES = {
+    "answer_accuracy": "answer accuracy",
+    "flip_precision": "flip precision",
+    "flip_recall": "flip recall",
+}
 
 
 VQA_REWARD = ("flips_per_step", "int_reward_raw_mean")
@@ -114,8 +117,9 @@ def block_success(metrics: dict[str, np.ndarray], steps: int) -> list[float]:
     return [_nanmean(success[index == b]) for b in range(count)]
 
 
-def summarize(values: list[float], *, resamples: int, seed: int,
-              strata: list[list[float]] | None = None) -> dict[str, Any]:  # fmt: skip
+def summarize(
+    values: list[float], *, resamples: int, seed: int, strata: list[list[float]] | None = None
+) -> dict[str, Any]:
     """IQM (rliable's, :func:`~curiosity.experiments.stats.iqm`), its stratified-bootstrap 95%
     interval, the fractional-weight IQM, the mean and the values (NaNs dropped)."""
     strata = strata if strata is not None else [values]
@@ -142,8 +146,9 @@ def summarize(values: list[float], *, resamples: int, seed: int,
 
 
 def _key(config: dict[str, Any]) -> str:
-    return json.dumps({k: v for k, v in config.items() if k not in IGNORED}, sort_keys=True,
-                      default=str)  # fmt: skip
+    return json.dumps(
+        {k: v for k, v in config.items() if k not in IGNORED}, sort_keys=True, default=str
+    )
 
 
 def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> list[Group]:
@@ -154,13 +159,15 @@ def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> lis
     groups: dict[str, Group] = {}
     for run in runs:
         key = _key(run.config)
-        groups.setdefault(key, Group(key, {k: v for k, v in run.config.items()
-                                           if k not in IGNORED}, []))  # fmt: skip
+        groups.setdefault(
+            key, Group(key, {k: v for k, v in run.config.items() if k not in IGNORED}, [])
+        )
         groups[key].runs.append(run)
     found = list(groups.values())
     fields_all = sorted({k for g in found for k in g.config})
-    varying = [k for k in fields_all
-               if len({json.dumps(g.config.get(k), default=str) for g in found}) > 1]  # fmt: skip
+    varying = [
+        k for k in fields_all if len({json.dumps(g.config.get(k), default=str) for g in found}) > 1
+    ]
     # the grid's fields name a group; other differing fields only where those do not tell two
     # groups apart (not, e.g., the goal that the task implies)
     ordered = [k for k in grid_order if k in varying]
@@ -172,9 +179,15 @@ def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> lis
         g.params = {k: g.config.get(k) for k in ordered}
         g.runs.sort(key=lambda r: int(r.config.get("seed", 0)))
     _label(found)
-    first_seen = {k: list(dict.fromkeys([json.dumps(v, default=str) for v in grid.get(k, [])]
-                                        + [json.dumps(g.params[k], default=str) for g in found]))
-                  for k in ordered}  # fmt: skip
+    first_seen = {
+        k: list(
+            dict.fromkeys(
+                [json.dumps(v, default=str) for v in grid.get(k, [])]
+                + [json.dumps(g.params[k], default=str) for g in found]
+            )
+        )
+        for k in ordered
+    }
 
     def sort_key(g: Group) -> list[int]:  # the values' order in the sweep's plan
         return [first_seen[k].index(json.dumps(g.params[k], default=str)) for k in ordered]
@@ -191,8 +204,9 @@ def _label(groups: list[Group]) -> None:
     label (a report over several sweeps that differ in a field neither names), every label
     keeps all the parameters.
     """
-    full = [",".join(f"{k}={format_value(v)}" for k, v in g.params.items()) or "all"
-            for g in groups]  # fmt: skip
+    full = [
+        ",".join(f"{k}={format_value(v)}" for k, v in g.params.items()) or "all" for g in groups
+    ]
     short = []
     for g in groups:
         named = _named_fields(g.runs[0].name) if g.runs else None
@@ -266,9 +280,14 @@ def improvement_rows(
             for scope in [*([[c] for c in common]), common if len(common) > 1 else []]:
                 if not scope:
                     continue
-                row: dict[str, Any] = {"setting": scope[0] if len(scope) == 1 else "all",
-                                       "rest": rest, "field": field_text, "value": value_text,
-                                       "baseline": label(other), "scores": {}}  # fmt: skip
+                row: dict[str, Any] = {
+                    "setting": scope[0] if len(scope) == 1 else "all",
+                    "rest": rest,
+                    "field": field_text,
+                    "value": value_text,
+                    "baseline": label(other),
+                    "scores": {},
+                }
                 row["seed_set"] = stats.seed_set(
                     [
                         r.config.get("seed")
@@ -303,14 +322,22 @@ def aggregate_rows(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, 
     for label, by_task in settings.items():
         if len(by_task) < 2:
             continue
-        strata = {s: [[r.scores[s] for r in gs[0].runs] for gs in by_task.values()]
-                  for s in AGGREGATED}  # fmt: skip
+        strata = {
+            s: [[r.scores[s] for r in gs[0].runs] for gs in by_task.values()] for s in AGGREGATED
+        }
         seeds = [r.config.get("seed") for gs in by_task.values() for r in gs[0].runs]
-        rows.append({"label": label, "tasks": list(by_task), "seed_set": stats.seed_set(seeds),
-                     "runs": sum(len(gs[0].runs) for gs in by_task.values()),
-                     "scores": {s: summarize([v for st in strata[s] for v in st],
-                                             strata=strata[s], **opts)
-                                for s in AGGREGATED}})  # fmt: skip
+        rows.append(
+            {
+                "label": label,
+                "tasks": list(by_task),
+                "seed_set": stats.seed_set(seeds),
+                "runs": sum(len(gs[0].runs) for gs in by_task.values()),
+                "scores": {
+                    s: summarize([v for st in strata[s] for v in st], strata=strata[s], **opts)
+                    for s in AGGREGATED
+                },
+            }
+        )
     return rows
 
 
@@ -323,14 +350,23 @@ def vqa_rows(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
         twin_config = {**g.config, "answers": "oracle", "vqa_checkpoint": None}
         twin = next((o for o in groups if o.config == twin_config), None)
         seeds = [r.config.get("seed") for r in g.runs]
-        row: dict[str, Any] = {"label": g.label, "seeds": seeds, "seed_set": stats.seed_set(seeds),
-                               "oracle": twin.label if twin else None,
-                               "scores": {s: summarize([r.scores.get(s, math.nan) for r in g.runs],
-                                                       **opts) for s in VQA_SCORES}}  # fmt: skip
+        row: dict[str, Any] = {
+            "label": g.label,
+            "seeds": seeds,
+            "seed_set": stats.seed_set(seeds),
+            "oracle": twin.label if twin else None,
+            "scores": {
+                s: summarize([r.scores.get(s, math.nan) for r in g.runs], **opts)
+                for s in VQA_SCORES
+            },
+        }
         for key in VQA_REWARD:
             learned = _nanmean(np.array([r.scores.get(key, math.nan) for r in g.runs]))
-            oracle = (_nanmean(np.array([r.scores.get(key, math.nan) for r in twin.runs]))
-                      if twin else math.nan)  # fmt: skip
+            oracle = (
+                _nanmean(np.array([r.scores.get(key, math.nan) for r in twin.runs]))
+                if twin
+                else math.nan
+            )
             ratio = learned / oracle if oracle and not math.isnan(oracle) else math.nan
             row[key] = {"learned": learned, "oracle": oracle, "ratio": ratio}
         rows.append(row)

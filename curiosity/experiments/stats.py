@@ -96,9 +96,14 @@ def mean(scores: ArrayLike, axis: int = -1) -> NDArray[np.float64] | float:
 Statistic = Callable[..., "NDArray[np.float64] | float"]
 
 
-def stratified_bootstrap_ci(strata: Sequence[ArrayLike], statistic: Statistic = iqm, *,
-                            resamples: int = RESAMPLES, confidence: float = 0.95,
-                            seed: int = 0) -> tuple[float, float]:  # fmt: skip
+def stratified_bootstrap_ci(
+    strata: Sequence[ArrayLike],
+    statistic: Statistic = iqm,
+    *,
+    resamples: int = RESAMPLES,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
     """Percentile bootstrap interval of ``statistic`` over the union of ``strata``.
 
     Args:
@@ -116,24 +121,32 @@ def stratified_bootstrap_ci(strata: Sequence[ArrayLike], statistic: Statistic = 
     if not groups:
         return float("nan"), float("nan")
     rng = np.random.default_rng(seed)
-    samples = np.concatenate([g[rng.integers(0, g.size, size=(resamples, g.size))]
-                              for g in groups], axis=1)  # fmt: skip
+    samples = np.concatenate(
+        [g[rng.integers(0, g.size, size=(resamples, g.size))] for g in groups], axis=1
+    )
     values = np.asarray(statistic(samples, axis=1), dtype=float)
     alpha = (1.0 - confidence) / 2
     low, high = np.percentile(values, [100 * alpha, 100 * (1 - alpha)])
     return float(low), float(high)
 
 
-def bootstrap_ci(scores: ArrayLike, statistic: Statistic = iqm, *, resamples: int = RESAMPLES,
-                 confidence: float = 0.95, seed: int = 0) -> tuple[float, float]:  # fmt: skip
+def bootstrap_ci(
+    scores: ArrayLike,
+    statistic: Statistic = iqm,
+    *,
+    resamples: int = RESAMPLES,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
     """Bootstrap interval over one set of seeds (a single stratum)."""
-    return stratified_bootstrap_ci([scores], statistic, resamples=resamples,
-                                   confidence=confidence, seed=seed)  # fmt: skip
+    return stratified_bootstrap_ci(
+        [scores], statistic, resamples=resamples, confidence=confidence, seed=seed
+    )
 
 
-def curve_band(curves: ArrayLike, *, resamples: int = RESAMPLES, confidence: float = 0.95,
-               seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64],
-                                       NDArray[np.float64]]:  # fmt: skip
+def curve_band(
+    curves: ArrayLike, *, resamples: int = RESAMPLES, confidence: float = 0.95, seed: int = 0
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Mean over seeds of ``curves`` (seeds x points) and a bootstrap band of that mean.
 
     Seeds are resampled as a whole (one draw per resample for every point), NaNs ignored.
@@ -156,8 +169,9 @@ def curve_band(curves: ArrayLike, *, resamples: int = RESAMPLES, confidence: flo
         centre = np.nanmean(y, axis=0)
         for start in range(0, points, chunk):
             boot = np.nanmean(y[:, start : start + chunk][index], axis=1)
-            low[start:start + chunk], high[start:start + chunk] = np.nanpercentile(
-                boot, [100 * alpha, 100 * (1 - alpha)], axis=0)  # fmt: skip
+            low[start : start + chunk], high[start : start + chunk] = np.nanpercentile(
+                boot, [100 * alpha, 100 * (1 - alpha)], axis=0
+            )
     return centre, low, high
 
 
@@ -175,9 +189,13 @@ def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> float:
     return float(greater + 0.5 * ties)
 
 
-def probability_of_improvement_ci(strata: Sequence[tuple[ArrayLike, ArrayLike]], *,
-                                  resamples: int = RESAMPLES, confidence: float = 0.95,
-                                  seed: int = 0) -> tuple[float, float, float]:  # fmt: skip
+def probability_of_improvement_ci(
+    strata: Sequence[tuple[ArrayLike, ArrayLike]],
+    *,
+    resamples: int = RESAMPLES,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float, float]:
     """The probability of improvement averaged over strata (tasks) and its percentile bootstrap
     interval: each resample draws the runs of X and of Y with replacement within each stratum.
 

@@ -69,15 +69,46 @@ from curiosity.experiments.presets import Study
 from curiosity.experiments.ray_backend import preflight, run_ray
 from curiosity.training import rundir
 
-__all__ = ["ACTIONS", "KIND", "LOCK", "MANIFEST", "STOP", "TRACEBACK",
-           "ConfigMismatch", "Decision", "OnResult", "RunSpec", "borrowed_runs", "execute_run",
-           "expand", "failed_result", "format_value", "group_name", "inspect_run", "kept_runs",
-           "parse_seeds", "read_manifest", "run_local", "run_sweep", "runs_vqa"]  # fmt: skip
+__all__ = [
+    "ACTIONS",
+    "KIND",
+    "LOCK",
+    "MANIFEST",
+    "STOP",
+    "TRACEBACK",
+    "ConfigMismatch",
+    "Decision",
+    "OnResult",
+    "RunSpec",
+    "borrowed_runs",
+    "execute_run",
+    "expand",
+    "failed_result",
+    "format_value",
+    "group_name",
+    "inspect_run",
+    "kept_runs",
+    "parse_seeds",
+    "read_manifest",
+    "run_local",
+    "run_sweep",
+    "runs_vqa",
+]
 
 
-def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any],
-             summary: dict[str, Any], out: Path, study: Study, *, jobs: int | None,
-             ray: str | None, progress: bool, log: Callable[[str], None]) -> None:  # fmt: skip
+def _execute(
+    runs: list[RunSpec],
+    plan: dict[str, str],
+    manifest: dict[str, Any],
+    summary: dict[str, Any],
+    out: Path,
+    study: Study,
+    *,
+    jobs: int | None,
+    ray: str | None,
+    progress: bool,
+    log: Callable[[str], None],
+) -> None:
     """Run the planned runs, keeping the manifest current after every result."""
     from tqdm import tqdm
 
@@ -89,8 +120,11 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
     stop.unlink(missing_ok=True)
     done = ("skip", "kept", "left")
     order = sorted(runs, key=lambda r: r.seed)  # seed by seed: a cut-off sitting is balanced
-    tasks = [{"name": r.name, "run_dir": str(out / r.name), "config": r.config,
-              "stop_file": str(stop)} for r in order if plan[r.name] not in done]  # fmt: skip
+    tasks = [
+        {"name": r.name, "run_dir": str(out / r.name), "config": r.config, "stop_file": str(stop)}
+        for r in order
+        if plan[r.name] not in done
+    ]
     save()
     planned = sum(1 for r in runs if plan[r.name] != "left")  # this sitting's share
     bar = tqdm(
@@ -106,8 +140,10 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
         if result.get("action") == "cancelled":
             return
         entry = manifest["runs"][result["name"]]
-        entry.update({k: result.get(k) for k in ("state", "action", "timesteps", "wall_s",
-                                                 "error", "host")}, updated=now())  # fmt: skip
+        entry.update(
+            {k: result.get(k) for k in ("state", "action", "timesteps", "wall_s", "error", "host")},
+            updated=now(),
+        )
         summary["results"][result["name"]] = result
         save()
         bar.update(1)
@@ -131,12 +167,24 @@ def _execute(runs: list[RunSpec], plan: dict[str, str], manifest: dict[str, Any]
         stop.unlink(missing_ok=True)
 
 
-def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | None = None,
-              obs: str | None = None, envs: int | None = None, vqa: str | Path | None = None,
-              jobs: int | None = None, ray: str | None = None, dry_run: bool = False,
-              progress: bool = True, log: Callable[[str], None] | None = None,
-              results: str | Path | None = None, only: dict[str, set[str]] | None = None,
-              borrow: list[str | Path] | None = None) -> dict[str, Any]:  # fmt: skip
+def run_sweep(
+    study: Study,
+    seeds: list[int],
+    out: str | Path,
+    *,
+    steps: int | None = None,
+    obs: str | None = None,
+    envs: int | None = None,
+    vqa: str | Path | None = None,
+    jobs: int | None = None,
+    ray: str | None = None,
+    dry_run: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+    results: str | Path | None = None,
+    only: dict[str, set[str]] | None = None,
+    borrow: list[str | Path] | None = None,
+) -> dict[str, Any]:
     """Plan, check and run a sweep into ``out``.
 
     Args:
@@ -187,28 +235,54 @@ def run_sweep(study: Study, seeds: list[int], out: str | Path, *, steps: int | N
         decisions = {r.name: inspect_run(out / r.name, r.config) for r in runs}
         decisions.update({n: d for n, d in kept.items() if decisions[n].action == "new"})
         if only:
-            decisions.update({r.name: Decision("left", "not selected by --only") for r in runs
-                              if not matches(r.config, only)
-                              and decisions[r.name].action not in ("skip", "kept")})  # fmt: skip
+            decisions.update(
+                {
+                    r.name: Decision("left", "not selected by --only")
+                    for r in runs
+                    if not matches(r.config, only)
+                    and decisions[r.name].action not in ("skip", "kept")
+                }
+            )
         plan = {name: d.action for name, d in decisions.items()}
         sources = {name: d.source for name, d in decisions.items() if d.source is not None}
         for name, d in decisions.items():
             if d.action in ("resume", "rerun", "extend") and d.reason:
                 log(f"{name}: {d.reason}; {d.action}")
         counts = {a: sum(1 for v in plan.values() if v == a) for a in ACTIONS}
-        log(f"sweep {study.name}: {len(runs)} runs ({len(runs) // len(seeds)} configurations x "
+        log(
+            f"sweep {study.name}: {len(runs)} runs ({len(runs) // len(seeds)} configurations x "
             f"{len(seeds)} seeds) into {out}: "
-            + ", ".join(f"{n} {a}" for a, n in counts.items() if n))  # fmt: skip
+            + ", ".join(f"{n} {a}" for a, n in counts.items() if n)
+        )
         summary: dict[str, Any] = {"out": str(out), "plan": plan, "results": {}, "counts": {}}
         if dry_run:
             return summary
         overrides = {"steps": steps, "obs": obs, "envs": envs, "vqa_checkpoint": runs_vqa(runs)}
         backend = f"ray {ray}" if ray else f"local, {jobs or 1} jobs"
-        manifest = new_manifest(study, seeds, runs, plan, previous, out, overrides=overrides,
-                                backend=backend, results=results_dir,
-                                sources=sources)  # fmt: skip
-        _execute(runs, plan, manifest, summary, out, study, jobs=jobs, ray=ray,
-                 progress=progress, log=log)  # fmt: skip
+        manifest = new_manifest(
+            study,
+            seeds,
+            runs,
+            plan,
+            previous,
+            out,
+            overrides=overrides,
+            backend=backend,
+            results=results_dir,
+            sources=sources,
+        )
+        _execute(
+            runs,
+            plan,
+            manifest,
+            summary,
+            out,
+            study,
+            jobs=jobs,
+            ray=ray,
+            progress=progress,
+            log=log,
+        )
     states = [manifest["runs"][r.name].get("state") for r in runs]
     summary["counts"] = {s: states.count(s) for s in sorted(set(map(str, states)))}
     return summary

@@ -13,11 +13,14 @@ from torch import nn
 def conv_trunk(channels: int, activation: type[nn.Module] = nn.LeakyReLU) -> nn.Sequential:
     """The three-layer conv stack, flattened."""
     return nn.Sequential(
-        nn.Conv2d(channels, 32, 8, stride=4), activation(),
-        nn.Conv2d(32, 64, 4, stride=2), activation(),
-        nn.Conv2d(64, 64, 3, stride=1), activation(),
+        nn.Conv2d(channels, 32, 8, stride=4),
+        activation(),
+        nn.Conv2d(32, 64, 4, stride=2),
+        activation(),
+        nn.Conv2d(64, 64, 3, stride=1),
+        activation(),
         nn.Flatten(),
-    )  # fmt: skip
+    )
 
 
 def encoder(obs_shape: tuple[int, ...], features: int, hidden: int = 256) -> nn.Module:
@@ -28,10 +31,12 @@ def encoder(obs_shape: tuple[int, ...], features: int, hidden: int = 256) -> nn.
             flat = trunk(torch.zeros(1, *obs_shape)).shape[1]
         return nn.Sequential(trunk, nn.Linear(flat, features))
     return nn.Sequential(
-        nn.Linear(int(obs_shape[0]), hidden), nn.LeakyReLU(),
-        nn.Linear(hidden, hidden), nn.LeakyReLU(),
+        nn.Linear(int(obs_shape[0]), hidden),
+        nn.LeakyReLU(),
+        nn.Linear(hidden, hidden),
+        nn.LeakyReLU(),
         nn.Linear(hidden, features),
-    )  # fmt: skip
+    )
 
 
 def as_input(obs: torch.Tensor) -> torch.Tensor:

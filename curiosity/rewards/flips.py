@@ -105,10 +105,12 @@ class AnswerFlipVecEnv(VecEnvWrapper):
         if self.reference is not None:
             true_before, true_after = self._ask(self.reference, questions, self._before, after)
             self._agreement(
-                infos, flipped, true_before != true_after,
+                infos,
+                flipped,
+                true_before != true_after,
                 np.concatenate([before_answers, after_answers], axis=1),
                 np.concatenate([true_before, true_after], axis=1),
-            )  # fmt: skip
+            )
         self.retired_total += self.schedule.record(flipped)
         counts = flipped.sum(axis=1)
         for e, info in enumerate(infos):
@@ -117,8 +119,9 @@ class AnswerFlipVecEnv(VecEnvWrapper):
         return obs, rewards, dones, infos
 
     @staticmethod
-    def _ask(answerer: Answerer, questions: list[Any], before: dict[str, Any],
-             after: dict[str, Any]) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:  # fmt: skip
+    def _ask(
+        answerer: Answerer, questions: list[Any], before: dict[str, Any], after: dict[str, Any]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """(E, n) answers on the states before and after the step, from one answerer call on
         all 2E scenes (one relation computation, or one model call, per step)."""
         wanted = answerer.requires
@@ -127,18 +130,27 @@ class AnswerFlipVecEnv(VecEnvWrapper):
         half = len(answers) // 2
         return answers[:half], answers[half:]
 
-    def _agreement(self, infos: list[dict[str, Any]], flipped: NDArray[np.bool_],
-                   true_flips: NDArray[np.bool_], learned: NDArray[np.bool_],
-                   truth: NDArray[np.bool_]) -> None:  # fmt: skip
+    def _agreement(
+        self,
+        infos: list[dict[str, Any]],
+        flipped: NDArray[np.bool_],
+        true_flips: NDArray[np.bool_],
+        learned: NDArray[np.bool_],
+        truth: NDArray[np.bool_],
+    ) -> None:
         agree = (learned == truth).sum(axis=1)
         for e, info in enumerate(infos):
             info["ane_agreement"] = (
-                int(agree[e]), int(learned.shape[1]), int(true_flips[e].sum()),
-                int(flipped[e].sum()), int((flipped[e] & true_flips[e]).sum()),
-            )  # fmt: skip
+                int(agree[e]),
+                int(learned.shape[1]),
+                int(true_flips[e].sum()),
+                int(flipped[e].sum()),
+                int((flipped[e] & true_flips[e]).sum()),
+            )
 
-    def _next_before(self, after: dict[str, Any], obs: NDArray[Any],
-                     dones: NDArray[np.bool_]) -> dict[str, Any]:  # fmt: skip
+    def _next_before(
+        self, after: dict[str, Any], obs: NDArray[Any], dones: NDArray[np.bool_]
+    ) -> dict[str, Any]:
         if not dones.any():
             return after
         before = {k: v.copy() for k, v in after.items()}

@@ -33,20 +33,33 @@ class ICM(nn.Module):
         lr: Adam learning rate.
     """
 
-    def __init__(self, obs_shape: tuple[int, ...], n_actions: int, features: int = 512,
-                 eta: float = 1.0, beta: float = 0.2, lr: float = 1e-4) -> None:  # fmt: skip
+    def __init__(
+        self,
+        obs_shape: tuple[int, ...],
+        n_actions: int,
+        features: int = 512,
+        eta: float = 1.0,
+        beta: float = 0.2,
+        lr: float = 1e-4,
+    ) -> None:
         super().__init__()
         self.n_actions = int(n_actions)
         self.eta, self.beta = float(eta), float(beta)
         self.phi = encoder(obs_shape, features)
-        self.inverse = nn.Sequential(nn.Linear(2 * features, 512), nn.ReLU(),
-                                     nn.Linear(512, n_actions))  # fmt: skip
-        self.forward_model = nn.Sequential(nn.Linear(features + n_actions, 512), nn.LeakyReLU(),
-                                           nn.Linear(512, features))  # fmt: skip
+        self.inverse = nn.Sequential(
+            nn.Linear(2 * features, 512), nn.ReLU(), nn.Linear(512, n_actions)
+        )
+        self.forward_model = nn.Sequential(
+            nn.Linear(features + n_actions, 512), nn.LeakyReLU(), nn.Linear(512, features)
+        )
         self.optimizer = torch.optim.Adam(self.parameters(), lr=lr, fused=True)
 
-    def _losses(self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor,
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # fmt: skip
+    def _losses(
+        self,
+        obs: torch.Tensor,
+        next_obs: torch.Tensor,
+        actions: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         phi, phi_next = self.phi(as_input(obs)), self.phi(as_input(next_obs))
         onehot = F.one_hot(actions.long().view(-1), self.n_actions).float()
         predicted = self.forward_model(torch.cat([phi, onehot], dim=1))
@@ -56,14 +69,16 @@ class ICM(nn.Module):
         return forward_error, forward_error.mean(), inverse_loss
 
     @torch.no_grad()
-    def reward(self, obs: torch.Tensor, next_obs: torch.Tensor,
-               actions: torch.Tensor) -> NDArray[np.float64]:  # fmt: skip
+    def reward(
+        self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor
+    ) -> NDArray[np.float64]:
         """Per-transition intrinsic reward (before normalisation)."""
         error, _, _ = self._losses(obs, next_obs, actions)
         return (self.eta * error).double().cpu().numpy()
 
-    def update(self, obs: torch.Tensor, next_obs: torch.Tensor,
-               actions: torch.Tensor) -> dict[str, torch.Tensor]:  # fmt: skip
+    def update(
+        self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
         """One gradient step on a minibatch; returns the losses (detached scalars, read back
         by the caller when it needs them)."""
         _, forward_loss, inverse_loss = self._losses(obs, next_obs, actions)

@@ -91,8 +91,9 @@ def answer_signatures(questions: Sequence[Question]) -> list[bytes]:
 
     rng = np.random.default_rng(20260101)  # fixed: the same meanings in every run
     z = np.full((NUM_OBJECTS, 1), OBJECT_Z)
-    scenes = np.stack([np.concatenate([sample_positions(rng), z], axis=1)
-                       for _ in range(SIGNATURE_SCENES)])  # fmt: skip
+    scenes = np.stack(
+        [np.concatenate([sample_positions(rng), z], axis=1) for _ in range(SIGNATURE_SCENES)]
+    )
     answers = compile_questions(list(questions)).answer(scenes)
     return [np.packbits(answers[:, i]).tobytes() for i in range(answers.shape[1])]
 
@@ -114,8 +115,9 @@ def build_pool(config: ScheduleConfig, rng: np.random.Generator) -> list[Questio
             break
         xy = sample_positions(rng)
         positions = np.concatenate([xy, np.full((NUM_OBJECTS, 1), OBJECT_Z)], axis=1)
-        for question, _answer in sample_balanced(positions, rng, families=(config.family,),
-                                                 n=per_scene):  # fmt: skip
+        for question, _answer in sample_balanced(
+            positions, rng, families=(config.family,), n=per_scene
+        ):
             pool.setdefault(meaning[question.program.key], question)
             if len(pool) >= target:
                 break

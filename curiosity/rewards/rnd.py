@@ -38,15 +38,23 @@ class RND(nn.Module):
         lr: Adam learning rate.
     """
 
-    def __init__(self, obs_shape: tuple[int, ...], features: int = 512,
-                 update_proportion: float = 0.25, lr: float = 1e-4) -> None:  # fmt: skip
+    def __init__(
+        self,
+        obs_shape: tuple[int, ...],
+        features: int = 512,
+        update_proportion: float = 0.25,
+        lr: float = 1e-4,
+    ) -> None:
         super().__init__()
         self.update_proportion = float(update_proportion)
         self.target = encoder(obs_shape, features)
         self.predictor = nn.Sequential(
-            encoder(obs_shape, 512), nn.ReLU(), nn.Linear(512, 512), nn.ReLU(),
+            encoder(obs_shape, 512),
+            nn.ReLU(),
+            nn.Linear(512, 512),
+            nn.ReLU(),
             nn.Linear(512, features),
-        )  # fmt: skip
+        )
         _orthogonal(self.target)
         _orthogonal(self.predictor)
         for p in self.target.parameters():
@@ -68,13 +76,15 @@ class RND(nn.Module):
         return 0.5 * (self.predictor(x) - self.target(x)).pow(2).sum(dim=1)
 
     @torch.no_grad()
-    def reward(self, obs: torch.Tensor, next_obs: torch.Tensor,
-               actions: torch.Tensor) -> NDArray[np.float64]:  # fmt: skip
+    def reward(
+        self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor
+    ) -> NDArray[np.float64]:
         """Per-transition intrinsic reward (before normalisation)."""
         return self._error(next_obs).double().cpu().numpy()
 
-    def update(self, obs: torch.Tensor, next_obs: torch.Tensor,
-               actions: torch.Tensor) -> dict[str, torch.Tensor]:  # fmt: skip
+    def update(
+        self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
         """One predictor step on a random ``update_proportion`` of the minibatch; returns the
         loss (a detached scalar)."""
         error = self._error(next_obs)

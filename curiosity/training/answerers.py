@@ -17,8 +17,9 @@ def registered() -> dict[str, Callable[..., Answerer]]:
     return {ep.name: ep.load() for ep in entry_points(group="ane.answerers")}
 
 
-def make_answerer(name: str, checkpoint: str | None = None, *, cache_size: int = 256,
-                  **options: Any) -> Answerer:  # fmt: skip
+def make_answerer(
+    name: str, checkpoint: str | None = None, *, cache_size: int = 256, **options: Any
+) -> Answerer:
     """Build the answer source ``name`` (``cache_size`` is the oracle's compile cache;
     ``options`` go to a plugin).
 

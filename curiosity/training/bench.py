@@ -160,8 +160,9 @@ def measure_frames(repeats: int) -> dict[str, float]:
         renderer = SceneRenderer(physics.model, 64, "fast")
         frame = np.empty((64, 64, 3), np.uint8)
 
-        def render(renderer: SceneRenderer = renderer, data: Any = physics.data,
-                   frame: np.ndarray = frame) -> None:  # fmt: skip
+        def render(
+            renderer: SceneRenderer = renderer, data: Any = physics.data, frame: np.ndarray = frame
+        ) -> None:
             renderer.render(data, out=frame)
 
         out[f"frame_ms_msaa{samples}"] = round(time_per_call(render, repeats) * 1e3, 3)
@@ -169,8 +170,9 @@ def measure_frames(repeats: int) -> dict[str, float]:
     return out
 
 
-def run(quick: bool = False, frames: int | None = None, seed: int = 0,
-        vqa: str | None = None, **_: Any) -> dict[str, Any]:  # fmt: skip
+def run(
+    quick: bool = False, frames: int | None = None, seed: int = 0, vqa: str | None = None, **_: Any
+) -> dict[str, Any]:
     """Steps/s per method x observation x vec env, with the floors and the ratios.
 
     Args:
@@ -191,14 +193,22 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
 
     def floors() -> dict[str, float]:
         ms = measure_floors(floor_config)
-        return {"state": cores * 1e3 / ms["state_floor_ms"],
-                "pixels": cores * 1e3 / ms["pixel_floor_ms"]}  # fmt: skip
+        return {
+            "state": cores * 1e3 / ms["state_floor_ms"],
+            "pixels": cores * 1e3 / ms["pixel_floor_ms"],
+        }
 
     out: dict[str, Any] = {
-        "cores": cores, "envs": envs, "n_steps": 128, "rollouts": rollouts,
+        "cores": cores,
+        "envs": envs,
+        "n_steps": 128,
+        "rollouts": rollouts,
         "frames": measure_frames(100 if quick else 400),
-        "runs": {}, "floor": {}, "vs_floor": {}, "startup_s": {},
-    }  # fmt: skip
+        "runs": {},
+        "floor": {},
+        "vs_floor": {},
+        "startup_s": {},
+    }
     variants: list[tuple[_Method, str]] = [(m, "oracle") for m in methods]
     if vqa is not None:  # learned answers: reference path for the state policy only
         variants += [("ane", "vqa"), ("ane", "vqa-positions")]
@@ -206,15 +216,21 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0,
         for obs in ("state", "pixels"):
             for method, answers in variants:
                 for vec in ("dummy", "batched"):
-                    if vec == "dummy" and (quick and method != "ppo" or answers != "oracle"
-                                           and obs == "pixels"):  # fmt: skip
+                    if vec == "dummy" and (
+                        quick and method != "ppo" or answers != "oracle" and obs == "pixels"
+                    ):
                         continue
                     config = TrainConfig(
-                        method=method, obs=obs, envs=envs, answers=answers,
+                        method=method,
+                        obs=obs,
+                        envs=envs,
+                        answers=answers,
                         vqa_checkpoint=vqa if answers != "oracle" else None,
-                        steps=rollouts * 128 * envs, seed=seed, vec_env=vec,
+                        steps=rollouts * 128 * envs,
+                        seed=seed,
+                        vec_env=vec,
                         checkpoint_every=1000,
-                    )  # fmt: skip
+                    )
                     name = method if answers == "oracle" else f"{method}-{answers}"
                     key = f"{name}/{obs}/{'reference' if vec == 'dummy' else 'batched'}"
                     before = floors()[obs]

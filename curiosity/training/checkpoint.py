@@ -37,8 +37,9 @@ def load_weights(model: Any, path: Path) -> None:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise InputError(f"{path} is not a policy of this run's configuration: {first}") from None
     except Exception as error:  # noqa: BLE001 - e.g. a zip error or a refused unpickle
-        raise InputError(f"{path} cannot be read as a policy: {type(error).__name__}: "
-                         f"{error}") from None  # fmt: skip
+        raise InputError(
+            f"{path} cannot be read as a policy: {type(error).__name__}: {error}"
+        ) from None
 
 
 CHECKPOINT_FORMAT = 2
@@ -107,8 +108,10 @@ def restore_checkpoint(parts: Parts, run_dir: Path) -> dict[str, Any]:
     except TreeError as error:
         raise InputError(f"the checkpoint of {run_dir} cannot be read: {error}") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise InputError(f"the checkpoint of {run_dir} has another format than this version's "
-                         f"({CHECKPOINT_FORMAT}); start a new run")  # fmt: skip
+        raise InputError(
+            f"the checkpoint of {run_dir} has another format than this version's "
+            f"({CHECKPOINT_FORMAT}); start a new run"
+        )
     try:
         return _restore(parts, state, folder)
     except (KeyError, TypeError, IndexError, AttributeError) as error:

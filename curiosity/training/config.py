@@ -177,43 +177,69 @@ class TrainConfig:
         checks = [
             (self.task in ("goal", "ordering", "none"), f"unknown task {self.task!r}"),
             (self.rung in RUNGS, f"unknown rung {self.rung!r}; expected one of {RUNGS}"),
-            (self.rung == "full" or self.task == "ordering",
-             f"a rung of the ordering ladder was given but the task is {self.task!r}"),
+            (
+                self.rung == "full" or self.task == "ordering",
+                f"a rung of the ordering ladder was given but the task is {self.task!r}",
+            ),
             (self.method in METHODS, f"unknown method {self.method!r}; expected one of {METHODS}"),
             (self.obs in ("pixels", "state"), f"unknown observation type {self.obs!r}"),
             (self.hops in (1, 2, 3), f"hops must be 1, 2 or 3, got {self.hops}"),
-            (self.multisamples in (0, 1, 2, 4, 8, 16),
-             f"multisamples must be 0, 1, 2, 4, 8 or 16, got {self.multisamples}"),
-            (self.vec_env in VEC_ENVS,
-             f"unknown vec env {self.vec_env!r}; expected one of {VEC_ENVS}"),
-            (self.workers is None or 0 <= self.workers < self.envs,
-             f"workers must be between 0 and envs - 1 ({self.envs - 1}), got {self.workers}"),
-            (self.device in ("cpu", "cuda", "auto") or self.device.startswith("cuda:"),
-             f"unknown device {self.device!r}; expected cpu, cuda, cuda:N or auto"),
+            (
+                self.multisamples in (0, 1, 2, 4, 8, 16),
+                f"multisamples must be 0, 1, 2, 4, 8 or 16, got {self.multisamples}",
+            ),
+            (
+                self.vec_env in VEC_ENVS,
+                f"unknown vec env {self.vec_env!r}; expected one of {VEC_ENVS}",
+            ),
+            (
+                self.workers is None or 0 <= self.workers < self.envs,
+                f"workers must be between 0 and envs - 1 ({self.envs - 1}), got {self.workers}",
+            ),
+            (
+                self.device in ("cpu", "cuda", "auto") or self.device.startswith("cuda:"),
+                f"unknown device {self.device!r}; expected cpu, cuda, cuda:N or auto",
+            ),
             (self.gae in GAE_MODES, f"unknown gae {self.gae!r}; expected one of {GAE_MODES}"),
             (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
-            (self.n_steps * self.envs >= 2,
-             "a rollout needs at least 2 transitions (n_steps x envs), got "
-             f"{self.n_steps * self.envs}"),
-            (self.batch_size is None or 2 <= self.batch_size <= self.n_steps * self.envs,
-             f"batch size must be between 2 and n_steps x envs ({self.n_steps * self.envs}), "
-             f"got {self.batch_size}"),
-            (self.aux_batch_size is None or 2 <= self.aux_batch_size <= self.n_steps * self.envs,
-             f"aux batch size must be between 2 and n_steps x envs ({self.n_steps * self.envs}), "
-             f"got {self.aux_batch_size}"),
+            (
+                self.n_steps * self.envs >= 2,
+                "a rollout needs at least 2 transitions (n_steps x envs), got "
+                f"{self.n_steps * self.envs}",
+            ),
+            (
+                self.batch_size is None or 2 <= self.batch_size <= self.n_steps * self.envs,
+                f"batch size must be between 2 and n_steps x envs ({self.n_steps * self.envs}), "
+                f"got {self.batch_size}",
+            ),
+            (
+                self.aux_batch_size is None or 2 <= self.aux_batch_size <= self.n_steps * self.envs,
+                "aux batch size must be between 2 and n_steps x envs "
+                f"({self.n_steps * self.envs}), got {self.aux_batch_size}",
+            ),
             (self.questions_per_step >= 1, "questions per step must be >= 1"),
             (0.0 < self.alpha <= 1.0, f"alpha must be in (0, 1], got {self.alpha}"),
-            (self.retire_rate in ("rollouts", "asked"),
-             f"unknown retire rate {self.retire_rate!r}; expected rollouts or asked"),
-            (self.pool_dedup in ("program", "answers"),
-             f"unknown pool dedup {self.pool_dedup!r}; expected program or answers"),
-            (self.answers in answer_sources(),
-             f"unknown answer source {self.answers!r}; available: {', '.join(answer_sources())}"),
-            (self.answers == "oracle" or self.vqa_checkpoint is not None,
-             f"answers={self.answers!r} needs a checkpoint (--vqa)"),
-            (self.answers == "oracle" or self.method in ("ane", "ane-icm"),
-             "learned answers are only used by the ane methods"),
-        ]  # fmt: skip
+            (
+                self.retire_rate in ("rollouts", "asked"),
+                f"unknown retire rate {self.retire_rate!r}; expected rollouts or asked",
+            ),
+            (
+                self.pool_dedup in ("program", "answers"),
+                f"unknown pool dedup {self.pool_dedup!r}; expected program or answers",
+            ),
+            (
+                self.answers in answer_sources(),
+                f"unknown answer source {self.answers!r}; available: {', '.join(answer_sources())}",
+            ),
+            (
+                self.answers == "oracle" or self.vqa_checkpoint is not None,
+                f"answers={self.answers!r} needs a checkpoint (--vqa)",
+            ),
+            (
+                self.answers == "oracle" or self.method in ("ane", "ane-icm"),
+                "learned answers are only used by the ane methods",
+            ),
+        ]
         checks += [
             (
                 self.answer_noise in ("none", "symmetric", "band"),
@@ -252,8 +278,14 @@ class TrainConfig:
         bonus = self.bonus if self.bonus is not None else default_bonus
         goal = self.goal if self.task == "goal" else None
         aux_batch = self.aux_batch_size or batch
-        return replace(self, n_epochs=n_epochs, batch_size=batch, aux_batch_size=aux_batch,
-                       bonus=bonus, goal=goal)  # fmt: skip
+        return replace(
+            self,
+            n_epochs=n_epochs,
+            batch_size=batch,
+            aux_batch_size=aux_batch,
+            bonus=bonus,
+            goal=goal,
+        )
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, sort_keys=True)

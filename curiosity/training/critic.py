@@ -62,8 +62,11 @@ class IntrinsicCritic(nn.Module):
             self.features = features
             self.hidden = nn.Sequential(nn.Linear(features.features_dim, hidden), nn.Tanh())
             self.head = nn.Linear(hidden, 1)
-            for module, gain in ((self.features, np.sqrt(2)), (self.hidden, np.sqrt(2)),
-                                 (self.head, 1.0)):  # fmt: skip
+            for module, gain in (
+                (self.features, np.sqrt(2)),
+                (self.hidden, np.sqrt(2)),
+                (self.head, 1.0),
+            ):
                 module.apply(partial(ActorCriticPolicy.init_weights, gain=gain))
         self.to(device)
         self.device = torch.device(device)

@@ -29,8 +29,11 @@ class Snapshot(gym.Wrapper):
         layers: dict[str, Any] = {}
         env: Any = self.env
         while isinstance(env, gym.Wrapper):
-            for name, kind in (("monitor", Monitor), ("limit", TimeLimit),
-                               ("order", OrderEnforcing)):  # fmt: skip
+            for name, kind in (
+                ("monitor", Monitor),
+                ("limit", TimeLimit),
+                ("order", OrderEnforcing),
+            ):
                 if isinstance(env, kind):
                     layers[name] = env
             env = env.env
@@ -58,8 +61,15 @@ class Snapshot(gym.Wrapper):
             setattr(layers["monitor"], key, state["monitor"][key])
 
 
-MONITOR_STATE = ("rewards", "needs_reset", "t_start", "episode_returns", "episode_lengths",
-                 "episode_times", "total_steps")  # fmt: skip
+MONITOR_STATE = (
+    "rewards",
+    "needs_reset",
+    "t_start",
+    "episode_returns",
+    "episode_lengths",
+    "episode_times",
+    "total_steps",
+)
 """The attributes of SB3's ``Monitor`` that a resumed run continues from."""
 
 
@@ -99,29 +109,37 @@ def _make_env(kwargs: dict[str, Any], max_steps: int) -> Any:
     def thunk() -> gym.Env:
         import curiosity
 
-        env = gym.make(curiosity.ENV_ID, max_episode_steps=max_steps, disable_env_checker=True,
-                       **kwargs)  # fmt: skip
+        env = gym.make(
+            curiosity.ENV_ID, max_episode_steps=max_steps, disable_env_checker=True, **kwargs
+        )
         return Snapshot(Monitor(env))
 
     return thunk
 
 
-def make_vec_env(config: TrainConfig, *, frame_in_info: bool = False,
-                 seed: int | None = None) -> VecEnv:  # fmt: skip
+def make_vec_env(
+    config: TrainConfig, *, frame_in_info: bool = False, seed: int | None = None
+) -> VecEnv:
     """``config.envs`` seeded envs (env i gets seed + i at its first reset)."""
     kwargs = env_kwargs(config, frame_in_info)
     venv: VecEnv
     if config.vec_env == "batched":
         from curiosity.training.vec_env import ClevrVecEnv
 
-        venv = ClevrVecEnv(config.envs, kwargs, config.max_episode_steps,
-                           workers=config.workers, frames=frame_in_info)  # fmt: skip
+        venv = ClevrVecEnv(
+            config.envs,
+            kwargs,
+            config.max_episode_steps,
+            workers=config.workers,
+            frames=frame_in_info,
+        )
     else:
         thunks = [_make_env(kwargs, config.max_episode_steps) for _ in range(config.envs)]
         venv = (
-            SubprocVecEnv(thunks, start_method="spawn") if config.vec_env == "subproc"
+            SubprocVecEnv(thunks, start_method="spawn")
+            if config.vec_env == "subproc"
             else DummyVecEnv(thunks)
-        )  # fmt: skip
+        )
     venv.seed(config.seed if seed is None else seed)
     return venv
 

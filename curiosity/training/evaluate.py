@@ -15,8 +15,9 @@ MOVED = 0.01
 """A push moves a sphere when its centre travels farther than this (world units, metres)."""
 
 
-def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
-             deterministic: bool = False) -> dict[str, Any]:  # fmt: skip
+def evaluate(
+    run_dir: str | Path, episodes: int = 20, seed: int | None = None, deterministic: bool = False
+) -> dict[str, Any]:
     """Success rate and return of the run's saved policy on ``episodes`` fresh episodes, and
     how it moves the spheres: the mean displacement of each sphere per step (by colour, world
     units) and the fraction of pushes that move any sphere farther than :data:`MOVED`
@@ -62,15 +63,21 @@ def evaluate(run_dir: str | Path, episodes: int = 20, seed: int | None = None,
     venv.close()
     moved = np.stack(displacement)
     result = {
-        "run_dir": str(run_dir), "episodes": episodes, "seed": seed,
+        "run_dir": str(run_dir),
+        "episodes": episodes,
+        "seed": seed,
         "deterministic": deterministic,
-        "success_rate": float(np.mean(successes)), "return_mean": float(np.mean(returns)),
-        "return_std": float(np.std(returns)), "length_mean": float(np.mean(lengths)),
-        "sphere_displacement": dict(zip(OBJECT_COLORS, np.mean(moved, axis=0).round(5).tolist(),
-                                        strict=True)),
+        "success_rate": float(np.mean(successes)),
+        "return_mean": float(np.mean(returns)),
+        "return_std": float(np.std(returns)),
+        "length_mean": float(np.mean(lengths)),
+        "sphere_displacement": dict(
+            zip(OBJECT_COLORS, np.mean(moved, axis=0).round(5).tolist(), strict=True)
+        ),
         "moving_pushes": float(np.mean((moved > MOVED).any(axis=1))),
         "trained_steps": rundir.read_json(run_dir / rundir.STATUS).get("timesteps")
-        if (run_dir / rundir.STATUS).exists() else None,
-    }  # fmt: skip
+        if (run_dir / rundir.STATUS).exists()
+        else None,
+    }
     rundir.write_json(run_dir / rundir.EVALUATION, result)
     return result

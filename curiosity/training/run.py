@@ -59,8 +59,9 @@ def resolve_device(name: str) -> str:
         return name
     if name == "cuda" or name.startswith("cuda:"):
         if not torch.cuda.is_available():
-            raise InputError(f"--device {name}: no CUDA GPU is visible here; use --device cpu "
-                             "or auto")  # fmt: skip
+            raise InputError(
+                f"--device {name}: no CUDA GPU is visible here; use --device cpu or auto"
+            )
         return name
     raise InputError(f"unknown device {name!r}; expected cpu, cuda, cuda:N or auto")
 
@@ -73,16 +74,26 @@ def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
     # a resolved() config: its None defaults are filled in
     batch_size, n_epochs = cast(int, config.batch_size), cast(int, config.n_epochs)
     return LeanPPO(
-        "CnnPolicy" if config.obs == "pixels" else "MlpPolicy", venv,
-        n_steps=config.n_steps, batch_size=batch_size, n_epochs=n_epochs,
-        learning_rate=config.learning_rate, gamma=config.gamma,
-        gae_lambda=config.gae_lambda, clip_range=config.clip_range,
-        ent_coef=config.ent_coef, vf_coef=config.vf_coef,
+        "CnnPolicy" if config.obs == "pixels" else "MlpPolicy",
+        venv,
+        n_steps=config.n_steps,
+        batch_size=batch_size,
+        n_epochs=n_epochs,
+        learning_rate=config.learning_rate,
+        gamma=config.gamma,
+        gae_lambda=config.gae_lambda,
+        clip_range=config.clip_range,
+        ent_coef=config.ent_coef,
+        vf_coef=config.vf_coef,
         max_grad_norm=config.max_grad_norm,
-        policy_kwargs={"net_arch": {"pi": [config.hidden], "vf": [config.hidden]},
-                       "optimizer_kwargs": {"fused": True}},  # fused Adam: much faster on CPU
-        seed=config.seed, device=device, verbose=0,
-    )  # fmt: skip
+        policy_kwargs={
+            "net_arch": {"pi": [config.hidden], "vf": [config.hidden]},
+            "optimizer_kwargs": {"fused": True},
+        },  # fused Adam: much faster on CPU
+        seed=config.seed,
+        device=device,
+        verbose=0,
+    )
 
 
 class Parts:
@@ -107,18 +118,28 @@ class Parts:
         if config.uses_questions:
             family = family_for_hops(config.hops)
             self.schedule = QuestionSchedule(
-                ScheduleConfig(family=family, questions_per_step=config.questions_per_step,
-                               rollout_length=config.n_steps, pool_size=config.pool_size,
-                               alpha=config.alpha, rate=config.retire_rate,
-                               dedup=config.pool_dedup),
-                n_envs=config.envs, seed=config.seed,
-            )  # fmt: skip
+                ScheduleConfig(
+                    family=family,
+                    questions_per_step=config.questions_per_step,
+                    rollout_length=config.n_steps,
+                    pool_size=config.pool_size,
+                    alpha=config.alpha,
+                    rate=config.retire_rate,
+                    dedup=config.pool_dedup,
+                ),
+                n_envs=config.envs,
+                seed=config.seed,
+            )
             # A learned answerer keeps the image features of the last steps' frames: the state
             # after step t is asked about again before step t + 1.
-            options = ({} if config.answers == "oracle"
-                       else {"device": self.device, "frame_cache": 4 * config.envs})  # fmt: skip
-            answerer = make_answerer(config.answers, config.vqa_checkpoint,
-                                     cache_size=2 * config.n_steps, **options)  # fmt: skip
+            options = (
+                {}
+                if config.answers == "oracle"
+                else {"device": self.device, "frame_cache": 4 * config.envs}
+            )
+            answerer = make_answerer(
+                config.answers, config.vqa_checkpoint, cache_size=2 * config.n_steps, **options
+            )
             if config.answer_noise != "none":  # errors added to the ground truth
                 from curiosity.rewards.noise import NoisyAnswerer
 
@@ -168,9 +189,14 @@ def _intrinsic_critic(
         return None
     from curiosity.training.critic import IntrinsicCritic
 
-    return IntrinsicCritic(model.observation_space, config.hidden, lr=config.learning_rate,
-                           max_grad_norm=config.max_grad_norm, device=device,
-                           seed=config.seed + CRITIC_SEED_OFFSET)  # fmt: skip
+    return IntrinsicCritic(
+        model.observation_space,
+        config.hidden,
+        lr=config.learning_rate,
+        max_grad_norm=config.max_grad_norm,
+        device=device,
+        seed=config.seed + CRITIC_SEED_OFFSET,
+    )
 
 
 def _curiosity_module(config: TrainConfig, model: Any) -> Any:
@@ -295,8 +321,9 @@ def _callbacks(
     assert config.aux_batch_size is not None
     episodic = config.gae in ("episodic", "two-stream")  # two-stream's extrinsic stream
     bonus = config.bonus if config.uses_questions else 0.0
-    reward = cb.IntrinsicReward(parts.module, bonus, config.int_coef, parts.normalizer,
-                                add_to_buffer=parts.critic is None)  # fmt: skip
+    reward = cb.IntrinsicReward(
+        parts.module, bonus, config.int_coef, parts.normalizer, add_to_buffer=parts.critic is None
+    )
     training = None
     if parts.module is not None:
         training = cb.TrainModule(parts.module, reward, config.n_epochs, config.aux_batch_size)
@@ -323,8 +350,9 @@ def _callbacks(
 
         callbacks.insert(1, StopAtRolloutStart(stop, checkpoints, lambda: metrics.rollouts))
     if parts.critic is not None:  # two-stream GAE with an intrinsic reward
-        callbacks.append(cb.TwoStreamReturns(parts.critic, reward, config.n_epochs,
-                                             config.aux_batch_size))  # fmt: skip
+        callbacks.append(
+            cb.TwoStreamReturns(parts.critic, reward, config.n_epochs, config.aux_batch_size)
+        )
     elif reward.adds_reward or not episodic:
         callbacks.append(cb.RecomputeReturns(episodic))
     if training is not None:
@@ -403,13 +431,15 @@ def _train(
         )
         remaining = config.steps - parts.model.num_timesteps
         if remaining > 0:
-            parts.model.learn(total_timesteps=remaining, callback=CallbackList(callbacks),
-                              reset_num_timesteps=not resume)  # fmt: skip
+            parts.model.learn(
+                total_timesteps=remaining,
+                callback=CallbackList(callbacks),
+                reset_num_timesteps=not resume,
+            )
         run.save(parts, run.metrics.state_dict(), run_dir)
         status = {"state": "finished"}
     except KeyboardInterrupt:
-        status = {"state": "interrupted",
-                  "note": "resume with --resume from the last checkpoint"}  # fmt: skip
+        status = {"state": "interrupted", "note": "resume with --resume from the last checkpoint"}
         raise
     except Exception as error:
         status = {"state": "failed", "error": f"{type(error).__name__}: {error}"}

@@ -16,8 +16,15 @@ from curiosity import runs
 from curiosity.errors import InputError, NoSuchFileError
 from curiosity.runs import CsvLog, compact, read_json, read_metrics, write_json
 
-__all__ = ["METRIC_FIELDS", "metrics_log", "prepare", "read_json", "read_metrics", "rule_change",
-           "write_json"]  # fmt: skip
+__all__ = [
+    "METRIC_FIELDS",
+    "metrics_log",
+    "prepare",
+    "read_json",
+    "read_metrics",
+    "rule_change",
+    "write_json",
+]
 
 CONFIG = "config.json"
 METADATA = "metadata.json"

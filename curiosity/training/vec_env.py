@@ -41,11 +41,19 @@ class ClevrVecEnv(VecEnv):
         frames: Put each world's frame in its info (a learned answerer on state observations).
     """
 
-    def __init__(self, n_envs: int, env_kwargs: dict[str, Any], max_episode_steps: int, *,
-                 workers: int | None = None, frames: bool = False) -> None:  # fmt: skip
+    def __init__(
+        self,
+        n_envs: int,
+        env_kwargs: dict[str, Any],
+        max_episode_steps: int,
+        *,
+        workers: int | None = None,
+        frames: bool = False,
+    ) -> None:
         state = env_kwargs.get("obs_type", "pixels") == "state"  # pixel observations are frames
-        self.pool = WorldPool(n_envs, env_kwargs, max_episode_steps, workers=workers,
-                              frames=frames and state)  # fmt: skip
+        self.pool = WorldPool(
+            n_envs, env_kwargs, max_episode_steps, workers=workers, frames=frames and state
+        )
         self.render_mode = None
         super().__init__(n_envs, self.pool.observation_space, self.pool.action_space)
         self._actions: NDArray[Any] | None = None
@@ -78,24 +86,30 @@ class ClevrVecEnv(VecEnv):
         positions = out.positions.copy()
         frames = out.frames.copy() if self._frames and out.frames is not None else None
         for e in range(self.num_envs):
-            info: dict[str, Any] = {"TimeLimit.truncated": bool(truncated[e]),
-                                    "object_positions": positions[e]}  # fmt: skip
+            info: dict[str, Any] = {
+                "TimeLimit.truncated": bool(truncated[e]),
+                "object_positions": positions[e],
+            }
             if frames is not None:
                 info["frame"] = frames[e]
             infos.append(info)
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = out.terminal_obs[i].copy()
             infos[i]["is_success"] = bool(terminated[i])
-            infos[i]["episode"] = {"r": round(float(out.episode_return[i]), 6),
-                                   "l": int(out.episode_length[i]),
-                                   "t": round(time.time() - self._t_start, 6)}  # fmt: skip
+            infos[i]["episode"] = {
+                "r": round(float(out.episode_return[i]), 6),
+                "l": int(out.episode_length[i]),
+                "t": round(time.time() - self._t_start, 6),
+            }
             self.reset_infos[i] = self._start_info(int(i))
         return out.obs.copy(), out.rewards.copy(), dones, infos
 
     def _start_info(self, i: int) -> dict[str, Any]:
         out = self.pool.out
-        info: dict[str, Any] = {"object_positions": out.start_positions[i].copy(),
-                                "is_success": False}  # fmt: skip
+        info: dict[str, Any] = {
+            "object_positions": out.start_positions[i].copy(),
+            "is_success": False,
+        }
         if self._frames and out.start_frames is not None:
             info["frame"] = out.start_frames[i].copy()
         return info
@@ -127,8 +141,9 @@ class ClevrVecEnv(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         raise AttributeError(f"ClevrVecEnv cannot set per-world attribute {attr_name!r}")
 
-    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
-                   **method_kwargs: Any) -> list[Any]:  # fmt: skip
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
         raise AttributeError(f"ClevrVecEnv has no per-world method {method_name!r}")
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:

@@ -63,9 +63,16 @@ def compose(frame: NDArray[np.uint8], lines: list[tuple[str, str]]) -> Any:
     return image
 
 
-def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
-                 seed: int | None = None, deterministic: bool = False, size: int = 256,
-                 fps: float = 4.0) -> dict[str, Any]:  # fmt: skip
+def record_video(
+    run_dir: str | Path,
+    path: str | Path,
+    *,
+    episodes: int = 2,
+    seed: int | None = None,
+    deterministic: bool = False,
+    size: int = 256,
+    fps: float = 4.0,
+) -> dict[str, Any]:
     """Play ``episodes`` episodes of the run's policy and save them as a GIF.
 
     Args:
@@ -122,10 +129,18 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
             return display.frame().copy()
 
         header = f"{config.method} on {config.task}" + (
-            f" (rung {config.rung})" if config.task == "ordering" else "")  # fmt: skip
-        images.append(compose(frame(positions, env.physics.agent_position()),
-                              [(header, "black"), (f"goal: {goal}", "black"),
-                               (f"episode 1/{episodes}, start", "gray")]))  # fmt: skip
+            f" (rung {config.rung})" if config.task == "ordering" else ""
+        )
+        images.append(
+            compose(
+                frame(positions, env.physics.agent_position()),
+                [
+                    (header, "black"),
+                    (f"goal: {goal}", "black"),
+                    (f"episode 1/{episodes}, start", "gray"),
+                ],
+            )
+        )
         while len(successes) < episodes:
             asked = schedule.current_questions() if schedule is not None else []
             action, _ = model.predict(obs, deterministic=deterministic)
@@ -134,22 +149,31 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
             after = info["object_positions"]
             ret += float(reward[0])
             step += 1
-            lines = [(header, "black"), (f"goal: {goal}", "black"),
-                     (f"episode {len(successes) + 1}/{episodes}, step {step}, return {ret:g}",
-                      "gray"), (f"push: {describe_action(int(action[0]))}", "blue")]  # fmt: skip
+            lines = [
+                (header, "black"),
+                (f"goal: {goal}", "black"),
+                (f"episode {len(successes) + 1}/{episodes}, step {step}, return {ret:g}", "gray"),
+                (f"push: {describe_action(int(action[0]))}", "blue"),
+            ]
             if asked:
                 scenes = SceneBatch(positions=np.stack([positions, after]))
                 answers = oracle.answer(asked, scenes)
                 flipped = answers[0] != answers[1]
                 for q, a, b, f in zip(asked, answers[0], answers[1], flipped, strict=True):
                     lines.append((f"Q: {q.text}", "black"))
-                    lines.append((f"   {'yes' if a else 'no'} -> {'yes' if b else 'no'}"
-                                  + ("  FLIP" if f else ""), "red" if f else "gray"))  # fmt: skip
+                    lines.append(
+                        (
+                            f"   {'yes' if a else 'no'} -> {'yes' if b else 'no'}"
+                            + ("  FLIP" if f else ""),
+                            "red" if f else "gray",
+                        )
+                    )
                 schedule.record(flipped[None])  # type: ignore[union-attr]
             if done[0]:
                 success = bool(info.get("is_success", False))
-                lines.append(("solved!" if success else "time limit", "green" if success
-                              else "gray"))  # fmt: skip
+                lines.append(
+                    ("solved!" if success else "time limit", "green" if success else "gray")
+                )
                 successes.append(success)
             images.append(compose(frame(after, info["agent_position"]), lines))
             positions = env.object_positions if done[0] else after
@@ -160,7 +184,13 @@ def record_video(run_dir: str | Path, path: str | Path, *, episodes: int = 2,
         display.close()
     duration = int(round(1000 / fps))
     with atomic_output(path) as tmp:
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=duration, loop=0)  # fmt: skip
-    return {"video": str(path), "episodes": episodes, "frames": len(images),
-            "successes": int(sum(successes)), "seed": seed}  # fmt: skip
+        images[0].save(
+            tmp, format="GIF", save_all=True, append_images=images[1:], duration=duration, loop=0
+        )
+    return {
+        "video": str(path),
+        "episodes": episodes,
+        "frames": len(images),
+        "successes": int(sum(successes)),
+        "seed": seed,
+    }

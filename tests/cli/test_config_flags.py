@@ -43,16 +43,51 @@ def test_flags_set_every_field() -> None:
     from curiosity.commands.train import config_from_args
 
     parser = _subparser("train")
-    argv = ["--run-dir", "x", "--task", "ordering", "--rung", "r3", "--method", "icm",
-            "--gamma", "0.97", "--gae-lambda", "0.9", "--clip-range", "0.2", "--ent-coef", "0.01",
-            "--vf-coef", "0.4", "--max-grad-norm", "1.0", "--resolution", "48", "--lr", "3e-4",
-            "--no-int-norm", "--intrinsic-only", "--workers", "none", "--n-epochs", "5",
-            "--pool-dedup", "answers", "--multisamples", "0"]  # fmt: skip
+    argv = [
+        "--run-dir",
+        "x",
+        "--task",
+        "ordering",
+        "--rung",
+        "r3",
+        "--method",
+        "icm",
+        "--gamma",
+        "0.97",
+        "--gae-lambda",
+        "0.9",
+        "--clip-range",
+        "0.2",
+        "--ent-coef",
+        "0.01",
+        "--vf-coef",
+        "0.4",
+        "--max-grad-norm",
+        "1.0",
+        "--resolution",
+        "48",
+        "--lr",
+        "3e-4",
+        "--no-int-norm",
+        "--intrinsic-only",
+        "--workers",
+        "none",
+        "--n-epochs",
+        "5",
+        "--pool-dedup",
+        "answers",
+        "--multisamples",
+        "0",
+    ]
     config = config_from_args(parser.parse_args(argv))
     assert isinstance(config, TrainConfig)
     assert (config.task, config.rung, config.method, config.goal) == ("ordering", "r3", "icm", None)
     assert (config.gamma, config.gae_lambda, config.clip_range, config.ent_coef) == (
-        0.97, 0.9, 0.2, 0.01)  # fmt: skip
+        0.97,
+        0.9,
+        0.2,
+        0.01,
+    )
     assert (config.vf_coef, config.max_grad_norm, config.resolution) == (0.4, 1.0, 48)
     assert config.learning_rate == 3e-4 and not config.normalize_intrinsic
     assert config.intrinsic_only and config.workers is None and config.n_epochs == 5
@@ -63,13 +98,17 @@ def test_flags_set_every_field() -> None:
     assert family.goal is None and family.goal_family == "two_hop"
 
 
-@pytest.mark.parametrize(("argv", "message"), [
-    (["--method", "dqn"], "invalid choice: 'dqn'"),
-    (["--steps", "0"], "must be a positive integer"),
-    (["--hops", "4"], "invalid choice: 4"),
-])  # fmt: skip
-def test_bad_flags_are_usage_errors(argv: list[str], message: str,
-                                    capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--method", "dqn"], "invalid choice: 'dqn'"),
+        (["--steps", "0"], "must be a positive integer"),
+        (["--hops", "4"], "invalid choice: 4"),
+    ],
+)
+def test_bad_flags_are_usage_errors(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     with pytest.raises(SystemExit) as exit_:
         _subparser("train").parse_args(["--run-dir", "x", *argv])
     assert exit_.value.code == 2 and message in capsys.readouterr().err
@@ -90,8 +129,24 @@ def test_every_vqa_config_field_has_its_flag() -> None:
     assert "--aux-hidden" in actions["position_hidden"].option_strings  # the older spelling
     assert actions["fusion"].choices == ["concat", "film", "product", "relational"]
     assert actions["recipe"].choices == tuple(RECIPES)
-    args = parser.parse_args(["--out", "o", "--data", "d.h5", "--recipe", "keypoints",
-                              "--lr-schedule", "constant", "--rnn-layers", "1", "--log-every",
-                              "10", "--fc-dims", "64,32", "--no-preload"])  # fmt: skip
+    args = parser.parse_args(
+        [
+            "--out",
+            "o",
+            "--data",
+            "d.h5",
+            "--recipe",
+            "keypoints",
+            "--lr-schedule",
+            "constant",
+            "--rnn-layers",
+            "1",
+            "--log-every",
+            "10",
+            "--fc-dims",
+            "64,32",
+            "--no-preload",
+        ]
+    )
     assert args.func is run and args.lr_schedule == "constant" and args.rnn_layers == 1
     assert args.fc_dims == (64, 32) and args.preload is False and not hasattr(args, "epochs")

@@ -50,11 +50,16 @@ def test_second_train_on_a_run_directory_is_refused(tmp_path: Path) -> None:
 def test_a_killed_holder_does_not_block(tmp_path: Path) -> None:
     lock = tmp_path / ".out.lock"
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom curiosity.io.lock import exclusive\n"
-         f"with exclusive({str(lock)!r}, 'out'):\n    print('held', flush=True)\n"
-         "    time.sleep(60)\n"],
-        stdout=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-c",
+            "import sys, time\nfrom curiosity.io.lock import exclusive\n"
+            f"with exclusive({str(lock)!r}, 'out'):\n    print('held', flush=True)\n"
+            "    time.sleep(60)\n",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
         with pytest.raises(LockedError, match=str(holder.pid)):
@@ -73,8 +78,21 @@ def test_a_killed_holder_does_not_block(tmp_path: Path) -> None:
 def test_cli_second_generate_to_the_same_output_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "d.h5"
     with exclusive(tmp_path / ".d.h5.lock", str(out)):
-        result = subprocess.run([sys.executable, "-m", "curiosity.cli", "generate", "--out",
-                                 str(out), "--frames", "4", "--no-progress"],
-                                capture_output=True, text=True, timeout=120)  # fmt: skip
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "curiosity.cli",
+                "generate",
+                "--out",
+                str(out),
+                "--frames",
+                "4",
+                "--no-progress",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     assert result.returncode == 2 and "being written by process" in result.stderr
     assert "Traceback" not in result.stderr and not out.exists()

@@ -165,11 +165,22 @@ def test_ane_generate_starts_no_more_workers_than_it_may_run_on(tmp_path: Path) 
     path = tmp_path / "pinned.h5"
     one = min(os.sched_getaffinity(0))
     result = subprocess.run(
-        [sys.executable, "-m", "curiosity.cli", "generate", "--out", str(path), "--frames", "6",
-         "--no-progress"],
-        capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "curiosity.cli",
+            "generate",
+            "--out",
+            str(path),
+            "--frames",
+            "6",
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
         preexec_fn=lambda: os.sched_setaffinity(0, {one}),
-    )  # fmt: skip
+    )
     assert result.returncode == 0, result.stderr
     with h5py.File(path) as f:
         assert json.loads(f.attrs["provenance"])["workers"] == 1

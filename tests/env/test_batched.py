@@ -21,8 +21,9 @@ N = 3
 def _pair(workers: int, frames: bool = False, **config: Any) -> tuple[Any, ClevrVecEnv]:
     c = TrainConfig(envs=N, seed=11, vec_env="dummy", **config)
     reference = make_vec_env(c, frame_in_info=frames)
-    batched = ClevrVecEnv(N, env_kwargs(c, False), c.max_episode_steps, workers=workers,
-                          frames=frames)  # fmt: skip
+    batched = ClevrVecEnv(
+        N, env_kwargs(c, False), c.max_episode_steps, workers=workers, frames=frames
+    )
     batched.seed(11)
     return reference, batched
 
@@ -76,8 +77,11 @@ def test_state_every_action_and_auto_resets(workers: int) -> None:
 
 def test_sampled_goals_ordering_and_none_tasks() -> None:
     rng = np.random.default_rng(3)
-    for config in ({"task": "goal", "goal": None, "goal_family": "one_hop"},
-                   {"task": "ordering", "goal": None}, {"task": "none", "goal": None}):  # fmt: skip
+    for config in (
+        {"task": "goal", "goal": None, "goal_family": "one_hop"},
+        {"task": "ordering", "goal": None},
+        {"task": "none", "goal": None},
+    ):
         reference, batched = _pair(0, obs="state", max_episode_steps=5, **config)
         try:
             _run(reference, batched, rng.integers(0, 40, (30, N)))

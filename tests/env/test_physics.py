@@ -119,8 +119,9 @@ def test_push_without_forward_after_teleport_is_bit_identical() -> None:
         d = DIRECTIONS[direction]
         for physics, forward in ((a, True), (b, False)):
             com = physics.object_position(obj)
-            physics.teleport_agent((com[0] - PUSH_OFFSET * d[0], com[1] - PUSH_OFFSET * d[1]),
-                                   forward=forward)  # fmt: skip
+            physics.teleport_agent(
+                (com[0] - PUSH_OFFSET * d[0], com[1] - PUSH_OFFSET * d[1]), forward=forward
+            )
             physics.apply_force(d, PUSH_SUBSTEPS)
         for x, y in zip(a.get_state(), b.get_state(), strict=True):
             assert np.array_equal(x, y)

@@ -14,8 +14,11 @@ from curiosity.env.placement import (
 from curiosity.world import ARENA_X, ARENA_Y, OBJECT_RADIUS
 
 
-def _reference(rng: np.random.Generator, min_gap: float = MIN_SURFACE_GAP,
-               x_range: tuple[float, float] = ARENA_X) -> np.ndarray:  # fmt: skip
+def _reference(
+    rng: np.random.Generator,
+    min_gap: float = MIN_SURFACE_GAP,
+    x_range: tuple[float, float] = ARENA_X,
+) -> np.ndarray:
     """The original's sampler, literally: one candidate per draw, tested against each placed."""
     min_centre_dist = min_gap + 2 * OBJECT_RADIUS
     low = np.array([x_range[0], ARENA_Y[0]])

@@ -102,8 +102,9 @@ def test_a_gl_context_made_elsewhere_first_does_not_crash_training(tmp_path) -> 
         "torch.optim.Adam([torch.nn.Parameter(torch.zeros(2))], fused=True)\n"
         "print('ok', obs.shape)\n"
     )
-    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                            timeout=300)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300
+    )
     assert result.returncode == 0, (result.returncode, result.stderr[-2000:])
     assert "ok (64, 64, 3)" in result.stdout
 

@@ -16,8 +16,10 @@ def test_the_facts_module_is_pure() -> None:
     tree = ast.parse(Path(world.__file__).read_text())
     imports = [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))]
     assert [getattr(n, "module", None) for n in imports] == ["__future__"]  # constants only
-    code = ("import sys, curiosity.world, curiosity.env.placement, vqa.policies; "
-            "print('mujoco' in sys.modules)")  # fmt: skip
+    code = (
+        "import sys, curiosity.world, curiosity.env.placement, vqa.policies; "
+        "print('mujoco' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"  # placement and the dataset policies need no MuJoCo
 
@@ -33,8 +35,10 @@ def test_env_and_language_agree_with_the_facts() -> None:
     assert tuple(OBJECT_RGBA) == world.OBJECT_COLORS  # the renderer's colours, in order
     assert tuple(o.color for o in scene.DEFAULT_OBJECTS) == world.OBJECT_COLORS
     assert sorted(ORDERING) == sorted(world.OBJECT_COLORS)
-    assert all((o.shape, o.size, o.material) == ("sphere", "large", "rubber")
-               for o in scene.DEFAULT_OBJECTS)  # fmt: skip
+    assert all(
+        (o.shape, o.size, o.material) == ("sphere", "large", "rubber")
+        for o in scene.DEFAULT_OBJECTS
+    )
     assert (relations.RELATION_MIN_COSINE, relations.RELATION_MAX_DISTANCE) == (0.6, 0.7)
     physics = ClevrPhysics()
     physics.reset(sample_positions(np.random.default_rng(0)))
@@ -42,8 +46,9 @@ def test_env_and_language_agree_with_the_facts() -> None:
     assert centres.shape == (world.NUM_OBJECTS, 3)
     np.testing.assert_allclose(centres[:, 2], world.OBJECT_Z, atol=1e-9)
     model = physics.model
-    rgba = np.array([model.geom_rgba[model.body(f"obj{i}").geomadr[0]]
-                     for i in range(world.NUM_OBJECTS)])  # fmt: skip
+    rgba = np.array(
+        [model.geom_rgba[model.body(f"obj{i}").geomadr[0]] for i in range(world.NUM_OBJECTS)]
+    )
     want = np.array([OBJECT_RGBA[c] for c in world.OBJECT_COLORS])
     np.testing.assert_allclose(rgba, want, atol=1e-6)  # obj0..obj4 coloured in the world's order
     assert world.ARENA_X == (-0.47, 0.47) and np.allclose(world.ARENA_Y, (-0.17, 0.57))

@@ -14,8 +14,15 @@ from curiosity.training.config import TrainConfig
 from curiosity.training.rundir import METRIC_FIELDS
 
 # The TINY runs of tests/training/test_train_runs.py, on state observations.
-TINY = {"obs": "state", "envs": 2, "n_steps": 16, "max_episode_steps": 20, "hidden": 16,
-        "checkpoint_every": 1, "pool_size": 32}  # fmt: skip
+TINY = {
+    "obs": "state",
+    "envs": 2,
+    "n_steps": 16,
+    "max_episode_steps": 20,
+    "hidden": 16,
+    "checkpoint_every": 1,
+    "pool_size": 32,
+}
 STEPS = 64
 METHODS = ["ppo", "ane"]
 SEEDS = [0, 1]
@@ -35,8 +42,9 @@ def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     root = tmp_path_factory.mktemp("tiny-sweep")
     study = load_grid(write_grid(root / "grid.json"))
-    summary = run_sweep(study, SEEDS, root / "out", steps=STEPS, jobs=2, progress=False,
-                        log=lambda _: None)  # fmt: skip
+    summary = run_sweep(
+        study, SEEDS, root / "out", steps=STEPS, jobs=2, progress=False, log=lambda _: None
+    )
     assert summary["counts"] == {"finished": 4}, summary
     return root / "out"
 
@@ -60,21 +68,39 @@ def fake_run(
     return run_dir
 
 
-def fake_sweep(root: Path, groups: dict[str, dict[str, Any]], curves: dict[str, list[list[float]]],
-               *, grid: dict[str, list[Any]], extra: dict[str, dict[str, float]] | None = None,
-               preset: str = "fake") -> Path:  # fmt: skip
+def fake_sweep(
+    root: Path,
+    groups: dict[str, dict[str, Any]],
+    curves: dict[str, list[list[float]]],
+    *,
+    grid: dict[str, list[Any]],
+    extra: dict[str, dict[str, float]] | None = None,
+    preset: str = "fake",
+) -> Path:
     """A sweep directory: ``groups`` maps a group name to its config, ``curves`` the group name to
     one success-rate curve per seed (rollouts of 32 steps)."""
     runs = {}
     for group, config in groups.items():
         for seed, curve in enumerate(curves[group]):
-            rows = [{"timesteps": 32 * (i + 1), "rollout": i + 1, "success_rate": s,
-                     "ext_return_mean": s, **(extra or {}).get(group, {})}
-                    for i, s in enumerate(curve)]  # fmt: skip
+            rows = [
+                {
+                    "timesteps": 32 * (i + 1),
+                    "rollout": i + 1,
+                    "success_rate": s,
+                    "ext_return_mean": s,
+                    **(extra or {}).get(group, {}),
+                }
+                for i, s in enumerate(curve)
+            ]
             name = f"{group}/seed={seed}"
             fake_run(root / name, rows, seed=seed, **config)
             runs[name] = {"group": group, "seed": seed, "state": "finished"}
-    manifest = {"kind": "ane-sweep", "version": 1, "preset": preset,
-                "study": {"name": preset, "base": {}, "grid": grid}, "runs": runs}  # fmt: skip
+    manifest = {
+        "kind": "ane-sweep",
+        "version": 1,
+        "preset": preset,
+        "study": {"name": preset, "base": {}, "grid": grid},
+        "runs": runs,
+    }
     (root / "sweep.json").write_text(json.dumps(manifest))
     return root

@@ -14,14 +14,29 @@ from curiosity.cli import main
 
 
 def ane(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "curiosity.cli", *args], capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "curiosity.cli", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 def test_dry_run_of_a_preset(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "sweep"
-    assert main(["sweep", "sparsity", "--steps", "1000", "--out", str(out), "--obs", "state",
-                 "--dry-run"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "sweep",
+                "sparsity",
+                "--steps",
+                "1000",
+                "--out",
+                str(out),
+                "--obs",
+                "state",
+                "--dry-run",
+            ]
+        )
+        == 0
+    )
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == (1 + 4) * 4 * 3  # (dense + 4 rungs) x methods x the default 3 seeds
     assert lines[0].split() == ["new", "task=goal,method=ppo/seed=0"]
@@ -29,23 +44,33 @@ def test_dry_run_of_a_preset(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert not out.exists()  # a dry run writes nothing
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["sweep", "sparse", "--out", "X"], "unknown preset 'sparse'"),
-    (["sweep", "BAD", "--out", "X"], "not valid JSON"),
-    (["sweep", "vqa", "--out", "X"], "needs --vqa"),
-    (["sweep", "density", "--out", "X", "--seeds", "two"], "--seeds must be"),
-    (["sweep", "sparsity", "--out", "X", "--only", "rung"], "--only takes FIELD=VALUE"),
-    (["sweep", "sparsity", "--out", "X", "--only", "rung=r7"], "selects no run of sparsity"),
-    (["sweep", "sparsity", "--out", "X", "--results", "NOTSWEEP"], "is not a results directory"),
-    (["report", "X"], "x does not exist"),
-    (["report", "NOTSWEEP"], "is not a sweep directory"),
-])  # fmt: skip
-def test_one_line_errors(args: list[str], message: str, tmp_path: Path,
-                         capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["sweep", "sparse", "--out", "X"], "unknown preset 'sparse'"),
+        (["sweep", "BAD", "--out", "X"], "not valid JSON"),
+        (["sweep", "vqa", "--out", "X"], "needs --vqa"),
+        (["sweep", "density", "--out", "X", "--seeds", "two"], "--seeds must be"),
+        (["sweep", "sparsity", "--out", "X", "--only", "rung"], "--only takes FIELD=VALUE"),
+        (["sweep", "sparsity", "--out", "X", "--only", "rung=r7"], "selects no run of sparsity"),
+        (
+            ["sweep", "sparsity", "--out", "X", "--results", "NOTSWEEP"],
+            "is not a results directory",
+        ),
+        (["report", "X"], "x does not exist"),
+        (["report", "NOTSWEEP"], "is not a sweep directory"),
+    ],
+)
+def test_one_line_errors(
+    args: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     (tmp_path / "bad.json").write_text("{oops")
     (tmp_path / "notsweep").mkdir()
-    names = {"X": str(tmp_path / "x"), "BAD": str(tmp_path / "bad.json"),
-             "NOTSWEEP": str(tmp_path / "notsweep")}  # fmt: skip
+    names = {
+        "X": str(tmp_path / "x"),
+        "BAD": str(tmp_path / "bad.json"),
+        "NOTSWEEP": str(tmp_path / "notsweep"),
+    }
     assert main([names.get(a, a) for a in args]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err

@@ -88,20 +88,23 @@ def test_grid_file(tmp_path: Path) -> None:
         expand(load_grid(path), [0], envs=4)
 
 
-@pytest.mark.parametrize(("content", "message"), [
-    (None, "does not exist"),
-    ("{not json", "not valid JSON"),
-    ("[1, 2]", "expected an object"),
-    ('{"grid": {"lr": [1]}}', "unknown TrainConfig fields in grid: \\['lr'\\]"),
-    ('{"grid": {"method": "ane"}}', "must be a non-empty list"),
-    ('{"grid": {"seed": [1, 2]}}', "--seeds"),
-    ('{"grids": {}}', "unknown keys"),
-    ('{"base": {"method": "ane"}, "grid": {"method": ["ppo"]}}', "in both base and grid"),
-    ('{"grid": [{"method": ["ppo"]}, 3]}', "or a non-empty list of such objects"),
-    ('{"grid": {"method": ["ppo"]}, "improvement": "ane"}', '"improvement" must be'),
-    ('{"grid": {"method": ["ppo"]}, "blocks": 0}', '"blocks" must be a positive number'),
-    ('{"grid": {"method": ["ppo"]}, "blocks": "1e5"}', '"blocks" must be a positive number'),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "does not exist"),
+        ("{not json", "not valid JSON"),
+        ("[1, 2]", "expected an object"),
+        ('{"grid": {"lr": [1]}}', "unknown TrainConfig fields in grid: \\['lr'\\]"),
+        ('{"grid": {"method": "ane"}}', "must be a non-empty list"),
+        ('{"grid": {"seed": [1, 2]}}', "--seeds"),
+        ('{"grids": {}}', "unknown keys"),
+        ('{"base": {"method": "ane"}, "grid": {"method": ["ppo"]}}', "in both base and grid"),
+        ('{"grid": [{"method": ["ppo"]}, 3]}', "or a non-empty list of such objects"),
+        ('{"grid": {"method": ["ppo"]}, "improvement": "ane"}', '"improvement" must be'),
+        ('{"grid": {"method": ["ppo"]}, "blocks": 0}', '"blocks" must be a positive number'),
+        ('{"grid": {"method": ["ppo"]}, "blocks": "1e5"}', '"blocks" must be a positive number'),
+    ],
+)
 def test_bad_grid_files(tmp_path: Path, content: str | None, message: str) -> None:
     path = tmp_path / "grid.json"
     if content is not None:
@@ -127,8 +130,10 @@ def test_invalid_configs_and_names(tmp_path: Path) -> None:
     name = format_value(goal)  # a sentence becomes a path-safe slug with a digest of the text
     assert "/" not in name and " " not in name and name.startswith("There_is_a_green_sphere")
     assert name != format_value(goal.replace("green", "red"))
-    assert name == "There_is_a_green_sphere_~" + __import__("hashlib").sha1(
-        goal.encode()).hexdigest()[:6]  # fmt: skip
+    assert (
+        name
+        == "There_is_a_green_sphere_~" + __import__("hashlib").sha1(goal.encode()).hexdigest()[:6]
+    )
     assert "/" not in format_value("a/b") and format_value("a/b") != format_value("a_b")
     assert format_value(1e-4) == "0.0001" and format_value(None) == "null"
 
@@ -162,8 +167,14 @@ def test_the_grids_of_the_results_page_load(path: Path) -> None:
         assert load_grid(path).improvement == "questions_per_step=8"
     else:  # the minibatch comparison of the defaults study
         assert path.name == "defaults_minibatch.json" and len(runs) == 8 * 3
-        settings = {(r.config["task"], r.config["rung"] if r.config["task"] == "ordering" else "",
-                     r.config["batch_size"]) for r in runs}  # fmt: skip
+        settings = {
+            (
+                r.config["task"],
+                r.config["rung"] if r.config["task"] == "ordering" else "",
+                r.config["batch_size"],
+            )
+            for r in runs
+        }
         assert settings == {("ordering", "r3", 16), ("goal", "", 16)}
         assert {r.params["method"] for r in runs} == {"ppo", "icm", "rnd", "ane"}
 
@@ -192,8 +203,9 @@ def test_every_preset_compares_a_value_of_its_own_grid() -> None:
 
 def test_a_grid_file_names_its_comparison(tmp_path: Path) -> None:
     path = tmp_path / "g.json"
-    path.write_text(json.dumps({"grid": {"gae": ["episodic", "two-stream"]},
-                                "improvement": "gae=two-stream"}))  # fmt: skip
+    path.write_text(
+        json.dumps({"grid": {"gae": ["episodic", "two-stream"]}, "improvement": "gae=two-stream"})
+    )
     assert load_grid(path).improvement == "gae=two-stream"
     path.write_text(json.dumps({"grid": {"method": ["ppo", "ane"]}}))
     assert load_grid(path).improvement == "method=ane"
@@ -211,20 +223,31 @@ def test_the_confirmation_borrows_exactly_the_selection_seeds(tmp_path: Path) ->
     n = 8, keeping sparsity-long's seeds 0-4, whose configurations must match to the field."""
     from curiosity.experiments.sweep import run_sweep
 
-    summary = run_sweep(PRESETS["confirm"], parse_seeds("0-14"), tmp_path / "c", dry_run=True,
-                        borrow=[str(RESULTS / "sparsity-long")])  # fmt: skip
+    summary = run_sweep(
+        PRESETS["confirm"],
+        parse_seeds("0-14"),
+        tmp_path / "c",
+        dry_run=True,
+        borrow=[str(RESULTS / "sparsity-long")],
+    )
     plan = summary["plan"]
     kept = sorted(name for name, action in plan.items() if action == "kept")
-    assert kept == sorted(f"method={m}/seed={s}" for m in ("ppo", "icm", "rnd", "ane")
-                          for s in range(5))  # fmt: skip
+    assert kept == sorted(
+        f"method={m}/seed={s}" for m in ("ppo", "icm", "rnd", "ane") for s in range(5)
+    )
     assert sum(action == "new" for action in plan.values()) == 55
     eight = [r for r in expand(PRESETS["confirm"], [5]) if r.config.get("questions_per_step") == 8]
     assert [r.name for r in eight] == ["method=ane,questions_per_step=8/seed=5"]
     assert {(r.config["task"], r.config["rung"], r.config["steps"]) for r in eight} == {
         ("ordering", "full", 1_000_000)
     }
-    noise = run_sweep(PRESETS["noise"], parse_seeds("0-9"), tmp_path / "n", dry_run=True,
-                      borrow=[str(RESULTS / "sparsity")])["plan"]  # fmt: skip
+    noise = run_sweep(
+        PRESETS["noise"],
+        parse_seeds("0-9"),
+        tmp_path / "n",
+        dry_run=True,
+        borrow=[str(RESULTS / "sparsity")],
+    )["plan"]
     assert sorted(n for n, a in noise.items() if a == "kept") == [
         f"answer_noise=none/seed={s}" for s in range(5)
     ]

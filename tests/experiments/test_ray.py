@@ -22,8 +22,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _rows(run: Path) -> list[dict[str, str]]:
     with (run / "metrics.csv").open() as f:
-        return [{k: v for k, v in r.items() if k not in ("steps_per_s", "wall_s")}
-                for r in csv.DictReader(f)]  # fmt: skip
+        return [
+            {k: v for k, v in r.items() if k not in ("steps_per_s", "wall_s")}
+            for r in csv.DictReader(f)
+        ]
 
 
 def _require_ray() -> None:
@@ -43,8 +45,9 @@ def test_ray_sweep_end_to_end(tiny_sweep: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     study = load_grid(write_grid(tmp_path / "grid.json"))
     # "local" starts ray.init(num_cpus=2, include_dashboard=False) here and shuts it down after
-    summary = run_sweep(study, SEEDS, out, steps=STEPS, ray="local", jobs=2, progress=False,
-                        log=lambda _: None)  # fmt: skip
+    summary = run_sweep(
+        study, SEEDS, out, steps=STEPS, ray="local", jobs=2, progress=False, log=lambda _: None
+    )
     assert summary["counts"] == {"finished": 4}, summary["results"]
     manifest = json.loads((out / "sweep.json").read_text())
     assert manifest["backend"] == "ray local"
@@ -54,8 +57,9 @@ def test_ray_sweep_end_to_end(tiny_sweep: Path, tmp_path: Path) -> None:
     result = make_report(out, resamples=100)
     assert [g["label"] for g in result["groups"]] == ["method=ppo", "method=ane"]
     assert (out / "report" / "curves_success_rate.png").is_file()
-    again = run_sweep(study, SEEDS, out, steps=STEPS, ray="local", progress=False,
-                      log=lambda _: None)  # fmt: skip
+    again = run_sweep(
+        study, SEEDS, out, steps=STEPS, ray="local", progress=False, log=lambda _: None
+    )
     assert set(again["plan"].values()) == {"skip"} and not again["results"]
 
 
@@ -77,9 +81,10 @@ def test_missing_ray_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_an_unreachable_cluster_fails_before_anything_is_written(tmp_path: Path) -> None:
     _require_ray()
     study = load_grid(write_grid(tmp_path / "grid.json"))
-    for address, message in (("127.0.0.1:1", "cannot reach the Ray cluster"),
-                             ("nonsense", "expected auto, local, HOST:PORT")):  # fmt: skip
+    for address, message in (
+        ("127.0.0.1:1", "cannot reach the Ray cluster"),
+        ("nonsense", "expected auto, local, HOST:PORT"),
+    ):
         with pytest.raises(CommandError, match=message):
-            run_sweep(study, SEEDS, tmp_path / "out", steps=STEPS, ray=address,
-                      log=lambda _: None)  # fmt: skip
+            run_sweep(study, SEEDS, tmp_path / "out", steps=STEPS, ray=address, log=lambda _: None)
     assert not (tmp_path / "out").exists()

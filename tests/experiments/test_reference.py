@@ -96,14 +96,21 @@ def test_wilson_interval_and_settings() -> None:
         parse_settings("goal/r3")
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["--settings", "ordering/r7"], "unknown setting 'ordering/r7'"),
-    (["--policies", "clever"], "--policies: expected random and/or greedy"),
-    (["--out", "no/such/dir/ref.csv"], "directory no/such/dir does not exist"),
-])  # fmt: skip
-def test_reference_errors(args: list[str], message: str, tmp_path: Path,
-                          capsys: pytest.CaptureFixture[str],
-                          monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--settings", "ordering/r7"], "unknown setting 'ordering/r7'"),
+        (["--policies", "clever"], "--policies: expected random and/or greedy"),
+        (["--out", "no/such/dir/ref.csv"], "directory no/such/dir does not exist"),
+    ],
+)
+def test_reference_errors(
+    args: list[str],
+    message: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     monkeypatch.chdir(tmp_path)
     assert main(["reference", *args]) == 2
     err = capsys.readouterr().err.strip()

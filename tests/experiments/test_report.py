@@ -14,8 +14,11 @@ from curiosity.experiments.report import make_report
 from tests.experiments.conftest import fake_run, fake_sweep
 
 NAN = math.nan
-GROUPS = {f"task={t},method={m}": {"task": t, "method": m}
-          for t in ("goal", "ordering") for m in ("ppo", "ane")}  # fmt: skip
+GROUPS = {
+    f"task={t},method={m}": {"task": t, "method": m}
+    for t in ("goal", "ordering")
+    for m in ("ppo", "ane")
+}
 CURVES = {
     "task=goal,method=ppo": [[0, 0.5, 1, 1], [0, 0, 0.5, 1], [NAN, 0, 0, 0]],
     "task=goal,method=ane": [[0, 0, 0, 0.5], [0, 0, 0, 0.5], [0, 0, 0, 0.5]],
@@ -73,11 +76,20 @@ def test_missing_and_corrupt_runs_are_reported_not_fatal(tmp_path: Path) -> None
     (sweep / "sweep.json").write_text(json.dumps(manifest))
     (sweep / "task=goal,method=ane/seed=0/metrics.csv").write_text("timesteps,success_rate\n1,x\n")
     (sweep / "task=goal,method=ane/seed=1/config.json").write_text("{broken")
-    fake_run(sweep / "task=goal,method=ane/seed=2b", [{"timesteps": 32}], state="failed",
-             task="goal", method="ane", seed=2)  # fmt: skip
-    stray = fake_run(sweep / "extra/seed=0", [{"timesteps": 32, "success_rate": 1,
-                                               "ext_return_mean": 1}],
-                     task="goal", method="rnd")  # fmt: skip
+    fake_run(
+        sweep / "task=goal,method=ane/seed=2b",
+        [{"timesteps": 32}],
+        state="failed",
+        task="goal",
+        method="ane",
+        seed=2,
+    )
+    stray = fake_run(
+        sweep / "extra/seed=0",
+        [{"timesteps": 32, "success_rate": 1, "ext_return_mean": 1}],
+        task="goal",
+        method="rnd",
+    )
     truncated = sweep / "task=ordering,method=ppo/seed=0/metrics.csv"
     truncated.write_text(truncated.read_text().rstrip("\n").rsplit(",", 5)[0] + "\n")
     result = make_report(sweep, resamples=100)
@@ -123,8 +135,9 @@ def test_learned_answers_are_compared_with_the_oracle(tmp_path: Path) -> None:
             "flip_recall": 0.75,
         },
     }
-    sweep = fake_sweep(tmp_path / "s", groups, curves, grid={"answers": ["oracle", "vqa"]},
-                       extra=extra)  # fmt: skip
+    sweep = fake_sweep(
+        tmp_path / "s", groups, curves, grid={"answers": ["oracle", "vqa"]}, extra=extra
+    )
     result = make_report(sweep, resamples=100)
     (vqa,) = result["vqa"]
     assert vqa["label"] == "answers=vqa" and vqa["oracle"] == "answers=oracle"

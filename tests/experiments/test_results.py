@@ -22,17 +22,25 @@ from tests.experiments.conftest import fake_sweep
 
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
 NAN = math.nan
-GROUPS = {f"task={t}{',rung=r3' if t == 'ordering' else ''},method={m}":
-          {"task": t, "method": m, **({"rung": "r3"} if t == "ordering" else {})}
-          for t in ("goal", "ordering") for m in ("ppo", "ane")}  # fmt: skip
+GROUPS = {
+    f"task={t}{',rung=r3' if t == 'ordering' else ''},method={m}": {
+        "task": t,
+        "method": m,
+        **({"rung": "r3"} if t == "ordering" else {}),
+    }
+    for t in ("goal", "ordering")
+    for m in ("ppo", "ane")
+}
 CURVES = {
     "task=goal,method=ppo": [[0, 0.5, 1, 1], [0, 0, 0.5, 1], [NAN, 0, 0, 0]],
     "task=goal,method=ane": [[0, 0, 0, 0.5], [0, 0, 0, 0.5], [0, 0, 0, 0.5]],
     "task=ordering,rung=r3,method=ppo": [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]],
     "task=ordering,rung=r3,method=ane": [[0, 0, 0, 1], [0, 0, 1, 1], [0, 0, 0, 0]],
 }
-GRID = [{"task": ["goal"], "method": ["ppo", "ane"]},
-        {"task": ["ordering"], "rung": ["r3"], "method": ["ppo", "ane"]}]  # fmt: skip
+GRID = [
+    {"task": ["goal"], "method": ["ppo", "ane"]},
+    {"task": ["ordering"], "rung": ["r3"], "method": ["ppo", "ane"]},
+]
 
 
 def _rows(path: Path) -> dict[str, dict[str, str]]:
@@ -70,8 +78,12 @@ def test_export_and_report_from_the_results_alone(tmp_path: Path) -> None:
     assert r3["ci"][0] <= r3["p"] <= r3["ci"][1]
     assert ("all", "ppo") in pois
     # any field and value: ppo over ane is the complement (ties count half on both sides)
-    flipped = make_report(tmp_path / "results" / "fake", tmp_path / "flip", resamples=300,
-                          improvement_of=("method", "ppo"))  # fmt: skip
+    flipped = make_report(
+        tmp_path / "results" / "fake",
+        tmp_path / "flip",
+        resamples=300,
+        improvement_of=("method", "ppo"),
+    )
     back = {(p["setting"], p["baseline"]): p for p in flipped["improvement"]}
     assert back[("ordering/r3", "ane")]["scores"]["final_success"]["p"] == pytest.approx(
         1 - r3["p"]
@@ -86,8 +98,9 @@ def test_downsampled_curves_keep_their_ends_and_means() -> None:
     t = np.arange(1, 251) * 1024.0
     success = np.where(np.arange(250) < 125, 0.0, 1.0)
     success[3] = NAN  # a rollout in which no episode ended is skipped, not zero
-    d = results.downsample({"timesteps": t, "success_rate": success,
-                            "ext_return_mean": success * 10})  # fmt: skip
+    d = results.downsample(
+        {"timesteps": t, "success_rate": success, "ext_return_mean": success * 10}
+    )
     assert len(d["timesteps"]) == results.CURVE_POINTS and d["timesteps"][-1] == t[-1]
     assert d["success_rate"][0] == 0.0 and d["success_rate"][-1] == 1.0
     assert np.nanmean(d["success_rate"]) == pytest.approx(0.5, abs=0.01)
@@ -112,16 +125,23 @@ def test_success_per_block_is_the_same_from_a_sweep_and_from_its_results(tmp_pat
     with (tmp_path / "again" / "blocks.csv").open(newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 12 * 2
-    assert rows[1] == {"configuration": "task=goal,method=ppo", "seed": "0",
-                       "run": "task=goal,method=ppo/seed=0", "block": "2", "first_step": "65",
-                       "last_step": "128", "success_rate": "1.0"}  # fmt: skip
+    assert rows[1] == {
+        "configuration": "task=goal,method=ppo",
+        "seed": "0",
+        "run": "task=goal,method=ppo/seed=0",
+        "block": "2",
+        "first_step": "65",
+        "last_step": "128",
+        "success_rate": "1.0",
+    }
     md = (tmp_path / "again" / "summary.md").read_text()
     assert "## Success rate per block of 64 steps (%)" in md
     assert "| `task=goal,method=ppo` | 0 | 25.0, 100.0 |" in md
 
     def first_run(steps: int) -> list[float]:
-        report = make_report(tmp_path / "results", tmp_path / str(steps), resamples=50,
-                             blocks=steps)  # fmt: skip
+        report = make_report(
+            tmp_path / "results", tmp_path / str(steps), resamples=50, blocks=steps
+        )
         return report["blocks"]["runs"][0]["success_rate"]  # task=goal,method=ppo/seed=0
 
     # blocks longer than the run: one block, the whole run; past the last whole block: in it
@@ -162,17 +182,19 @@ def test_a_study_gives_its_own_blocks(tmp_path: Path) -> None:
     assert main(["report", str(root)]) == 2
 
 
-def test_the_committed_fixture_regenerates_every_report(tmp_path: Path,
-                                                        capsys: pytest.CaptureFixture[str],
-                                                        ) -> None:  # fmt: skip
+def test_the_committed_fixture_regenerates_every_report(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     root = tmp_path / "results"
     shutil.copytree(FIXTURE, root)
     assert main(["report", str(root), "--resamples", "200"]) == 0  # every study of the folder
     out = root / "tiny" / "report"
     table = _rows(out / "summary.csv")
     # labelled as the sweep named the runs: the goal task's runs do not name a rung
-    assert set(table) == {f"task={t},method={m}" for t in ("goal", "ordering,rung=r10")
-                          for m in ("ppo", "ane")}  # fmt: skip
+    assert set(table) == {
+        f"task={t},method={m}" for t in ("goal", "ordering,rung=r10") for m in ("ppo", "ane")
+    }
     assert all(row["n_seeds"] == "2" for row in table.values())
     md = (out / "summary.md").read_text()
     assert "## Reference policies" in md and "ordering/r10 | greedy" in md  # reference.csv beside
@@ -201,16 +223,30 @@ def test_results_errors_are_one_line(tmp_path: Path) -> None:
         make_report(FIXTURE / "tiny", tmp_path / "o", reference=tmp_path / "none.csv")
 
 
-def test_video_of_a_trained_run(tiny_sweep: Path, tmp_path: Path,
-                                capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+def test_video_of_a_trained_run(
+    tiny_sweep: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from PIL import Image
 
     from curiosity.training.video import PANEL_WIDTH
 
     run = tiny_sweep / "method=ane" / "seed=0"
     out = tmp_path / "ane.gif"
-    assert main(["evaluate", str(run), "--video", str(out), "--video-episodes", "2",
-                 "--video-size", "96"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "evaluate",
+                str(run),
+                "--video",
+                str(out),
+                "--video-episodes",
+                "2",
+                "--video-size",
+                "96",
+            ]
+        )
+        == 0
+    )
     printed = json.loads(capsys.readouterr().out)
     with Image.open(out) as gif:
         assert gif.size == (96 + PANEL_WIDTH, 96)
@@ -229,14 +265,28 @@ def test_two_studies_in_one_report(tmp_path: Path) -> None:
     """An option measured in one study against the default measured in another: the runs share
     names, and one report holds both, told apart by the field that differs."""
     base = {"task=goal,method=ane": {"task": "goal", "method": "ane", "gae": "non-episodic"}}
-    default = fake_sweep(tmp_path / "a", base, {"task=goal,method=ane": [[0, 0, 0, 0]] * 3},
-                         grid={"method": ["ane"]}, preset="defaults")  # fmt: skip
-    option = fake_sweep(tmp_path / "b", {k: {**v, "gae": "two-stream"} for k, v in base.items()},
-                        {"task=goal,method=ane": [[0, 1, 1, 1]] * 3},
-                        grid={"method": ["ane"]}, preset="two-stream")  # fmt: skip
+    default = fake_sweep(
+        tmp_path / "a",
+        base,
+        {"task=goal,method=ane": [[0, 0, 0, 0]] * 3},
+        grid={"method": ["ane"]},
+        preset="defaults",
+    )
+    option = fake_sweep(
+        tmp_path / "b",
+        {k: {**v, "gae": "two-stream"} for k, v in base.items()},
+        {"task=goal,method=ane": [[0, 1, 1, 1]] * 3},
+        grid={"method": ["ane"]},
+        preset="two-stream",
+    )
     make_report(default, last=2, resamples=100, export=tmp_path / "results" / "defaults")
-    result = make_report([tmp_path / "results" / "defaults", option], tmp_path / "both",
-                         last=2, resamples=100, improvement_of=("gae", "two-stream"))  # fmt: skip
+    result = make_report(
+        [tmp_path / "results" / "defaults", option],
+        tmp_path / "both",
+        last=2,
+        resamples=100,
+        improvement_of=("gae", "two-stream"),
+    )
     assert result["preset"] == "defaults + two-stream" and result["runs_used"] == 6
     # neither sweep names gae in its runs, so the labels keep every parameter to differ
     assert sorted(g["label"] for g in result["groups"]) == ["gae=non-episodic", "gae=two-stream"]
@@ -248,8 +298,20 @@ def test_two_studies_in_one_report(tmp_path: Path) -> None:
         make_report([default, option])
     with pytest.raises(CommandError, match="given twice"):
         make_report([default, default], tmp_path / "twice")
-    assert main(["report", str(default), str(option), "--out", str(tmp_path / "cli"),
-                 "--resamples", "100"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "report",
+                str(default),
+                str(option),
+                "--out",
+                str(tmp_path / "cli"),
+                "--resamples",
+                "100",
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "cli" / "summary.md").is_file()
 
 
@@ -262,17 +324,26 @@ def test_an_option_of_one_study_against_the_baselines_of_another(tmp_path: Path)
         tmp_path / "sparsity",
         {f"method={m}": {**base, "method": m} for m in ("ppo", "ane")},
         {"method=ppo": [[0, 0, 0, 0]] * 3, "method=ane": [[0, 0, 0.5, 0.5]] * 3},
-        grid={"method": ["ppo", "ane"]}, preset="sparsity")  # fmt: skip
+        grid={"method": ["ppo", "ane"]},
+        preset="sparsity",
+    )
     density = fake_sweep(
         tmp_path / "density",
-        {f"questions_per_step={n}": {**base, "method": "ane", "questions_per_step": n}
-         for n in (1, 8)},
-        {"questions_per_step=1": [[0, 0, 0.5, 0.5]] * 3,
-         "questions_per_step=8": [[0, 1, 1, 1]] * 3},
-        grid={"questions_per_step": [1, 8]}, preset="density")  # fmt: skip
+        {
+            f"questions_per_step={n}": {**base, "method": "ane", "questions_per_step": n}
+            for n in (1, 8)
+        },
+        {
+            "questions_per_step=1": [[0, 0, 0.5, 0.5]] * 3,
+            "questions_per_step=8": [[0, 1, 1, 1]] * 3,
+        },
+        grid={"questions_per_step": [1, 8]},
+        preset="density",
+    )
     eight = (("method", "ane"), ("questions_per_step", "8"))
-    result = make_report([density, sparsity], tmp_path / "both", last=2, resamples=100,
-                         improvement_of=eight)  # fmt: skip
+    result = make_report(
+        [density, sparsity], tmp_path / "both", last=2, resamples=100, improvement_of=eight
+    )
     # the n = 1 runs of Ask & Explore are in both studies: three runs, not six
     assert result["runs_used"] == 9
     assert len(result["shared_runs"]) == 3
@@ -281,8 +352,10 @@ def test_an_option_of_one_study_against_the_baselines_of_another(tmp_path: Path)
         "same_as": "density/questions_per_step=1/seed=0",
     }
     assert sorted(len(g["seeds"]) for g in result["groups"]) == [3, 3, 3]
-    pois = {(p["setting"], p["baseline"]): p["scores"]["final_success"]["p"]
-            for p in result["improvement"]}  # fmt: skip
+    pois = {
+        (p["setting"], p["baseline"]): p["scores"]["final_success"]["p"]
+        for p in result["improvement"]
+    }
     assert pois == {
         ("ordering/r1", "method=ppo,questions_per_step=1"): 1.0,
         ("ordering/r1", "method=ane,questions_per_step=1"): 1.0,
@@ -291,9 +364,22 @@ def test_an_option_of_one_study_against_the_baselines_of_another(tmp_path: Path)
     assert "## Probability of improvement of method=ane,questions_per_step=8" in summary
     assert "3 runs that two of the studies hold (borrowed) are counted once" in summary
     # the command line takes the same comparison; a malformed one is refused in one line
-    assert main(["report", str(density), str(sparsity), "--out", str(tmp_path / "cli"),
-                 "--resamples", "100", "--improvement",
-                 "method=ane,questions_per_step=8"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "report",
+                str(density),
+                str(sparsity),
+                "--out",
+                str(tmp_path / "cli"),
+                "--resamples",
+                "100",
+                "--improvement",
+                "method=ane,questions_per_step=8",
+            ]
+        )
+        == 0
+    )
     for bad in ("method=ane,questions_per_step", "method=ane,method=ppo"):
         with pytest.raises(CommandError, match="--improvement"):
             parse_improvement(bad)
@@ -305,8 +391,10 @@ def test_a_study_reports_its_own_comparison(tmp_path: Path) -> None:
     groups = {
         f"gae={g},method=ane": {"method": "ane", "gae": g} for g in ("episodic", "non-episodic")
     }
-    curves = {"gae=episodic,method=ane": [[0, 0, 0, 0]] * 3,
-              "gae=non-episodic,method=ane": [[0, 1, 1, 1]] * 3}  # fmt: skip
+    curves = {
+        "gae=episodic,method=ane": [[0, 0, 0, 0]] * 3,
+        "gae=non-episodic,method=ane": [[0, 1, 1, 1]] * 3,
+    }
     grid = {"gae": ["episodic", "non-episodic"], "method": ["ane"]}
     sweep = fake_sweep(tmp_path / "s", groups, curves, grid=grid, preset="defaults")
 
@@ -318,8 +406,12 @@ def test_a_study_reports_its_own_comparison(tmp_path: Path) -> None:
     assert first["improvement"][0]["scores"]["final_success"]["p"] == 1.0
     again = make_report(tmp_path / "results" / "defaults", tmp_path / "again", resamples=100)
     assert compared(again) == {("gae", "non-episodic")}
-    chosen = make_report(tmp_path / "results" / "defaults", tmp_path / "o", resamples=100,
-                         improvement_of=("gae", "episodic"))  # fmt: skip
+    chosen = make_report(
+        tmp_path / "results" / "defaults",
+        tmp_path / "o",
+        resamples=100,
+        improvement_of=("gae", "episodic"),
+    )
     assert compared(chosen) == {("gae", "episodic")}
     # what the manifest records wins over the preset's
     manifest = json.loads((sweep / "sweep.json").read_text())
@@ -354,8 +446,10 @@ def test_a_learned_answer_run_is_matched_by_its_checkpoint_content(tmp_path: Pat
     first.unlink()  # the first clone is gone
     study = load_grid(write_grid(tmp_path / "g.json", {"answers": ["vqa"]}, method="ane"))
     planned = expand(study, [0, 1], steps=128, vqa=other)
-    assert set(kept_runs(tmp_path / "results", planned)) == {"answers=vqa/seed=0",
-                                                             "answers=vqa/seed=1"}  # fmt: skip
+    assert set(kept_runs(tmp_path / "results", planned)) == {
+        "answers=vqa/seed=0",
+        "answers=vqa/seed=1",
+    }
     other.write_bytes(b"retrained weights")
     with pytest.raises(ConfigMismatch, match="another configuration .*vqa_checkpoint 'sha256:"):
         kept_runs(tmp_path / "results", expand(study, [0, 1], steps=128, vqa=other))

@@ -17,8 +17,15 @@ from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
 from tests.experiments.conftest import SEEDS, STEPS, write_grid
 
-CONTENT = ("timesteps", "episodes", "ext_return_mean", "success_rate", "int_reward_raw_mean",
-           "flips_per_step", "questions_retired")  # fmt: skip
+CONTENT = (
+    "timesteps",
+    "episodes",
+    "ext_return_mean",
+    "success_rate",
+    "int_reward_raw_mean",
+    "flips_per_step",
+    "questions_retired",
+)
 NAMES = [f"method={m}/seed={s}" for m in ("ppo", "ane") for s in SEEDS]
 
 
@@ -33,8 +40,9 @@ def _mtimes(run: Path) -> list[int]:
 
 def sweep(root: Path, out: Path, **kwargs: object) -> dict:
     study = load_grid(write_grid(root / "grid.json"))
-    return run_sweep(study, SEEDS, out, steps=STEPS, jobs=2, progress=False, log=lambda _: None,
-                     **kwargs)  # fmt: skip
+    return run_sweep(
+        study, SEEDS, out, steps=STEPS, jobs=2, progress=False, log=lambda _: None, **kwargs
+    )
 
 
 def test_tiny_sweep_end_to_end(tiny_sweep: Path) -> None:
@@ -54,8 +62,13 @@ def test_tiny_sweep_end_to_end(tiny_sweep: Path) -> None:
     out = tiny_sweep / "report"
     assert [g["label"] for g in result["groups"]] == ["method=ppo", "method=ane"]
     assert all(g["seeds"] == SEEDS for g in result["groups"]) and not result["problems"]
-    for name in ("summary.md", "summary.csv", "report.json", "curves_success_rate.png",
-                 "curves_ext_return.png"):  # fmt: skip
+    for name in (
+        "summary.md",
+        "summary.csv",
+        "report.json",
+        "curves_success_rate.png",
+        "curves_ext_return.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     assert (out / "curves_success_rate.png").read_bytes()[:4] == b"\x89PNG"
     with (out / "summary.csv").open() as f:
@@ -73,8 +86,9 @@ def test_a_sweep_run_is_the_run_ane_train_makes(tiny_sweep: Path, tmp_path: Path
     assert rows(tmp_path / "direct") == rows(tiny_sweep / name)
 
 
-def test_rerun_skips_finished_runs_and_repairs_broken_ones(tiny_sweep: Path,
-                                                           tmp_path: Path) -> None:  # fmt: skip
+def test_rerun_skips_finished_runs_and_repairs_broken_ones(
+    tiny_sweep: Path, tmp_path: Path
+) -> None:
     out = tmp_path / "out"
     shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
     before = {n: rows(out / n) for n in NAMES}
@@ -93,8 +107,15 @@ def test_rerun_skips_finished_runs_and_repairs_broken_ones(tiny_sweep: Path,
         "method=ane/seed=0": "skip",
         "method=ane/seed=1": "resume",
     }
-    summary = run_sweep(load_grid(tmp_path / "grid.json"), SEEDS, out, steps=STEPS, jobs=2,
-                        progress=False, log=messages.append)  # fmt: skip
+    summary = run_sweep(
+        load_grid(tmp_path / "grid.json"),
+        SEEDS,
+        out,
+        steps=STEPS,
+        jobs=2,
+        progress=False,
+        log=messages.append,
+    )
     assert any("method=ppo/seed=0: no status.json" in m for m in messages), messages
     assert any("method=ane/seed=1: status running; resume" in m for m in messages), messages
     assert sorted(summary["results"]) == ["method=ane/seed=1", "method=ppo/seed=0"]
@@ -107,8 +128,14 @@ def test_rerun_skips_finished_runs_and_repairs_broken_ones(tiny_sweep: Path,
     assert manifest["runs"]["method=ppo/seed=0"]["action"] == "rerun"
     assert manifest["runs"]["method=ane/seed=1"]["action"] == "resume"
     # more steps continue the finished runs from their checkpoints; a new seed starts
-    plan = run_sweep(load_grid(tmp_path / "grid.json"), [0, 1, 2], out, steps=96,
-                     dry_run=True, log=lambda _: None)["plan"]  # fmt: skip
+    plan = run_sweep(
+        load_grid(tmp_path / "grid.json"),
+        [0, 1, 2],
+        out,
+        steps=96,
+        dry_run=True,
+        log=lambda _: None,
+    )["plan"]
     assert plan["method=ane/seed=0"] == "extend" and plan["method=ane/seed=2"] == "new"
 
 
@@ -119,8 +146,14 @@ def test_a_run_of_another_configuration_is_refused(tiny_sweep: Path, tmp_path: P
     with pytest.raises(CommandError, match=r"another configuration \(hidden 16 -> 32\)"):
         run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, log=lambda _: None)
     with pytest.raises(CommandError, match="another configuration"):  # fewer steps
-        run_sweep(load_grid(write_grid(tmp_path / "grid.json")), SEEDS, out, steps=32,
-                  dry_run=True, log=lambda _: None)  # fmt: skip
+        run_sweep(
+            load_grid(write_grid(tmp_path / "grid.json")),
+            SEEDS,
+            out,
+            steps=32,
+            dry_run=True,
+            log=lambda _: None,
+        )
     other = tmp_path / "other"
     other.mkdir()
     (other / "notes.txt").write_text("mine")
@@ -128,8 +161,9 @@ def test_a_run_of_another_configuration_is_refused(tiny_sweep: Path, tmp_path: P
         sweep(tmp_path, other, dry_run=True)
 
 
-def test_run_directories_copied_from_another_sweep_are_extended(tiny_sweep: Path,
-                                                               tmp_path: Path) -> None:  # fmt: skip
+def test_run_directories_copied_from_another_sweep_are_extended(
+    tiny_sweep: Path, tmp_path: Path
+) -> None:
     """A longer study starts from another sweep's run directories copied into its --out (no
     sweep.json there): they are planned one by one, finished ones extended from their
     checkpoints; anything else in the directory is still refused."""
@@ -139,10 +173,15 @@ def test_run_directories_copied_from_another_sweep_are_extended(tiny_sweep: Path
     messages: list[str] = []
     study = load_grid(write_grid(tmp_path / "grid.json"))
     plan = run_sweep(study, SEEDS, out, steps=96, dry_run=True, log=messages.append)["plan"]
-    assert plan == {"method=ppo/seed=0": "new", "method=ppo/seed=1": "new",
-                    "method=ane/seed=0": "extend", "method=ane/seed=1": "extend"}  # fmt: skip
-    assert any("no sweep.json; planning the run directories of 1 configurations" in m
-               for m in messages), messages  # fmt: skip
+    assert plan == {
+        "method=ppo/seed=0": "new",
+        "method=ppo/seed=1": "new",
+        "method=ane/seed=0": "extend",
+        "method=ane/seed=1": "extend",
+    }
+    assert any(
+        "no sweep.json; planning the run directories of 1 configurations" in m for m in messages
+    ), messages
     (out / "method=icm").mkdir()  # not a configuration of this study
     with pytest.raises(CommandError, match="nor holds only run directories of"):
         run_sweep(study, SEEDS, out, steps=96, dry_run=True, log=lambda _: None)
@@ -152,8 +191,15 @@ def test_a_failing_run_is_reported_not_fatal(tmp_path: Path) -> None:
     bad = tmp_path / "bad.pt"
     bad.write_text("not a checkpoint")
     grid = write_grid(tmp_path / "grid.json", {"answers": ["vqa"]}, method="ane")
-    summary = run_sweep(load_grid(grid), [0], tmp_path / "out", steps=32, vqa=bad,
-                        progress=False, log=lambda _: None)  # fmt: skip
+    summary = run_sweep(
+        load_grid(grid),
+        [0],
+        tmp_path / "out",
+        steps=32,
+        vqa=bad,
+        progress=False,
+        log=lambda _: None,
+    )
     result = summary["results"]["answers=vqa/seed=0"]
     assert result["state"] == "failed" and "not a readable VQA checkpoint" in result["error"]
     manifest = json.loads((tmp_path / "out" / "sweep.json").read_text())
@@ -166,12 +212,24 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
     make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=results_dir)
     study = load_grid(write_grid(tmp_path / "grid.json"))
     out = tmp_path / "next-clone"  # no run directories: only the committed results
-    plan = run_sweep(study, [0, 1, 2], out, steps=STEPS, dry_run=True, results=results_dir,
-                     log=lambda _: None)["plan"]  # fmt: skip
-    assert plan == {**{n: "kept" for n in NAMES}, "method=ppo/seed=2": "new",
-                    "method=ane/seed=2": "new"}  # fmt: skip
-    summary = run_sweep(study, [0, 1, 2], out, steps=STEPS, jobs=2, progress=False,
-                        results=results_dir, log=lambda _: None)  # fmt: skip
+    plan = run_sweep(
+        study, [0, 1, 2], out, steps=STEPS, dry_run=True, results=results_dir, log=lambda _: None
+    )["plan"]
+    assert plan == {
+        **{n: "kept" for n in NAMES},
+        "method=ppo/seed=2": "new",
+        "method=ane/seed=2": "new",
+    }
+    summary = run_sweep(
+        study,
+        [0, 1, 2],
+        out,
+        steps=STEPS,
+        jobs=2,
+        progress=False,
+        results=results_dir,
+        log=lambda _: None,
+    )
     assert sorted(summary["results"]) == ["method=ane/seed=2", "method=ppo/seed=2"]
     assert summary["counts"] == {"finished": 2, "kept": 4}
     assert not any((out / n).exists() for n in NAMES)  # kept runs were not trained again
@@ -180,26 +238,55 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
     assert all(g["seeds"] == [0, 1, 2] for g in report["groups"])
     first = json.loads((tmp_path / "first-report" / "report.json").read_text())
     kept_scores = {g["label"]: g["scores"]["final_success"]["values"][:2] for g in first["groups"]}
-    assert {g["label"]: g["scores"]["final_success"]["values"][:2]
-            for g in report["groups"]} == kept_scores  # fmt: skip
+    assert {
+        g["label"]: g["scores"]["final_success"]["values"][:2] for g in report["groups"]
+    } == kept_scores
     with (results_dir / "runs.csv").open() as f:
         assert sorted(r["run"] for r in csv.DictReader(f)) == sorted(
             [*NAMES, "method=ppo/seed=2", "method=ane/seed=2"]
         )
     # the next sitting keeps all six; another configuration or more steps are refused
-    plan = run_sweep(study, [0, 1, 2], tmp_path / "third", steps=STEPS, dry_run=True,
-                     results=results_dir, log=lambda _: None)["plan"]  # fmt: skip
+    plan = run_sweep(
+        study,
+        [0, 1, 2],
+        tmp_path / "third",
+        steps=STEPS,
+        dry_run=True,
+        results=results_dir,
+        log=lambda _: None,
+    )["plan"]
     assert set(plan.values()) == {"kept"}
     other = load_grid(write_grid(tmp_path / "other.json", hidden=32))
     with pytest.raises(CommandError, match=r"another configuration \(hidden 16 -> 32\)"):
-        run_sweep(other, SEEDS, tmp_path / "x", steps=STEPS, dry_run=True, results=results_dir,
-                  log=lambda _: None)  # fmt: skip
+        run_sweep(
+            other,
+            SEEDS,
+            tmp_path / "x",
+            steps=STEPS,
+            dry_run=True,
+            results=results_dir,
+            log=lambda _: None,
+        )
     with pytest.raises(CommandError, match="more than the 32 planned"):
-        run_sweep(study, SEEDS, tmp_path / "x", steps=32, dry_run=True, results=results_dir,
-                  log=lambda _: None)  # fmt: skip
+        run_sweep(
+            study,
+            SEEDS,
+            tmp_path / "x",
+            steps=32,
+            dry_run=True,
+            results=results_dir,
+            log=lambda _: None,
+        )
     with pytest.raises(CommandError, match="is not a results directory"):
-        run_sweep(study, SEEDS, tmp_path / "x", steps=STEPS, dry_run=True,
-                  results=tmp_path / "nowhere", log=lambda _: None)  # fmt: skip
+        run_sweep(
+            study,
+            SEEDS,
+            tmp_path / "x",
+            steps=STEPS,
+            dry_run=True,
+            results=tmp_path / "nowhere",
+            log=lambda _: None,
+        )
     # a kept run its results directory no longer holds is a problem listed, not a crash
     shutil.rmtree(results_dir)
     broken = make_report(out, tmp_path / "broken-report", resamples=100)
@@ -213,17 +300,27 @@ def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path
     first = make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=lender)
     study = load_grid(write_grid(tmp_path / "hops.json", {"method": ["ane"], "hops": [1, 2]}))
     out = tmp_path / "hops"
-    plan = run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, borrow=[lender],
-                     log=lambda _: None)["plan"]  # fmt: skip
+    plan = run_sweep(
+        study, SEEDS, out, steps=STEPS, dry_run=True, borrow=[lender], log=lambda _: None
+    )["plan"]
     # hops=1 is the default: the lender's method=ane runs are the same configuration and seed
-    assert plan == {f"method=ane,hops={h}/seed={s}": "kept" if h == 1 else "new"
-                    for h in (1, 2) for s in SEEDS}  # fmt: skip
+    assert plan == {
+        f"method=ane,hops={h}/seed={s}": "kept" if h == 1 else "new" for h in (1, 2) for s in SEEDS
+    }
     # other steps are another run: nothing is borrowed
-    longer = run_sweep(study, SEEDS, tmp_path / "x", steps=2 * STEPS, dry_run=True,
-                       borrow=[lender], log=lambda _: None)  # fmt: skip
+    longer = run_sweep(
+        study,
+        SEEDS,
+        tmp_path / "x",
+        steps=2 * STEPS,
+        dry_run=True,
+        borrow=[lender],
+        log=lambda _: None,
+    )
     assert set(longer["plan"].values()) == {"new"}
-    summary = run_sweep(study, SEEDS, out, steps=STEPS, jobs=2, progress=False, borrow=[lender],
-                        log=lambda _: None)  # fmt: skip
+    summary = run_sweep(
+        study, SEEDS, out, steps=STEPS, jobs=2, progress=False, borrow=[lender], log=lambda _: None
+    )
     assert summary["counts"] == {"finished": 2, "kept": 2}
     assert not (out / "method=ane,hops=1").exists()
     manifest = json.loads((out / "sweep.json").read_text())
@@ -240,8 +337,15 @@ def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path
     with (mine / "runs.csv").open() as f:  # the export holds them under this study's names
         assert sorted(r["run"] for r in csv.DictReader(f)) == sorted(plan)
     with pytest.raises(CommandError, match="--borrow .* is not a results directory"):
-        run_sweep(study, SEEDS, tmp_path / "x", steps=STEPS, dry_run=True,
-                  borrow=[tmp_path / "nowhere"], log=lambda _: None)  # fmt: skip
+        run_sweep(
+            study,
+            SEEDS,
+            tmp_path / "x",
+            steps=STEPS,
+            dry_run=True,
+            borrow=[tmp_path / "nowhere"],
+            log=lambda _: None,
+        )
     # a borrowed run its lender no longer holds is a problem listed, not a crash
     shutil.rmtree(lender)
     broken = make_report(out, tmp_path / "broken-report", resamples=100)
@@ -253,8 +357,9 @@ def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path
     thresholds is refused by --results and not borrowed."""
     from curiosity.env.tasks import LADDER
 
-    study = load_grid(write_grid(tmp_path / "r1.json", {"method": ["ppo"]}, task="ordering",
-                                 rung="r1"))  # fmt: skip
+    study = load_grid(
+        write_grid(tmp_path / "r1.json", {"method": ["ppo"]}, task="ordering", rung="r1")
+    )
     out = tmp_path / "out"
     summary = run_sweep(study, [0], out, steps=STEPS, jobs=1, progress=False, log=lambda _: None)
     assert summary["counts"] == {"finished": 1}
@@ -263,8 +368,9 @@ def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path
     with (exported / "runs.csv").open(newline="") as f:
         table = list(csv.DictReader(f))
     assert json.loads(table[0]["task_rule"]) == {"ordering_min_cosine": LADDER["r1"].min_cosine}
-    plan = run_sweep(study, [0], tmp_path / "a", steps=STEPS, dry_run=True, results=exported,
-                     log=lambda _: None)["plan"]  # fmt: skip
+    plan = run_sweep(
+        study, [0], tmp_path / "a", steps=STEPS, dry_run=True, results=exported, log=lambda _: None
+    )["plan"]
     assert plan == {"method=ppo/seed=0": "kept"}
     table[0]["task_rule"] = json.dumps({"ordering_min_cosine": 0.35})  # r1 of an older version
     with (exported / "runs.csv").open("w", newline="") as f:
@@ -272,10 +378,18 @@ def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path
         writer.writeheader()
         writer.writerows(table)
     with pytest.raises(CommandError, match="another task rule .*rung r1 was"):
-        run_sweep(study, [0], tmp_path / "b", steps=STEPS, dry_run=True, results=exported,
-                  log=lambda _: None)  # fmt: skip
-    plan = run_sweep(study, [0], tmp_path / "c", steps=STEPS, dry_run=True, borrow=[exported],
-                     log=lambda _: None)["plan"]  # fmt: skip
+        run_sweep(
+            study,
+            [0],
+            tmp_path / "b",
+            steps=STEPS,
+            dry_run=True,
+            results=exported,
+            log=lambda _: None,
+        )
+    plan = run_sweep(
+        study, [0], tmp_path / "c", steps=STEPS, dry_run=True, borrow=[exported], log=lambda _: None
+    )["plan"]
     assert plan == {"method=ppo/seed=0": "new"}
 
 
@@ -283,19 +397,53 @@ def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path
     out = tmp_path / "out"
     shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
     study = load_grid(write_grid(tmp_path / "grid.json"))
-    plan = run_sweep(study, [0, 1, 2], out, steps=STEPS, dry_run=True, only={"method": {"ane"}},
-                     log=lambda _: None)["plan"]  # fmt: skip
-    assert plan == {"method=ppo/seed=0": "skip", "method=ppo/seed=1": "skip",
-                    "method=ppo/seed=2": "left", "method=ane/seed=0": "skip",
-                    "method=ane/seed=1": "skip", "method=ane/seed=2": "new"}  # fmt: skip
-    summary = run_sweep(study, [0, 1, 2], out, steps=STEPS, jobs=1, progress=False,
-                        only={"method": {"ane"}, "seed": {"2"}}, log=lambda _: None)  # fmt: skip
+    plan = run_sweep(
+        study,
+        [0, 1, 2],
+        out,
+        steps=STEPS,
+        dry_run=True,
+        only={"method": {"ane"}},
+        log=lambda _: None,
+    )["plan"]
+    assert plan == {
+        "method=ppo/seed=0": "skip",
+        "method=ppo/seed=1": "skip",
+        "method=ppo/seed=2": "left",
+        "method=ane/seed=0": "skip",
+        "method=ane/seed=1": "skip",
+        "method=ane/seed=2": "new",
+    }
+    summary = run_sweep(
+        study,
+        [0, 1, 2],
+        out,
+        steps=STEPS,
+        jobs=1,
+        progress=False,
+        only={"method": {"ane"}, "seed": {"2"}},
+        log=lambda _: None,
+    )
     assert sorted(summary["results"]) == ["method=ane/seed=2"]
     assert summary["counts"] == {"finished": 5, "pending": 1}
     assert not (out / "method=ppo/seed=2").exists()
     with pytest.raises(CommandError, match="selects no run"):
-        run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, only={"method": {"icm"}},
-                  log=lambda _: None)  # fmt: skip
+        run_sweep(
+            study,
+            SEEDS,
+            out,
+            steps=STEPS,
+            dry_run=True,
+            only={"method": {"icm"}},
+            log=lambda _: None,
+        )
     with pytest.raises(CommandError, match="not a field"):
-        run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, only={"colour": {"red"}},
-                  log=lambda _: None)  # fmt: skip
+        run_sweep(
+            study,
+            SEEDS,
+            out,
+            steps=STEPS,
+            dry_run=True,
+            only={"colour": {"red"}},
+            log=lambda _: None,
+        )

@@ -56,10 +56,15 @@ def test_ane_report_of_several_directories_runs_without_importing_torch(tmp_path
     which must not pull in the training code."""
     curves = {"method=ppo": [[0, 0.5, 1], [0, 0, 1]], "method=ane": [[0, 0, 1], [0, 1, 1]]}
     sweeps = [
-        fake_sweep(tmp_path / name, {group: {"method": group.split("=")[1]}}, curves,
-                   grid={"method": [group.split("=")[1]]}, preset=name)
+        fake_sweep(
+            tmp_path / name,
+            {group: {"method": group.split("=")[1]}},
+            curves,
+            grid={"method": [group.split("=")[1]]},
+            preset=name,
+        )
         for name, group in (("first", "method=ppo"), ("second", "method=ane"))
-    ]  # fmt: skip
+    ]
     out = tmp_path / "both"
     args = [*(str(s) for s in sweeps), "--out", str(out)]
     assert _heavy_modules_loaded(REPORT.format(args=args, heavy=HEAVY)) == []

@@ -101,4 +101,6 @@ def test_no_heavy_dependencies_are_imported() -> None:
                 assert root not in {"mujoco", "gymnasium", "gym", "torch", "dm_control"}, path
                 if root == "curiosity":  # itself, and the world's facts (pure constants)
                     assert name.startswith("curiosity.lang") or name == "curiosity.world", (
-                        path, name)  # fmt: skip
+                        path,
+                        name,
+                    )

@@ -39,8 +39,11 @@ def _venv(max_steps: int, obs_type: str = "state") -> DummyVecEnv:
 
 
 def _schedule(texts: list[str]) -> QuestionSchedule:
-    s = QuestionSchedule(ScheduleConfig(rollout_length=1, pool_size=4, questions_per_step=2,
-                                        alpha=1.0), n_envs=2, seed=0)  # fmt: skip
+    s = QuestionSchedule(
+        ScheduleConfig(rollout_length=1, pool_size=4, questions_per_step=2, alpha=1.0),
+        n_envs=2,
+        seed=0,
+    )
     s.questions = [parse_question(t) for t in texts]
     s.table = np.array([[0, 1]])
     s.reserve = []
@@ -81,8 +84,9 @@ def test_learned_answers_are_compared_with_the_reference() -> None:
             assert scenes.frames is not None and scenes.frames.dtype == np.uint8
             return np.zeros((scenes.frames.shape[0], len(questions)), bool)
 
-    venv = AnswerFlipVecEnv(_venv(5, "pixels"), _schedule(QUESTIONS), WrongAboutRed(),
-                            reference=GroundTruthAnswerer())  # fmt: skip
+    venv = AnswerFlipVecEnv(
+        _venv(5, "pixels"), _schedule(QUESTIONS), WrongAboutRed(), reference=GroundTruthAnswerer()
+    )
     venv.reset()
     _, _, _, infos = venv.step(np.array([0, 0]))
     agree, total, true_flips, predicted, both = infos[0]["ane_agreement"]

@@ -23,11 +23,18 @@ LAST_VALUE = 0.4
 
 
 def _buffer() -> RolloutBuffer:
-    buffer = RolloutBuffer(4, spaces.Box(-1, 1, (1,)), spaces.Discrete(2), n_envs=1,
-                           gamma=GAMMA, gae_lambda=LAMBDA)  # fmt: skip
+    buffer = RolloutBuffer(
+        4, spaces.Box(-1, 1, (1,)), spaces.Discrete(2), n_envs=1, gamma=GAMMA, gae_lambda=LAMBDA
+    )
     for r, v, s in zip(REWARDS, VALUES, STARTS, strict=True):
-        buffer.add(np.zeros((1, 1)), np.zeros((1, 1)), np.array([r]), np.array([s]),
-                   torch.tensor([v]), torch.tensor([0.0]))  # fmt: skip
+        buffer.add(
+            np.zeros((1, 1)),
+            np.zeros((1, 1)),
+            np.array([r]),
+            np.array([s]),
+            torch.tensor([v]),
+            torch.tensor([0.0]),
+        )
     return buffer
 
 
@@ -51,8 +58,13 @@ def test_episodic_stops_at_episode_ends() -> None:
 
 def test_non_episodic_runs_on_and_takes_back_the_timeout_bootstrap() -> None:
     buffer = _buffer()
-    recompute_returns(buffer, torch.tensor([LAST_VALUE]), np.array([1.0]), episodic=False,
-                      bootstrap={(1, 0): 0.25})  # fmt: skip
+    recompute_returns(
+        buffer,
+        torch.tensor([LAST_VALUE]),
+        np.array([1.0]),
+        episodic=False,
+        bootstrap={(1, 0): 0.25},
+    )
     rewards = [1.0, -0.25, 2.0, 0.5]
     np.testing.assert_allclose(buffer.advantages[:, 0], _gae(rewards, VALUES, set()), rtol=1e-6)
     np.testing.assert_allclose(buffer.returns[:, 0], buffer.advantages[:, 0] + VALUES, rtol=1e-6)
@@ -66,8 +78,16 @@ def test_unknown_gae_mode_is_refused() -> None:
 
 @pytest.mark.parametrize("method", ["ppo", "ane"])
 def test_non_episodic_runs_train_and_differ_from_episodic(method: str, tmp_path: Path) -> None:
-    tiny = {"envs": 2, "n_steps": 16, "steps": 64, "max_episode_steps": 5, "hidden": 16,
-            "pool_size": 32, "obs": "state", "method": method}  # fmt: skip
+    tiny = {
+        "envs": 2,
+        "n_steps": 16,
+        "steps": 64,
+        "max_episode_steps": 5,
+        "hidden": 16,
+        "pool_size": 32,
+        "obs": "state",
+        "method": method,
+    }
     for gae in ("episodic", "non-episodic"):
         train(TrainConfig(gae=gae, **tiny), tmp_path / gae, progress=False)
     from tests.training.test_train_runs import _params

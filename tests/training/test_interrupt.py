@@ -16,8 +16,19 @@ from tests.training.test_train_runs import _ane
 
 # One torch thread: with all cores' threads beside other jobs OpenMP oversubscribes the cores and
 # a run here went 8x slower (20 against 172 steps/s), past the resume's time limit.
-ARGS = ["--method", "ane", "--obs", "state", "--envs", "2", "--n-steps", "16", "--threads", "1",
-        "--no-progress"]  # fmt: skip
+ARGS = [
+    "--method",
+    "ane",
+    "--obs",
+    "state",
+    "--envs",
+    "2",
+    "--n-steps",
+    "16",
+    "--threads",
+    "1",
+    "--no-progress",
+]
 
 
 @pytest.mark.slow
@@ -36,10 +47,23 @@ def test_resume_without_steps_keeps_the_runs_length(tmp_path: Path) -> None:
 def test_ctrl_c_before_the_first_periodic_checkpoint_resumes(tmp_path: Path) -> None:
     run = tmp_path / "run"
     process = subprocess.Popen(
-        [sys.executable, "-m", "curiosity.cli", "train", *ARGS, "--steps", "8192",
-         "--checkpoint-every", "1000", "--run-dir", str(run)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "curiosity.cli",
+            "train",
+            *ARGS,
+            "--steps",
+            "8192",
+            "--checkpoint-every",
+            "1000",
+            "--run-dir",
+            str(run),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 120
         # wait for two rollouts of metrics (of 256: the run is long enough to be interrupted)

@@ -90,8 +90,13 @@ def test_resume_on_the_reference_vec_env(tmp_path: Path) -> None:
 def test_tree_round_trip_and_corrupt_files(tmp_path: Path) -> None:
     import numpy as np
 
-    tree = {"a": (1, [2.5, None], {"b": np.arange(3)}), 7: torch.ones(2), "__x": "y",
-            "big": 2**100, "flag": True}  # fmt: skip
+    tree = {
+        "a": (1, [2.5, None], {"b": np.arange(3)}),
+        7: torch.ones(2),
+        "__x": "y",
+        "big": 2**100,
+        "flag": True,
+    }
     save_tree(tmp_path / "t", tree)
     back = load_tree(tmp_path / "t")
     assert back["a"][0] == 1 and isinstance(back["a"], tuple) and back["a"][1] == [2.5, None]

@@ -10,8 +10,9 @@ from curiosity.rewards.questions import QuestionSchedule, ScheduleConfig
 
 
 def test_pool_table_and_reserve() -> None:
-    s = QuestionSchedule(ScheduleConfig(rollout_length=4, pool_size=10, questions_per_step=2),
-                         n_envs=1, seed=0)  # fmt: skip
+    s = QuestionSchedule(
+        ScheduleConfig(rollout_length=4, pool_size=10, questions_per_step=2), n_envs=1, seed=0
+    )
     assert len(s.questions) == 10
     assert len({q.program.key for q in s.questions}) == 10  # distinct by meaning
     assert s.table.shape == (4, 2) and len(set(s.table.ravel())) == 8
@@ -52,8 +53,9 @@ def test_below_alpha_stays() -> None:
 
 
 def test_asked_rate_and_exhaustion() -> None:
-    s = QuestionSchedule(ScheduleConfig(rollout_length=2, pool_size=2, alpha=0.5, rate="asked"),
-                         n_envs=1, seed=0)  # fmt: skip
+    s = QuestionSchedule(
+        ScheduleConfig(rollout_length=2, pool_size=2, alpha=0.5, rate="asked"), n_envs=1, seed=0
+    )
     assert s.reserve == []  # the whole pool is in the table
     q = int(s.current[0])
     s.record(np.ones((1, 1), bool))
@@ -61,8 +63,9 @@ def test_asked_rate_and_exhaustion() -> None:
 
 
 def test_table_repeats_when_pool_is_smaller() -> None:
-    s = QuestionSchedule(ScheduleConfig(rollout_length=8, pool_size=5, questions_per_step=2),
-                         n_envs=1, seed=0)  # fmt: skip
+    s = QuestionSchedule(
+        ScheduleConfig(rollout_length=8, pool_size=5, questions_per_step=2), n_envs=1, seed=0
+    )
     assert s.table.shape == (8, 2) and set(s.table.ravel()) == set(range(5))
     assert s.reserve == []
 
@@ -91,8 +94,9 @@ def test_pool_deduplicated_by_answer_function() -> None:
     from curiosity.rewards.questions import answer_signatures, build_pool
 
     by_program = build_pool(ScheduleConfig(pool_size=256), np.random.default_rng(0))
-    by_answers = build_pool(ScheduleConfig(pool_size=256, dedup="answers"),
-                            np.random.default_rng(0))  # fmt: skip
+    by_answers = build_pool(
+        ScheduleConfig(pool_size=256, dedup="answers"), np.random.default_rng(0)
+    )
     assert len({q.program.key for q in by_program}) == 256  # the paper's S: distinct programs
     meanings = answer_signatures(by_program)
     assert len(set(meanings)) < 64  # ... with far fewer answer functions among them

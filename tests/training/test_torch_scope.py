@@ -53,8 +53,18 @@ def test_flushes_denormals_reads_the_setting() -> None:
 def test_train_restores_the_settings_and_generators(
     tmp_path: Path, unusual_globals: dict[str, Any]
 ) -> None:
-    config = TrainConfig(method="ane", obs="state", envs=2, n_steps=16, steps=32, hidden=16,
-                         pool_size=32, vec_env="dummy", threads=2, seed=5)  # fmt: skip
+    config = TrainConfig(
+        method="ane",
+        obs="state",
+        envs=2,
+        n_steps=16,
+        steps=32,
+        hidden=16,
+        pool_size=32,
+        vec_env="dummy",
+        threads=2,
+        seed=5,
+    )
     train(config, tmp_path / "run", progress=False)
     assert _globals() == unusual_globals
 

@@ -18,11 +18,26 @@ from curiosity.training.config import TrainConfig
 from curiosity.training.evaluate import evaluate
 from curiosity.training.run import train
 
-TINY = {"envs": 2, "n_steps": 16, "steps": 64, "max_episode_steps": 20, "hidden": 16,
-        "checkpoint_every": 1, "pool_size": 32}  # fmt: skip
-CONTENT_FIELDS = ("timesteps", "episodes", "ext_return_mean", "success_rate",
-                  "int_reward_raw_mean", "int_reward_mean", "flips_per_step",
-                  "questions_retired", "module_loss")  # fmt: skip
+TINY = {
+    "envs": 2,
+    "n_steps": 16,
+    "steps": 64,
+    "max_episode_steps": 20,
+    "hidden": 16,
+    "checkpoint_every": 1,
+    "pool_size": 32,
+}
+CONTENT_FIELDS = (
+    "timesteps",
+    "episodes",
+    "ext_return_mean",
+    "success_rate",
+    "int_reward_raw_mean",
+    "int_reward_mean",
+    "flips_per_step",
+    "questions_retired",
+    "module_loss",
+)
 
 
 def _rows(run: Path) -> list[dict[str, str]]:
@@ -84,30 +99,46 @@ def test_same_seed_same_run(tmp_path: Path) -> None:
     assert _rows(tmp_path / "a") == _rows(tmp_path / "b")
     pa, pb = _params(tmp_path / "a"), _params(tmp_path / "b")
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
-    train(TrainConfig(method="ane-icm", obs="state", seed=6, **TINY), tmp_path / "c",
-          progress=False)  # fmt: skip
+    train(
+        TrainConfig(method="ane-icm", obs="state", seed=6, **TINY), tmp_path / "c", progress=False
+    )
     pc = _params(tmp_path / "c")
     assert not all(torch.equal(pa[k], pc[k]) for k in pa)
 
 
-@pytest.mark.parametrize(("method", "gae"),
-                         [("ane", "non-episodic"), ("rnd", "non-episodic"), ("ane", "two-stream"),
-                          ("rnd", "two-stream")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("method", "gae"),
+    [
+        ("ane", "non-episodic"),
+        ("rnd", "non-episodic"),
+        ("ane", "two-stream"),
+        ("rnd", "two-stream"),
+    ],
+)
 def test_resume_continues_the_same_curve(method: str, gae: str, tmp_path: Path) -> None:
     from curiosity.io.tree import load_tree
 
     long = {**TINY, "steps": 128, "gae": gae}
     train(TrainConfig(method=method, obs="state", **long), tmp_path / "whole", progress=False)
-    train(TrainConfig(method=method, obs="state", **{**TINY, "gae": gae}), tmp_path / "half",
-          progress=False)  # fmt: skip
-    train(TrainConfig(method=method, obs="state", **long), tmp_path / "half", resume=True,
-          progress=False)  # fmt: skip
+    train(
+        TrainConfig(method=method, obs="state", **{**TINY, "gae": gae}),
+        tmp_path / "half",
+        progress=False,
+    )
+    train(
+        TrainConfig(method=method, obs="state", **long),
+        tmp_path / "half",
+        resume=True,
+        progress=False,
+    )
     assert _rows(tmp_path / "whole") == _rows(tmp_path / "half")
     pa, pb = _params(tmp_path / "whole"), _params(tmp_path / "half")
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
     if gae == "two-stream":  # and the intrinsic critic: weights and Adam state
-        whole, half = (load_tree(tmp_path / run / "checkpoint" / "state")["int_critic"]
-                       for run in ("whole", "half"))  # fmt: skip
+        whole, half = (
+            load_tree(tmp_path / run / "checkpoint" / "state")["int_critic"]
+            for run in ("whole", "half")
+        )
         assert whole["optimizer"]["state"] and _equal(whole, half)
 
 
@@ -123,15 +154,22 @@ def _equal(a: Any, b: Any) -> bool:
 
 
 @pytest.mark.parametrize(("method", "obs"), [("ane", "state"), ("icm", "pixels")])
-def test_batched_and_reference_vec_envs_train_the_same_run(method: str, obs: str,
-                                                            tmp_path: Path) -> None:  # fmt: skip
+def test_batched_and_reference_vec_envs_train_the_same_run(
+    method: str, obs: str, tmp_path: Path
+) -> None:
     """The default batched env (one worker besides the trainer) and SB3's DummyVecEnv give the
     same metrics and weights for the same seed."""
     runs = {}
     for vec, workers in (("dummy", None), ("batched", 1), ("batched", 0)):
         run = tmp_path / f"{vec}{workers}"
-        config = TrainConfig(method=method, obs=obs, vec_env=vec, workers=workers, threads=1,
-                             **{**TINY, "max_episode_steps": 6})  # fmt: skip
+        config = TrainConfig(
+            method=method,
+            obs=obs,
+            vec_env=vec,
+            workers=workers,
+            threads=1,
+            **{**TINY, "max_episode_steps": 6},
+        )
         train(config, run, progress=False)
         runs[run] = (_rows(run), _params(run))
     (rows, params), *others = runs.values()
@@ -148,20 +186,39 @@ def test_run_dir_is_never_overwritten_without_force(tmp_path: Path) -> None:
         train(TrainConfig(method="ppo", obs="state", **TINY), run, progress=False)
     train(TrainConfig(method="ppo", obs="state", **TINY), run, force=True, progress=False)
     with pytest.raises(FileNotFoundError, match="cannot resume"):
-        train(TrainConfig(method="ppo", obs="state", **TINY), tmp_path / "new", resume=True,
-              progress=False)  # fmt: skip
+        train(
+            TrainConfig(method="ppo", obs="state", **TINY),
+            tmp_path / "new",
+            resume=True,
+            progress=False,
+        )
 
 
 def _ane(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "curiosity.cli", *args], capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "curiosity.cli", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 @pytest.mark.slow
 def test_cli_train_and_evaluate(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    result = _ane("train", "--method", "ane", "--obs", "state", "--steps", "64", "--envs", "2",
-                  "--n-steps", "16", "--run-dir", str(run), "--no-progress")  # fmt: skip
+    result = _ane(
+        "train",
+        "--method",
+        "ane",
+        "--obs",
+        "state",
+        "--steps",
+        "64",
+        "--envs",
+        "2",
+        "--n-steps",
+        "16",
+        "--run-dir",
+        str(run),
+        "--no-progress",
+    )
     assert result.returncode == 0, result.stderr
     again = _ane("train", "--steps", "64", "--run-dir", str(run))
     assert again.returncode == 2 and "--force" in again.stderr and "Traceback" not in again.stderr

@@ -46,13 +46,21 @@ def _gae(rewards: np.ndarray, values: np.ndarray, last: float, cut_after: set[in
 
 
 def test_two_stream_gae_against_a_hand_written_reference() -> None:
-    buffer = RolloutBuffer(5, spaces.Box(-1, 1, (1,)), spaces.Discrete(2), n_envs=2,
-                           gamma=GAMMA, gae_lambda=LAMBDA)  # fmt: skip
+    buffer = RolloutBuffer(
+        5, spaces.Box(-1, 1, (1,)), spaces.Discrete(2), n_envs=2, gamma=GAMMA, gae_lambda=LAMBDA
+    )
     for t in range(5):
-        buffer.add(np.zeros((2, 1)), np.zeros((2, 1)), EXT[t], STARTS[t],
-                   torch.tensor(V_EXT[t]), torch.zeros(2))  # fmt: skip
-    int_returns = two_stream_returns(buffer, torch.tensor(LAST_V_EXT), LAST_DONES,
-                                     INT.astype(np.float32), V_INT, LAST_V_INT)  # fmt: skip
+        buffer.add(
+            np.zeros((2, 1)),
+            np.zeros((2, 1)),
+            EXT[t],
+            STARTS[t],
+            torch.tensor(V_EXT[t]),
+            torch.zeros(2),
+        )
+    int_returns = two_stream_returns(
+        buffer, torch.tensor(LAST_V_EXT), LAST_DONES, INT.astype(np.float32), V_INT, LAST_V_INT
+    )
     ext_cuts = ({1}, {2, 4})  # episode ends: after step 1 (env 0); after 2 and 4 (env 1)
     for e in range(2):
         a_ext = _gae(EXT[:, e], V_EXT[:, e], LAST_V_EXT[e], ext_cuts[e])
@@ -69,9 +77,25 @@ def test_unknown_gae_mode_names_every_mode() -> None:
         TrainConfig(gae="two-streams")
 
 
-TINY = ["--obs", "state", "--steps", "256", "--envs", "2", "--n-steps", "64", "--hidden", "16",
-        "--pool-size", "32", "--max-episode-steps", "20", "--threads", "1",
-        "--no-progress"]  # fmt: skip
+TINY = [
+    "--obs",
+    "state",
+    "--steps",
+    "256",
+    "--envs",
+    "2",
+    "--n-steps",
+    "64",
+    "--hidden",
+    "16",
+    "--pool-size",
+    "32",
+    "--max-episode-steps",
+    "20",
+    "--threads",
+    "1",
+    "--no-progress",
+]
 
 
 def _scalars(run: Path) -> dict[str, list[float]]:
@@ -88,8 +112,10 @@ def _scalars(run: Path) -> dict[str, list[float]]:
 @pytest.mark.parametrize("method", ["ane", "rnd"])
 def test_two_stream_runs_train_the_intrinsic_critic(method: str, tmp_path: Path) -> None:
     run = tmp_path / "run"
-    assert main(["train", "--method", method, "--gae", "two-stream", *TINY,
-                 "--run-dir", str(run)]) == 0  # fmt: skip
+    assert (
+        main(["train", "--method", method, "--gae", "two-stream", *TINY, "--run-dir", str(run)])
+        == 0
+    )
     config = TrainConfig.from_dict(json.loads((run / "config.json").read_text()))
     assert config.gae == "two-stream"
     rows = _rows(run)
@@ -101,8 +127,13 @@ def test_two_stream_runs_train_the_intrinsic_critic(method: str, tmp_path: Path)
     assert saved["optimizer"]["state"]  # Adam moments: it took steps
     weights = saved["weights"]
     obs_space = spaces.Box(-np.inf, np.inf, (weights["hidden.0.weight"].shape[1],))
-    fresh = IntrinsicCritic(obs_space, 16, lr=config.learning_rate,
-                            max_grad_norm=config.max_grad_norm, seed=config.seed + 2)  # fmt: skip
+    fresh = IntrinsicCritic(
+        obs_space,
+        16,
+        lr=config.learning_rate,
+        max_grad_norm=config.max_grad_norm,
+        seed=config.seed + 2,
+    )
     assert fresh.state_dict().keys() == weights.keys()
     assert not torch.equal(fresh.head.weight, weights["head.weight"])  # trained
 
@@ -110,8 +141,16 @@ def test_two_stream_runs_train_the_intrinsic_critic(method: str, tmp_path: Path)
 def test_ppo_two_stream_is_episodic_and_builds_no_critic(tmp_path: Path) -> None:
     """Without an intrinsic reward two-stream GAE is SB3's episodic GAE: no critic is built,
     and the policy and metrics are bitwise those of ``--gae episodic``."""
-    tiny = {"envs": 2, "n_steps": 16, "steps": 64, "max_episode_steps": 5, "hidden": 16,
-            "obs": "state", "method": "ppo", "threads": 1}  # fmt: skip
+    tiny = {
+        "envs": 2,
+        "n_steps": 16,
+        "steps": 64,
+        "max_episode_steps": 5,
+        "hidden": 16,
+        "obs": "state",
+        "method": "ppo",
+        "threads": 1,
+    }
     for gae in ("episodic", "two-stream"):
         train(TrainConfig(gae=gae, **tiny), tmp_path / gae, progress=False)
     assert _rows(tmp_path / "episodic") == _rows(tmp_path / "two-stream")
@@ -124,8 +163,16 @@ def test_ppo_two_stream_is_episodic_and_builds_no_critic(tmp_path: Path) -> None
 
 def test_two_stream_differs_from_episodic(tmp_path: Path) -> None:
     """With an intrinsic reward the two modes train different policies from the same seed."""
-    tiny = {"envs": 2, "n_steps": 16, "steps": 64, "max_episode_steps": 5, "hidden": 16,
-            "obs": "state", "method": "rnd", "threads": 1}  # fmt: skip
+    tiny = {
+        "envs": 2,
+        "n_steps": 16,
+        "steps": 64,
+        "max_episode_steps": 5,
+        "hidden": 16,
+        "obs": "state",
+        "method": "rnd",
+        "threads": 1,
+    }
     for gae in ("episodic", "two-stream"):
         train(TrainConfig(gae=gae, **tiny), tmp_path / gae, progress=False)
     a, b = _params(tmp_path / "episodic"), _params(tmp_path / "two-stream")

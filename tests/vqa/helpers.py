@@ -25,9 +25,16 @@ TINY_MODEL: dict[str, Any] = {
 def tiny_config(data: Path, out: Path, **overrides: Any) -> TrainConfig:
     """A fast TrainConfig (one thread, no workers, no progress bar); ``overrides`` by the flat
     names of :meth:`TrainConfig.to_dict`."""
-    values: dict[str, Any] = {"data": str(data), "out": str(out), "epochs": 2,
-                              "batch_frames": 16, "threads": 1, "workers": 0, "seed": 3,
-                              **TINY_MODEL}  # fmt: skip
+    values: dict[str, Any] = {
+        "data": str(data),
+        "out": str(out),
+        "epochs": 2,
+        "batch_frames": 16,
+        "threads": 1,
+        "workers": 0,
+        "seed": 3,
+        **TINY_MODEL,
+    }
     values.update(overrides)
     return TrainConfig.from_dict(values)
 

@@ -29,8 +29,11 @@ def scenes(small_dataset: Path) -> dict:
     with h5py.File(small_dataset, "r") as f:
         rows = slice(int(f["frame_rows"][0]), int(f["frame_rows"][4]))
         texts = [f["questions/text"][q].decode() for q in f["qa/question"][rows]]
-        return {"frames": f["images"][:4], "positions": f["positions"][:4],
-                "questions": [parse_question(t) for t in dict.fromkeys(texts)]}  # fmt: skip
+        return {
+            "frames": f["images"][:4],
+            "positions": f["positions"][:4],
+            "questions": [parse_question(t) for t in dict.fromkeys(texts)],
+        }
 
 
 def test_interface_matches_the_ground_truth(run_dir: Path, scenes: dict) -> None:
@@ -160,8 +163,9 @@ def test_vocabulary_errors_name_the_words(run_dir: Path, tmp_path: Path) -> None
     answerer = VQAAnswerer.from_checkpoint(run_dir)
     with pytest.raises(VocabularyError, match="'glowing', 'pyramids'"):
         answerer.check_questions(["Are there any glowing pyramids left of the red sphere?"])
-    answerer.check_questions([parse_question("There is a red sphere; are there any blue "
-                                             "spheres left of it?")])  # fmt: skip
+    answerer.check_questions(
+        [parse_question("There is a red sphere; are there any blue spheres left of it?")]
+    )
     words = [t for t in language_vocabulary().token_to_idx if t != "purple" and "<" not in t]
     small = build_vocabulary(words)
     answerer = VQAAnswerer(CnnLstm(len(small), **TINY_MODEL), small)
@@ -229,7 +233,20 @@ def test_bench_times_a_given_checkpoint(run_dir: Path) -> None:
 
     figures = latency({}, repeats=3, batches=(1,), checkpoint=str(run_dir))
     assert figures["B1_n8_ms"] > 0
-    bad = subprocess.run([sys.executable, "-m", "curiosity.cli", "bench", "--suite", "vqa",
-                          "--vqa", str(run_dir / "missing.pt"), "--quick"],
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "curiosity.cli",
+            "bench",
+            "--suite",
+            "vqa",
+            "--vqa",
+            str(run_dir / "missing.pt"),
+            "--quick",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "checkpoint" in bad.stderr

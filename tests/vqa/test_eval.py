@@ -42,8 +42,10 @@ def test_answers_are_the_and_of_the_triples(small_dataset: Path) -> None:
             positions = f["positions"][frame].astype(np.float64)
             triples = relation_triples(programs[f["questions/program"][q]])
             assert triples
-            expected = all(relation_holds(positions[COLORS.index(a)], positions[COLORS.index(t)],
-                                          rel) for a, rel, t in triples)  # fmt: skip
+            expected = all(
+                relation_holds(positions[COLORS.index(a)], positions[COLORS.index(t)], rel)
+                for a, rel, t in triples
+            )
             assert expected == bool(f["qa/answer"][r])
 
 
@@ -91,8 +93,9 @@ def test_report_matches_a_brute_force_recount(
         tokens = torch.from_numpy(f["questions/tokens"][()][q].astype(np.int64))
         images = torch.from_numpy(f["images"][()]).permute(0, 3, 1, 2)
         family = f["questions/family"][()][q]
-        train_rows = np.concatenate([np.arange(frame_rows[i], frame_rows[i + 1])
-                                     for i in np.flatnonzero(split == 0)])  # fmt: skip
+        train_rows = np.concatenate(
+            [np.arange(frame_rows[i], frame_rows[i + 1]) for i in np.flatnonzero(split == 0)]
+        )
         train_family = f["questions/family"][()][f["qa/question"][()][train_rows]]
         train_answer = f["qa/answer"][()][train_rows]
     with torch.no_grad():
@@ -123,20 +126,30 @@ def test_report_matches_a_brute_force_recount(
 
 
 def test_vocabulary_mismatch_names_the_words(small_dataset: Path, tmp_path: Path) -> None:
-    words = [t for t in language_vocabulary().token_to_idx if t not in ("purple", "cyan")
-             and "<" not in t]  # fmt: skip
+    words = [
+        t
+        for t in language_vocabulary().token_to_idx
+        if t not in ("purple", "cyan") and "<" not in t
+    ]
     vocab = build_vocabulary(words)
     model = CnnLstm(len(vocab), **TINY_MODEL)
     path = tmp_path / "small-vocab.pt"
-    save_checkpoint(path, {"model_kwargs": model.kwargs, "state_dict": model.state_dict(),
-                           "vocab": json.loads(vocab.to_json())})  # fmt: skip
+    save_checkpoint(
+        path,
+        {
+            "model_kwargs": model.kwargs,
+            "state_dict": model.state_dict(),
+            "vocab": json.loads(vocab.to_json()),
+        },
+    )
     with pytest.raises(VocabularyError, match="'purple', 'cyan'|'cyan', 'purple'"):
         evaluate(path, small_dataset)
 
 
 def _ane(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "curiosity.cli", *args], capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "curiosity.cli", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 def test_command_line(
@@ -162,8 +175,12 @@ def test_command_line(
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["families"] == ["one_hop", "two_hop"]
     small = tmp_path / "small32.h5"
-    generate(GenerateConfig(frames=12, questions_per_frame=2, resolution=32, seed=1), small,
-             workers=1, show_progress=False)  # fmt: skip
+    generate(
+        GenerateConfig(frames=12, questions_per_frame=2, resolution=32, seed=1),
+        small,
+        workers=1,
+        show_progress=False,
+    )
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"\0" * 100)
     cases = [
@@ -226,16 +243,49 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
         == 2
     )
     assert "--recipe applies to a new run" in capsys.readouterr().err
-    ablation = ["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "ablation"),
-                "--recipe", "positions", "--no-position-detach", "--aux-hidden", "8",
-                "--cnn-channels", "8", "--keypoints", "4", "--rnn-dim", "16", "--wordvec-dim", "16",
-                "--fc-dims", "16", "--epochs", "1", "--threads", "1", "--no-progress"]  # fmt: skip
+    ablation = [
+        "train-vqa",
+        "--data",
+        str(small_dataset),
+        "--out",
+        str(tmp_path / "ablation"),
+        "--recipe",
+        "positions",
+        "--no-position-detach",
+        "--aux-hidden",
+        "8",
+        "--cnn-channels",
+        "8",
+        "--keypoints",
+        "4",
+        "--rnn-dim",
+        "16",
+        "--wordvec-dim",
+        "16",
+        "--fc-dims",
+        "16",
+        "--epochs",
+        "1",
+        "--threads",
+        "1",
+        "--no-progress",
+    ]
     assert main(ablation) == 0
     config = json.loads((tmp_path / "ablation" / "config.json").read_text())
     assert config["position_features"] and not config["position_detach"]
     assert config["position_hidden"] == [8] and config["epochs"] == 1
-    bad = ["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "bad"),
-           "--recipe", "positions", "--aux-positions", "0", "--no-progress"]  # fmt: skip
+    bad = [
+        "train-vqa",
+        "--data",
+        str(small_dataset),
+        "--out",
+        str(tmp_path / "bad"),
+        "--recipe",
+        "positions",
+        "--aux-positions",
+        "0",
+        "--no-progress",
+    ]
     assert main(bad) == 2
     err = capsys.readouterr().err
     assert "comes with the auxiliary position loss" in err and len(err.strip().splitlines()) == 1
@@ -245,9 +295,17 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
 def _constant_position_model(positions: np.ndarray, hidden: list[int]) -> CnnLstm:
     """A keypoint model whose position head outputs ``positions`` ((N, 2)) for every frame."""
     torch.manual_seed(0)
-    model = CnnLstm(len(language_vocabulary()), **{**TINY_MODEL, "image_head": "keypoints",
-                    "cnn_layers": 2, "keypoints": 4, "position_outputs": positions.size,
-                    "position_hidden": hidden})  # fmt: skip
+    model = CnnLstm(
+        len(language_vocabulary()),
+        **{
+            **TINY_MODEL,
+            "image_head": "keypoints",
+            "cnn_layers": 2,
+            "keypoints": 4,
+            "position_outputs": positions.size,
+            "position_hidden": hidden,
+        },
+    )
     last = [m for m in model.position_head.modules() if isinstance(m, torch.nn.Linear)][-1]
     with torch.no_grad():
         last.weight.zero_()
@@ -270,8 +328,11 @@ def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
     vocab = language_vocabulary()
     answerer = PositionAnswerer(VQAAnswerer(model, vocab))
     assert answerer.requires == frozenset({"frames"})
-    np.testing.assert_allclose(answerer.vqa.positions(SceneBatch(frames=frames)),
-                               np.broadcast_to(fixed, (5, 5, 2)), atol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        answerer.vqa.positions(SceneBatch(frames=frames)),
+        np.broadcast_to(fixed, (5, 5, 2)),
+        atol=1e-6,
+    )
     questions = [parse_question(t) for t in texts[:40]]
     truth = GroundTruthAnswerer().answer(questions, SceneBatch(positions=fixed))
     out = answerer.answer([q.text for q in questions], SceneBatch(frames=frames))
@@ -279,21 +340,30 @@ def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
     assert (out == truth).all() and answerer.answer([], SceneBatch(frames=frames)).shape == (5, 0)
 
     path = tmp_path / "constant.pt"
-    save_checkpoint(path, {"model_kwargs": model.kwargs, "state_dict": model.state_dict(),
-                           "vocab": json.loads(vocab.to_json())})  # fmt: skip
+    save_checkpoint(
+        path,
+        {
+            "model_kwargs": model.kwargs,
+            "state_dict": model.state_dict(),
+            "vocab": json.loads(vocab.to_json()),
+        },
+    )
     report = evaluate(path, small_dataset, split="all", executor="positions")
     with h5py.File(small_dataset, "r") as f:
         row_q, row_a = f["qa/question"][()], f["qa/answer"][()]
-    expected = GroundTruthAnswerer().answer([parse_question(texts[q]) for q in np.unique(row_q)],
-                                            SceneBatch(positions=fixed))[0]  # fmt: skip
+    expected = GroundTruthAnswerer().answer(
+        [parse_question(texts[q]) for q in np.unique(row_q)], SceneBatch(positions=fixed)
+    )[0]
     predicted = expected[np.searchsorted(np.unique(row_q), row_q)]
     assert report["executor"] == "positions" and report["rows"] == len(row_q)
     assert report["accuracy"]["overall"]["acc"] == round((predicted == row_a).mean(), 5)
     yes = row_a == 1
-    assert report["confusion"]["overall"] == {"tp": int((predicted & yes).sum()),
-                                              "fp": int((predicted & ~yes).sum()),
-                                              "fn": int((~predicted & yes).sum()),
-                                              "tn": int((~predicted & ~yes).sum())}  # fmt: skip
+    assert report["confusion"]["overall"] == {
+        "tp": int((predicted & yes).sum()),
+        "fp": int((predicted & ~yes).sum()),
+        "fn": int((~predicted & yes).sum()),
+        "tn": int((~predicted & ~yes).sum()),
+    }
     flips = report["flip"]["overall"]
     assert flips["tp"] == flips["fp"] == 0  # the same positions on every frame: never a flip
     with h5py.File(small_dataset, "r") as f:  # the error of a constant prediction, exactly
@@ -306,8 +376,14 @@ def test_the_positions_executor_answers_exactly_on_the_predicted_positions(
 
     plain = CnnLstm(len(vocab), **TINY_MODEL)
     bare = tmp_path / "bare.pt"
-    save_checkpoint(bare, {"model_kwargs": plain.kwargs, "state_dict": plain.state_dict(),
-                           "vocab": json.loads(vocab.to_json())})  # fmt: skip
+    save_checkpoint(
+        bare,
+        {
+            "model_kwargs": plain.kwargs,
+            "state_dict": plain.state_dict(),
+            "vocab": json.loads(vocab.to_json()),
+        },
+    )
     assert (
         main(
             [
@@ -342,11 +418,28 @@ def test_train_vqa_without_recipe_trains_the_grounded_recipe(
     from curiosity.cli import main
     from vqa.training.config import RECIPES
 
-    tiny = ["--cnn-channels", "8", "--keypoints", "4", "--rnn-dim", "16", "--wordvec-dim", "16",
-            "--fc-dims", "16", "--aux-hidden", "8", "--epochs", "1", "--threads", "1",
-            "--no-progress"]  # fmt: skip
-    assert main(["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "d"),
-                 *tiny]) == 0  # fmt: skip
+    tiny = [
+        "--cnn-channels",
+        "8",
+        "--keypoints",
+        "4",
+        "--rnn-dim",
+        "16",
+        "--wordvec-dim",
+        "16",
+        "--fc-dims",
+        "16",
+        "--aux-hidden",
+        "8",
+        "--epochs",
+        "1",
+        "--threads",
+        "1",
+        "--no-progress",
+    ]
+    assert (
+        main(["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "d"), *tiny]) == 0
+    )
     config = json.loads((tmp_path / "d" / "config.json").read_text())
     recipe = RECIPES["grounded"]
     assert config["image_head"] == recipe["image_head"] == "keypoints"
@@ -355,11 +448,38 @@ def test_train_vqa_without_recipe_trains_the_grounded_recipe(
     assert config["aux_relations"] == 1.0 and config["aux_parse"] == 1.0
     assert config["lr_schedule"] == "cosine" and config["cnn_channels"] == 8
     # --recipe baseline is clevr-iep's CNN+LSTM: the TrainConfig defaults.
-    base = ["--epochs", "1", "--threads", "1", "--cnn-channels", "8", "--cnn-proj-dim", "8",
-            "--rnn-dim", "16", "--wordvec-dim", "16", "--fc-dims", "16",
-            "--no-progress"]  # fmt: skip
-    assert main(["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "b"),
-                 "--recipe", "baseline", *base]) == 0  # fmt: skip
+    base = [
+        "--epochs",
+        "1",
+        "--threads",
+        "1",
+        "--cnn-channels",
+        "8",
+        "--cnn-proj-dim",
+        "8",
+        "--rnn-dim",
+        "16",
+        "--wordvec-dim",
+        "16",
+        "--fc-dims",
+        "16",
+        "--no-progress",
+    ]
+    assert (
+        main(
+            [
+                "train-vqa",
+                "--data",
+                str(small_dataset),
+                "--out",
+                str(tmp_path / "b"),
+                "--recipe",
+                "baseline",
+                *base,
+            ]
+        )
+        == 0
+    )
     config = json.loads((tmp_path / "b" / "config.json").read_text())
     assert config["image_head"] == "flatten" and config["fusion"] == "concat"
     assert config["aux_positions"] == 0.0 and config["lr_schedule"] == "constant"

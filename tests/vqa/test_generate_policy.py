@@ -29,8 +29,16 @@ def state_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _config(run: Path, **extra: object) -> GenerateConfig:
-    return GenerateConfig(frames=24, questions_per_frame=4, seed=2, min_pushes=3, max_pushes=5,
-                          policy=str(run), policy_digest=policy_digest(run), **extra)  # fmt: skip
+    return GenerateConfig(
+        frames=24,
+        questions_per_frame=4,
+        seed=2,
+        min_pushes=3,
+        max_pushes=5,
+        policy=str(run),
+        policy_digest=policy_digest(run),
+        **extra,
+    )
 
 
 def test_run_policy_samples_the_trained_probabilities(state_run: Path) -> None:
@@ -61,16 +69,25 @@ def test_on_policy_dataset_is_reproducible_and_records_the_weights(
         assert stored.policy == str(state_run)
         assert stored.policy_digest == policy_digest(state_run)
     # The agent's pushes are not the mixed heuristic's: the positions differ.
-    heuristic = generate(GenerateConfig(frames=24, questions_per_frame=4, seed=2, min_pushes=3,
-                                        max_pushes=5), tmp_path / "mixed.h5", workers=1,
-                         show_progress=False)  # fmt: skip
+    heuristic = generate(
+        GenerateConfig(frames=24, questions_per_frame=4, seed=2, min_pushes=3, max_pushes=5),
+        tmp_path / "mixed.h5",
+        workers=1,
+        show_progress=False,
+    )
     with h5py.File(one) as a, h5py.File(heuristic) as b:
         assert not np.array_equal(a["positions"][()], b["positions"][()])
 
 
 def test_a_changed_policy_is_refused(state_run: Path, tmp_path: Path) -> None:
-    config = GenerateConfig(frames=8, questions_per_frame=2, min_pushes=1, max_pushes=2,
-                            policy=str(state_run), policy_digest="0" * 64)  # fmt: skip
+    config = GenerateConfig(
+        frames=8,
+        questions_per_frame=2,
+        min_pushes=1,
+        max_pushes=2,
+        policy=str(state_run),
+        policy_digest="0" * 64,
+    )
     with pytest.raises(ValueError, match="changed since"):
         generate(config, tmp_path / "x.h5", workers=1, show_progress=False)
     assert not (tmp_path / "x.h5").exists()
@@ -81,8 +98,19 @@ def test_policy_errors_are_one_line(state_run: Path, tmp_path: Path) -> None:
         GenerateConfig(policy="nonsense")
     with pytest.raises(ValueError, match="takes no digest"):
         GenerateConfig(policy="mixed", policy_digest="ab")
-    cmd = [sys.executable, "-m", "curiosity.cli", "generate", "--out", str(tmp_path / "o.h5"),
-           "--frames", "8", "--no-progress", "--policy", str(tmp_path / "missing")]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "curiosity.cli",
+        "generate",
+        "--out",
+        str(tmp_path / "o.h5"),
+        "--frames",
+        "8",
+        "--no-progress",
+        "--policy",
+        str(tmp_path / "missing"),
+    ]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and "Traceback" not in out.stderr
     assert "--policy:" in out.stderr and "not a run directory" in out.stderr
@@ -99,8 +127,15 @@ def test_pixel_runs_need_their_own_frames(tmp_path: Path) -> None:
         run_policy_digest(run, resolution=32, render_quality="fast")
     assert run_policy_digest(run, resolution=64, render_quality="fast") == policy_digest(run)
     # A pixel policy acts on the frames the generator records.
-    config = GenerateConfig(frames=8, questions_per_frame=2, seed=1, min_pushes=1, max_pushes=3,
-                            policy=str(run), policy_digest=policy_digest(run))  # fmt: skip
+    config = GenerateConfig(
+        frames=8,
+        questions_per_frame=2,
+        seed=1,
+        min_pushes=1,
+        max_pushes=3,
+        policy=str(run),
+        policy_digest=policy_digest(run),
+    )
     path = generate(config, tmp_path / "p.h5", workers=1, show_progress=False)
     with h5py.File(path) as f:
         assert f["images"].shape[0] == 8

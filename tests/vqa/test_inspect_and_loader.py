@@ -53,9 +53,13 @@ def test_inspect_broken_files(small_dataset: Path, tmp_path: Path) -> None:
     shutil.copy(small_dataset, incomplete)
     with h5py.File(incomplete, "a") as f:
         f.attrs["complete"] = False
-    for path, message in ((truncated, "not a readable HDF5"), (garbage, "not a readable HDF5"),
-                          (foreign, "not an Ask & Explore"), (incomplete, "incomplete"),
-                          (tmp_path / "missing.h5", "no such dataset")):  # fmt: skip
+    for path, message in (
+        (truncated, "not a readable HDF5"),
+        (garbage, "not a readable HDF5"),
+        (foreign, "not an Ask & Explore"),
+        (incomplete, "incomplete"),
+        (tmp_path / "missing.h5", "no such dataset"),
+    ):
         result = _inspect(str(path))
         assert result.returncode == 2, (path, result.stdout)
         assert message in result.stderr and "Traceback" not in result.stderr
@@ -75,8 +79,12 @@ def test_dataset_items_and_workers(small_dataset: Path) -> None:
     data.close()
 
     def collect(workers: int) -> dict[str, torch.Tensor]:
-        loader = DataLoader(FrameQADataset(small_dataset, "train"), batch_size=16,
-                            num_workers=workers, collate_fn=collate_frames)  # fmt: skip
+        loader = DataLoader(
+            FrameQADataset(small_dataset, "train"),
+            batch_size=16,
+            num_workers=workers,
+            collate_fn=collate_frames,
+        )
         batches = list(loader)
         return {
             k: torch.cat([b[k] for b in batches]) for k in ("frame", "answer", "tokens", "image")

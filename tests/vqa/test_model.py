@@ -119,8 +119,15 @@ def test_bad_inputs_give_clear_errors() -> None:
 
 def test_position_features_append_the_position_heads_output() -> None:
     torch.manual_seed(5)
-    kwargs = {**TINY_MODEL, "image_head": "keypoints", "keypoints": 4, "fusion": "product",
-              "cnn_layers": 2, "position_outputs": 10, "position_hidden": [16]}  # fmt: skip
+    kwargs = {
+        **TINY_MODEL,
+        "image_head": "keypoints",
+        "keypoints": 4,
+        "fusion": "product",
+        "cnn_layers": 2,
+        "position_outputs": 10,
+        "position_hidden": [16],
+    }
     plain = CnnLstm(30, image_size=16, **kwargs).eval()
     model = CnnLstm(30, image_size=16, **kwargs, position_features=True).eval()
     assert isinstance(model.position_head, nn.Sequential)  # Linear, ReLU, Linear
@@ -169,8 +176,14 @@ def test_position_detach_keeps_the_answer_loss_out_of_the_position_head(detach: 
 
 def test_keypoints_are_the_soft_argmax_of_the_heat_maps() -> None:
     torch.manual_seed(3)
-    model = CnnLstm(30, image_size=16, cnn_layers=1, image_head="keypoints", keypoints=3,
-                    **{**TINY_MODEL, "cnn_proj_dim": 0}).eval()  # fmt: skip
+    model = CnnLstm(
+        30,
+        image_size=16,
+        cnn_layers=1,
+        image_head="keypoints",
+        keypoints=3,
+        **{**TINY_MODEL, "cnn_proj_dim": 0},
+    ).eval()
     stem = model.stem
     images = torch.randint(0, 256, (2, 3, 16, 16), dtype=torch.uint8)
     features = model.encode_images(images)
@@ -203,8 +216,14 @@ def test_overfits_a_few_hundred_rows(small_dataset: Path) -> None:
     data = FrameQADataset(small_dataset, split="train")
     batch = collate_frames([data[i] for i in range(40)])
     assert 200 <= len(batch["answer"]) <= 400
-    model = CnnLstm(len(language_vocabulary()), cnn_channels=8, cnn_proj_dim=16,
-                    wordvec_dim=32, rnn_dim=32, fc_dims=(128,))  # fmt: skip
+    model = CnnLstm(
+        len(language_vocabulary()),
+        cnn_channels=8,
+        cnn_proj_dim=16,
+        wordvec_dim=32,
+        rnn_dim=32,
+        fc_dims=(128,),
+    )
     optimizer = torch.optim.Adam(model.parameters(), lr=5e-3)
     accuracy = 0.0
     for step in range(300):

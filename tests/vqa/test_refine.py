@@ -47,10 +47,20 @@ def test_an_untrained_refiner_returns_the_coarse_positions() -> None:
 def _model() -> CnnLstm:
     torch.manual_seed(0)
     camera = [float(c) for c in object_plane_homography().ravel()]
-    return CnnLstm(30, image_size=16, cnn_layers=2, image_head="keypoints", coords=True,
-                   position_outputs=10, position_hidden=[16], position_features=True,
-                   position_detach=True, position_refine=5, position_camera=camera,
-                   **TINY_MODEL)  # fmt: skip
+    return CnnLstm(
+        30,
+        image_size=16,
+        cnn_layers=2,
+        image_head="keypoints",
+        coords=True,
+        position_outputs=10,
+        position_hidden=[16],
+        position_features=True,
+        position_detach=True,
+        position_refine=5,
+        position_camera=camera,
+        **TINY_MODEL,
+    )
 
 
 def test_only_the_position_loss_trains_the_refiner() -> None:
@@ -96,10 +106,18 @@ def test_a_run_with_a_refiner_answers_from_its_refined_positions(
     from vqa.training.train import train
 
     config = tiny_config(
-        small_dataset, tmp_path / "refine", image_head="keypoints", keypoints=4, coords=True,
-        aux_positions=10.0, position_hidden=(16,), position_features=True, position_detach=True,
-        position_refine=5, epochs=1,
-    )  # fmt: skip
+        small_dataset,
+        tmp_path / "refine",
+        image_head="keypoints",
+        keypoints=4,
+        coords=True,
+        aux_positions=10.0,
+        position_hidden=(16,),
+        position_features=True,
+        position_detach=True,
+        position_refine=5,
+        epochs=1,
+    )
     assert train(config, show_progress=False)["steps"] > 0
     kwargs = load_checkpoint(tmp_path / "refine" / "best.pt")["model_kwargs"]
     assert kwargs["position_refine"] == 5 and len(kwargs["position_camera"]) == 9

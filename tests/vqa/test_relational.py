@@ -17,11 +17,21 @@ from vqa.model.relational import HOPS, RelationalHead
 from vqa.training.config import TrainConfig
 
 TINY = {
-    "image_size": 16, "cnn_layers": 2, "cnn_channels": 8, "image_head": "keypoints",
-    "keypoints": 4, "coords": True, "position_outputs": 10, "position_hidden": [16],
-    "position_features": True, "position_detach": True, "fusion": "relational",
-    "fc_dims": [16, 16], "wordvec_dim": 8, "rnn_dim": 8,
-}  # fmt: skip
+    "image_size": 16,
+    "cnn_layers": 2,
+    "cnn_channels": 8,
+    "image_head": "keypoints",
+    "keypoints": 4,
+    "coords": True,
+    "position_outputs": 10,
+    "position_hidden": [16],
+    "position_features": True,
+    "position_detach": True,
+    "fusion": "relational",
+    "fc_dims": [16, 16],
+    "wordvec_dim": 8,
+    "rnn_dim": 8,
+}
 
 
 STEPS = 600
@@ -216,10 +226,21 @@ def test_a_relational_run_trains_with_the_parse_loss_and_answers_from_its_checkp
     from .helpers import answer_blank_frames, tiny_config
 
     config = tiny_config(
-        small_dataset, tmp_path / "rel", image_head="keypoints", keypoints=4, coords=True,
-        aux_positions=1.0, position_hidden=(16,), position_features=True, position_detach=True,
-        fusion="relational", fc_dims=(16,), aux_parse=1.0, aux_relations=1.0, epochs=1,
-    )  # fmt: skip
+        small_dataset,
+        tmp_path / "rel",
+        image_head="keypoints",
+        keypoints=4,
+        coords=True,
+        aux_positions=1.0,
+        position_hidden=(16,),
+        position_features=True,
+        position_detach=True,
+        fusion="relational",
+        fc_dims=(16,),
+        aux_parse=1.0,
+        aux_relations=1.0,
+        epochs=1,
+    )
     summary = train(config, show_progress=False)
     assert summary["steps"] > 0
     data = load_checkpoint(tmp_path / "rel" / "best.pt")

@@ -15,8 +15,15 @@ from curiosity.training.run import train
 from tests.vqa.helpers import TINY_MODEL, trained_run
 from vqa.vocab import VocabularyError, build_vocabulary, language_vocabulary
 
-TINY = {"envs": 2, "n_steps": 16, "steps": 64, "max_episode_steps": 20, "hidden": 16,
-        "pool_size": 32, "questions_per_step": 4}  # fmt: skip
+TINY = {
+    "envs": 2,
+    "n_steps": 16,
+    "steps": 64,
+    "max_episode_steps": 20,
+    "hidden": 16,
+    "pool_size": 32,
+    "questions_per_step": 4,
+}
 
 
 @pytest.fixture(scope="module")
@@ -26,8 +33,9 @@ def checkpoint(small_dataset: Path, tmp_path_factory: pytest.TempPathFactory) ->
 
 @pytest.mark.parametrize("obs", ["state", "pixels"])
 @pytest.mark.parametrize("method", ["ane", "ane-icm"])
-def test_learned_answers_train_and_log_agreement(checkpoint: Path, obs: str, method: str,
-                                                 tmp_path: Path) -> None:  # fmt: skip
+def test_learned_answers_train_and_log_agreement(
+    checkpoint: Path, obs: str, method: str, tmp_path: Path
+) -> None:
     run = tmp_path / "run"
     status = train(
         TrainConfig(method=method, obs=obs, answers="vqa", vqa_checkpoint=str(checkpoint), **TINY),
@@ -57,13 +65,27 @@ def test_unencodable_questions_fail_before_training(checkpoint: Path, tmp_path: 
     model = CnnLstm(len(small), **TINY_MODEL)
     bad = tmp_path / "no-purple.pt"
     kept = {k: v for k, v in data.items() if k not in ("format", "format_version")}
-    save_checkpoint(bad, {**kept,
-                          "model_kwargs": {**data["model_kwargs"], "vocab_size": len(small)},
-                          "state_dict": model.state_dict(),
-                          "vocab": json.loads(small.to_json())})  # fmt: skip
+    save_checkpoint(
+        bad,
+        {
+            **kept,
+            "model_kwargs": {**data["model_kwargs"], "vocab_size": len(small)},
+            "state_dict": model.state_dict(),
+            "vocab": json.loads(small.to_json()),
+        },
+    )
     assert torch.load(bad, weights_only=True)["model_kwargs"]["vocab_size"] == len(small)
     run = tmp_path / "run"
     with pytest.raises(VocabularyError, match="'purple'"):
-        train(TrainConfig(method="ane", obs="state", answers="vqa", vqa_checkpoint=str(bad),
-                          **{**TINY, "pool_size": 256}), run, progress=False)  # fmt: skip
+        train(
+            TrainConfig(
+                method="ane",
+                obs="state",
+                answers="vqa",
+                vqa_checkpoint=str(bad),
+                **{**TINY, "pool_size": 256},
+            ),
+            run,
+            progress=False,
+        )
     assert not run.exists()  # nothing was started or left behind

@@ -126,8 +126,9 @@ def test_refusals_and_clear_errors(run_dir: Path, small_dataset: Path, tmp_path:
     with pytest.raises(ValueError, match="amp"):
         TrainConfig(data="x", out="y", amp="fp16")
     forced = train(tiny_config(small_dataset, tmp_path / "forced", epochs=1), show_progress=False)
-    again = train(tiny_config(small_dataset, tmp_path / "forced", epochs=1), force=True,
-                  show_progress=False)  # fmt: skip
+    again = train(
+        tiny_config(small_dataset, tmp_path / "forced", epochs=1), force=True, show_progress=False
+    )
     assert forced["best_val_acc"] == again["best_val_acc"]
 
 
@@ -139,8 +140,14 @@ def test_keypoint_recipe_with_auxiliary_positions_trains_the_position_head(
     from vqa.model import CnnLstm
     from vqa.training.train import RECIPES
 
-    recipe = {**RECIPES[name], "cnn_channels": 8, "keypoints": 5, "wordvec_dim": 16,
-              "rnn_dim": 16, "fc_dims": (32,)}  # fmt: skip
+    recipe = {
+        **RECIPES[name],
+        "cnn_channels": 8,
+        "keypoints": 5,
+        "wordvec_dim": 16,
+        "rnn_dim": 16,
+        "fc_dims": (32,),
+    }
     if name == "positions":
         assert RECIPES[name]["position_hidden"] == (256, 256)
         assert RECIPES[name]["position_features"] and RECIPES[name]["position_detach"]
@@ -182,8 +189,13 @@ def test_the_benchmark_measures_the_recipe_models(name: str) -> None:
 
     refined = ARCHITECTURES["refined recipe (positions + glimpse refiner 15)"]
     grounded = ARCHITECTURES["grounded recipe (relational + glimpse refiner 15)"]
-    expected = {"keypoints": KEYPOINTS, "positions": POSITIONS, "refined": refined,
-                "relational": RELATIONAL, "grounded": grounded}[name]  # fmt: skip
+    expected = {
+        "keypoints": KEYPOINTS,
+        "positions": POSITIONS,
+        "refined": refined,
+        "relational": RELATIONAL,
+        "grounded": grounded,
+    }[name]
     kwargs = TrainConfig(data="x", out="y").replace(**RECIPES[name]).model_kwargs(47, 64, 5)
     assert {k: kwargs[k] for k in expected} == expected
     defaults = TrainConfig(data="x", out="y").model_kwargs(47, 64, 5)

@@ -19,9 +19,21 @@ from vqa.vocab import (
 
 def test_tokenize_like_clevr_iep() -> None:
     assert tokenize("There is a red ball, are there any cyan matte balls behind it?") == [
-        "there", "is", "a", "red", "ball", ",", "are", "there", "any", "cyan", "matte",
-        "balls", "behind", "it",
-    ]  # fmt: skip
+        "there",
+        "is",
+        "a",
+        "red",
+        "ball",
+        ",",
+        "are",
+        "there",
+        "any",
+        "cyan",
+        "matte",
+        "balls",
+        "behind",
+        "it",
+    ]
 
 
 def test_specials_first_then_alphabetical() -> None:

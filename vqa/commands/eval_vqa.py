@@ -20,9 +20,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     from vqa.commands.generate import parse_families
 
     p = subparsers.add_parser(
-        "eval-vqa", help="evaluate a VQA checkpoint on a dataset split",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
-    )  # fmt: skip
+        "eval-vqa",
+        help="evaluate a VQA checkpoint on a dataset split",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("checkpoint", help="best.pt (or its run folder)")
     p.add_argument("--data", required=True, help="the dataset file (.h5)")
     p.add_argument(
@@ -60,9 +62,17 @@ def run(args: argparse.Namespace) -> int:
     from vqa.evaluation.report import format_report
     from vqa.training.rundir import evaluation_prefix
 
-    report = evaluate(args.checkpoint, args.data, split=args.split, families=args.families,
-                      batch_frames=args.batch_frames, device=args.device, threads=args.threads,
-                      show_progress=not args.no_progress, executor=args.executor)  # fmt: skip
+    report = evaluate(
+        args.checkpoint,
+        args.data,
+        split=args.split,
+        families=args.families,
+        batch_frames=args.batch_frames,
+        device=args.device,
+        threads=args.threads,
+        show_progress=not args.no_progress,
+        executor=args.executor,
+    )
     if args.out:
         prefix = Path(args.out)
     else:

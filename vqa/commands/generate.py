@@ -49,9 +49,11 @@ def _shard(text: str) -> tuple[int, int]:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane generate``."""
     p = subparsers.add_parser(
-        "generate", help="generate a VQA dataset (HDF5) from environment episodes",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
-    )  # fmt: skip
+        "generate",
+        help="generate a VQA dataset (HDF5) from environment episodes",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--out", required=True, help="output file, e.g. data/datasets/NAME.h5")
     p.add_argument("--frames", type=positive_int, default=1000, help="frames (default 1000)")
     p.add_argument(
@@ -118,32 +120,51 @@ def run(args: argparse.Namespace) -> int:
     digest = ""
     if args.policy not in POLICIES:
         try:
-            digest = run_policy_digest(args.policy, resolution=args.resolution,
-                                       render_quality=args.render_quality)  # fmt: skip
+            digest = run_policy_digest(
+                args.policy, resolution=args.resolution, render_quality=args.render_quality
+            )
         except (FileNotFoundError, ValueError) as error:
             raise CommandError(f"--policy: {error}") from None
     config = GenerateConfig(
-        frames=args.frames, questions_per_frame=args.questions_per_frame,
-        families=args.families, resolution=args.resolution, seed=args.seed,
-        min_pushes=args.min_pushes, max_pushes=args.max_pushes, policy=args.policy,
-        policy_digest=digest, split_fractions=args.split, holdout_fraction=args.holdout,
-        render_quality=args.render_quality, compression_level=args.compression,
-    )  # fmt: skip
+        frames=args.frames,
+        questions_per_frame=args.questions_per_frame,
+        families=args.families,
+        resolution=args.resolution,
+        seed=args.seed,
+        min_pushes=args.min_pushes,
+        max_pushes=args.max_pushes,
+        policy=args.policy,
+        policy_digest=digest,
+        split_fractions=args.split,
+        holdout_fraction=args.holdout,
+        render_quality=args.render_quality,
+        compression_level=args.compression,
+    )
     # The default is counted here, not in the parser: provenance asks git for the commit on
     # import, which every ``ane`` command would otherwise pay for.
     workers = args.workers if args.workers is not None else min(2, usable_cpus())
     make_parent(args.out)
     start = time.perf_counter()
     try:
-        path = generate(config, args.out, workers=workers, shard=args.shard,
-                        overwrite=args.overwrite, show_progress=not args.no_progress)  # fmt: skip
+        path = generate(
+            config,
+            args.out,
+            workers=workers,
+            shard=args.shard,
+            overwrite=args.overwrite,
+            show_progress=not args.no_progress,
+        )
     except GenerationError as error:
         raise CommandError(str(error)) from None
     elapsed = time.perf_counter() - start
     size = os.path.getsize(path)
     logging.getLogger("ane.generate").info(
         "wrote %s: %d frames x %d questions in %.1f s (%.0f frames/s, %.0f B/frame)",
-        path, config.frames, config.questions_per_frame, elapsed, config.frames / elapsed,
+        path,
+        config.frames,
+        config.questions_per_frame,
+        elapsed,
+        config.frames / elapsed,
         size / config.frames,
-    )  # fmt: skip
+    )
     return 0

@@ -7,8 +7,9 @@ import argparse
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane merge``."""
-    p = subparsers.add_parser("merge", help="merge dataset shards into one file",
-                              description=__doc__)  # fmt: skip
+    p = subparsers.add_parser(
+        "merge", help="merge dataset shards into one file", description=__doc__
+    )
     p.add_argument("shards", nargs="+", help="the shard files (any order)")
     p.add_argument("--out", required=True, help="the merged dataset file")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")

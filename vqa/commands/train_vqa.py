@@ -82,9 +82,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     from vqa.training.config import RECIPES, TrainConfig
 
     p = subparsers.add_parser(
-        "train-vqa", help="train the CNN+LSTM VQA model on a dataset file",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
-    )  # fmt: skip
+        "train-vqa",
+        help="train the CNN+LSTM VQA model on a dataset file",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument(
         "--recipe",
         choices=tuple(RECIPES),
@@ -105,14 +107,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="stop (evaluate, save) after this many minutes (--time-limit-s in seconds)",
     )
     positive = {k: positive_int for k in POSITIVE}
-    config = p.add_argument_group("configuration (vqa.training.config.TrainConfig; the defaults "
-                                  "shown are the baseline's, before the recipe)")  # fmt: skip
+    config = p.add_argument_group(
+        "configuration (vqa.training.config.TrainConfig; the defaults "
+        "shown are the baseline's, before the recipe)"
+    )
     add_config_arguments(
-        config, TrainConfig, skip=("model",),
+        config,
+        TrainConfig,
+        skip=("model",),
         types_={"families": parse_families, "time_limit_s": positive_float, **positive},
-        help_={"data": "the dataset file (.h5, ane generate); required unless --resume",
-               "out": "the run folder, e.g. data/checkpoints/NAME (required)"},
-    )  # fmt: skip
+        help_={
+            "data": "the dataset file (.h5, ane generate); required unless --resume",
+            "out": "the run folder, e.g. data/checkpoints/NAME (required)",
+        },
+    )
     model = p.add_argument_group(
         "the model (vqa.model.config.ModelConfig's parts; the defaults shown are the baseline's, "
         "before the recipe)"
@@ -166,13 +174,20 @@ def run(args: argparse.Namespace) -> int:
             args.recipe or DEFAULT_RECIPE
         )
         config = preset.replace(**given)  # the options given win over the recipe
-    summary = train(config, resume=args.resume, force=args.force,
-                    show_progress=not args.no_progress)  # fmt: skip
+    summary = train(
+        config, resume=args.resume, force=args.force, show_progress=not args.no_progress
+    )
     logging.getLogger("ane.train-vqa").info(
         "%s: best validation accuracy %.4f (epoch %d, step %d); stopped by %s after %d steps, "
         "%.0f s of training (%.0f rows/s, %.1f frames/s)",
-        summary["run"], summary["best_val_acc"], summary["best_epoch"], summary["best_step"],
-        summary["stop_reason"], summary["steps"], summary["train_time_s"],
-        summary["train_rows_per_s"], summary["train_frames_per_s"],
-    )  # fmt: skip
+        summary["run"],
+        summary["best_val_acc"],
+        summary["best_epoch"],
+        summary["best_step"],
+        summary["stop_reason"],
+        summary["steps"],
+        summary["train_time_s"],
+        summary["train_rows_per_s"],
+        summary["train_frames_per_s"],
+    )
     return 0

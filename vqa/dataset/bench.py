@@ -61,9 +61,13 @@ def run(quick: bool = False, frames: int | None = None, seed: int = 0, **_: Any)
 
     n = frames or (400 if quick else 4000)
     floor_ms = measure_floors(BenchConfig(steps=50 if quick else 300))["pixel_floor_ms"]
-    out: dict[str, Any] = {"frames": n, "questions_per_frame": 10, "families": ["one_hop"],
-                           "pixel_floor_ms": round(floor_ms, 3),
-                           "bare_render_rate_fps": round(1000 / floor_ms, 1)}  # fmt: skip
+    out: dict[str, Any] = {
+        "frames": n,
+        "questions_per_frame": 10,
+        "families": ["one_hop"],
+        "pixel_floor_ms": round(floor_ms, 3),
+        "bare_render_rate_fps": round(1000 / floor_ms, 1),
+    }
     config = GenerateConfig(frames=n, questions_per_frame=10, seed=seed)
     with tempfile.TemporaryDirectory(prefix="ane-bench-") as folder:
         for workers in (1, 2):

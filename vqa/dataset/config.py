@@ -16,8 +16,10 @@ def _check_policy(policy: str, digest: str) -> None:
     if policy in POLICIES and digest:
         raise ValueError(f"policy {policy!r} is a named policy; it takes no digest")
     if policy not in POLICIES and not digest:
-        raise ValueError(f"unknown policy {policy!r}; expected one of {tuple(POLICIES)} or a run "
-                         "directory (with its policy's digest)")  # fmt: skip
+        raise ValueError(
+            f"unknown policy {policy!r}; expected one of {tuple(POLICIES)} or a run "
+            "directory (with its policy's digest)"
+        )
 
 
 @dataclass(frozen=True)

@@ -41,9 +41,17 @@ FRAME_DATASETS = ("images", "positions", "episode", "step", "split")
 QUESTION_DATASETS = ("text", "tokens", "family", "hops", "program", "heldout")
 QA_DATASETS = ("frame", "question", "answer", "answer_next")
 CONTENT_ATTRS = (
-    "format_version", "kind", "config", "seed", "vocab", "families", "split_names",
-    "heldout_triples", "package_version", "git_commit",
-)  # fmt: skip
+    "format_version",
+    "kind",
+    "config",
+    "seed",
+    "vocab",
+    "families",
+    "split_names",
+    "heldout_triples",
+    "package_version",
+    "git_commit",
+)
 
 
 class DatasetError(ValueError):

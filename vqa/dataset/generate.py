@@ -55,8 +55,9 @@ def generate_shard(
         obs_type="pixels", resolution=config.resolution, render_quality=config.render_quality
     )
     sampler = FrameQuestionSampler(config.families, plan.heldout)
-    writer = DatasetWriter(path, config, language_vocabulary(), max_question_tokens(), frames,
-                           sorted(plan.heldout))  # fmt: skip
+    writer = DatasetWriter(
+        path, config, language_vocabulary(), max_question_tokens(), frames, sorted(plan.heldout)
+    )
     try:
         for episode in episodes:
             _record_episode(env, policy, sampler, writer, config, plan, episode)
@@ -110,14 +111,26 @@ def _record_episode(
     for t in range(length):
         frame_answers = [a[t] for a in answers]
         chosen = sampler.sample(
-            frame_answers, config.questions_per_frame, rng, allow_heldout=split != 0,
+            frame_answers,
+            config.questions_per_frame,
+            rng,
+            allow_heldout=split != 0,
             rotation=t,
-        )  # fmt: skip
+        )
         frame_rows = []
         for s in chosen:
             nxt = int(answers[s.family_index][t + 1, s.meaning_index]) if t + 1 < length else -1
-            frame_rows.append(QARow(s.question.text, s.question.program.key, s.family_index,
-                                    s.question.hops, s.heldout, s.answer, nxt))  # fmt: skip
+            frame_rows.append(
+                QARow(
+                    s.question.text,
+                    s.question.program.key,
+                    s.family_index,
+                    s.question.hops,
+                    s.heldout,
+                    s.answer,
+                    nxt,
+                )
+            )
         rows.append(frame_rows)
     writer.write_episode(episode, split, np.stack(images), stacked, rows)
 
@@ -138,8 +151,9 @@ def _exit_with_parent(parent: int, interval: float = 0.5) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
-def _child_main(index: int, kind: str, payload: tuple[Any, ...], counter: Any, errors: Any,
-                parent: int) -> None:  # fmt: skip
+def _child_main(
+    index: int, kind: str, payload: tuple[Any, ...], counter: Any, errors: Any, parent: int
+) -> None:
     """Body of a worker process: generate a shard, or merge shards.
 
     On failure the message goes to the parent and the process ends with ``os._exit`` at once:
@@ -253,8 +267,10 @@ def _generate_in_parts(
     into a part file, then merge the parts (removed afterwards, also on failure)."""
     parts = [tmp.with_name(f"{tmp.name}.part{i}") for i in range(workers)]
     try:
-        jobs = [("generate", (config.to_json(), str(p), (i, workers), prov))
-                for i, p in enumerate(parts)]  # fmt: skip
+        jobs = [
+            ("generate", (config.to_json(), str(p), (i, workers), prov))
+            for i, p in enumerate(parts)
+        ]
         _run_children(jobs, total, show_progress, stats)
         start = time.perf_counter()
         _run_children([("merge", ([str(p) for p in parts], str(tmp), prov))], 0, False)
@@ -269,19 +285,26 @@ def _generate_in_parts(
 def _progress_bar(total: int, show: bool) -> Any:
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="frame", disable=not show, dynamic_ncols=True,
-                desc="generating")  # fmt: skip
+    return tqdm(total=total, unit="frame", disable=not show, dynamic_ncols=True, desc="generating")
 
 
-def _run_children(jobs: list[tuple[str, tuple[Any, ...]]], total: int, show: bool,
-                  stats: dict[str, float] | None = None) -> None:  # fmt: skip
+def _run_children(
+    jobs: list[tuple[str, tuple[Any, ...]]],
+    total: int,
+    show: bool,
+    stats: dict[str, float] | None = None,
+) -> None:
     """Run each job in a spawned process; progress from a shared counter; raise on failure."""
     ctx = mp.get_context("spawn")
     counter = ctx.Value("q", 0)
     errors = ctx.Queue()
     parent = os.getpid()
-    procs = [ctx.Process(target=_child_main, args=(i, kind, payload, counter, errors, parent),
-                         daemon=True) for i, (kind, payload) in enumerate(jobs)]  # fmt: skip
+    procs = [
+        ctx.Process(
+            target=_child_main, args=(i, kind, payload, counter, errors, parent), daemon=True
+        )
+        for i, (kind, payload) in enumerate(jobs)
+    ]
     for proc in procs:
         proc.start()
     bar = _progress_bar(total, show and total > 0)

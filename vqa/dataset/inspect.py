@@ -88,8 +88,10 @@ def format_summary(summary: dict[str, Any]) -> str:
         tf = "-" if s["true_fraction"] is None else f"{s['true_fraction']:.3f}"
         fr = "-" if s["flip_rate"] is None else f"{s['flip_rate']:.3f}"
         lines.append(f"{name:<10} {s['rows']:>6} {tf:>14} {fr:>10}")
-    lines.append(f"seed {summary['seed']}, commit {summary['git_commit']}, "
-                 f"version {summary['package_version']}")  # fmt: skip
+    lines.append(
+        f"seed {summary['seed']}, commit {summary['git_commit']}, "
+        f"version {summary['package_version']}"
+    )
     lines.append("config " + json.dumps(summary["config"], sort_keys=True))
     return "\n".join(lines)
 

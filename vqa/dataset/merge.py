@@ -16,8 +16,9 @@ import numpy as np
 from vqa.dataset.format import DatasetError, open_dataset
 
 
-def merge_files(shards: Sequence[str | Path], out: str | Path, *,
-                provenance: dict[str, Any] | None = None) -> None:  # fmt: skip
+def merge_files(
+    shards: Sequence[str | Path], out: str | Path, *, provenance: dict[str, Any] | None = None
+) -> None:
     """Merge all shards of one dataset into ``out`` (which must not be open elsewhere).
 
     Raises:
@@ -78,8 +79,14 @@ def _check_shards(handles: list[Any], paths: list[Path]) -> list[int]:
 def _copy_frames(handles: list[Any], f: Any, level: int) -> None:
     n = sum(h["images"].shape[0] for h in handles)
     shape = handles[0]["images"].shape[1:]
-    images = f.create_dataset("images", (n, *shape), np.uint8, chunks=(1, *shape),
-                              compression="gzip", compression_opts=level)  # fmt: skip
+    images = f.create_dataset(
+        "images",
+        (n, *shape),
+        np.uint8,
+        chunks=(1, *shape),
+        compression="gzip",
+        compression_opts=level,
+    )
     offset = 0
     for h in handles:
         src = h["images"]
@@ -130,10 +137,14 @@ def _copy_questions_and_rows(handles: list[Any], f: Any) -> None:
         if new:
             idx = np.asarray(new)
             append_questions(
-                f, texts=[texts[i].decode("utf-8") for i in new], tokens=local["tokens"][idx],
-                family=local["family"][idx], hops=local["hops"][idx],
-                program=local_program[idx], heldout=local["heldout"][idx],
-            )  # fmt: skip
+                f,
+                texts=[texts[i].decode("utf-8") for i in new],
+                tokens=local["tokens"][idx],
+                family=local["family"][idx],
+                hops=local["hops"][idx],
+                program=local_program[idx],
+                heldout=local["heldout"][idx],
+            )
         if new_programs:
             append_programs(f, new_programs)
         m = h["qa/frame"].shape[0]

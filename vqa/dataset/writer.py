@@ -77,8 +77,9 @@ class DatasetWriter:
         self.rows = frames * config.questions_per_frame
         self.heldout_triples = sorted(heldout_triples)
         self.file = h5py.File(path, "w")
-        create_layout(self.file, frames, self.rows, config.resolution, token_length,
-                      config.compression_level)  # fmt: skip
+        create_layout(
+            self.file, frames, self.rows, config.resolution, token_length, config.compression_level
+        )
         self.file["frame_rows"][0] = 0
         self._question_index: dict[str, int] = {}
         self._program_index: dict[str, int] = {}
@@ -169,8 +170,14 @@ class DatasetWriter:
             append_programs(self.file, self._new_programs)
             self._new_programs = []
 
-    def finish(self, *, shard: tuple[int, int], provenance: dict[str, Any], git_commit: str,
-               package_version: str) -> None:  # fmt: skip
+    def finish(
+        self,
+        *,
+        shard: tuple[int, int],
+        provenance: dict[str, Any],
+        git_commit: str,
+        package_version: str,
+    ) -> None:
         """Write what is buffered and the attributes, mark the file complete, close it."""
         self.flush()
         if self._frame != self.frames or self._row != self.rows:
@@ -199,8 +206,9 @@ class DatasetWriter:
             self.file.close()
 
 
-def create_layout(f: Any, frames: int, rows: int, resolution: int, token_length: int,
-                  level: int) -> None:  # fmt: skip
+def create_layout(
+    f: Any, frames: int, rows: int, resolution: int, token_length: int, level: int
+) -> None:
     """Create every dataset of the layout: frame and QA arrays at full size, tables empty."""
     create_frame_arrays(f, frames, resolution, level)
     create_tables(f, rows, token_length)
@@ -226,9 +234,15 @@ def create_tables(f: Any, rows: int, token_length: int) -> None:
     grow = {"maxshape": (None,), "chunks": (4096,), "compression": "gzip", "compression_opts": 4}
     q = f.create_group("questions")
     q.create_dataset("text", (0,), f"S{TEXT_BYTES}", **grow)
-    q.create_dataset("tokens", (0, token_length), np.int32, maxshape=(None, token_length),
-                     chunks=(4096, token_length), compression="gzip",
-                     compression_opts=4)  # fmt: skip
+    q.create_dataset(
+        "tokens",
+        (0, token_length),
+        np.int32,
+        maxshape=(None, token_length),
+        chunks=(4096, token_length),
+        compression="gzip",
+        compression_opts=4,
+    )
     q.create_dataset("family", (0,), np.uint8, **grow)
     q.create_dataset("hops", (0,), np.uint8, **grow)
     q.create_dataset("program", (0,), np.int32, **grow)
@@ -236,8 +250,12 @@ def create_tables(f: Any, rows: int, token_length: int) -> None:
     f.create_dataset("programs", (0,), h5py.string_dtype(), maxshape=(None,), chunks=(1024,))
     qa = f.create_group("qa")
     packed = {"chunks": (min(rows, 65536),), "compression": "gzip", "compression_opts": 4}
-    for name, dtype in (("frame", np.int32), ("question", np.int32), ("answer", np.uint8),
-                        ("answer_next", np.int8)):  # fmt: skip
+    for name, dtype in (
+        ("frame", np.int32),
+        ("question", np.int32),
+        ("answer", np.uint8),
+        ("answer_next", np.int8),
+    ):
         qa.create_dataset(name, (rows,), dtype, **(packed if rows else {}))
 
 
@@ -247,9 +265,16 @@ def _append(dataset: Any, values: Any) -> None:
     dataset[a:] = values
 
 
-def append_questions(f: Any, *, texts: Sequence[str], tokens: NDArray[np.int32],
-                     family: Sequence[int], hops: Sequence[int], program: Sequence[int],
-                     heldout: Sequence[bool]) -> None:  # fmt: skip
+def append_questions(
+    f: Any,
+    *,
+    texts: Sequence[str],
+    tokens: NDArray[np.int32],
+    family: Sequence[int],
+    hops: Sequence[int],
+    program: Sequence[int],
+    heldout: Sequence[bool],
+) -> None:
     """Append rows to the question table."""
     encoded = [t.encode("utf-8") for t in texts]
     too_long = [t for t in encoded if len(t) > TEXT_BYTES]

@@ -58,15 +58,21 @@ def _read_file(path: str | Path) -> dict[str, Any]:
 
     with open_dataset(path) as f:
         return {
-            "positions": f["positions"][()], "episode": f["episode"][()], "step": f["step"][()],
-            "split": f["split"][()], "frame_rows": f["frame_rows"][()],
-            "row_question": f["qa/question"][()], "row_answer": f["qa/answer"][()],
+            "positions": f["positions"][()],
+            "episode": f["episode"][()],
+            "step": f["step"][()],
+            "split": f["split"][()],
+            "frame_rows": f["frame_rows"][()],
+            "row_question": f["qa/question"][()],
+            "row_answer": f["qa/answer"][()],
             "texts": [t.decode("utf-8").rstrip("\0") for t in f["questions/text"][()]],
-            "q_family": f["questions/family"][()], "q_hops": f["questions/hops"][()],
-            "q_program": f["questions/program"][()], "q_heldout": f["questions/heldout"][()],
+            "q_family": f["questions/family"][()],
+            "q_hops": f["questions/hops"][()],
+            "q_program": f["questions/program"][()],
+            "q_heldout": f["questions/heldout"][()],
             "programs": [p.decode() if isinstance(p, bytes) else str(p) for p in f["programs"][()]],
             "families": read_json_attr(f, "families"),
-        }  # fmt: skip
+        }
 
 
 def _transitions(

@@ -20,8 +20,12 @@ def accuracy(correct: np.ndarray) -> dict[str, Any]:
 def confusion(pred: np.ndarray, true: np.ndarray) -> dict[str, int]:
     """TP/FP/FN/TN of boolean predictions (positive = True)."""
     pred, true = pred.astype(bool), true.astype(bool)
-    return {"tp": int((pred & true).sum()), "fp": int((pred & ~true).sum()),
-            "fn": int((~pred & true).sum()), "tn": int((~pred & ~true).sum())}  # fmt: skip
+    return {
+        "tp": int((pred & true).sum()),
+        "fp": int((pred & ~true).sum()),
+        "fn": int((~pred & true).sum()),
+        "tn": int((~pred & ~true).sum()),
+    }
 
 
 def precision_recall_f1(pred: np.ndarray, true: np.ndarray) -> dict[str, Any]:
@@ -33,9 +37,14 @@ def precision_recall_f1(pred: np.ndarray, true: np.ndarray) -> dict[str, Any]:
     if precision is not None and recall is not None:
         f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
     r5 = lambda x: None if x is None else round(x, 5)  # noqa: E731
-    return {"precision": r5(precision), "recall": r5(recall), "f1": r5(f1), **c,
-            "true_rate": r5(float(true.mean())) if true.size else None,
-            "pred_rate": r5(float(pred.mean())) if pred.size else None}  # fmt: skip
+    return {
+        "precision": r5(precision),
+        "recall": r5(recall),
+        "f1": r5(f1),
+        **c,
+        "true_rate": r5(float(true.mean())) if true.size else None,
+        "pred_rate": r5(float(pred.mean())) if pred.size else None,
+    }
 
 
 def grouped(

@@ -167,9 +167,16 @@ def predict_pairs_from_positions(
     return out
 
 
-def position_errors(model: Any, images: Any, frames: np.ndarray, truth: np.ndarray, *,
-                    batch_frames: int = 256, device: torch.device | str = "cpu",
-                    progress: bool = False) -> dict[str, Any]:  # fmt: skip
+def position_errors(
+    model: Any,
+    images: Any,
+    frames: np.ndarray,
+    truth: np.ndarray,
+    *,
+    batch_frames: int = 256,
+    device: torch.device | str = "cpu",
+    progress: bool = False,
+) -> dict[str, Any]:
     """How far the model's predicted positions are from the true ones on ``frames`` (sorted
     frame ids), in centimetres over every object of every frame: of the positions the
     classifier reads (refined, with a glimpse refiner) and, with a refiner, of the coarse head.
@@ -190,8 +197,11 @@ def position_errors(model: Any, images: Any, frames: np.ndarray, truth: np.ndarr
     def summary(predicted: list[np.ndarray]) -> dict[str, float]:
         xy = np.concatenate(predicted).reshape(true_xy.shape)
         cm = 100.0 * np.linalg.norm(xy - true_xy, axis=-1).ravel()
-        return {"mean_cm": round(float(cm.mean()), 4), "median_cm": round(float(np.median(cm)), 4),
-                "p99_cm": round(float(np.percentile(cm, 99)), 4)}  # fmt: skip
+        return {
+            "mean_cm": round(float(cm.mean()), 4),
+            "median_cm": round(float(np.median(cm)), 4),
+            "p99_cm": round(float(np.percentile(cm, 99)), 4),
+        }
 
     out: dict[str, Any] = {"frames": int(len(frames)), **summary(read)}
     if getattr(model, "refiner", None) is not None:

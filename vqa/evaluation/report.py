@@ -51,17 +51,24 @@ def _accuracy_lines(report: dict[str, Any]) -> list[str]:
 
 def _flip_lines(flip: dict[str, Any]) -> list[str]:
     """The flip-detection table."""
-    lines = ["", f"{'flip detection':<22}{'prec':>8}{'recall':>8}{'F1':>8}{'tp':>7}{'fp':>7}"
-              f"{'fn':>7}{'tn':>8}{'true-rate':>10}"]  # fmt: skip
+    lines = [
+        "",
+        f"{'flip detection':<22}{'prec':>8}{'recall':>8}{'F1':>8}{'tp':>7}{'fp':>7}"
+        f"{'fn':>7}{'tn':>8}{'true-rate':>10}",
+    ]
     flips = {"overall": flip["overall"], **flip["per_family"]}
     for name, row in flips.items():
-        lines.append(f"{name:<22}{_f(row['precision']):>8}{_f(row['recall']):>8}"
-                     f"{_f(row['f1']):>8}{row['tp']:>7}{row['fp']:>7}{row['fn']:>7}{row['tn']:>8}"
-                     f"{_f(row['true_rate'], 3):>10}")  # fmt: skip
-    lines.append(f"false flips per transition: {_f(flip['false_flips_per_transition'])}"
-                 f"; flip errors with a pair near a threshold (t or t+1): "
-                 f"{_f(flip['errors_near_any'], 3)} "
-                 f"(all transitions: {_f(flip['transitions_near_any'], 3)})")  # fmt: skip
+        lines.append(
+            f"{name:<22}{_f(row['precision']):>8}{_f(row['recall']):>8}"
+            f"{_f(row['f1']):>8}{row['tp']:>7}{row['fp']:>7}{row['fn']:>7}{row['tn']:>8}"
+            f"{_f(row['true_rate'], 3):>10}"
+        )
+    lines.append(
+        f"false flips per transition: {_f(flip['false_flips_per_transition'])}"
+        f"; flip errors with a pair near a threshold (t or t+1): "
+        f"{_f(flip['errors_near_any'], 3)} "
+        f"(all transitions: {_f(flip['transitions_near_any'], 3)})"
+    )
     return lines
 
 
@@ -100,8 +107,11 @@ def _relation_lines(acc: dict[str, Any]) -> list[str]:
             + ", ".join(f"{k} {_f(v['acc'])} ({v['n']})" for k, v in rels.items()),
         ]
     for family, pairs in acc["per_colour_pair"].items():
-        lines += ["", f"per colour pair ({family}; rows: anchor, columns: target)",
-                  f"{'':<8}" + "".join(f"{c:>8}" for c in COLORS)]  # fmt: skip
+        lines += [
+            "",
+            f"per colour pair ({family}; rows: anchor, columns: target)",
+            f"{'':<8}" + "".join(f"{c:>8}" for c in COLORS),
+        ]
         for a in COLORS:
             cells = [pairs.get(f"{a}/{t}", {}).get("acc") for t in COLORS]
             lines.append(f"{a:<8}" + "".join(f"{_f(x, 3):>8}" for x in cells))
@@ -110,17 +120,22 @@ def _relation_lines(acc: dict[str, Any]) -> list[str]:
 
 def _boundary_lines(near: dict[str, Any]) -> list[str]:
     """The errors near a threshold, and accuracy by margin."""
-    lines = ["", f"errors near a threshold (|dist-{RELATION_MAX_DISTANCE}| < "
-              f"{near['near_distance']} or |cos-{RELATION_MIN_COSINE}| < {near['near_cosine']}; "
-              "margin = distance to the relation region's edge, metres)",
-              f"{'family':<12}{'errors':>7}{'near-d':>8}{'near-a':>8}{'near':>7}{'rows-near':>10}"
-              f"{'acc-near':>9}{'acc-far':>9}{'err m<.02':>10}{'rows m<.02':>11}"]  # fmt: skip
+    lines = [
+        "",
+        f"errors near a threshold (|dist-{RELATION_MAX_DISTANCE}| < "
+        f"{near['near_distance']} or |cos-{RELATION_MIN_COSINE}| < {near['near_cosine']}; "
+        "margin = distance to the relation region's edge, metres)",
+        f"{'family':<12}{'errors':>7}{'near-d':>8}{'near-a':>8}{'near':>7}{'rows-near':>10}"
+        f"{'acc-near':>9}{'acc-far':>9}{'err m<.02':>10}{'rows m<.02':>11}",
+    ]
     for family, b in near["per_family"].items():
-        lines.append(f"{family:<12}{b['errors']:>7}{_f(b['errors_near_distance'], 3):>8}"
-                     f"{_f(b['errors_near_angle'], 3):>8}{_f(b['errors_near_any'], 3):>7}"
-                     f"{_f(b['rows_near_any'], 3):>10}{_f(b['acc_near']):>9}{_f(b['acc_far']):>9}"
-                     f"{_f(b['errors_margin_below_0.02'], 3):>10}"
-                     f"{_f(b['rows_margin_below_0.02'], 3):>11}")  # fmt: skip
+        lines.append(
+            f"{family:<12}{b['errors']:>7}{_f(b['errors_near_distance'], 3):>8}"
+            f"{_f(b['errors_near_angle'], 3):>8}{_f(b['errors_near_any'], 3):>7}"
+            f"{_f(b['rows_near_any'], 3):>10}{_f(b['acc_near']):>9}{_f(b['acc_far']):>9}"
+            f"{_f(b['errors_margin_below_0.02'], 3):>10}"
+            f"{_f(b['rows_margin_below_0.02'], 3):>11}"
+        )
     lines += [
         "",
         "accuracy by margin (metres): "
@@ -158,9 +173,11 @@ def plot_report(report: dict[str, Any], path: str | Path) -> None:
     _plot_relations(axes[1], acc["per_relation"])
     _plot_margins(axes[2], report["boundary"]["per_family"])
     overall = acc["overall"]["acc"]
-    fig.suptitle(f"{Path(report['checkpoint']).parent.name or report['checkpoint']} on "
-                 f"{Path(report['data']).name} ({report['split']}): accuracy {overall:.4f}, "
-                 f"flip F1 {report['flip']['overall']['f1']}")  # fmt: skip
+    fig.suptitle(
+        f"{Path(report['checkpoint']).parent.name or report['checkpoint']} on "
+        f"{Path(report['data']).name} ({report['split']}): accuracy {overall:.4f}, "
+        f"flip F1 {report['flip']['overall']['f1']}"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100, format="png")
     plt.close(fig)
@@ -179,13 +196,21 @@ def _plot_colour_pairs(fig: Any, ax: Any, pairs: dict[str, Any] | None) -> None:
                 cell = pairs.get(f"{a}/{t}")
                 if cell and cell["acc"] is not None:
                     grid[i, j] = cell["acc"]
-        image = ax.imshow(grid, vmin=np.nanmin(grid) if np.isfinite(grid).any() else 0, vmax=1,
-                          cmap="viridis")  # fmt: skip
+        image = ax.imshow(
+            grid, vmin=np.nanmin(grid) if np.isfinite(grid).any() else 0, vmax=1, cmap="viridis"
+        )
         for i in range(len(COLORS)):
             for j in range(len(COLORS)):
                 if np.isfinite(grid[i, j]):
-                    ax.text(j, i, f"{grid[i, j]:.3f}", ha="center", va="center", fontsize=8,
-                            color="white")  # fmt: skip
+                    ax.text(
+                        j,
+                        i,
+                        f"{grid[i, j]:.3f}",
+                        ha="center",
+                        va="center",
+                        fontsize=8,
+                        color="white",
+                    )
         ax.set_xticks(range(len(COLORS)), COLORS)
         ax.set_yticks(range(len(COLORS)), COLORS)
         ax.set_xlabel("target colour")
@@ -214,10 +239,16 @@ def _plot_margins(ax: Any, per_family: dict[str, Any]) -> None:
 
     for family, b in per_family.items():
         bins = b["margin_bins"]
-        ax.plot(range(len(bins)), [x["acc"] if x["acc"] is not None else np.nan for x in bins],
-                marker="o", label=family)  # fmt: skip
-        ax.set_xticks(range(len(bins)), [f"<{x['hi']}" if x["hi"] is not None else
-                                         f">={x['lo']}" for x in bins])  # fmt: skip
+        ax.plot(
+            range(len(bins)),
+            [x["acc"] if x["acc"] is not None else np.nan for x in bins],
+            marker="o",
+            label=family,
+        )
+        ax.set_xticks(
+            range(len(bins)),
+            [f"<{x['hi']}" if x["hi"] is not None else f">={x['lo']}" for x in bins],
+        )
     ax.set_xlabel("margin: distance to the relation region's edge (m)")
     ax.set_ylabel("accuracy")
     ax.legend()

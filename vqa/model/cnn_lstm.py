@@ -180,8 +180,10 @@ class CnnLstm(nn.Module):
         positions = self.locate(features)
         if self.refiner is not None:
             if images is None:
-                raise ValueError("this model refines its positions from the frames: readout "
-                                 "needs the prepared images")  # fmt: skip
+                raise ValueError(
+                    "this model refines its positions from the frames: readout "
+                    "needs the prepared images"
+                )
             refined = self.refiner(images, positions.detach()).to(features.dtype)
             return torch.cat([features, refined], 1)
         return torch.cat([features, positions.detach() if self.position_detach else positions], 1)

@@ -182,8 +182,10 @@ class PositionConfig:
         if any(int(d) < 1 for d in self.hidden):
             raise ValueError(f"position_hidden sizes must be at least 1, got {list(self.hidden)}")
         if self.refine and not (self.features and self.outputs % 2 == 0):
-            raise ValueError("position_refine refines the positions the classifier reads: it "
-                             "needs position_features (and (x, y) outputs)")  # fmt: skip
+            raise ValueError(
+                "position_refine refines the positions the classifier reads: it "
+                "needs position_features (and (x, y) outputs)"
+            )
         if self.refine and (self.refine < 3 or self.refine % 2 == 0):
             raise ValueError(f"position_refine must be odd and at least 3, got {self.refine}")
         if self.refine and len(self.camera) != 9:

@@ -41,8 +41,15 @@ class GlimpseRefiner(nn.Module):
     offsets: Tensor
     identity: Tensor
 
-    def __init__(self, size: int, objects: int, homography: Sequence[float], image_size: int,
-                 channels: int = 16, hidden: int = 128) -> None:  # fmt: skip
+    def __init__(
+        self,
+        size: int,
+        objects: int,
+        homography: Sequence[float],
+        image_size: int,
+        channels: int = 16,
+        hidden: int = 128,
+    ) -> None:
         super().__init__()
         if size < 3 or size % 2 == 0:
             raise ValueError(f"the glimpse size must be odd and at least 3, got {size}")
@@ -50,19 +57,23 @@ class GlimpseRefiner(nn.Module):
             raise ValueError(f"the homography needs 9 numbers, got {len(homography)}")
         self.size, self.objects = int(size), int(objects)
         self.register_buffer(
-            "homography", torch.tensor(list(homography), dtype=torch.float32).view(3, 3),
+            "homography",
+            torch.tensor(list(homography), dtype=torch.float32).view(3, 3),
             persistent=False,
-        )  # fmt: skip
+        )
         step = 2.0 / image_size  # one input pixel in normalised coordinates
         ramp = (torch.arange(size, dtype=torch.float32) - (size - 1) / 2) * step
         ys, xs = torch.meshgrid(ramp, ramp, indexing="ij")
         self.register_buffer("offsets", torch.stack([xs, ys], -1), persistent=False)
         self.register_buffer("identity", torch.eye(objects), persistent=False)
         self.convs = nn.Sequential(
-            nn.Conv2d(3, channels, 3, padding=1), nn.ReLU(inplace=True),
-            nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU(inplace=True),
-            nn.Conv2d(channels, 2 * channels, 3, stride=2, padding=1), nn.ReLU(inplace=True),
-        )  # fmt: skip
+            nn.Conv2d(3, channels, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(channels, channels, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(channels, 2 * channels, 3, stride=2, padding=1),
+            nn.ReLU(inplace=True),
+        )
         reduced = (size + 1) // 2
         self.mlp = nn.Sequential(
             nn.Linear(2 * channels * reduced * reduced + objects + 2, hidden),
@@ -87,9 +98,13 @@ class GlimpseRefiner(nn.Module):
         channels) around ``(B, objects, 2)`` normalised centres (zeros outside the frame)."""
         b, k, s = images.shape[0], self.objects, self.size
         grid = centres[:, :, None, None, :] + self.offsets  # (B, K, s, s, 2)
-        patches = F.grid_sample(images[:, :3], grid.reshape(b, k * s, s, 2),
-                                mode="bilinear", padding_mode="zeros",
-                                align_corners=False)  # fmt: skip
+        patches = F.grid_sample(
+            images[:, :3],
+            grid.reshape(b, k * s, s, 2),
+            mode="bilinear",
+            padding_mode="zeros",
+            align_corners=False,
+        )
         return patches.view(b, 3, k, s, s).transpose(1, 2)
 
     def forward(self, images: Tensor, positions: Tensor) -> Tensor:

@@ -71,8 +71,11 @@ def parse_targets(program: str) -> NDArray[np.int64]:
     if len(triples) > HOPS:
         raise ValueError(f"a program with {len(triples)} relations; the head parses <= {HOPS}")
     for h, (anchor, relation, target) in enumerate(triples):
-        out[h] = (OBJECT_COLORS.index(anchor), relation_index(relation),
-                  OBJECT_COLORS.index(target))  # fmt: skip
+        out[h] = (
+            OBJECT_COLORS.index(anchor),
+            relation_index(relation),
+            OBJECT_COLORS.index(target),
+        )
     return out
 
 

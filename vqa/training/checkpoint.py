@@ -101,8 +101,10 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     ) as error:
         reason = " ".join(str(error).split())[:200]
         if "weights_only" in str(error) or "Weights only" in str(error):
-            reason = ("it holds objects other than tensors and plain values, which are not "
-                      "loaded because loading them could run code")  # fmt: skip
+            reason = (
+                "it holds objects other than tensors and plain values, which are not "
+                "loaded because loading them could run code"
+            )
         raise CheckpointError(f"{path} is not a readable VQA checkpoint ({reason})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CheckpointError(

@@ -51,8 +51,12 @@ _RELATIONAL: dict[str, Any] = {
     "aux_parse": 1.0,
 }
 
-_GROUNDED: dict[str, Any] = {**_RELATIONAL, "position_refine": 15, "aux_relations": 1.0,
-                              "epochs": 5}  # fmt: skip
+_GROUNDED: dict[str, Any] = {
+    **_RELATIONAL,
+    "position_refine": 15,
+    "aux_relations": 1.0,
+    "epochs": 5,
+}
 
 RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
     {

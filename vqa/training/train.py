@@ -65,8 +65,11 @@ def _check_resumable(out: Path) -> None:
 
 def _check_resume(config: TrainConfig, stored: dict[str, Any]) -> None:
     stored_config = TrainConfig.from_dict(stored["train_config"]).to_dict()
-    changed = [k for k, v in config.to_dict().items()
-               if k not in RESUME_MAY_CHANGE and stored_config.get(k) != v]  # fmt: skip
+    changed = [
+        k
+        for k, v in config.to_dict().items()
+        if k not in RESUME_MAY_CHANGE and stored_config.get(k) != v
+    ]
     if changed:
         raise ValueError(
             "cannot resume with a different "
@@ -130,16 +133,22 @@ def _datasets(config: TrainConfig) -> tuple[FrameQADataset, Any]:
     )
     for name, subset in (("train", train_set), ("validation", val_set)):
         if len(subset) == 0:
-            raise ValueError(f"{config.data} has no {name} frames with rows of "
-                             f"{config.families or 'any family'}")  # fmt: skip
+            raise ValueError(
+                f"{config.data} has no {name} frames with rows of {config.families or 'any family'}"
+            )
     val_rows: Any = val_set
     if config.val_frames is not None and config.val_frames < len(val_set):
         val_rows = torch.utils.data.Subset(val_set, range(config.val_frames))
     return train_set, val_rows
 
 
-def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
-           on_eval: Callable[[dict[str, Any]], None] | None) -> dict[str, Any]:  # fmt: skip
+def _train(
+    config: TrainConfig,
+    out: Path,
+    resume: bool,
+    show_progress: bool,
+    on_eval: Callable[[dict[str, Any]], None] | None,
+) -> dict[str, Any]:
     from curiosity.provenance import provenance, usable_cpus
 
     device = torch.device(config.device)
@@ -158,8 +167,12 @@ def _train(config: TrainConfig, out: Path, resume: bool, show_progress: bool,
     state = _state(stored, trainee.optimizer)
     if stored is None:
         runs.write_json(out / CONFIG, config.to_dict(), sort_keys=False)
-    common = {"model_kwargs": kwargs, "vocab": json.loads(vocab.to_json()),
-              "train_config": config.to_dict(), "dataset": identity}  # fmt: skip
+    common = {
+        "model_kwargs": kwargs,
+        "vocab": json.loads(vocab.to_json()),
+        "train_config": config.to_dict(),
+        "dataset": identity,
+    }
     resumed_at = state.step if stored is not None else None
     board = runs.Board(out / BOARD, purge_step=resumed_at)
     # one row per evaluation, appended; a resumed run first drops the rows after its last.pt
