@@ -36,6 +36,20 @@ def _rate(config: TrainConfig, folder: Path) -> tuple[float, float]:
     return float(np.median([r["steps_per_s"] for r in rows[1:]])), float(status["startup_s"])
 
 
+def floors(seed: int) -> dict[str, float]:
+    """The floors on the usable cores, now: steps/s of bare ``mj_step`` physics for state
+    observations and with a frame rendered per step for pixels."""
+    from curiosity.bench import BenchConfig, measure_floors
+    from curiosity.provenance import usable_cpus
+
+    cores = usable_cpus()
+    ms = measure_floors(BenchConfig(steps=100, seed=seed))
+    return {
+        "state": cores * 1e3 / ms["state_floor_ms"],
+        "pixels": cores * 1e3 / ms["pixel_floor_ms"],
+    }
+
+
 PHASES: tuple[str, ...] = (
     "physics_floor",
     "env_overhead",
@@ -110,15 +124,6 @@ def breakdown(
         ``{"runs": {"METHOD/mbN": {phase: ms per rollout, ..., "total": ms}},
         "floor_steps_per_s": {"METHOD/mbN": steps/s}}``.
     """
-    from curiosity.bench import BenchConfig, measure_floors
-    from curiosity.provenance import usable_cpus
-
-    cores = usable_cpus()
-    floor_config = BenchConfig(steps=100, seed=seed)
-
-    def floor() -> float:
-        return cores * 1e3 / measure_floors(floor_config)["state_floor_ms"]
-
     out: dict[str, Any] = {"runs": {}, "floor_steps_per_s": {}}
     with tempfile.TemporaryDirectory(prefix="ane-bench-breakdown-") as tmp:
         for batch in (16, 128):
@@ -135,9 +140,9 @@ def breakdown(
                     threads=1,  # as the sweeps run
                 )
                 key = f"{method}/mb{batch}"
-                before = floor()
+                before = floors(seed)["state"]
                 ms = _phase_ms(config, Path(tmp) / key.replace("/", "_"))
-                rate = (before + floor()) / 2
+                rate = (before + floors(seed)["state"]) / 2
                 out["floor_steps_per_s"][key] = round(rate, 1)
                 out["runs"][key] = split_rollout(ms, config.n_steps * config.envs, rate)
     return out
@@ -182,22 +187,12 @@ def run(
         vqa: A VQA checkpoint, to also measure Ask & Explore with learned answers (``vqa`` and
             ``vqa-positions``, state policy and pixel policy).
     """
-    from curiosity.bench import BenchConfig, measure_floors
     from curiosity.provenance import usable_cpus
 
     cores = usable_cpus()
     rollouts = 3 if quick else 5
     envs = 8
     methods: tuple[_Method, ...] = ("ppo", "ane") if quick else METHODS
-    floor_config = BenchConfig(steps=100, seed=seed)
-
-    def floors() -> dict[str, float]:
-        ms = measure_floors(floor_config)
-        return {
-            "state": cores * 1e3 / ms["state_floor_ms"],
-            "pixels": cores * 1e3 / ms["pixel_floor_ms"],
-        }
-
     out: dict[str, Any] = {
         "cores": cores,
         "envs": envs,
@@ -233,9 +228,9 @@ def run(
                     )
                     name = method if answers == "oracle" else f"{method}-{answers}"
                     key = f"{name}/{obs}/{'reference' if vec == 'dummy' else 'batched'}"
-                    before = floors()[obs]
+                    before = floors(seed)[obs]
                     rate, startup = _rate(config, Path(tmp) / key.replace("/", "_"))
-                    floor = (before + floors()[obs]) / 2
+                    floor = (before + floors(seed)[obs]) / 2
                     out["runs"][key] = round(rate, 1)
                     out["floor"][key] = round(floor, 1)
                     out["vs_floor"][key] = round(rate / floor, 3)
