@@ -98,6 +98,7 @@ def add_config_arguments(
     types_: dict[str, Callable[[str], Any]] | None = None,
     help_: dict[str, str] | None = None,
     skip: Iterable[str] = (),
+    argparse_kwargs: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[str]:
     """Add one flag per field of the dataclass ``cls``.
 
@@ -109,6 +110,10 @@ def add_config_arguments(
             ``positive_int``).
         help_: Field -> help text replacing the docstring's.
         skip: Fields without a flag.
+        argparse_kwargs: Field -> ``add_argument`` keyword arguments that replace the generated
+            ones: a ``metavar``, a whole ``help`` (its default in its own words),
+            ``action="store_true"`` (a flag without its ``--no-`` form), a ``type`` used as is
+            (an optional field's flag then takes no ``none``).
 
     Returns:
         The fields that got a flag.
@@ -142,6 +147,7 @@ def add_config_arguments(
             if choices is not None:
                 kwargs["choices"] = list(choices) + ([None] if optional else [])
                 kwargs["metavar"] = "{" + ",".join(map(str, choices)) + "}"
+        kwargs.update((argparse_kwargs or {}).get(f.name, {}))
         parser.add_argument(*names, **kwargs)
         added.append(f.name)
     return added

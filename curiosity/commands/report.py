@@ -15,12 +15,54 @@ headline figure (final success per seed on the full rule and r1 at 10^6 steps).
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
 
 from curiosity.commands.args import positive_int
 
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from curiosity.experiments.report import ReportOptions
+
+POSITIVE: dict[str, Callable[[str], Any]] = {"last": positive_int, "resamples": positive_int}
+"""Options whose flags take positive integers (a one-line argparse error otherwise)."""
+FLAGS: dict[str, dict[str, object]] = {
+    "export": {"metavar": "RESULTS_DIR", "type": str},
+    "reference": {
+        "metavar": "CSV",
+        "type": str,
+        "help": "ane reference's CSV to draw into the curves (default: reference.csv in or "
+        "beside DIR)",
+    },
+    "improvement": {
+        "metavar": "FIELD=VALUE",
+        "type": str,
+        "help": "probability of improvement of this value over the field's other values "
+        "(default: the study's own comparison, method=ane for most; e.g. gae=non-episodic); "
+        "several fields at once compare that combination with every other one, e.g. "
+        "method=ane,questions_per_step=8 over every other method and n",
+    },
+    "blocks": {
+        "metavar": "STEPS",
+        "type": positive_int,
+        "help": "also give each run's success rate per block of STEPS steps (blocks.csv and a "
+        "table in summary.md); default: the study's own (100000 for sparsity and "
+        "sparsity-long, none for the others)",
+    },
+    "include_unfinished": {"action": "store_true"},
+}
+"""How some of ``ReportOptions``' flags differ from the generated ones: their metavars, their
+types as they were (an unset option is no flag, not ``none``), the help of the options whose
+default is the study's own, and ``--include-unfinished`` without a ``--no-`` form."""
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``ane report``."""
+    """Register ``ane report``: the directories, ``--out`` and ``--headline``, and one flag per
+    field of ``ReportOptions``."""
+    from curiosity.commands.config_args import add_config_arguments
+    from curiosity.experiments.report import ReportOptions
+
     p = subparsers.add_parser(
         "report",
         help="curves, IQM tables and profiles of sweep or results directories",
@@ -37,40 +79,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "directories make one report of all their runs (with --out)",
     )
     p.add_argument("--out", help="report directory (default DIR/report)")
-    p.add_argument(
-        "--last", type=positive_int, default=10, help="rollouts averaged into the final scores (10)"
-    )
-    p.add_argument(
-        "--resamples", type=positive_int, default=2000, help="bootstrap resamples (2000)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (0)")
-    p.add_argument(
-        "--export",
-        metavar="RESULTS_DIR",
-        help="also write the sweep's runs.csv, curves.csv and study.json here",
-    )
-    p.add_argument(
-        "--reference",
-        metavar="CSV",
-        help="ane reference's CSV to draw into the curves (default: reference.csv "
-        "in or beside DIR)",
-    )
-    p.add_argument(
-        "--improvement",
-        metavar="FIELD=VALUE",
-        help="probability of improvement of this value over the field's other values "
-        "(default: the study's own comparison, method=ane for most; e.g. gae=non-episodic); "
-        "several fields at once compare that combination with every other one, e.g. "
-        "method=ane,questions_per_step=8 over every other method and n",
-    )
-    p.add_argument(
-        "--blocks",
-        type=positive_int,
-        metavar="STEPS",
-        help="also give each run's success rate per block of STEPS steps (blocks.csv and a "
-        "table in summary.md); default: the study's own (100000 for sparsity and "
-        "sparsity-long, none for the others)",
-    )
+
+    def add_options(skip: Iterable[str]) -> list[str]:  # ReportOptions' flags but ``skip``
+        return add_config_arguments(
+            p, ReportOptions, types_=POSITIVE, argparse_kwargs=FLAGS, skip=skip
+        )
+
+    first = add_options(["include_unfinished"])
     p.add_argument(
         "--headline",
         metavar="PNG",
@@ -79,13 +94,61 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "10^6 steps (sparsity-long), one dot per seed, with the random policy and the greedy "
         "planner, to PNG (docs/figures/headline.png), and print its numbers",
     )
-    p.add_argument(
-        "--include-unfinished",
-        action="store_true",
-        help="also use runs that have not finished (partial curves)",
-    )
+    add_options(first)  # --include-unfinished after --headline, as before
     p.set_defaults(func=run)
     return p
+
+
+def options_from_args(args: argparse.Namespace) -> ReportOptions:
+    """The ReportOptions the arguments describe (given flags over the defaults; the
+    ``--improvement`` text parsed).
+
+    Raises:
+        CommandError: An ``--improvement`` that is not ``FIELD=VALUE[,FIELD=VALUE...]``.
+    """
+    from curiosity.commands.config_args import config_kwargs
+    from curiosity.experiments.naming import parse_improvement
+    from curiosity.experiments.report import ReportOptions
+
+    given = config_kwargs(ReportOptions, args)
+    if "improvement" in given:
+        given["improvement"] = parse_improvement(given["improvement"])
+    return ReportOptions(**given)
+
+
+def studies_of(dirs: list[str]) -> list[Path]:
+    """The results directories of a folder of them (``docs/results``), given as the one
+    directory; [] for anything else (a sweep, a results directory, several directories)."""
+    from pathlib import Path
+
+    from curiosity.experiments import results
+
+    root = Path(dirs[0])
+    if (
+        len(dirs) == 1
+        and root.is_dir()
+        and not (root / "sweep.json").exists()
+        and not results.is_results_dir(root)
+    ):
+        return sorted(p for p in root.iterdir() if results.is_results_dir(p))
+    return []
+
+
+def report_studies(
+    root: Path, studies: list[Path], options: ReportOptions, headline: str | None
+) -> None:
+    """Every study of a results folder, each into its own ``report/``; with ``headline``, the
+    headline figure too. Prints each summary (and the headline's numbers)."""
+    from curiosity.experiments.report import make_report
+
+    for study in studies:
+        print(make_report(study, options=options)["markdown"])
+    if headline:
+        from curiosity.experiments.headline import headline_data, headline_markdown, plot_headline
+
+        data = headline_data(root, resamples=options.resamples, seed=options.seed)
+        plot_headline(data, headline)
+        print(headline_markdown(data))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,62 +157,19 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from curiosity.errors import CommandError
-    from curiosity.experiments import results
-    from curiosity.experiments.naming import parse_improvement
-
-    compare = parse_improvement(args.improvement) if args.improvement else None
     from curiosity.experiments.report import make_report
 
-    root = Path(args.sweep_dir[0])
-    studies = []
-    single = len(args.sweep_dir) == 1
-    if (
-        single
-        and root.is_dir()
-        and not (root / "sweep.json").exists()
-        and not results.is_results_dir(root)
-    ):
-        studies = sorted(p for p in root.iterdir() if results.is_results_dir(p))
+    options = options_from_args(args)
+    studies = studies_of(args.sweep_dir)
     if args.headline and not studies:
         raise CommandError("--headline takes a folder of results directories (docs/results)")
-    if studies:  # every study of a results folder, each into its own report/
-        if args.out or args.export:
+    if studies:
+        if args.out or options.export:
             raise CommandError("--out and --export take one sweep or results directory")
-        for study in studies:
-            result = make_report(
-                study,
-                last=args.last,
-                resamples=args.resamples,
-                seed=args.seed,
-                reference=args.reference,
-                improvement_of=compare,
-                blocks=args.blocks,
-            )
-            print(result["markdown"])
-        if args.headline:
-            from curiosity.experiments.headline import (
-                headline_data,
-                headline_markdown,
-                plot_headline,
-            )
-
-            data = headline_data(root, resamples=args.resamples, seed=args.seed)
-            plot_headline(data, args.headline)
-            print(headline_markdown(data))
+        report_studies(Path(args.sweep_dir[0]), studies, options, args.headline)
         return 0
     dirs = args.sweep_dir if len(args.sweep_dir) > 1 else args.sweep_dir[0]
-    result = make_report(
-        dirs,
-        args.out,
-        last=args.last,
-        resamples=args.resamples,
-        seed=args.seed,
-        include_unfinished=args.include_unfinished,
-        export=args.export,
-        reference=args.reference,
-        improvement_of=compare,
-        blocks=args.blocks,
-    )
+    result = make_report(dirs, args.out, options)
     print(result["markdown"])
     for problem in result["problems"]:
         print(f"ane report: warning: {problem['run']}: {problem['problem']}", file=sys.stderr)

@@ -36,6 +36,7 @@ The work is split by stage: :mod:`~curiosity.experiments.reading` (runs and refe
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -58,9 +59,9 @@ from curiosity.experiments.rendering import (
 )
 from curiosity.experiments.scoring import (
     IMPROVEMENT,
-    SCORES,
     aggregate_rows,
-    block_success,
+    block_table,
+    group_rows,
     group_runs,
     improvement_rows,
     run_scores,
@@ -72,12 +73,15 @@ from curiosity.training import rundir
 
 __all__ = [
     "Group",
+    "ReportOptions",
     "Run",
     "collect",
     "group_runs",
     "make_report",
     "parse_improvement",
     "read_reference",
+    "report_content",
+    "report_grid",
     "run_scores",
     "setting_of",
     "study_blocks",
@@ -90,24 +94,70 @@ Loaded = tuple[dict[str, Any], list[Run], list[dict[str, str]]]
 """A directory's manifest (or study), scored runs and problems."""
 
 
-def _load(
-    path: Path, out: Path, *, last: int, include_unfinished: bool, export: str | Path | None
-) -> Loaded:
-    """The manifest (or study), the scored runs and the problems of one directory."""
+@dataclass(frozen=True)
+class ReportOptions:
+    """How :func:`make_report` reads, scores and tabulates the runs (``ane report``'s flags, one
+    per field).
+
+    Attributes:
+        last: Rollouts averaged into the final scores (the final success rate and return of a
+            sweep directory's runs).
+        resamples: Bootstrap resamples.
+        seed: Bootstrap seed.
+        export: Also write the sweep's results directory here (``runs.csv``, ``curves.csv``
+            and ``study.json``).
+        reference: A CSV of ``ane reference`` drawn into the curves (None: ``reference.csv``
+            in or beside the directory, if there is one).
+        improvement: ``(field, value)``: the probability of improvement of the groups with
+            that value over each other value of the field (None: the comparison the study
+            names, :func:`study_improvement`; Ask & Explore over each other method for most).
+            Or ``((field, value), ...)``: the groups with all those values over every other
+            combination of those fields' values, e.g. ``method=ane,questions_per_step=8``
+            against each other method and each other n (with several directories: an option
+            measured in one study against the baselines of another).
+        blocks: Also give each run's success rate in each block of this many steps
+            (``blocks.csv`` and a table in ``summary.md``; None: the study's own,
+            :func:`study_blocks`: 10⁵ for ``sparsity`` and ``sparsity-long``, none for the
+            others).
+        include_unfinished: Also use runs that have not finished (partial curves).
+    """
+
+    last: int = LAST
+    resamples: int = stats.RESAMPLES
+    seed: int = 0
+    export: str | Path | None = None
+    reference: str | Path | None = None
+    improvement: tuple[str, str] | Comparison | None = None
+    blocks: int | None = None
+    include_unfinished: bool = False
+
+    @property
+    def bootstrap(self) -> dict[str, Any]:
+        """The keyword arguments of the statistics (:func:`summarize`): resamples and seed."""
+        return {"resamples": self.resamples, "seed": self.seed}
+
+
+def _load(path: Path, out: Path, options: ReportOptions) -> Loaded:
+    """The manifest (or study), the scored runs and the problems of one directory.
+
+    Raises:
+        CommandError: A results directory with ``export``, or no usable run in a sweep.
+    """
     if results.is_results_dir(path):
-        if export is not None:
+        if options.export is not None:
             raise CommandError(f"{path} is already a results directory; --export needs a sweep")
         manifest, runs = results.read_results(path)
         return manifest, runs, []
-    manifest, runs, problems = collect(path, skip=out, include_unfinished=include_unfinished)
+    unfinished = options.include_unfinished
+    manifest, runs, problems = collect(path, skip=out, include_unfinished=unfinished)
     if not runs:
-        hint = "" if include_unfinished else " (--include-unfinished uses unfinished ones)"
+        hint = "" if unfinished else " (--include-unfinished uses unfinished ones)"
         raise CommandError(
             f"no usable run in {path}: {len(problems)} runs are missing, "
             f"unfinished or corrupt{hint}"
         )
     for run in runs:  # kept runs come with the scores of their export
-        run.scores = run.scores or run_scores(run.metrics, last)
+        run.scores = run.scores or run_scores(run.metrics, options.last)
     return manifest, runs, problems
 
 
@@ -182,18 +232,151 @@ def study_blocks(manifest: dict[str, Any]) -> int | None:
     return preset.blocks if preset is not None else None
 
 
+def _paths(
+    sweep: str | Path | list[str | Path], out: str | Path | None, options: ReportOptions
+) -> list[Path]:
+    """The directories to report, checked with the options before anything is read.
+
+    Raises:
+        CommandError: No directory; several without ``out`` or with ``export``; an option
+            that is not positive.
+    """
+    paths = [Path(p) for p in sweep] if isinstance(sweep, (list, tuple)) else [Path(sweep)]
+    if not paths:
+        raise CommandError("no directory to report")
+    if len(paths) > 1 and (out is None or options.export is not None):
+        raise CommandError("several directories make one report: give --out, and no --export")
+    blocks = options.blocks
+    if options.last <= 0 or options.resamples <= 0 or (blocks is not None and blocks <= 0):
+        raise CommandError("--last, --resamples and --blocks must be positive")
+    return paths
+
+
+def _blocks(manifest: dict[str, Any], options: ReportOptions, paths: list[Path]) -> int | None:
+    """The steps per block of the report's per-run table: the option's, else the study's.
+
+    Raises:
+        CommandError: The study records blocks that are not a positive number of steps.
+    """
+    if options.blocks is not None:
+        return options.blocks
+    try:
+        return study_blocks(manifest)
+    except CommandError as error:
+        given = " + ".join(str(p) for p in paths)
+        raise CommandError(f"{given}: {error}") from None
+
+
+def report_grid(manifest: dict[str, Any]) -> dict[str, list[Any]]:
+    """The grid of a manifest (or study) as one mapping, its fields in the manifest's order
+    (``fields``: the grid's own, which JSON keys may have lost) and then the rest."""
+    grid = merged_grid((manifest.get("study") or {}).get("grid") or {})
+    order = [k for k in manifest.get("fields") or [] if k in grid]
+    return {k: grid[k] for k in [*order, *(k for k in grid if k not in order)]}
+
+
+def _figures(
+    groups: list[Group],
+    out: Path,
+    title: str,
+    reference: dict[tuple[str, str], float],
+    options: ReportOptions,
+) -> list[Path]:
+    """The curves (one figure per metric of :data:`CURVES`) and the performance profiles."""
+    files = [
+        plot_curves(
+            groups,
+            m,
+            out / f"curves_{m.replace('_mean', '')}.png",
+            title=title,
+            reference=reference,
+            **options.bootstrap,
+        )
+        for m in CURVES
+    ]
+    files.append(
+        plot_profiles(groups, out / "profiles_final_success.png", title=title, **options.bootstrap)
+    )
+    return files
+
+
+def _export(loaded: Loaded, first: Path, options: ReportOptions, export: str | Path) -> list[Path]:
+    """The sweep's results directory (``export``), with where it came from."""
+    manifest, runs, problems = loaded
+    return results.export_results(
+        manifest,
+        runs,
+        Path(export),
+        provenance={
+            "sweep": portable_path(first, export),
+            "last": options.last,
+            "git_commit": provenance.git_commit(),
+            "versions": provenance.versions(),
+            "problems": problems,
+        },
+    )
+
+
+def report_content(
+    paths: list[Path],
+    loaded: Loaded,
+    groups: list[Group],
+    reference: dict[tuple[str, str], float],
+    blocks: int | None,
+    options: ReportOptions,
+) -> dict[str, Any]:
+    """What a report says (``report.json`` less its ``files``): the groups' scores, the
+    aggregate over tasks, the learned answers, the probability of improvement, the per-run
+    blocks (with ``blocks``), the reference policies and the runs left out."""
+    manifest, runs, problems = loaded
+    opts = options.bootstrap
+    wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
+    result = {
+        "sweep": " + ".join(shown_path(p) for p in paths),  # as the report shows it
+        "preset": str(manifest.get("preset", paths[0].name)),
+        "last": options.last,
+        "resamples": options.resamples,
+        "bootstrap_seed": options.seed,
+        "groups": group_rows(groups, opts),
+        "aggregate": aggregate_rows(groups, opts),
+        "vqa": vqa_rows(groups, opts),
+        "improvement": improvement_rows(
+            groups, opts, options.improvement or study_improvement(manifest)
+        ),
+        "problems": problems,
+        "runs_used": len(runs),
+        "reference": [
+            {"setting": k[0], "policy": k[1], "success_rate": v} for k, v in reference.items()
+        ],
+        "wall_s": sum(wall) if wall else None,
+    }
+    if blocks is not None:
+        result["blocks"] = block_table(groups, blocks)
+    if manifest.get("shared_runs"):  # several studies holding the same runs: counted once
+        result["shared_runs"] = manifest["shared_runs"]
+    return result
+
+
+def _write_figures_and_tables(
+    out: Path,
+    groups: list[Group],
+    reference: dict[tuple[str, str], float],
+    result: dict[str, Any],
+    options: ReportOptions,
+) -> list[Path]:
+    """The report's figures and CSV tables (``blocks.csv`` with blocks) in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    files = _figures(groups, out, result["preset"], reference, options)
+    files += write_tables(out, result["groups"], result["aggregate"], result["vqa"])
+    if "blocks" in result:
+        files.append(write_blocks(out, result["blocks"]))
+    return files
+
+
 def make_report(
     sweep: str | Path | list[str | Path],
     out: str | Path | None = None,
-    *,
-    last: int = LAST,
-    resamples: int = stats.RESAMPLES,
-    seed: int = 0,
-    include_unfinished: bool = False,
-    export: str | Path | None = None,
-    reference: str | Path | None = None,
-    improvement_of: tuple[str, str] | Comparison | None = None,
-    blocks: int | None = None,
+    options: ReportOptions | None = None,
 ) -> dict[str, Any]:
     """Read a sweep directory (or a results directory, or several) and write its report.
 
@@ -204,24 +387,7 @@ def make_report(
             ``STUDY/RUN``; needs ``out``, no ``export``), e.g. to compare an option measured
             in one study with the default measured in another.
         out: Where the report goes (default ``SWEEP/report``).
-        last: Rollouts averaged into the final success rate and return (sweep directories).
-        resamples: Bootstrap resamples.
-        seed: Seed of the bootstrap.
-        include_unfinished: Also use runs that have not finished (partial curves).
-        export: Also write the sweep's results directory here (runs.csv, curves.csv).
-        reference: A CSV of ``ane reference`` drawn into the curves (default: ``reference.csv``
-            in or beside the directory, if there is one).
-        improvement_of: ``(field, value)``: the probability of improvement of the groups with
-            that value over each other value of the field (default: the comparison the study
-            names, :func:`study_improvement`; Ask & Explore over each other method for most).
-            Or ``((field, value), ...)``: the groups with all those values over every other
-            combination of those fields' values, e.g. ``method=ane,questions_per_step=8``
-            against each other method and each other n (with several directories: an option
-            measured in one study against the baselines of another).
-        blocks: Also give each run's success rate in each block of this many steps
-            (``blocks.csv`` and a table in ``summary.md``); default: the study's own
-            (:func:`study_blocks`: 10⁵ for ``sparsity`` and ``sparsity-long``, none for the
-            others).
+        options: How the runs are read, scored and tabulated (default :class:`ReportOptions`).
 
     Returns:
         The report's content (also in ``report.json``), with ``files`` and ``problems``.
@@ -229,120 +395,22 @@ def make_report(
     Raises:
         CommandError: Not a sweep or results directory, or no usable run in it.
     """
-    paths = [Path(p) for p in sweep] if isinstance(sweep, (list, tuple)) else [Path(sweep)]
-    if not paths:
-        raise CommandError("no directory to report")
-    if len(paths) > 1 and (out is None or export is not None):
-        raise CommandError("several directories make one report: give --out, and no --export")
-    first, given = paths[0], " + ".join(str(p) for p in paths)
-    source = " + ".join(shown_path(p) for p in paths)  # as the report shows it
-    out = Path(out) if out is not None else first / "report"
-    if last <= 0 or resamples <= 0 or (blocks is not None and blocks <= 0):
-        raise CommandError("--last, --resamples and --blocks must be positive")
-    loaded = [
-        _load(p, out, last=last, include_unfinished=include_unfinished, export=export)
-        for p in paths
-    ]
-    manifest, runs, problems = loaded[0] if len(loaded) == 1 else _combine(paths, loaded)
-    if blocks is None:  # checked before anything is written
-        try:
-            blocks = study_blocks(manifest)
-        except CommandError as error:
-            raise CommandError(f"{given}: {error}") from None
-    refs = read_reference(reference_path(first, reference))
-    grid = merged_grid((manifest.get("study") or {}).get("grid") or {})
-    order = [k for k in manifest.get("fields") or [] if k in grid]
-    grid = {k: grid[k] for k in [*order, *(k for k in grid if k not in order)]}
-    groups = group_runs(runs, grid)
-    opts: dict[str, Any] = {"resamples": resamples, "seed": seed}
-    table = []
-    for g in groups:
-        scores = {s: summarize([r.scores[s] for r in g.runs], **opts) for s in SCORES}
-        table.append(
-            {
-                "label": g.label,
-                "params": g.params,
-                "config": g.config,
-                "seeds": [r.config.get("seed") for r in g.runs],
-                "seed_set": stats.seed_set([r.config.get("seed") for r in g.runs]),
-                "runs": [r.name for r in g.runs],
-                "succeeded": int(sum(r.scores["succeeded"] for r in g.runs)),
-                "scores": scores,
-            }
-        )
-    aggregate = aggregate_rows(groups, opts)
-    vqa = vqa_rows(groups, opts)
-    improvement = improvement_rows(groups, opts, improvement_of or study_improvement(manifest))
-    out.mkdir(parents=True, exist_ok=True)
-    title = str(manifest.get("preset", first.name))
-    files = [
-        plot_curves(
-            groups,
-            m,
-            out / f"curves_{m.replace('_mean', '')}.png",
-            title=title,
-            reference=refs,
-            **opts,
-        )
-        for m in CURVES
-    ]
-    files.append(plot_profiles(groups, out / "profiles_final_success.png", title=title, **opts))
-    files += write_tables(out, table, aggregate, vqa)
-    by_block = None
-    if blocks is not None:
-        by_block = {
-            "steps": blocks,
-            "runs": [
-                {
-                    "configuration": g.label,
-                    "seed": r.config.get("seed"),
-                    "run": r.name,
-                    "success_rate": block_success(r.metrics, blocks),
-                }
-                for g in groups
-                for r in g.runs
-            ],
-        }
-        files.append(write_blocks(out, by_block))
-    wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
-    result = {
-        "sweep": source,
-        "preset": title,
-        "last": last,
-        "resamples": resamples,
-        "bootstrap_seed": seed,
-        "groups": table,
-        "aggregate": aggregate,
-        "vqa": vqa,
-        "improvement": improvement,
-        "problems": problems,
-        "runs_used": len(runs),
-        "reference": [
-            {"setting": k[0], "policy": k[1], "success_rate": v} for k, v in refs.items()
-        ],
-        "wall_s": sum(wall) if wall else None,
-    }
-    if by_block is not None:
-        result["blocks"] = by_block
-    if manifest.get("shared_runs"):  # several studies holding the same runs: counted once
-        result["shared_runs"] = manifest["shared_runs"]
+    options = options if options is not None else ReportOptions()
+    paths = _paths(sweep, out, options)
+    out = Path(out) if out is not None else paths[0] / "report"
+    each = [_load(p, out, options) for p in paths]
+    loaded = each[0] if len(each) == 1 else _combine(paths, each)
+    blocks = _blocks(loaded[0], options, paths)  # checked before anything is written
+    refs = read_reference(reference_path(paths[0], options.reference))
+    groups = group_runs(loaded[1], report_grid(loaded[0]))
+    result = report_content(paths, loaded, groups, refs, blocks, options)
+    files = _write_figures_and_tables(out, groups, refs, result, options)
     md = summary_markdown(result, [f.name for f in files])
     with atomic_output(out / "summary.md") as tmp:
         tmp.write_text(md)
     files.append(out / "summary.md")
-    if export is not None:
-        files += results.export_results(
-            manifest,
-            runs,
-            Path(export),
-            provenance={
-                "sweep": portable_path(first, export),
-                "last": last,
-                "git_commit": provenance.git_commit(),
-                "versions": provenance.versions(),
-                "problems": problems,
-            },
-        )
+    if options.export is not None:
+        files += _export(loaded, paths[0], options, options.export)
     result["files"] = [shown_path(f) for f in [*files, out / "report.json"]]
     result["markdown"] = md
     rundir.write_json(out / "report.json", {k: v for k, v in result.items() if k != "markdown"})

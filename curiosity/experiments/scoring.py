@@ -117,6 +117,24 @@ def block_success(metrics: dict[str, np.ndarray], steps: int) -> list[float]:
     return [_nanmean(success[index == b]) for b in range(count)]
 
 
+def block_table(groups: list[Group], steps: int) -> dict[str, Any]:
+    """Each run's success rate per block of ``steps`` steps (:func:`block_success`), run by run
+    in the groups' order: the report's ``blocks``."""
+    return {
+        "steps": steps,
+        "runs": [
+            {
+                "configuration": g.label,
+                "seed": r.config.get("seed"),
+                "run": r.name,
+                "success_rate": block_success(r.metrics, steps),
+            }
+            for g in groups
+            for r in g.runs
+        ],
+    }
+
+
 def summarize(
     values: list[float], *, resamples: int, seed: int, strata: list[list[float]] | None = None
 ) -> dict[str, Any]:
@@ -193,6 +211,28 @@ def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> lis
         return [first_seen[k].index(json.dumps(g.params[k], default=str)) for k in ordered]
 
     return sorted(found, key=sort_key)
+
+
+def group_rows(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each group's row of the report: its configuration, seeds and runs, how many succeeded,
+    and the summary (:func:`summarize`, ``opts``: its keyword arguments) of each of
+    :data:`SCORES`."""
+    rows = []
+    for g in groups:
+        seeds = [r.config.get("seed") for r in g.runs]
+        rows.append(
+            {
+                "label": g.label,
+                "params": g.params,
+                "config": g.config,
+                "seeds": seeds,
+                "seed_set": stats.seed_set(seeds),
+                "runs": [r.name for r in g.runs],
+                "succeeded": int(sum(r.scores["succeeded"] for r in g.runs)),
+                "scores": {s: summarize([r.scores[s] for r in g.runs], **opts) for s in SCORES},
+            }
+        )
+    return rows
 
 
 def _label(groups: list[Group]) -> None:

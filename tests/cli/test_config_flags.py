@@ -150,3 +150,77 @@ def test_every_vqa_config_field_has_its_flag() -> None:
     )
     assert args.func is run and args.lr_schedule == "constant" and args.rnn_layers == 1
     assert args.fc_dims == (64, 32) and args.preload is False and not hasattr(args, "epochs")
+
+
+@dataclasses.dataclass
+class _Knobs:
+    """A config for the flags' own tests.
+
+    Attributes:
+        path: Where it goes (None: nowhere).
+        flag: Switch it on.
+    """
+
+    path: str | None = None
+    flag: bool = False
+
+
+def test_argparse_kwargs_replace_the_generated_ones(capsys: pytest.CaptureFixture[str]) -> None:
+    from curiosity.commands.config_args import add_config_arguments, config_kwargs
+
+    plain = argparse.ArgumentParser()
+    add_config_arguments(plain, _Knobs)
+    assert config_kwargs(_Knobs, plain.parse_args(["--path", "none", "--no-flag"])) == {
+        "path": None,
+        "flag": False,
+    }
+    parser = argparse.ArgumentParser()
+    kwargs = {"path": {"metavar": "DIR", "type": str}, "flag": {"action": "store_true"}}
+    add_config_arguments(parser, _Knobs, argparse_kwargs=kwargs)
+    given = config_kwargs(_Knobs, parser.parse_args(["--path", "none", "--flag"]))
+    assert given == {"path": "none", "flag": True}  # the type as given: "none" is a name
+    assert config_kwargs(_Knobs, parser.parse_args([])) == {}  # unset flags stay unset
+    assert "--path DIR" in parser.format_help() and "Where it goes" in parser.format_help()
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--no-flag"])  # a store_true flag has no --no- form
+    assert "unrecognized arguments: --no-flag" in capsys.readouterr().err
+
+
+def test_every_report_option_has_its_flag() -> None:
+    from curiosity.commands.report import options_from_args, run
+    from curiosity.experiments.report import ReportOptions
+
+    parser = _subparser("report")
+    actions = _flags(parser)
+    docs = attribute_docs(ReportOptions)
+    for f in dataclasses.fields(ReportOptions):
+        assert "--" + f.name.replace("_", "-") in actions[f.name].option_strings
+        assert docs.get(f.name), f"ReportOptions.{f.name} is not documented"
+    order = [a.option_strings[0] for a in parser._actions if a.option_strings][1:]
+    assert order == [
+        "--out",
+        "--last",
+        "--resamples",
+        "--seed",
+        "--export",
+        "--reference",
+        "--improvement",
+        "--blocks",
+        "--headline",
+        "--include-unfinished",
+    ]
+    assert options_from_args(parser.parse_args(["d"])) == ReportOptions()
+    argv = ["d", "--last", "3", "--resamples", "50", "--seed", "2", "--export", "x"]
+    argv += ["--reference", "r.csv", "--improvement", "gae=episodic", "--blocks", "64"]
+    args = parser.parse_args([*argv, "--include-unfinished", "--out", "o"])
+    assert args.func is run and args.out == "o" and args.sweep_dir == ["d"]
+    assert options_from_args(args) == ReportOptions(
+        last=3,
+        resamples=50,
+        seed=2,
+        export="x",
+        reference="r.csv",
+        improvement=(("gae", "episodic"),),
+        blocks=64,
+        include_unfinished=True,
+    )

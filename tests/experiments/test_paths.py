@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from curiosity.experiments.paths import portable_config, portable_path, shown_path
-from curiosity.experiments.report import make_report
+from curiosity.experiments.report import ReportOptions, make_report
 from tests.experiments.conftest import fake_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,7 +97,9 @@ def test_a_fresh_export_names_no_machine_path(
     sweep = fake_sweep(tmp_path / "studies" / "s", groups, curves, grid=grid)
     monkeypatch.chdir(tmp_path if inside else tmp_path / "checkout")
     export = tmp_path / "checkout" / "docs" / "results" / "s"
-    result = make_report(sweep, tmp_path / "checkout" / "report", resamples=50, export=export)
+    result = make_report(
+        sweep, tmp_path / "checkout" / "report", options=ReportOptions(resamples=50, export=export)
+    )
     written = sorted(export.iterdir())
     assert {p.name for p in written} == {"runs.csv", "curves.csv", "study.json"}
     needles = [*machine_paths(), f"{tmp_path.as_posix()}/"]

@@ -13,7 +13,7 @@ import pytest
 
 from curiosity.errors import CommandError
 from curiosity.experiments.presets import load_grid
-from curiosity.experiments.report import make_report
+from curiosity.experiments.report import ReportOptions, make_report
 from curiosity.experiments.sweep import run_sweep
 from tests.experiments.conftest import SEEDS, STEPS, write_grid
 
@@ -54,7 +54,7 @@ def test_ray_sweep_end_to_end(tiny_sweep: Path, tmp_path: Path) -> None:
     assert all(r["host"] for r in manifest["runs"].values())
     for name in manifest["runs"]:  # Ray runs equal the local processes' runs
         assert _rows(out / name) == _rows(tiny_sweep / name), name
-    result = make_report(out, resamples=100)
+    result = make_report(out, options=ReportOptions(resamples=100))
     assert [g["label"] for g in result["groups"]] == ["method=ppo", "method=ane"]
     assert (out / "report" / "curves_success_rate.png").is_file()
     again = run_sweep(

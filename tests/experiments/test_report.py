@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from curiosity.errors import CommandError
-from curiosity.experiments.report import make_report
+from curiosity.experiments.report import ReportOptions, make_report
 from tests.experiments.conftest import fake_run, fake_sweep
 
 NAN = math.nan
@@ -30,7 +30,7 @@ GRID = {"task": ["goal", "ordering"], "method": ["ppo", "ane"]}
 
 def test_scores_on_known_curves(tmp_path: Path) -> None:
     sweep = fake_sweep(tmp_path / "s", GROUPS, CURVES, grid=GRID)
-    result = make_report(sweep, last=2, resamples=500)
+    result = make_report(sweep, options=ReportOptions(last=2, resamples=500))
     groups = {g["label"]: g for g in result["groups"]}
     assert list(groups) == list(GROUPS)  # in the grid's order
     ppo = groups["task=goal,method=ppo"]
@@ -49,7 +49,10 @@ def test_scores_on_known_curves(tmp_path: Path) -> None:
     assert aggregate["method=ane"]["tasks"] == ["goal", "ordering"]
     assert aggregate["method=ane"]["runs"] == 6
     # same numbers, same bootstrap: the report is deterministic
-    assert make_report(sweep, last=2, resamples=500)["groups"] == result["groups"]
+    assert (
+        make_report(sweep, options=ReportOptions(last=2, resamples=500))["groups"]
+        == result["groups"]
+    )
     out = sweep / "report"
     with (out / "summary.csv").open() as f:
         table = {r["configuration"]: r for r in csv.DictReader(f)}
@@ -92,7 +95,7 @@ def test_missing_and_corrupt_runs_are_reported_not_fatal(tmp_path: Path) -> None
     )
     truncated = sweep / "task=ordering,method=ppo/seed=0/metrics.csv"
     truncated.write_text(truncated.read_text().rstrip("\n").rsplit(",", 5)[0] + "\n")
-    result = make_report(sweep, resamples=100)
+    result = make_report(sweep, options=ReportOptions(resamples=100))
     problems = {p["run"]: p["problem"] for p in result["problems"]}
     assert problems["task=goal,method=ppo/seed=7"].startswith("missing")
     assert "corrupt metrics.csv" in problems["task=goal,method=ane/seed=0"]
@@ -105,7 +108,7 @@ def test_missing_and_corrupt_runs_are_reported_not_fatal(tmp_path: Path) -> None
     assert "task=goal,method=rnd" in groups and stray.is_dir()  # a run found outside the manifest
     md = (sweep / "report" / "summary.md").read_text()
     assert "Left out or incomplete (5)" in md and "`task=goal,method=ane/seed=1`" in md
-    unfinished = make_report(sweep, resamples=100, include_unfinished=True)
+    unfinished = make_report(sweep, options=ReportOptions(resamples=100, include_unfinished=True))
     assert len({g["label"]: g for g in unfinished["groups"]}["task=goal,method=ane"]["runs"]) == 2
 
 
@@ -138,7 +141,7 @@ def test_learned_answers_are_compared_with_the_oracle(tmp_path: Path) -> None:
     sweep = fake_sweep(
         tmp_path / "s", groups, curves, grid={"answers": ["oracle", "vqa"]}, extra=extra
     )
-    result = make_report(sweep, resamples=100)
+    result = make_report(sweep, options=ReportOptions(resamples=100))
     (vqa,) = result["vqa"]
     assert vqa["label"] == "answers=vqa" and vqa["oracle"] == "answers=oracle"
     assert vqa["scores"]["answer_accuracy"]["iqm"] == pytest.approx(0.9)
@@ -158,7 +161,7 @@ def test_many_configurations_put_the_legend_below_the_curves(tmp_path: Path) -> 
         groups = {f"task=goal,method={m}": {"task": "goal", "method": m} for m in methods}
         curves = {g: [[0, 0.5, 1, 1], [0, 0, 0.5, 1]] for g in groups}
         sweep = fake_sweep(tmp_path / name, groups, curves, grid={"method": methods})
-        make_report(sweep, last=2, resamples=50)
+        make_report(sweep, options=ReportOptions(last=2, resamples=50))
         with Image.open(sweep / "report" / "curves_success_rate.png") as png:
             return png.height
 

@@ -17,7 +17,7 @@ import pytest
 from curiosity.cli import main
 from curiosity.errors import CommandError
 from curiosity.experiments import results
-from curiosity.experiments.report import make_report, parse_improvement
+from curiosity.experiments.report import ReportOptions, make_report, parse_improvement
 from tests.experiments.conftest import fake_sweep
 
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
@@ -50,14 +50,18 @@ def _rows(path: Path) -> dict[str, dict[str, str]]:
 
 def test_export_and_report_from_the_results_alone(tmp_path: Path) -> None:
     sweep = fake_sweep(tmp_path / "s", GROUPS, CURVES, grid=GRID)  # type: ignore[arg-type]
-    full = make_report(sweep, last=2, resamples=300, export=tmp_path / "results" / "fake")
+    full = make_report(
+        sweep, options=ReportOptions(last=2, resamples=300, export=tmp_path / "results" / "fake")
+    )
     runs = {r["run"]: r for r in csv.DictReader((tmp_path / "results/fake/runs.csv").open())}
     assert len(runs) == 12
     one = runs["task=ordering,rung=r3,method=ane/seed=1"]
     assert (one["task"], one["rung"], one["method"], one["seed"]) == ("ordering", "r3", "ane", "1")
     assert float(one["final_success"]) == 1.0 and float(one["steps_to_success"]) == 96
     shutil.rmtree(sweep)  # the report needs nothing but the results directory now
-    again = make_report(tmp_path / "results" / "fake", tmp_path / "again", resamples=300)
+    again = make_report(
+        tmp_path / "results" / "fake", tmp_path / "again", options=ReportOptions(resamples=300)
+    )
     assert [g["scores"] for g in again["groups"]] == [g["scores"] for g in full["groups"]]
     assert [g["label"] for g in again["groups"]] == [
         "task=goal,method=ppo",
@@ -81,8 +85,7 @@ def test_export_and_report_from_the_results_alone(tmp_path: Path) -> None:
     flipped = make_report(
         tmp_path / "results" / "fake",
         tmp_path / "flip",
-        resamples=300,
-        improvement_of=("method", "ppo"),
+        options=ReportOptions(resamples=300, improvement=("method", "ppo")),
     )
     back = {(p["setting"], p["baseline"]): p for p in flipped["improvement"]}
     assert back[("ordering/r3", "ane")]["scores"]["final_success"]["p"] == pytest.approx(
@@ -113,14 +116,18 @@ def test_success_per_block_is_the_same_from_a_sweep_and_from_its_results(tmp_pat
     """``--blocks``: each run's success rate per block of steps, from the down-sampled curve,
     so the results directory a clone keeps gives the numbers the sweep gave."""
     sweep = fake_sweep(tmp_path / "s", GROUPS, CURVES, grid=GRID)  # type: ignore[arg-type]
-    full = make_report(sweep, resamples=50, blocks=64, export=tmp_path / "results")
+    full = make_report(
+        sweep, options=ReportOptions(resamples=50, blocks=64, export=tmp_path / "results")
+    )
     runs = {b["run"]: b["success_rate"] for b in full["blocks"]["runs"]}
     # rollouts of 32 steps: blocks of 64 steps hold two each; a rollout without an ended
     # episode (NaN) is skipped, not counted as zero
     assert runs["task=goal,method=ppo/seed=0"] == [0.25, 1.0]
     assert runs["task=goal,method=ppo/seed=2"] == [0.0, 0.0]
     assert runs["task=ordering,rung=r3,method=ane/seed=0"] == [0.0, 0.5]
-    again = make_report(tmp_path / "results", tmp_path / "again", resamples=50, blocks=64)
+    again = make_report(
+        tmp_path / "results", tmp_path / "again", options=ReportOptions(resamples=50, blocks=64)
+    )
     assert again["blocks"] == full["blocks"]
     with (tmp_path / "again" / "blocks.csv").open(newline="") as f:
         rows = list(csv.DictReader(f))
@@ -140,14 +147,18 @@ def test_success_per_block_is_the_same_from_a_sweep_and_from_its_results(tmp_pat
 
     def first_run(steps: int) -> list[float]:
         report = make_report(
-            tmp_path / "results", tmp_path / str(steps), resamples=50, blocks=steps
+            tmp_path / "results",
+            tmp_path / str(steps),
+            options=ReportOptions(resamples=50, blocks=steps),
         )
         return report["blocks"]["runs"][0]["success_rate"]  # task=goal,method=ppo/seed=0
 
     # blocks longer than the run: one block, the whole run; past the last whole block: in it
     assert first_run(1000) == [0.625]
     assert first_run(56) == [0.0, 2.5 / 3]  # 128 / 56 rounds to 2 blocks
-    assert "blocks" not in make_report(tmp_path / "results", tmp_path / "none", resamples=50)
+    assert "blocks" not in make_report(
+        tmp_path / "results", tmp_path / "none", options=ReportOptions(resamples=50)
+    )
     with pytest.raises(SystemExit) as refused:
         main(["report", str(tmp_path / "results"), "--blocks", "0"])
     assert refused.value.code == 2
@@ -161,23 +172,27 @@ def test_a_study_gives_its_own_blocks(tmp_path: Path) -> None:
     study_json = root / "study.json"
     study = json.loads(study_json.read_text())
     assert "blocks" not in study["study"]
-    assert "blocks" not in make_report(root, resamples=20)  # tiny: no preset, no table
+    assert "blocks" not in make_report(
+        root, options=ReportOptions(resamples=20)
+    )  # tiny: no preset, no table
     study["preset"] = "sparsity-long"  # recorded no blocks: the preset's
     study_json.write_text(json.dumps(study))
-    assert make_report(root, resamples=20)["blocks"]["steps"] == 100_000
+    assert make_report(root, options=ReportOptions(resamples=20))["blocks"]["steps"] == 100_000
     study["study"]["blocks"] = 64  # the study's own, over its preset's
     study_json.write_text(json.dumps(study))
-    assert make_report(root, resamples=20)["blocks"]["steps"] == 64
-    assert make_report(root, resamples=20, blocks=32)["blocks"]["steps"] == 32  # the flag's
+    assert make_report(root, options=ReportOptions(resamples=20))["blocks"]["steps"] == 64
+    assert (
+        make_report(root, options=ReportOptions(resamples=20, blocks=32))["blocks"]["steps"] == 32
+    )  # the flag's
     study["study"]["blocks"] = None  # a study that records none has none
     study_json.write_text(json.dumps(study))
-    assert "blocks" not in make_report(root, resamples=20)
+    assert "blocks" not in make_report(root, options=ReportOptions(resamples=20))
     for bad in (0, -5, "64", 1.5, True):  # a hand-edited study.json: one line, no traceback
         study["study"]["blocks"] = bad
         study_json.write_text(json.dumps(study))
         refused = f"^{re.escape(str(root))}: the study's blocks .* is not a positive"
         with pytest.raises(CommandError, match=refused):
-            make_report(root, tmp_path / "bad", resamples=20)
+            make_report(root, tmp_path / "bad", options=ReportOptions(resamples=20))
         assert not (tmp_path / "bad").exists()  # refused before anything is written
     assert main(["report", str(root)]) == 2
 
@@ -206,7 +221,7 @@ def test_results_errors_are_one_line(tmp_path: Path) -> None:
     root = tmp_path / "r"
     shutil.copytree(FIXTURE / "tiny", root)
     with pytest.raises(CommandError, match="already a results directory"):
-        make_report(root, export=tmp_path / "x")
+        make_report(root, options=ReportOptions(export=tmp_path / "x"))
     (root / "curves.csv").unlink()
     with pytest.raises(CommandError, match="missing curves.csv"):
         make_report(root)
@@ -220,7 +235,9 @@ def test_results_errors_are_one_line(tmp_path: Path) -> None:
     with pytest.raises(CommandError, match="corrupt results file"):
         make_report(root)
     with pytest.raises(CommandError, match="--reference .* does not exist"):
-        make_report(FIXTURE / "tiny", tmp_path / "o", reference=tmp_path / "none.csv")
+        make_report(
+            FIXTURE / "tiny", tmp_path / "o", options=ReportOptions(reference=tmp_path / "none.csv")
+        )
 
 
 def test_video_of_a_trained_run(
@@ -279,13 +296,14 @@ def test_two_studies_in_one_report(tmp_path: Path) -> None:
         grid={"method": ["ane"]},
         preset="two-stream",
     )
-    make_report(default, last=2, resamples=100, export=tmp_path / "results" / "defaults")
+    make_report(
+        default,
+        options=ReportOptions(last=2, resamples=100, export=tmp_path / "results" / "defaults"),
+    )
     result = make_report(
         [tmp_path / "results" / "defaults", option],
         tmp_path / "both",
-        last=2,
-        resamples=100,
-        improvement_of=("gae", "two-stream"),
+        options=ReportOptions(last=2, resamples=100, improvement=("gae", "two-stream")),
     )
     assert result["preset"] == "defaults + two-stream" and result["runs_used"] == 6
     # neither sweep names gae in its runs, so the labels keep every parameter to differ
@@ -342,7 +360,9 @@ def test_an_option_of_one_study_against_the_baselines_of_another(tmp_path: Path)
     )
     eight = (("method", "ane"), ("questions_per_step", "8"))
     result = make_report(
-        [density, sparsity], tmp_path / "both", last=2, resamples=100, improvement_of=eight
+        [density, sparsity],
+        tmp_path / "both",
+        options=ReportOptions(last=2, resamples=100, improvement=eight),
     )
     # the n = 1 runs of Ask & Explore are in both studies: three runs, not six
     assert result["runs_used"] == 9
@@ -401,25 +421,29 @@ def test_a_study_reports_its_own_comparison(tmp_path: Path) -> None:
     def compared(result: dict) -> set[tuple[str, str]]:
         return {(p["field"], p["value"]) for p in result["improvement"]}
 
-    first = make_report(sweep, last=2, resamples=100, export=tmp_path / "results" / "defaults")
+    first = make_report(
+        sweep,
+        options=ReportOptions(last=2, resamples=100, export=tmp_path / "results" / "defaults"),
+    )
     assert compared(first) == {("gae", "non-episodic")}
     assert first["improvement"][0]["scores"]["final_success"]["p"] == 1.0
-    again = make_report(tmp_path / "results" / "defaults", tmp_path / "again", resamples=100)
+    again = make_report(
+        tmp_path / "results" / "defaults", tmp_path / "again", options=ReportOptions(resamples=100)
+    )
     assert compared(again) == {("gae", "non-episodic")}
     chosen = make_report(
         tmp_path / "results" / "defaults",
         tmp_path / "o",
-        resamples=100,
-        improvement_of=("gae", "episodic"),
+        options=ReportOptions(resamples=100, improvement=("gae", "episodic")),
     )
     assert compared(chosen) == {("gae", "episodic")}
     # what the manifest records wins over the preset's
     manifest = json.loads((sweep / "sweep.json").read_text())
     manifest["study"]["improvement"] = "gae=episodic"
     (sweep / "sweep.json").write_text(json.dumps(manifest))
-    assert compared(make_report(sweep, tmp_path / "m", last=2, resamples=100)) == {
-        ("gae", "episodic")
-    }
+    assert compared(
+        make_report(sweep, tmp_path / "m", options=ReportOptions(last=2, resamples=100))
+    ) == {("gae", "episodic")}
 
 
 def test_a_learned_answer_run_is_matched_by_its_checkpoint_content(tmp_path: Path) -> None:
@@ -437,7 +461,7 @@ def test_a_learned_answer_run_is_matched_by_its_checkpoint_content(tmp_path: Pat
     learned = {"method": "ane", "answers": "vqa", "vqa_checkpoint": str(first), "steps": 128}
     curves = {"answers=vqa": [[0, 1, 1, 1]] * 2}
     sweep = fake_sweep(tmp_path / "s", {"answers=vqa": learned}, curves, grid={"answers": ["vqa"]})
-    make_report(sweep, last=2, resamples=50, export=tmp_path / "results")
+    make_report(sweep, options=ReportOptions(last=2, resamples=50, export=tmp_path / "results"))
     rows = list(csv.DictReader((tmp_path / "results" / "runs.csv").open()))
     assert {r["vqa_sha256"] for r in rows} == {hashlib.sha256(b"the weights").hexdigest()}
     other = tmp_path / "clone-b" / "best.pt"
@@ -469,7 +493,7 @@ def test_mechanism_curves_are_exported_and_read_back(tmp_path: Path) -> None:
     curves = {"task=goal,method=ane": [[0, 0, 1, 1], [0, 1, 1, 1]]}
     grid = {"task": ["goal"], "method": ["ane"]}
     sweep = fake_sweep(tmp_path / "s", groups, curves, grid=grid, extra=extra)
-    make_report(sweep, last=2, resamples=100, export=tmp_path / "r")
+    make_report(sweep, options=ReportOptions(last=2, resamples=100, export=tmp_path / "r"))
     with (tmp_path / "r" / "curves.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert [float(r["x_span"]) for r in rows] == [1.25] * 8

@@ -17,7 +17,7 @@ from curiosity.errors import CommandError
 from curiosity.experiments import results
 from curiosity.experiments.headline import STUDY, headline_data, headline_markdown
 from curiosity.experiments.naming import parse_improvement
-from curiosity.experiments.report import make_report
+from curiosity.experiments.report import ReportOptions, make_report
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "docs" / "results"
@@ -55,7 +55,9 @@ def fresh(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         for name, (dirs, compare) in CROSS.items():
             paths: list[str | Path] = [Path("docs/results") / d for d in dirs]
             cross = make_report(
-                paths, out / f"{name}-cross", improvement_of=parse_improvement(compare)
+                paths,
+                out / f"{name}-cross",
+                options=ReportOptions(improvement=parse_improvement(compare)),
             )
             reports[f"{name}-cross"] = cross["markdown"]
     finally:

@@ -11,7 +11,7 @@ import pytest
 
 from curiosity.errors import CommandError
 from curiosity.experiments.presets import load_grid
-from curiosity.experiments.report import make_report
+from curiosity.experiments.report import ReportOptions, make_report
 from curiosity.experiments.sweep import run_sweep
 from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
@@ -58,7 +58,7 @@ def test_tiny_sweep_end_to_end(tiny_sweep: Path) -> None:
         assert config["seed"] == entry["seed"] and config["method"] == entry["params"]["method"]
         assert len(rows(tiny_sweep / name)) == 2
 
-    result = make_report(tiny_sweep, resamples=200)
+    result = make_report(tiny_sweep, options=ReportOptions(resamples=200))
     out = tiny_sweep / "report"
     assert [g["label"] for g in result["groups"]] == ["method=ppo", "method=ane"]
     assert all(g["seeds"] == SEEDS for g in result["groups"]) and not result["problems"]
@@ -209,7 +209,11 @@ def test_a_failing_run_is_reported_not_fatal(tmp_path: Path) -> None:
 def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: Path) -> None:
     """A sitting exports what finished; the next clone keeps those runs and trains the rest."""
     results_dir = tmp_path / "docs" / "results" / "tiny"
-    make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=results_dir)
+    make_report(
+        tiny_sweep,
+        tmp_path / "first-report",
+        options=ReportOptions(resamples=100, export=results_dir),
+    )
     study = load_grid(write_grid(tmp_path / "grid.json"))
     out = tmp_path / "next-clone"  # no run directories: only the committed results
     plan = run_sweep(
@@ -233,7 +237,7 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
     assert sorted(summary["results"]) == ["method=ane/seed=2", "method=ppo/seed=2"]
     assert summary["counts"] == {"finished": 2, "kept": 4}
     assert not any((out / n).exists() for n in NAMES)  # kept runs were not trained again
-    report = make_report(out, resamples=100, export=results_dir)
+    report = make_report(out, options=ReportOptions(resamples=100, export=results_dir))
     assert not report["problems"]
     assert all(g["seeds"] == [0, 1, 2] for g in report["groups"])
     first = json.loads((tmp_path / "first-report" / "report.json").read_text())
@@ -289,7 +293,7 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
         )
     # a kept run its results directory no longer holds is a problem listed, not a crash
     shutil.rmtree(results_dir)
-    broken = make_report(out, tmp_path / "broken-report", resamples=100)
+    broken = make_report(out, tmp_path / "broken-report", options=ReportOptions(resamples=100))
     assert len(broken["problems"]) == 4 and "not readable" in broken["problems"][0]["problem"]
     assert all(g["seeds"] == [2] for g in broken["groups"])
 
@@ -297,7 +301,9 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
 def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path: Path) -> None:
     """One configuration is trained once: a study planning it under another name keeps it."""
     lender = tmp_path / "docs" / "results" / "tiny"
-    first = make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=lender)
+    first = make_report(
+        tiny_sweep, tmp_path / "first-report", options=ReportOptions(resamples=100, export=lender)
+    )
     study = load_grid(write_grid(tmp_path / "hops.json", {"method": ["ane"], "hops": [1, 2]}))
     out = tmp_path / "hops"
     plan = run_sweep(
@@ -328,7 +334,7 @@ def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path
     assert borrowed == {"results": str(lender), "run": "method=ane/seed=1"}
     assert "borrowed" not in manifest["runs"]["method=ane,hops=2/seed=1"]
     mine = tmp_path / "docs" / "results" / "hops"
-    report = make_report(out, resamples=100, export=mine)
+    report = make_report(out, options=ReportOptions(resamples=100, export=mine))
     assert not report["problems"]
     lent = next(g for g in first["groups"] if g["label"] == "method=ane")
     kept = next(g for g in report["groups"] if g["label"] == "hops=1")
@@ -348,7 +354,7 @@ def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path
         )
     # a borrowed run its lender no longer holds is a problem listed, not a crash
     shutil.rmtree(lender)
-    broken = make_report(out, tmp_path / "broken-report", resamples=100)
+    broken = make_report(out, tmp_path / "broken-report", options=ReportOptions(resamples=100))
     assert len(broken["problems"]) == 2 and "not readable" in broken["problems"][0]["problem"]
 
 
@@ -364,7 +370,7 @@ def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path
     summary = run_sweep(study, [0], out, steps=STEPS, jobs=1, progress=False, log=lambda _: None)
     assert summary["counts"] == {"finished": 1}
     exported = tmp_path / "results"
-    make_report(out, resamples=50, export=exported)
+    make_report(out, options=ReportOptions(resamples=50, export=exported))
     with (exported / "runs.csv").open(newline="") as f:
         table = list(csv.DictReader(f))
     assert json.loads(table[0]["task_rule"]) == {"ordering_min_cosine": LADDER["r1"].min_cosine}
