@@ -11,14 +11,17 @@ same bootstrap), so its numbers are those of ``docs/results/sparsity-long/report
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from curiosity.errors import CommandError
 from curiosity.experiments import results, stats
 from curiosity.experiments.reading import read_reference
-from curiosity.experiments.records import setting_of
+from curiosity.experiments.records import Run, setting_of
 from curiosity.experiments.scoring import summarize
 from curiosity.io import atomic_output
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 STUDY = "sparsity-long"
 """The study the headline figure shows."""
@@ -30,6 +33,33 @@ METHODS = {"ppo": "PPO", "icm": "ICM", "rnd": "RND", "ane": "Ask & Explore"}
 """The methods, in the order drawn, and their names."""
 
 REFERENCE = {"random": ("random policy", ":"), "greedy": ("greedy planner", "--")}
+
+
+def method_row(
+    runs: list[Run], setting: str, method: str, *, resamples: int, seed: int
+) -> dict[str, Any] | None:
+    """One method's column of a panel: its runs on the setting in seed order, their final
+    success, its IQM and interval (:func:`~curiosity.experiments.scoring.summarize`) and how
+    many seeds solve the task (final success above 0.5); None without a run."""
+    these = sorted(
+        (r for r in runs if setting_of(r.config) == setting and r.config.get("method") == method),
+        key=lambda r: int(r.config.get("seed", 0)),
+    )
+    if not these:
+        return None
+    values = [r.scores["final_success"] for r in these]
+    summary = summarize(values, resamples=resamples, seed=seed)
+    seeds = [r.config.get("seed") for r in these]
+    return {
+        "method": method,
+        "name": METHODS[method],
+        "seeds": seeds,
+        "values": values,
+        "seed_set": stats.seed_set(seeds),
+        "iqm": summary["iqm"],
+        "ci": summary["ci"],
+        "solved": sum(v > 0.5 for v in values),
+    }
 
 
 def headline_data(
@@ -63,32 +93,11 @@ def headline_data(
     panels = []
     for setting, title in SETTINGS.items():
         methods = []
-        for method, name in METHODS.items():
-            these = sorted(
-                (
-                    r
-                    for r in runs
-                    if setting_of(r.config) == setting and r.config.get("method") == method
-                ),
-                key=lambda r: int(r.config.get("seed", 0)),
-            )
-            if not these:
+        for method in METHODS:
+            row = method_row(runs, setting, method, resamples=resamples, seed=seed)
+            if row is None:
                 raise CommandError(f"{folder} has no {method} run on {setting}")
-            values = [r.scores["final_success"] for r in these]
-            summary = summarize(values, resamples=resamples, seed=seed)
-            seeds = [r.config.get("seed") for r in these]
-            methods.append(
-                {
-                    "method": method,
-                    "name": name,
-                    "seeds": seeds,
-                    "values": values,
-                    "seed_set": stats.seed_set(seeds),
-                    "iqm": summary["iqm"],
-                    "ci": summary["ci"],
-                    "solved": sum(v > 0.5 for v in values),
-                }
-            )
+            methods.append(row)
         panels.append(
             {
                 "setting": setting,
@@ -102,6 +111,60 @@ def headline_data(
     return {"study": STUDY, "steps": study.get("steps"), "panels": panels}
 
 
+def _draw_method(ax: Axes, x: int, method: dict[str, Any]) -> None:
+    """One method's seeds (dots side by side) and its IQM with the interval (a bar)."""
+    n = len(method["values"])
+    offsets = [(i - (n - 1) / 2) * 0.07 for i in range(n)]
+    ax.scatter(
+        [x + o for o in offsets],
+        method["values"],
+        s=22,
+        color=f"C{x}",
+        zorder=3,
+        edgecolor="black",
+        linewidth=0.4,
+    )
+    low, high = method["ci"]
+    ax.errorbar(
+        [x + 0.3],
+        [method["iqm"]],
+        yerr=[[method["iqm"] - low], [high - method["iqm"]]],
+        fmt="_",
+        color="black",
+        markersize=12,
+        capsize=3,
+        lw=1,
+        zorder=2,
+    )
+
+
+def _draw_panel(ax: Axes, panel: dict[str, Any]) -> None:
+    """One setting: its methods, the reference policies as lines, the title and axes."""
+    for x, m in enumerate(panel["methods"]):
+        _draw_method(ax, x, m)
+    for policy, (label, style) in REFERENCE.items():
+        rate = panel["reference"].get(policy)
+        if rate is not None:
+            ax.axhline(rate, color="0.35", ls=style, lw=1)
+            ax.text(
+                -0.45,
+                rate + 0.015,
+                f"{label}: {100 * rate:.2g}% per episode",
+                fontsize=7,
+                color="0.25",
+                va="bottom",
+            )
+    seeds = panel["methods"][0]
+    ax.set_title(
+        f"{panel['title']} ({len(seeds['values'])} {seeds['seed_set']} seeds per method)",
+        fontsize=10,
+    )
+    ax.set_xticks(range(len(panel["methods"])), [m["name"] for m in panel["methods"]])
+    ax.set_xlim(-0.5, len(panel["methods"]) - 0.3)
+    ax.set_ylim(-0.05, 1.05)
+    ax.grid(axis="y", alpha=0.3)
+
+
 def plot_headline(data: dict[str, Any], path: str | Path) -> Path:
     """Draw :func:`headline_data`'s numbers: one panel per setting, one column per method."""
     import matplotlib
@@ -113,51 +176,7 @@ def plot_headline(data: dict[str, Any], path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, len(data["panels"]), figsize=(9.5, 3.9), squeeze=False, sharey=True)
     for ax, panel in zip(axes[0], data["panels"], strict=True):
-        for x, m in enumerate(panel["methods"]):
-            n = len(m["values"])
-            offsets = [(i - (n - 1) / 2) * 0.07 for i in range(n)]
-            ax.scatter(
-                [x + o for o in offsets],
-                m["values"],
-                s=22,
-                color=f"C{x}",
-                zorder=3,
-                edgecolor="black",
-                linewidth=0.4,
-            )
-            low, high = m["ci"]
-            ax.errorbar(
-                [x + 0.3],
-                [m["iqm"]],
-                yerr=[[m["iqm"] - low], [high - m["iqm"]]],
-                fmt="_",
-                color="black",
-                markersize=12,
-                capsize=3,
-                lw=1,
-                zorder=2,
-            )
-        for policy, (label, style) in REFERENCE.items():
-            rate = panel["reference"].get(policy)
-            if rate is not None:
-                ax.axhline(rate, color="0.35", ls=style, lw=1)
-                ax.text(
-                    -0.45,
-                    rate + 0.015,
-                    f"{label}: {100 * rate:.2g}% per episode",
-                    fontsize=7,
-                    color="0.25",
-                    va="bottom",
-                )
-        seeds = panel["methods"][0]
-        ax.set_title(
-            f"{panel['title']} ({len(seeds['values'])} {seeds['seed_set']} seeds per method)",
-            fontsize=10,
-        )
-        ax.set_xticks(range(len(panel["methods"])), [m["name"] for m in panel["methods"]])
-        ax.set_xlim(-0.5, len(panel["methods"]) - 0.3)
-        ax.set_ylim(-0.05, 1.05)
-        ax.grid(axis="y", alpha=0.3)
+        _draw_panel(ax, panel)
     axes[0][0].set_ylabel("final success rate")
     steps = data.get("steps")
     budget = f"{steps:,} steps" if isinstance(steps, int) else "the study's budget"

@@ -113,6 +113,44 @@ def runs_vqa(runs: list[RunSpec]) -> str | None:
     return next((r.config["vqa_checkpoint"] for r in runs if r.config.get("vqa_checkpoint")), None)
 
 
+def run_entry(
+    entry: dict[str, Any],
+    run: RunSpec,
+    action: str,
+    out: Path,
+    source: tuple[str, str] | None = None,
+) -> dict[str, Any]:
+    """A run's entry of the manifest, over what ``entry`` recorded: its group, seed, params and
+    planned ``action``; ``pending``, or ``finished`` (with its steps and wall time) for a run
+    skipped as done, ``kept`` for one kept from the results; ``borrowed`` from ``source``
+    (results directory, run name) for a run of another study's results.
+
+    Raises:
+        CommandError: A skipped run whose status is not readable.
+    """
+    entry = dict(entry)
+    entry.update(
+        group=run.group,
+        seed=run.seed,
+        params=run.params,
+        action=action,
+        state="pending",
+        error=None,
+    )
+    if action == "skip":
+        status = rundir.read_json(out / run.name / rundir.STATUS)
+        entry.update(
+            state="finished", timesteps=status.get("timesteps"), wall_s=status.get("wall_s")
+        )
+    elif action == "kept":
+        entry.update(state="kept", timesteps=run.config["steps"])
+    if source is not None:  # borrowed from another study's results: where, and as what
+        entry["borrowed"] = {"results": source[0], "run": source[1]}
+    else:
+        entry.pop("borrowed", None)
+    return entry
+
+
 def new_manifest(
     study: Study,
     seeds: list[int],
@@ -141,7 +179,11 @@ def new_manifest(
         results: The results directory the sweep keeps runs from (``--results``).
         sources: Borrowed runs: (results directory, the run's name there).
     """
-    manifest = {
+    entries = dict(previous.get("runs", {}))
+    for r in runs:
+        source = (sources or {}).get(r.name)
+        entries[r.name] = run_entry(entries.get(r.name, {}), r, plan[r.name], out, source)
+    return {
         "kind": KIND,
         "version": 1,
         "preset": study.name,
@@ -154,29 +196,5 @@ def new_manifest(
         "created": previous.get("created", now()),
         "updated": now(),
         "results": str(results) if results is not None else None,
-        "runs": dict(previous.get("runs", {})),
+        "runs": entries,
     }
-    for r in runs:
-        entry = manifest["runs"].get(r.name, {})
-        entry.update(
-            group=r.group,
-            seed=r.seed,
-            params=r.params,
-            action=plan[r.name],
-            state="pending",
-            error=None,
-        )
-        if plan[r.name] == "skip":
-            status = rundir.read_json(out / r.name / rundir.STATUS)
-            entry.update(
-                state="finished", timesteps=status.get("timesteps"), wall_s=status.get("wall_s")
-            )
-        elif plan[r.name] == "kept":
-            entry.update(state="kept", timesteps=r.config["steps"])
-        source = (sources or {}).get(r.name)
-        if source is not None:  # borrowed from another study's results: where, and as what
-            entry["borrowed"] = {"results": source[0], "run": source[1]}
-        else:
-            entry.pop("borrowed", None)
-        manifest["runs"][r.name] = entry
-    return manifest

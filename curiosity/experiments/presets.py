@@ -256,18 +256,12 @@ def _config_fields() -> set[str]:
     return {f.name for f in fields(TrainConfig)}
 
 
-def load_grid(path: str | Path) -> Study:
-    """A custom study from a JSON file ``{"base": {...}, "grid": {"field": [values, ...]}}``.
-
-    ``description``, ``name``, ``improvement`` (``FIELD=VALUE``, the comparison its report
-    gives by default; ``method=ane``) and ``blocks`` (steps per block of its report's per-run
-    success table; none) are optional. Seeds come from ``--seeds``: ``seed`` is
-    refused.
+def _read_grid_file(path: Path) -> dict[str, Any]:
+    """A grid file's JSON object, its keys those of :data:`_GRID_KEYS`.
 
     Raises:
-        CommandError: A missing or invalid file (one line saying what is wrong).
+        CommandError: Missing, unreadable, not JSON, not an object, or unknown keys.
     """
-    path = Path(path)
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -285,16 +279,16 @@ def load_grid(path: str | Path) -> Study:
         raise CommandError(
             f"grid file {path}: unknown keys {sorted(unknown)}; expected {sorted(_GRID_KEYS)}"
         )
-    base, grid = data.get("base", {}), data.get("grid", {})
-    if not isinstance(base, dict):
-        raise CommandError(f'grid file {path}: "base" must be an object of TrainConfig fields')
-    grids = grid if isinstance(grid, list) and grid else [grid]
-    if not all(isinstance(g, dict) for g in grids):
-        raise CommandError(
-            f'grid file {path}: "grid" must be an object field -> list of values, '
-            "or a non-empty list of such objects"
-        )
-    _check_grids(path, base, grids)
+    return data
+
+
+def _grid_options(path: Path, data: dict[str, Any]) -> tuple[str, int | None]:
+    """A grid file's ``improvement`` (default ``method=ane``) and ``blocks`` (default none).
+
+    Raises:
+        CommandError: An improvement that is not ``FIELD=VALUE``, or blocks that are not a
+            positive number of steps.
+    """
     improvement = data.get("improvement", "method=ane")
     try:
         if not isinstance(improvement, str):
@@ -310,6 +304,33 @@ def load_grid(path: str | Path) -> Study:
         raise CommandError(
             f'grid file {path}: "blocks" must be a positive number of steps, got {blocks!r}'
         )
+    return improvement, blocks
+
+
+def load_grid(path: str | Path) -> Study:
+    """A custom study from a JSON file ``{"base": {...}, "grid": {"field": [values, ...]}}``.
+
+    ``description``, ``name``, ``improvement`` (``FIELD=VALUE``, the comparison its report
+    gives by default; ``method=ane``) and ``blocks`` (steps per block of its report's per-run
+    success table; none) are optional. Seeds come from ``--seeds``: ``seed`` is
+    refused.
+
+    Raises:
+        CommandError: A missing or invalid file (one line saying what is wrong).
+    """
+    path = Path(path)
+    data = _read_grid_file(path)
+    base, grid = data.get("base", {}), data.get("grid", {})
+    if not isinstance(base, dict):
+        raise CommandError(f'grid file {path}: "base" must be an object of TrainConfig fields')
+    grids = grid if isinstance(grid, list) and grid else [grid]
+    if not all(isinstance(g, dict) for g in grids):
+        raise CommandError(
+            f'grid file {path}: "grid" must be an object field -> list of values, '
+            "or a non-empty list of such objects"
+        )
+    _check_grids(path, base, grids)
+    improvement, blocks = _grid_options(path, data)
     return Study(
         name=str(data.get("name") or f"grid:{path.name}"),
         description=str(data.get("description", f"custom grid {path}")),

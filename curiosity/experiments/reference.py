@@ -238,6 +238,56 @@ REFERENCE_FIELDS: tuple[str, ...] = (
 )
 
 
+Outcome = tuple[int, bool, int]
+"""An episode's ``(index, success, steps)``."""
+
+CHUNK = 50
+"""Episodes per work item (one worker's call of :func:`run_episodes`)."""
+
+
+def reference_row(
+    setting: Setting, policy: str, outcomes: list[Outcome], *, max_episode_steps: int, seed: int
+) -> dict[str, Any]:
+    """A policy's row on a setting from its episodes' outcomes: its success per episode with
+    the Wilson 95% interval and the median steps of its successes (the fields of
+    :data:`REFERENCE_FIELDS`)."""
+    done = sorted(outcomes)
+    wins = [steps for _, ok, steps in done if ok]
+    low, high = wilson_interval(len(wins), len(done))
+    return {
+        "task": setting.task,
+        "rung": setting.rung,
+        "policy": policy,
+        "episodes": len(done),
+        "successes": len(wins),
+        "success_rate": len(wins) / len(done),
+        "ci_low": low,
+        "ci_high": high,
+        "median_steps_to_success": float(np.median(wins)) if wins else math.nan,
+        "max_episode_steps": max_episode_steps,
+        "seed": seed,
+    }
+
+
+def _play(
+    items: list[tuple[Setting, str, list[int], int, int]],
+    jobs: int,
+    on_progress: Callable[[int], None] | None,
+) -> dict[tuple[Setting, str], list[Outcome]]:
+    """Every work item's episodes, in this process or in ``jobs`` spawned workers, by
+    (setting, policy)."""
+    outcomes: dict[tuple[Setting, str], list[Outcome]] = {}
+    if jobs <= 1:
+        results: Iterable[list[Outcome]] = map(_work, items)
+        _collect(items, results, outcomes, on_progress)
+    else:
+        import multiprocessing
+
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            _collect(items, pool.imap(_work, items), outcomes, on_progress)
+    return outcomes
+
+
 def evaluate_references(
     settings: Iterable[Setting],
     *,
@@ -267,44 +317,18 @@ def evaluate_references(
     for p in policies:
         if p not in POLICIES:
             raise ValueError(f"unknown reference policy {p!r}; expected one of {POLICIES}")
-    chunk = 50
     items = [
-        (s, p, list(range(lo, min(lo + chunk, counts[p]))), seed, max_episode_steps)
+        (s, p, list(range(lo, min(lo + CHUNK, counts[p]))), seed, max_episode_steps)
         for s in settings
         for p in policies
-        for lo in range(0, counts[p], chunk)
+        for lo in range(0, counts[p], CHUNK)
     ]
-    outcomes: dict[tuple[Setting, str], list[tuple[int, bool, int]]] = {}
-    if jobs <= 1:
-        results: Iterable[list[tuple[int, bool, int]]] = map(_work, items)
-        _collect(items, results, outcomes, on_progress)
-    else:
-        import multiprocessing
-
-        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-            _collect(items, pool.imap(_work, items), outcomes, on_progress)
-    rows = []
-    for s in settings:
-        for p in policies:
-            done = sorted(outcomes[(s, p)])
-            wins = [steps for _, ok, steps in done if ok]
-            low, high = wilson_interval(len(wins), len(done))
-            rows.append(
-                {
-                    "task": s.task,
-                    "rung": s.rung,
-                    "policy": p,
-                    "episodes": len(done),
-                    "successes": len(wins),
-                    "success_rate": len(wins) / len(done),
-                    "ci_low": low,
-                    "ci_high": high,
-                    "median_steps_to_success": float(np.median(wins)) if wins else math.nan,
-                    "max_episode_steps": max_episode_steps,
-                    "seed": seed,
-                }
-            )
-    return rows
+    outcomes = _play(items, jobs, on_progress)
+    return [
+        reference_row(s, p, outcomes[(s, p)], max_episode_steps=max_episode_steps, seed=seed)
+        for s in settings
+        for p in policies
+    ]
 
 
 def _collect(
@@ -329,6 +353,7 @@ __all__ = [
     "evaluate_references",
     "greedy_action",
     "parse_settings",
+    "reference_row",
     "run_episodes",
     "wilson_interval",
 ]

@@ -208,19 +208,9 @@ def _csv_number(value: Any) -> Any:
     return "" if value is None or (isinstance(value, float) and math.isnan(value)) else value
 
 
-def write_tables(
-    out: Path,
-    table: list[dict[str, Any]],
-    aggregate: list[dict[str, Any]],
-    vqa: list[dict[str, Any]],
-) -> list[Path]:
-    """The report's CSV tables in ``out``: the groups' scores (``summary.csv``), and where there
-    are rows, the aggregate over settings (``aggregate.csv``) and the learned answers against
-    the oracle (``vqa.csv``).
-
-    Returns:
-        The files written.
-    """
+def summary_csv(table: list[dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
+    """``summary.csv``'s header and rows: each group's configuration, seeds and, per score of
+    :data:`SCORES`, its IQM, interval, fractional IQM and mean."""
     fields = list(table[0]["params"]) if table else []
     header = ["configuration", *fields, "n_seeds", "seeds", "seed_set", "succeeded"]
     for s in SCORES:
@@ -245,52 +235,78 @@ def write_tables(
                 _csv_number(sc["mean"]),
             ]
         rows.append(line)
-    _write_csv(out / "summary.csv", header, rows)
-    files = [out / "summary.csv"]
+    return header, rows
+
+
+def aggregate_csv(aggregate: list[dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
+    """``aggregate.csv``'s header and rows: the scores of :data:`AGGREGATED` across tasks."""
+    header = ["configuration", "tasks", "runs", "seed_set"]
+    for s in AGGREGATED:
+        header += [f"{s}_iqm", f"{s}_ci_low", f"{s}_ci_high", f"{s}_iqm_fractional"]
+    rows = [
+        [
+            a["label"],
+            " ".join(a["tasks"]),
+            a["runs"],
+            a["seed_set"],
+            *(
+                _csv_number(x)
+                for s in AGGREGATED
+                for x in (
+                    a["scores"][s]["iqm"],
+                    *a["scores"][s]["ci"],
+                    a["scores"][s]["iqm_fractional"],
+                )
+            ),
+        ]
+        for a in aggregate
+    ]
+    return header, rows
+
+
+def vqa_csv(vqa: list[dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
+    """``vqa.csv``'s header and rows: the learned answers' scores and their intrinsic reward
+    against the oracle's."""
+    header = ["configuration", "oracle_configuration"]
+    header += [f"{s}_{x}" for s in VQA_SCORES for x in ("iqm", "ci_low", "ci_high")]
+    header += [f"{k}_{x}" for k in VQA_REWARD for x in ("learned", "oracle", "ratio")]
+    rows = [
+        [
+            v["label"],
+            v["oracle"] or "",
+            *(
+                _csv_number(x)
+                for s in VQA_SCORES
+                for x in (v["scores"][s]["iqm"], *v["scores"][s]["ci"])
+            ),
+            *(_csv_number(v[k][x]) for k in VQA_REWARD for x in ("learned", "oracle", "ratio")),
+        ]
+        for v in vqa
+    ]
+    return header, rows
+
+
+def write_tables(
+    out: Path,
+    table: list[dict[str, Any]],
+    aggregate: list[dict[str, Any]],
+    vqa: list[dict[str, Any]],
+) -> list[Path]:
+    """The report's CSV tables in ``out``: the groups' scores (``summary.csv``), and where there
+    are rows, the aggregate over settings (``aggregate.csv``) and the learned answers against
+    the oracle (``vqa.csv``).
+
+    Returns:
+        The files written.
+    """
+    tables = [("summary.csv", summary_csv(table))]
     if aggregate:
-        header = ["configuration", "tasks", "runs", "seed_set"]
-        for s in AGGREGATED:
-            header += [f"{s}_iqm", f"{s}_ci_low", f"{s}_ci_high", f"{s}_iqm_fractional"]
-        rows = [
-            [
-                a["label"],
-                " ".join(a["tasks"]),
-                a["runs"],
-                a["seed_set"],
-                *(
-                    _csv_number(x)
-                    for s in AGGREGATED
-                    for x in (
-                        a["scores"][s]["iqm"],
-                        *a["scores"][s]["ci"],
-                        a["scores"][s]["iqm_fractional"],
-                    )
-                ),
-            ]
-            for a in aggregate
-        ]
-        _write_csv(out / "aggregate.csv", header, rows)
-        files.append(out / "aggregate.csv")
+        tables.append(("aggregate.csv", aggregate_csv(aggregate)))
     if vqa:
-        header = ["configuration", "oracle_configuration"]
-        header += [f"{s}_{x}" for s in VQA_SCORES for x in ("iqm", "ci_low", "ci_high")]
-        header += [f"{k}_{x}" for k in VQA_REWARD for x in ("learned", "oracle", "ratio")]
-        rows = [
-            [
-                v["label"],
-                v["oracle"] or "",
-                *(
-                    _csv_number(x)
-                    for s in VQA_SCORES
-                    for x in (v["scores"][s]["iqm"], *v["scores"][s]["ci"])
-                ),
-                *(_csv_number(v[k][x]) for k in VQA_REWARD for x in ("learned", "oracle", "ratio")),
-            ]
-            for v in vqa
-        ]
-        _write_csv(out / "vqa.csv", header, rows)
-        files.append(out / "vqa.csv")
-    return files
+        tables.append(("vqa.csv", vqa_csv(vqa)))
+    for name, (header, rows) in tables:
+        _write_csv(out / name, header, rows)
+    return [out / name for name, _ in tables]
 
 
 def write_blocks(out: Path, blocks: dict[str, Any]) -> Path:
@@ -322,10 +338,9 @@ def _percent(value: float) -> str:
     return "-" if math.isnan(value) else f"{100 * value:.1f}"
 
 
-def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
-    """``summary.md`` of a report: its tables in Markdown, from the report's content
-    (``report.json``) and the names of the files it wrote."""
-    lines = [
+def _intro(result: dict[str, Any]) -> list[str]:
+    """The title and the paragraph saying what the cells hold."""
+    return [
         f"# Sweep report: {result['preset']}",
         "",
         f"{result['runs_used']} runs from `{result['sweep']}` in {len(result['groups'])} "
@@ -351,10 +366,14 @@ def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
         ),
         "",
     ]
+
+
+def _groups_section(groups: list[dict[str, Any]]) -> list[str]:
+    """The main table: each configuration's scores, per-seed final success, fractional IQMs."""
     header = ["configuration", "seeds", *SCORES.values()]
     header += ["final success per seed", "fractional IQM: final, AUC"]
     rows = []
-    for row in result["groups"]:
+    for row in groups:
         cells = [_cell(row["scores"][s], s) for s in SCORES]
         cells[2] += f" ({row['succeeded']}/{len(row['seeds'])} succeeded)"
         final, auc = row["scores"]["final_success"], row["scores"]["auc_success"]
@@ -365,115 +384,151 @@ def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
         )
         seeds = f"{len(row['seeds'])} ({row['seed_set']})"
         rows.append([f"`{row['label']}`", seeds, *cells, per_seed, fractional])
-    lines += _markdown_table(header, rows)
-    if result["aggregate"]:
-        lines += ["", "## Across tasks (IQM over all runs, bootstrap stratified by task)", ""]
-        rows = [
-            [
-                f"`{a['label']}`",
-                ", ".join(a["tasks"]),
-                f"{a['runs']} ({a['seed_set']})",
-                *(_cell(a["scores"][s], s) for s in AGGREGATED),
-            ]
-            for a in result["aggregate"]
+    return _markdown_table(header, rows)
+
+
+def _aggregate_section(aggregate: list[dict[str, Any]]) -> list[str]:
+    """The scores across tasks (none without an aggregate)."""
+    if not aggregate:
+        return []
+    rows = [
+        [
+            f"`{a['label']}`",
+            ", ".join(a["tasks"]),
+            f"{a['runs']} ({a['seed_set']})",
+            *(_cell(a["scores"][s], s) for s in AGGREGATED),
         ]
-        lines += _markdown_table(
-            ["setting", "tasks", "runs", *(SCORES[s] for s in AGGREGATED)], rows
-        )
-    if result["improvement"]:
-        first = result["improvement"][0]
-        compared = (
-            f"{first['field']}={first['value']}" if "," not in first["field"] else first["value"]
-        )
-        lines += [
-            "",
-            f"## Probability of improvement of {compared}",
-            "",
-            f"P(a random run with {compared} scores higher than a "
-            "random run with the baseline value, every other field equal; ties count "
-            "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
-            "settings.",
-            "",
+        for a in aggregate
+    ]
+    return [
+        "",
+        "## Across tasks (IQM over all runs, bootstrap stratified by task)",
+        "",
+        *_markdown_table(["setting", "tasks", "runs", *(SCORES[s] for s in AGGREGATED)], rows),
+    ]
+
+
+def _improvement_section(improvement: list[dict[str, Any]]) -> list[str]:
+    """The probability of improvement of the compared values (none without rows)."""
+    if not improvement:
+        return []
+    first = improvement[0]
+    compared = f"{first['field']}={first['value']}" if "," not in first["field"] else first["value"]
+    rows = [
+        [
+            i["setting"],
+            f"`{i['rest']}`",
+            i["baseline"],
+            i["seed_set"],
+            *(
+                f"{i['scores'][s]['p']:.2f} [{i['scores'][s]['ci'][0]:.2f}, "
+                f"{i['scores'][s]['ci'][1]:.2f}]"
+                for s in AGGREGATED
+            ),
         ]
-        rows = [
-            [
-                i["setting"],
-                f"`{i['rest']}`",
-                i["baseline"],
-                i["seed_set"],
-                *(
-                    f"{i['scores'][s]['p']:.2f} [{i['scores'][s]['ci'][0]:.2f}, "
-                    f"{i['scores'][s]['ci'][1]:.2f}]"
-                    for s in AGGREGATED
-                ),
-            ]
-            for i in result["improvement"]
+        for i in improvement
+    ]
+    header = ["setting", "other fields", "baseline", "seeds", *(SCORES[s] for s in AGGREGATED)]
+    return [
+        "",
+        f"## Probability of improvement of {compared}",
+        "",
+        f"P(a random run with {compared} scores higher than a "
+        "random run with the baseline value, every other field equal; ties count "
+        "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
+        "settings.",
+        "",
+        *_markdown_table(header, rows),
+    ]
+
+
+def _blocks_section(blocks: dict[str, Any] | None) -> list[str]:
+    """Each run's success rate per block of steps (none without blocks)."""
+    if not blocks:
+        return []
+    rows = [
+        [
+            f"`{b['configuration']}`",
+            str(b["seed"]),
+            ", ".join(_percent(v) for v in b["success_rate"]),
         ]
-        header = ["setting", "other fields", "baseline", "seeds", *(SCORES[s] for s in AGGREGATED)]
-        lines += _markdown_table(header, rows)
-    if result.get("blocks"):
-        steps = result["blocks"]["steps"]
-        lines += [
-            "",
-            f"## Success rate per block of {steps:,} steps (%)",
-            "",
-            "Each run's success rate in blocks 1, 2, ... of its steps (the mean of its "
-            "curve's points that end in the block; the steps past the last whole block "
-            "count in it).",
-            "",
-        ]
-        rows = [
-            [
-                f"`{b['configuration']}`",
-                str(b["seed"]),
-                ", ".join(_percent(v) for v in b["success_rate"]),
-            ]
-            for b in result["blocks"]["runs"]
-        ]
-        lines += _markdown_table(["configuration", "seed", "success rate per block"], rows)
-    if result["reference"]:
-        lines += ["", "## Reference policies (success per episode, ane reference)", ""]
-        lines += _markdown_table(
+        for b in blocks["runs"]
+    ]
+    return [
+        "",
+        f"## Success rate per block of {blocks['steps']:,} steps (%)",
+        "",
+        "Each run's success rate in blocks 1, 2, ... of its steps (the mean of its "
+        "curve's points that end in the block; the steps past the last whole block "
+        "count in it).",
+        "",
+        *_markdown_table(["configuration", "seed", "success rate per block"], rows),
+    ]
+
+
+def _reference_section(reference: list[dict[str, Any]]) -> list[str]:
+    """The reference policies' success per episode (none without a reference)."""
+    if not reference:
+        return []
+    return [
+        "",
+        "## Reference policies (success per episode, ane reference)",
+        "",
+        *_markdown_table(
             ["setting", "policy", "success per episode"],
-            [[r["setting"], r["policy"], f"{r['success_rate']:.4f}"] for r in result["reference"]],
-        )
-    if result["vqa"]:
-        lines += [
-            "",
-            "## Learned answers",
-            "",
-            "Answer quality against the ground truth (IQM over seeds [95% CI]) and the "
-            "intrinsic reward against the same configuration with oracle answers (means "
-            "over rollouts and seeds; ratio = learned / oracle).",
-            "",
+            [[r["setting"], r["policy"], f"{r['success_rate']:.4f}"] for r in reference],
+        ),
+    ]
+
+
+def _vqa_section(vqa: list[dict[str, Any]]) -> list[str]:
+    """The learned answers' quality and intrinsic reward against the oracle's (none without)."""
+    if not vqa:
+        return []
+    rows = []
+    for v in vqa:
+        reward = [
+            f"{_fmt(v[k]['learned'], k)} / {_fmt(v[k]['oracle'], k)} (x{_fmt(v[k]['ratio'], k)})"
+            for k in VQA_REWARD
         ]
-        rows = []
-        for v in result["vqa"]:
-            reward = [
-                f"{_fmt(v[k]['learned'], k)} / {_fmt(v[k]['oracle'], k)} "
-                f"(x{_fmt(v[k]['ratio'], k)})"
-                for k in VQA_REWARD
-            ]
-            rows.append(
-                [
-                    f"`{v['label']}`",
-                    f"{len(v['seeds'])} ({v['seed_set']})",
-                    *(_cell(v["scores"][s], s) for s in VQA_SCORES),
-                    *reward,
-                ]
-            )
-        lines += _markdown_table(
-            [
-                "configuration",
-                "seeds",
-                *VQA_SCORES.values(),
-                "flips/step learned / oracle",
-                "raw int. reward learned / oracle",
-            ],
-            rows,
+        seeds = f"{len(v['seeds'])} ({v['seed_set']})"
+        rows.append(
+            [f"`{v['label']}`", seeds, *(_cell(v["scores"][s], s) for s in VQA_SCORES), *reward]
         )
-    if result["problems"]:
-        lines += ["", f"## Left out or incomplete ({len(result['problems'])})", ""]
-        lines += [f"* `{p['run']}`: {p['problem']}" for p in result["problems"]]
+    header = ["configuration", "seeds", *VQA_SCORES.values()]
+    header += ["flips/step learned / oracle", "raw int. reward learned / oracle"]
+    return [
+        "",
+        "## Learned answers",
+        "",
+        "Answer quality against the ground truth (IQM over seeds [95% CI]) and the "
+        "intrinsic reward against the same configuration with oracle answers (means "
+        "over rollouts and seeds; ratio = learned / oracle).",
+        "",
+        *_markdown_table(header, rows),
+    ]
+
+
+def _problems_section(problems: list[dict[str, str]]) -> list[str]:
+    """The runs left out or incomplete, and what is wrong with each (none without)."""
+    if not problems:
+        return []
+    lines = ["", f"## Left out or incomplete ({len(problems)})", ""]
+    return lines + [f"* `{p['run']}`: {p['problem']}" for p in problems]
+
+
+def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
+    """``summary.md`` of a report: its tables in Markdown, from the report's content
+    (``report.json``) and the names of the files it wrote."""
+    lines = [
+        *_intro(result),
+        *_groups_section(result["groups"]),
+        *_aggregate_section(result["aggregate"]),
+        *_improvement_section(result["improvement"]),
+        *_blocks_section(result.get("blocks")),
+        *_reference_section(result["reference"]),
+        *_vqa_section(result["vqa"]),
+        *_problems_section(result["problems"]),
+    ]
     lines += ["", "## Files", ""] + [f"* `{f}`" for f in files] + [""]
     return "\n".join(lines)

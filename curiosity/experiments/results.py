@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -116,6 +117,75 @@ def _number(value: Any) -> Any:
     return value
 
 
+RUNS_HEADER: tuple[str, ...] = (
+    "run",
+    *KEY_FIELDS,
+    "seed",
+    "steps",
+    *SCORE_FIELDS,
+    "wall_s",
+    "commit",
+    "task_rule",
+    "vqa_sha256",
+    "config",
+)
+"""The columns of ``runs.csv``."""
+
+
+def run_row(run: Run, dest: Path) -> list[Any]:
+    """A scored run's row of ``runs.csv`` in the results directory ``dest`` (its config's
+    paths recorded relative to ``dest``: :func:`~curiosity.experiments.paths.portable_config`),
+    in the order of :data:`RUNS_HEADER`."""
+    c = run.config
+    stored = json.dumps(portable_config(c, dest), sort_keys=True)
+    wall = run.metrics.get("wall_s")
+    return [
+        run.name,
+        *(_cell(c.get(k)) for k in KEY_FIELDS),
+        c.get("seed"),
+        c.get("steps"),
+        *(_number(float(run.scores.get(s, math.nan))) for s in SCORE_FIELDS),
+        _number(float(wall[-1])) if wall is not None else "",
+        run.commit or "",
+        json.dumps(run.task_rule, sort_keys=True) if run.task_rule else "",
+        run.vqa_sha256 or "",
+        stored,
+    ]
+
+
+def curve_rows(run: Run) -> list[list[Any]]:
+    """A run's rows of ``curves.csv``: its :func:`downsample`'d curves, point by point."""
+    d = downsample(run.metrics)
+    return [
+        [run.name, int(t), *(_number(float(d[k][i])) for k in ALL_CURVES)]
+        for i, t in enumerate(d["timesteps"])
+    ]
+
+
+def study_record(
+    manifest: dict[str, Any], runs: list[Run], provenance: dict[str, Any]
+) -> dict[str, Any]:
+    """``study.json`` of a sweep's export: its study, fields, seeds, steps and provenance."""
+    return {
+        "kind": "ane-results",
+        "version": 1,
+        "preset": manifest.get("preset"),
+        "study": manifest.get("study"),
+        "fields": manifest.get("fields"),
+        "seeds": manifest.get("seeds"),
+        "steps": manifest.get("steps"),
+        "runs": len(runs),
+        "provenance": provenance,
+    }
+
+
+def _write_csv(path: Path, header: list[str], rows: Iterable[list[Any]]) -> None:
+    with atomic_output(path) as tmp, tmp.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
 def export_results(
     manifest: dict[str, Any], runs: list[Run], dest: Path, *, provenance: dict[str, Any]
 ) -> list[Path]:
@@ -131,58 +201,10 @@ def export_results(
         The files written.
     """
     dest.mkdir(parents=True, exist_ok=True)
-    header = [
-        "run",
-        *KEY_FIELDS,
-        "seed",
-        "steps",
-        *SCORE_FIELDS,
-        "wall_s",
-        "commit",
-        "task_rule",
-        "vqa_sha256",
-        "config",
-    ]
-    with atomic_output(dest / RUNS) as tmp, tmp.open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(header)
-        for run in runs:
-            c = run.config
-            stored = json.dumps(portable_config(c, dest), sort_keys=True)
-            wall = run.metrics.get("wall_s")
-            writer.writerow(
-                [
-                    run.name,
-                    *(_cell(c.get(k)) for k in KEY_FIELDS),
-                    c.get("seed"),
-                    c.get("steps"),
-                    *(_number(float(run.scores.get(s, math.nan))) for s in SCORE_FIELDS),
-                    _number(float(wall[-1])) if wall is not None else "",
-                    run.commit or "",
-                    json.dumps(run.task_rule, sort_keys=True) if run.task_rule else "",
-                    run.vqa_sha256 or "",
-                    stored,
-                ]
-            )
-    with atomic_output(dest / CURVES) as tmp, tmp.open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["run", "timesteps", *ALL_CURVES])
-        for run in runs:
-            d = downsample(run.metrics)
-            for i, t in enumerate(d["timesteps"]):
-                values = (_number(float(d[k][i])) for k in ALL_CURVES)
-                writer.writerow([run.name, int(t), *values])
-    study = {
-        "kind": "ane-results",
-        "version": 1,
-        "preset": manifest.get("preset"),
-        "study": manifest.get("study"),
-        "fields": manifest.get("fields"),
-        "seeds": manifest.get("seeds"),
-        "steps": manifest.get("steps"),
-        "runs": len(runs),
-        "provenance": provenance,
-    }
+    _write_csv(dest / RUNS, list(RUNS_HEADER), (run_row(run, dest) for run in runs))
+    curves = (row for run in runs for row in curve_rows(run))
+    _write_csv(dest / CURVES, ["run", "timesteps", *ALL_CURVES], curves)
+    study = study_record(manifest, runs, provenance)
     with atomic_output(dest / STUDY) as tmp:
         tmp.write_text(json.dumps(study, indent=2) + "\n")  # unsorted: grid order is meaningful
     return [dest / RUNS, dest / CURVES, dest / STUDY]
@@ -194,12 +216,11 @@ def _cell(value: Any) -> Any:
     return value
 
 
-def read_results(path: Path) -> tuple[dict[str, Any], list[Run]]:
-    """The study and the runs (with stored scores and down-sampled metrics) of a results
-    directory.
+def _read_study(path: Path) -> dict[str, Any]:
+    """``study.json`` of a results directory, checked.
 
     Raises:
-        CommandError: A missing, corrupt or inconsistent file (one line saying which).
+        CommandError: Missing, unreadable or not a study's record.
     """
     try:
         study = json.loads((path / STUDY).read_text())
@@ -208,43 +229,73 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Run]]:
     except (OSError, ValueError, UnicodeDecodeError) as error:
         raise CommandError(f"{path / STUDY} is not readable: {error}") from None
     checks.check_study(path / STUDY, study)
+    return study
+
+
+def run_of_row(row: dict[str, str], config: dict[str, Any]) -> Run:
+    """The run of a row of ``runs.csv`` (its config already parsed and checked): its stored
+    scores, and of its metrics only its wall time (``wall_s``; the curves come from
+    ``curves.csv``).
+
+    Raises:
+        ValueError: Its ``task_rule`` is not a JSON object.
+    """
+    scores = {s: float(row[s]) if row.get(s) not in (None, "") else math.nan for s in SCORE_FIELDS}
+    metrics = {"wall_s": np.asarray([float(row["wall_s"])])} if row.get("wall_s") else {}
+    rule = json.loads(row["task_rule"]) if row.get("task_rule") else None
+    if rule is not None and not isinstance(rule, dict):
+        raise ValueError(f"task_rule of {row['run']} is not an object")
+    return Run(
+        row["run"],
+        config,
+        "finished",
+        metrics,
+        scores,
+        commit=row.get("commit") or None,
+        task_rule=rule,
+        vqa_sha256=row.get("vqa_sha256") or None,
+    )
+
+
+def _read_runs(path: Path) -> dict[str, Run]:
+    """The runs of ``runs.csv`` by name (KeyError, ValueError... on a corrupt file)."""
     runs: dict[str, Run] = {}
-    curves: dict[str, dict[str, list[float]]] = {}
+    with (path / RUNS).open(newline="") as f:
+        reader = csv.DictReader(f)
+        checks.check_runs_header(path / RUNS, reader.fieldnames)
+        for row in reader:
+            config = json.loads(row["config"])
+            checks.check_run_row(path / RUNS, row, config)
+            runs[row["run"]] = run_of_row(row, config)
+    return runs
+
+
+def _read_curves(path: Path, names: Iterable[str]) -> dict[str, dict[str, list[float]]]:
+    """Each run's points of ``curves.csv`` (KeyError for a run ``names`` lacks)."""
+    curves: dict[str, dict[str, list[float]]] = {
+        name: {k: [] for k in ("timesteps", *ALL_CURVES)} for name in names
+    }
+    with (path / CURVES).open(newline="") as f:
+        for row in csv.DictReader(f):
+            curve = curves[row["run"]]
+            curve["timesteps"].append(float(row["timesteps"]))
+            for k in ALL_CURVES:
+                value = row[k] if k in CURVE_METRICS else row.get(k, "")
+                curve[k].append(float(value) if value not in ("", None) else math.nan)
+    return curves
+
+
+def read_results(path: Path) -> tuple[dict[str, Any], list[Run]]:
+    """The study and the runs (with stored scores and down-sampled metrics) of a results
+    directory.
+
+    Raises:
+        CommandError: A missing, corrupt or inconsistent file (one line saying which).
+    """
+    study = _read_study(path)
     try:
-        with (path / RUNS).open(newline="") as f:
-            reader = csv.DictReader(f)
-            checks.check_runs_header(path / RUNS, reader.fieldnames)
-            for row in reader:
-                config = json.loads(row["config"])
-                checks.check_run_row(path / RUNS, row, config)
-                scores = {
-                    s: float(row[s]) if row.get(s) not in (None, "") else math.nan
-                    for s in SCORE_FIELDS
-                }
-                metrics: dict[str, list[float]] = {k: [] for k in ("timesteps", *ALL_CURVES)}
-                if row.get("wall_s"):
-                    metrics["wall_s"] = [float(row["wall_s"])]
-                curves[row["run"]] = metrics
-                rule = json.loads(row["task_rule"]) if row.get("task_rule") else None
-                if rule is not None and not isinstance(rule, dict):
-                    raise ValueError(f"task_rule of {row['run']} is not an object")
-                runs[row["run"]] = Run(
-                    row["run"],
-                    config,
-                    "finished",
-                    {},
-                    scores,
-                    commit=row.get("commit") or None,
-                    task_rule=rule,
-                    vqa_sha256=row.get("vqa_sha256") or None,
-                )
-        with (path / CURVES).open(newline="") as f:
-            for row in csv.DictReader(f):
-                curve = curves[row["run"]]
-                curve["timesteps"].append(float(row["timesteps"]))
-                for k in ALL_CURVES:
-                    value = row[k] if k in CURVE_METRICS else row.get(k, "")
-                    curve[k].append(float(value) if value not in ("", None) else math.nan)
+        runs = _read_runs(path)
+        curves = _read_curves(path, runs)
     except FileNotFoundError as error:
         raise CommandError(f"{path}: missing {Path(str(error.filename)).name}") from None
     except (KeyError, ValueError, TypeError, csv.Error, UnicodeDecodeError) as error:
@@ -254,7 +305,7 @@ def read_results(path: Path) -> tuple[dict[str, Any], list[Run]]:
     for run in runs.values():
         curve = curves[run.name]
         checks.check_curve(path / CURVES, run.name, curve["success_rate"], "success_rate")
-        run.metrics = {k: np.asarray(v, dtype=float) for k, v in curve.items()}
+        run.metrics = {**{k: np.asarray(v, dtype=float) for k, v in curve.items()}, **run.metrics}
         if not run.metrics["timesteps"].size:
             raise CommandError(f"{path / CURVES} has no curve of run {run.name}")
     if not runs:

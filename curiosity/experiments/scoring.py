@@ -280,6 +280,41 @@ def label_without(params: dict[str, Any], *keys: str) -> str:
     return ",".join(f"{k}={format_value(v)}" for k, v in rest.items()) or "all"
 
 
+Matched = dict[str, dict[tuple[str, ...], dict[str, Group]]]
+"""Groups matched for a comparison: their other fields (``rest``) -> their values of the
+compared fields -> setting -> group."""
+
+
+def matched_groups(groups: list[Group], keys: list[str]) -> Matched:
+    """The groups by their other fields (task and rung left out), their values of ``keys``
+    and their setting: who is compared with whom."""
+    by_rest: Matched = {}
+    for g in groups:
+        rest = label_without(g.params, *keys, "task", "rung")
+        mine = tuple(format_value(g.params[k]) for k in keys)
+        by_rest.setdefault(rest, {}).setdefault(mine, {})[setting_of(g.config)] = g
+    return by_rest
+
+
+def improvement_scores(
+    ours: dict[str, Group], theirs: dict[str, Group], scope: list[str], opts: dict[str, Any]
+) -> tuple[str, dict[str, Any]]:
+    """Which seeds the comparison holds (:func:`~curiosity.experiments.stats.seed_set`) and the
+    probability of improvement (with its bootstrap interval, ``opts``: resamples and seed) of
+    ``ours`` over ``theirs`` on the settings of ``scope`` (strata), for each score of
+    :data:`AGGREGATED`."""
+    seeds = [r.config.get("seed") for s in scope for g in (ours[s], theirs[s]) for r in g.runs]
+    scores = {}
+    for score in AGGREGATED:
+        pairs = [
+            ([r.scores[score] for r in ours[s].runs], [r.scores[score] for r in theirs[s].runs])
+            for s in scope
+        ]
+        est, low, high = stats.probability_of_improvement_ci(pairs, **opts)
+        scores[score] = {"p": est, "ci": [low, high]}
+    return stats.seed_set(seeds), scores
+
+
 def improvement_rows(
     groups: list[Group], opts: dict[str, Any], compare: tuple[str, str] | Comparison = IMPROVEMENT
 ) -> list[dict[str, Any]]:
@@ -301,51 +336,26 @@ def improvement_rows(
             return values[0]
         return ",".join(f"{k}={v}" for k, v in zip(keys, values, strict=True))
 
-    by_rest: dict[str, dict[tuple[str, ...], dict[str, Group]]] = {}
-    for g in groups:
-        rest = label_without(g.params, *keys, "task", "rung")
-        mine = tuple(format_value(g.params[k]) for k in keys)
-        by_rest.setdefault(rest, {}).setdefault(mine, {})[setting_of(g.config)] = g
-    field_text = keys[0] if len(keys) == 1 else ",".join(keys)
-    value_text = value[0] if len(keys) == 1 else label(value)
     rows = []
-    for rest, values in by_rest.items():
+    for rest, values in matched_groups(groups, keys).items():
         ours = values.get(value)
         if ours is None:
             continue
         for other, theirs in values.items():
-            if other == value:
-                continue
-            common = [s for s in ours if s in theirs]
+            common = [s for s in ours if s in theirs] if other != value else []
             for scope in [*([[c] for c in common]), common if len(common) > 1 else []]:
                 if not scope:
                     continue
-                row: dict[str, Any] = {
+                seed_set, scores = improvement_scores(ours, theirs, scope, opts)
+                row = {
                     "setting": scope[0] if len(scope) == 1 else "all",
                     "rest": rest,
-                    "field": field_text,
-                    "value": value_text,
+                    "field": ",".join(keys),
+                    "value": label(value),
                     "baseline": label(other),
-                    "scores": {},
+                    "scores": scores,
+                    "seed_set": seed_set,
                 }
-                row["seed_set"] = stats.seed_set(
-                    [
-                        r.config.get("seed")
-                        for s in scope
-                        for g in (ours[s], theirs[s])
-                        for r in g.runs
-                    ]
-                )
-                for score in AGGREGATED:
-                    pairs = [
-                        (
-                            [r.scores[score] for r in ours[s].runs],
-                            [r.scores[score] for r in theirs[s].runs],
-                        )
-                        for s in scope
-                    ]
-                    est, low, high = stats.probability_of_improvement_ci(pairs, **opts)
-                    row["scores"][score] = {"p": est, "ci": [low, high]}
                 rows.append(row)
     return rows
 
