@@ -110,10 +110,9 @@ def add_config_arguments(
             ``positive_int``).
         help_: Field -> help text replacing the docstring's.
         skip: Fields without a flag.
-        argparse_kwargs: Field -> ``add_argument`` keyword arguments that replace the generated
-            ones: a ``metavar``, a whole ``help`` (its default in its own words),
-            ``action="store_true"`` (a flag without its ``--no-`` form), a ``type`` used as is
-            (an optional field's flag then takes no ``none``).
+        argparse_kwargs: Field -> ``add_argument`` keyword arguments replacing the generated
+            ones (a ``metavar``, a whole ``help``, ``action="store_true"`` without a ``--no-``
+            form, a ``type`` used as is: an optional field's flag then takes no ``none``).
 
     Returns:
         The fields that got a flag.
