@@ -17,16 +17,13 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from curiosity.training import rundir
-from curiosity.training.config import TrainConfig
+from curiosity.training.config import METHODS, Method, TrainConfig
 from curiosity.training.run import train
-
-_Method = Literal["ppo", "ane", "ane-icm", "icm", "rnd"]  # the values of TrainConfig.method
-METHODS: tuple[_Method, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
 
 
 def _rate(config: TrainConfig, folder: Path) -> tuple[float, float]:
@@ -114,7 +111,7 @@ def split_rollout(ms: dict[str, float], steps: int, floor: float) -> dict[str, f
 
 
 def breakdown(
-    seed: int = 0, rollouts: int = 5, methods: tuple[_Method, ...] = ("ppo", "ane", "icm", "rnd")
+    seed: int = 0, rollouts: int = 5, methods: tuple[Method, ...] = ("ppo", "ane", "icm", "rnd")
 ) -> dict[str, Any]:
     """Where a rollout's time goes, per method, state observations, 8 envs, one torch thread:
     at the study settings (minibatch 16, two-stream returns) and at minibatch 128 for contrast,
@@ -192,7 +189,7 @@ def run(
     cores = usable_cpus()
     rollouts = 3 if quick else 5
     envs = 8
-    methods: tuple[_Method, ...] = ("ppo", "ane") if quick else METHODS
+    methods: tuple[Method, ...] = ("ppo", "ane") if quick else METHODS
     out: dict[str, Any] = {
         "cores": cores,
         "envs": envs,
@@ -204,7 +201,7 @@ def run(
         "vs_floor": {},
         "startup_s": {},
     }
-    variants: list[tuple[_Method, str]] = [(m, "oracle") for m in methods]
+    variants: list[tuple[Method, str]] = [(m, "oracle") for m in methods]
     if vqa is not None:  # learned answers: reference path for the state policy only
         variants += [("ane", "vqa"), ("ane", "vqa-positions")]
     with tempfile.TemporaryDirectory(prefix="ane-bench-train-") as tmp:

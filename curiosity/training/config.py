@@ -4,17 +4,43 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from curiosity.errors import InputError
 from curiosity.world import EPISODE_STEPS
 
-METHODS: tuple[str, ...] = ("ppo", "ane", "ane-icm", "icm", "rnd")
-GAE_MODES: tuple[str, ...] = ("episodic", "non-episodic", "two-stream")
-RUNGS: tuple[str, ...] = ("full", "r1", "r3", "r10")
+Task = Literal["goal", "ordering", "none"]
+Rung = Literal["full", "r1", "r3", "r10"]
+Method = Literal["ppo", "ane", "ane-icm", "icm", "rnd"]
+AnswerNoise = Literal["none", "symmetric", "band"]
+Hops = Literal[1, 2, 3]
+RetireRate = Literal["rollouts", "asked"]
+PoolDedup = Literal["program", "answers"]
+Observation = Literal["pixels", "state"]
+Multisamples = Literal[0, 1, 2, 4, 8, 16]
+VecEnv = Literal["batched", "dummy", "subproc"]
+GaeMode = Literal["episodic", "non-episodic", "two-stream"]
+"""The choices of :class:`TrainConfig`'s fields, each written once: the annotation of its field
+(and so the choices of its ``ane train`` flag); the tuples below are derived from them."""
+
+TASKS: tuple[Task, ...] = get_args(Task)
+RUNGS: tuple[Rung, ...] = get_args(Rung)
 """The ordering ladder's rungs (the same as :data:`curiosity.env.tasks.RUNGS`, tested; kept here
 so that reading a config imports no world code)."""
-VEC_ENVS: tuple[str, ...] = ("batched", "dummy", "subproc")
+METHODS: tuple[Method, ...] = get_args(Method)
+QUESTION_METHODS: tuple[Method, ...] = ("ane", "ane-icm")
+"""The methods that ask questions (Ask & Explore)."""
+ANSWER_NOISES: tuple[AnswerNoise, ...] = get_args(AnswerNoise)
+HOPS: tuple[Hops, ...] = get_args(Hops)
+RETIRE_RATES: tuple[RetireRate, ...] = get_args(RetireRate)
+POOL_DEDUPS: tuple[PoolDedup, ...] = get_args(PoolDedup)
+OBSERVATIONS: tuple[Observation, ...] = get_args(Observation)
+MULTISAMPLES: tuple[Multisamples, ...] = get_args(Multisamples)
+VEC_ENVS: tuple[VecEnv, ...] = get_args(VecEnv)
+GAE_MODES: tuple[GaeMode, ...] = get_args(GaeMode)
+DEVICES: tuple[str, ...] = ("cpu", "cuda", "cuda:N", "auto")
+"""The devices a run may name (``cuda:N``: any ``cuda:`` index; ``auto``: a GPU where one is
+visible)."""
 AUTHORS_MINIBATCH = 16
 """PPO minibatch of the authors' code (128 steps x 1 env / 8 minibatches): the default."""
 PAPER_GOAL = "There is a green sphere; are there any rubber cyan balls in front of it?"
@@ -127,33 +153,33 @@ class TrainConfig:
         checkpoint_every: Save a resumable checkpoint every this many rollouts.
     """
 
-    task: Literal["goal", "ordering", "none"] = "goal"
+    task: Task = "goal"
     goal: str | None = PAPER_GOAL
     goal_family: str = "one_hop"
-    rung: Literal["full", "r1", "r3", "r10"] = "full"
-    method: Literal["ppo", "ane", "ane-icm", "icm", "rnd"] = "ane"
+    rung: Rung = "full"
+    method: Method = "ane"
     answers: str = "oracle"
     vqa_checkpoint: str | None = None
-    answer_noise: Literal["none", "symmetric", "band"] = "none"
+    answer_noise: AnswerNoise = "none"
     noise_rate: float = 0.0
     noise_band: float = 0.02
-    hops: Literal[1, 2, 3] = 1
+    hops: Hops = 1
     questions_per_step: int = 1
     pool_size: int = 256
     alpha: float = 0.9
-    retire_rate: Literal["rollouts", "asked"] = "rollouts"
-    pool_dedup: Literal["program", "answers"] = "program"
+    retire_rate: RetireRate = "rollouts"
+    pool_dedup: PoolDedup = "program"
     bonus: float | None = None
     int_coef: float = 1.0
     normalize_intrinsic: bool = True
     intrinsic_only: bool = False
-    obs: Literal["pixels", "state"] = "pixels"
+    obs: Observation = "pixels"
     resolution: int = 64
-    multisamples: Literal[0, 1, 2, 4, 8, 16] = 4
+    multisamples: Multisamples = 4
     max_episode_steps: int = EPISODE_STEPS
     steps: int = 100_000
     envs: int = 8
-    vec_env: Literal["batched", "dummy", "subproc"] = "batched"
+    vec_env: VecEnv = "batched"
     workers: int | None = None
     seed: int = 0
     n_steps: int = 128
@@ -167,7 +193,7 @@ class TrainConfig:
     ent_coef: float = 0.001
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
-    gae: Literal["episodic", "non-episodic", "two-stream"] = "two-stream"
+    gae: GaeMode = "two-stream"
     hidden: int = 512
     threads: int | None = None
     device: str = "cpu"
@@ -175,100 +201,21 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         checks = [
-            (self.task in ("goal", "ordering", "none"), f"unknown task {self.task!r}"),
-            (self.rung in RUNGS, f"unknown rung {self.rung!r}; expected one of {RUNGS}"),
-            (
-                self.rung == "full" or self.task == "ordering",
-                f"a rung of the ordering ladder was given but the task is {self.task!r}",
-            ),
-            (self.method in METHODS, f"unknown method {self.method!r}; expected one of {METHODS}"),
-            (self.obs in ("pixels", "state"), f"unknown observation type {self.obs!r}"),
-            (self.hops in (1, 2, 3), f"hops must be 1, 2 or 3, got {self.hops}"),
-            (
-                self.multisamples in (0, 1, 2, 4, 8, 16),
-                f"multisamples must be 0, 1, 2, 4, 8 or 16, got {self.multisamples}",
-            ),
-            (
-                self.vec_env in VEC_ENVS,
-                f"unknown vec env {self.vec_env!r}; expected one of {VEC_ENVS}",
-            ),
-            (
-                self.workers is None or 0 <= self.workers < self.envs,
-                f"workers must be between 0 and envs - 1 ({self.envs - 1}), got {self.workers}",
-            ),
-            (
-                self.device in ("cpu", "cuda", "auto") or self.device.startswith("cuda:"),
-                f"unknown device {self.device!r}; expected cpu, cuda, cuda:N or auto",
-            ),
-            (self.gae in GAE_MODES, f"unknown gae {self.gae!r}; expected one of {GAE_MODES}"),
-            (self.steps > 0 and self.envs > 0 and self.n_steps > 0, "steps, envs, n_steps > 0"),
-            (
-                self.n_steps * self.envs >= 2,
-                "a rollout needs at least 2 transitions (n_steps x envs), got "
-                f"{self.n_steps * self.envs}",
-            ),
-            (
-                self.batch_size is None or 2 <= self.batch_size <= self.n_steps * self.envs,
-                f"batch size must be between 2 and n_steps x envs ({self.n_steps * self.envs}), "
-                f"got {self.batch_size}",
-            ),
-            (
-                self.aux_batch_size is None or 2 <= self.aux_batch_size <= self.n_steps * self.envs,
-                "aux batch size must be between 2 and n_steps x envs "
-                f"({self.n_steps * self.envs}), got {self.aux_batch_size}",
-            ),
-            (self.questions_per_step >= 1, "questions per step must be >= 1"),
-            (0.0 < self.alpha <= 1.0, f"alpha must be in (0, 1], got {self.alpha}"),
-            (
-                self.retire_rate in ("rollouts", "asked"),
-                f"unknown retire rate {self.retire_rate!r}; expected rollouts or asked",
-            ),
-            (
-                self.pool_dedup in ("program", "answers"),
-                f"unknown pool dedup {self.pool_dedup!r}; expected program or answers",
-            ),
-            (
-                self.answers in answer_sources(),
-                f"unknown answer source {self.answers!r}; available: {', '.join(answer_sources())}",
-            ),
-            (
-                self.answers == "oracle" or self.vqa_checkpoint is not None,
-                f"answers={self.answers!r} needs a checkpoint (--vqa)",
-            ),
-            (
-                self.answers == "oracle" or self.method in ("ane", "ane-icm"),
-                "learned answers are only used by the ane methods",
-            ),
-        ]
-        checks += [
-            (
-                self.answer_noise in ("none", "symmetric", "band"),
-                f"unknown answer noise {self.answer_noise!r}; expected none, symmetric or band",
-            ),
-            (
-                self.answer_noise == "none" or (self.answers == "oracle" and self.uses_questions),
-                "answer noise is added to the ground truth: it needs --answers oracle and an ane "
-                "method",
-            ),
-            (
-                self.answer_noise != "symmetric" or 0.0 < self.noise_rate <= 0.5,
-                f"symmetric answer noise needs --noise-rate in (0, 0.5], got {self.noise_rate}",
-            ),
-            (
-                self.answer_noise != "band" or self.noise_band > 0.0,
-                f"band answer noise needs --noise-band > 0 metres, got {self.noise_band}",
-            ),
+            *_ladder_checks(self),
+            *_setup_checks(self),
+            *_size_checks(self),
+            *_question_checks(self),
+            *_answer_checks(self),
+            *_goal_checks(self),
         ]
         for ok, message in checks:
             if not ok:
                 raise InputError(message)
-        if self.task != "goal" and self.goal is not None and self.goal != PAPER_GOAL:
-            raise InputError(f"a goal was given but the task is {self.task!r}")
 
     @property
     def uses_questions(self) -> bool:
         """Whether the method asks questions (Ask & Explore)."""
-        return self.method in ("ane", "ane-icm")
+        return self.method in QUESTION_METHODS
 
     def resolved(self) -> TrainConfig:
         """The config with every None default filled in (what the run actually uses)."""
@@ -297,6 +244,134 @@ class TrainConfig:
         if unknown:
             raise InputError(f"unknown training config fields {sorted(unknown)}")
         return cls(**data)
+
+
+Check = tuple[bool, str]
+"""A check of a config: whether it holds, and the message of the error if not."""
+
+
+def spoken(choices: tuple[object, ...]) -> str:
+    """``(1, 2, 3)`` -> ``"1, 2 or 3"``: the choices as an error message lists them."""
+    *rest, last = map(str, choices)
+    return f"{', '.join(rest)} or {last}" if rest else last
+
+
+def _ladder_checks(c: TrainConfig) -> list[Check]:
+    """The task, the rung of the ordering ladder, and the goal only the goal task has."""
+    return [
+        (c.task in TASKS, f"unknown task {c.task!r}"),
+        (c.rung in RUNGS, f"unknown rung {c.rung!r}; expected one of {RUNGS}"),
+        (
+            c.rung == "full" or c.task == "ordering",
+            f"a rung of the ordering ladder was given but the task is {c.task!r}",
+        ),
+    ]
+
+
+def _setup_checks(c: TrainConfig) -> list[Check]:
+    """The method, the observations, the questions' hops and where the run executes."""
+    return [
+        (c.method in METHODS, f"unknown method {c.method!r}; expected one of {METHODS}"),
+        (c.obs in OBSERVATIONS, f"unknown observation type {c.obs!r}"),
+        (c.hops in HOPS, f"hops must be {spoken(HOPS)}, got {c.hops}"),
+        (
+            c.multisamples in MULTISAMPLES,
+            f"multisamples must be {spoken(MULTISAMPLES)}, got {c.multisamples}",
+        ),
+        (c.vec_env in VEC_ENVS, f"unknown vec env {c.vec_env!r}; expected one of {VEC_ENVS}"),
+        (
+            c.workers is None or 0 <= c.workers < c.envs,
+            f"workers must be between 0 and envs - 1 ({c.envs - 1}), got {c.workers}",
+        ),
+        (
+            c.device in DEVICES or c.device.startswith("cuda:"),
+            f"unknown device {c.device!r}; expected {spoken(DEVICES)}",
+        ),
+        (c.gae in GAE_MODES, f"unknown gae {c.gae!r}; expected one of {GAE_MODES}"),
+    ]
+
+
+def _size_checks(c: TrainConfig) -> list[Check]:
+    """The run's length, its rollouts and minibatches, and Algorithm 1's sizes."""
+    rollout = c.n_steps * c.envs
+    return [
+        (c.steps > 0 and c.envs > 0 and c.n_steps > 0, "steps, envs, n_steps > 0"),
+        (
+            rollout >= 2,
+            f"a rollout needs at least 2 transitions (n_steps x envs), got {rollout}",
+        ),
+        (
+            c.batch_size is None or 2 <= c.batch_size <= rollout,
+            f"batch size must be between 2 and n_steps x envs ({rollout}), got {c.batch_size}",
+        ),
+        (
+            c.aux_batch_size is None or 2 <= c.aux_batch_size <= rollout,
+            f"aux batch size must be between 2 and n_steps x envs ({rollout}), "
+            f"got {c.aux_batch_size}",
+        ),
+        (c.questions_per_step >= 1, "questions per step must be >= 1"),
+        (0.0 < c.alpha <= 1.0, f"alpha must be in (0, 1], got {c.alpha}"),
+    ]
+
+
+def _question_checks(c: TrainConfig) -> list[Check]:
+    """How the pool of questions retires and deduplicates them, and who answers them."""
+    sources = answer_sources()
+    return [
+        (
+            c.retire_rate in RETIRE_RATES,
+            f"unknown retire rate {c.retire_rate!r}; expected {spoken(RETIRE_RATES)}",
+        ),
+        (
+            c.pool_dedup in POOL_DEDUPS,
+            f"unknown pool dedup {c.pool_dedup!r}; expected {spoken(POOL_DEDUPS)}",
+        ),
+        (
+            c.answers in sources,
+            f"unknown answer source {c.answers!r}; available: {', '.join(sources)}",
+        ),
+        (
+            c.answers == "oracle" or c.vqa_checkpoint is not None,
+            f"answers={c.answers!r} needs a checkpoint (--vqa)",
+        ),
+        (
+            c.answers == "oracle" or c.method in QUESTION_METHODS,
+            "learned answers are only used by the ane methods",
+        ),
+    ]
+
+
+def _answer_checks(c: TrainConfig) -> list[Check]:
+    """The noise added to the ground-truth answers."""
+    return [
+        (
+            c.answer_noise in ANSWER_NOISES,
+            f"unknown answer noise {c.answer_noise!r}; expected {spoken(ANSWER_NOISES)}",
+        ),
+        (
+            c.answer_noise == "none" or (c.answers == "oracle" and c.uses_questions),
+            "answer noise is added to the ground truth: it needs --answers oracle and an ane "
+            "method",
+        ),
+        (
+            c.answer_noise != "symmetric" or 0.0 < c.noise_rate <= 0.5,
+            f"symmetric answer noise needs --noise-rate in (0, 0.5], got {c.noise_rate}",
+        ),
+        (
+            c.answer_noise != "band" or c.noise_band > 0.0,
+            f"band answer noise needs --noise-band > 0 metres, got {c.noise_band}",
+        ),
+    ]
+
+
+def _goal_checks(c: TrainConfig) -> list[Check]:
+    """The goal text, which only the goal task has (the paper's goal is every config's default)."""
+    return [
+        (
+            c.task == "goal" or c.goal is None or c.goal == PAPER_GOAL,
+            f"a goal was given but the task is {c.task!r}",
+        )
+    ]
 
 
 def json_config(config: TrainConfig) -> dict[str, Any]:
