@@ -98,6 +98,12 @@ def add_config_arguments(
     types_: dict[str, Callable[[str], Any]] | None = None,
     help_: dict[str, str] | None = None,
     skip: Iterable[str] = (),
+    metavars: Mapping[str, str] | None = None,
+    positional: Iterable[str] = (),
+    required: Iterable[str] = (),
+    repeatable: Iterable[str] = (),
+    switches: Iterable[str] = (),
+    accept_none: bool = True,
 ) -> list[str]:
     """Add one flag per field of the dataclass ``cls``.
 
@@ -109,42 +115,107 @@ def add_config_arguments(
             ``positive_int``).
         help_: Field -> help text replacing the docstring's.
         skip: Fields without a flag.
+        metavars: Field -> the name its value is shown as in the usage and help.
+        positional: Fields given by position (required), not by a flag.
+        required: Fields whose flag must be given.
+        repeatable: Fields (``tuple[X, ...]``) whose flag may be given several times, each
+            value added to the tuple.
+        switches: Boolean fields whose one flag flips the default (``--x`` for a False
+            default, ``--no-x`` for a True one), not the ``--x/--no-x`` pair.
+        accept_none: Whether the flag of an optional field (``X | None``) also takes ``none``,
+            which sets it to None (as a stored config read on resume needs).
 
     Returns:
         The fields that got a flag.
     """
     hints = get_type_hints(cls)
     docs = attribute_docs(cls)
-    aliases, types_, help_ = aliases or {}, types_ or {}, help_ or {}
+    aliases, types_, help_, metavars = aliases or {}, types_ or {}, help_ or {}, metavars or {}
+    positional, required = set(positional), set(required)
+    repeatable, switches = set(repeatable), set(switches)
     added = []
     for f in dataclasses.fields(cls):
         if f.name in skip:
             continue
-        names = ["--" + f.name.replace("_", "-"), *aliases.get(f.name, ())]
-        base, optional, choices = _kind(hints[f.name])
-        default = f.default if f.default is not dataclasses.MISSING else None
-        text = _plain(help_.get(f.name, docs.get(f.name, "")))
-        shown = "none" if default is None else default
-        kwargs: dict[str, Any] = {
-            "dest": f.name,
-            "default": argparse.SUPPRESS,
-            "help": f"{text} (default {shown})".strip(),
-        }
-        if base is bool:
-            kwargs["action"] = argparse.BooleanOptionalAction
+        flag = _Flag(
+            f,
+            hints[f.name],
+            _plain(help_.get(f.name, docs.get(f.name, ""))),
+            types_.get(f.name),
+            repeat=f.name in repeatable,
+            switch=f.name in switches,
+            required=f.name in required or f.name in positional,
+            accept_none=accept_none,
+        )
+        kwargs = flag.kwargs()
+        if f.name in metavars:
+            kwargs["metavar"] = metavars[f.name]
+        if f.name in positional:
+            del kwargs["dest"], kwargs["default"], kwargs["required"]
+            parser.add_argument(f.name, **kwargs)
         else:
-            convert = types_.get(f.name, base if base in (int, float, str) else str)
-            if optional:
-                kwargs["type"] = _or_none(convert)
-                kwargs["metavar"] = f.name.upper()
-            else:
-                kwargs["type"] = convert
-            if choices is not None:
-                kwargs["choices"] = list(choices) + ([None] if optional else [])
-                kwargs["metavar"] = "{" + ",".join(map(str, choices)) + "}"
-        parser.add_argument(*names, **kwargs)
+            parser.add_argument(*flag.names(), *aliases.get(f.name, ()), **kwargs)
         added.append(f.name)
     return added
+
+
+@dataclasses.dataclass(frozen=True)
+class _Flag:
+    """The argparse arguments of one field."""
+
+    field: dataclasses.Field[Any]
+    hint: Any
+    text: str
+    convert: Callable[[str], Any] | None
+    repeat: bool
+    switch: bool
+    required: bool
+    accept_none: bool
+
+    @property
+    def default(self) -> Any:
+        return self.field.default if self.field.default is not dataclasses.MISSING else None
+
+    def names(self) -> list[str]:
+        """The flag's spelling: after the field, ``--no-`` first for a switch off."""
+        flag = self.field.name.replace("_", "-")
+        return ["--no-" + flag if self.switch and self.default else "--" + flag]
+
+    def help(self) -> str:
+        """The documentation, and the default where the flag has one to show."""
+        if self.required or self.switch or self.repeat:
+            return self.text
+        shown = "none" if self.default is None else self.default
+        return f"{self.text} (default {shown})".strip()
+
+    def kwargs(self) -> dict[str, Any]:
+        """``add_argument``'s keyword arguments (the flag's names aside)."""
+        kwargs: dict[str, Any] = {
+            "dest": self.field.name,
+            "default": argparse.SUPPRESS,
+            "help": self.help(),
+        }
+        if self.required:
+            kwargs["required"] = True  # and no default is shown
+        base, optional, choices = _kind(self.hint)
+        if base is bool:
+            switch = "store_false" if self.default else "store_true"
+            kwargs["action"] = switch if self.switch else argparse.BooleanOptionalAction
+            return kwargs
+        if self.repeat:
+            kwargs["action"] = "append"
+            base = get_args(base)[0] if get_origin(base) is tuple else base
+        convert = self.convert or (base if base in (int, float, str) else str)
+        if optional and self.accept_none:
+            kwargs["type"] = _or_none(convert)
+            kwargs["metavar"] = self.field.name.upper()
+        else:
+            kwargs["type"] = convert
+        if choices is not None:
+            none = [None] if optional and self.accept_none else []
+            kwargs["choices"] = list(choices) + none
+            kwargs["metavar"] = "{" + ",".join(map(str, choices)) + "}"
+        return kwargs
 
 
 def _or_none(convert: Callable[[str], Any]) -> Callable[[str], Any]:
@@ -156,6 +227,12 @@ def _or_none(convert: Callable[[str], Any]) -> Callable[[str], Any]:
 
 
 def config_kwargs(cls: type, namespace: argparse.Namespace) -> dict[str, Any]:
-    """The fields of ``cls`` that were given on the command line."""
+    """The fields of ``cls`` that were given on the command line (a repeated flag's values
+    as the field's tuple)."""
     given = vars(namespace)
-    return {f.name: given[f.name] for f in dataclasses.fields(cls) if f.name in given}
+    hints = get_type_hints(cls)
+    kwargs = {f.name: given[f.name] for f in dataclasses.fields(cls) if f.name in given}
+    for name, value in kwargs.items():
+        if isinstance(value, list) and get_origin(hints[name]) is tuple:
+            kwargs[name] = tuple(value)
+    return kwargs

@@ -28,10 +28,12 @@ from curiosity.commands.args import positive_int
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``ane sweep``."""
+    """Register ``ane sweep``: one flag per field of ``SweepOptions``."""
     import textwrap
 
+    from curiosity.commands.config_args import add_config_arguments
     from curiosity.experiments.presets import PRESETS
+    from curiosity.experiments.sweep import SweepOptions
 
     listing = "\n".join(
         textwrap.fill(
@@ -46,95 +48,37 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         epilog=f"presets:\n{listing}",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "study",
-        metavar="PRESET|GRID.json",
-        help=f"a preset ({', '.join(PRESETS)}) or a grid file",
+    add_config_arguments(
+        p,
+        SweepOptions,
+        types_={name: positive_int for name in ("steps", "jobs", "envs")},
+        help_={"study": f"a preset ({', '.join(PRESETS)}) or a grid file"},
+        metavars={
+            "study": "PRESET|GRID.json",
+            "ray": "auto|ADDRESS|local",
+            "vqa": "CKPT",
+            "results": "RESULTS_DIR",
+            "borrow": "RESULTS_DIR",
+            "only": "FIELD=VALUE[,VALUE]",
+        },
+        positional=("study",),
+        required=("out",),
+        repeatable=("borrow", "only"),
+        switches=("dry_run", "progress"),
+        accept_none=False,
     )
-    p.add_argument(
-        "--seeds",
-        default="3",
-        help="a count (3: seeds 0-2), a list (0,1,2) or a range (0-4); default 3",
-    )
-    p.add_argument(
-        "--steps",
-        type=positive_int,
-        help="environment steps of every run (default: the grid's base, else ane train's 100000)",
-    )
-    p.add_argument("--out", required=True, help="the sweep directory, e.g. data/sweeps/sparsity")
-    p.add_argument(
-        "--jobs",
-        type=positive_int,
-        help="runs in parallel (local: default 1; with "
-        "--ray local: the local Ray's CPUs, default all)",
-    )
-    p.add_argument(
-        "--ray",
-        metavar="auto|ADDRESS|local",
-        help="run as Ray tasks: auto (this node's cluster), HOST:6379 / "
-        "ray://HOST:10001, or local (start one here)",
-    )
-    p.add_argument(
-        "--obs",
-        choices=("state", "pixels"),
-        help="observations of every run (default: the study's base, else pixels)",
-    )
-    p.add_argument("--envs", type=positive_int, help="parallel envs per run (default 8)")
-    p.add_argument("--vqa", metavar="CKPT", help="VQA checkpoint for runs with learned answers")
-    p.add_argument(
-        "--results",
-        metavar="RESULTS_DIR",
-        help="a results directory of this "
-        "study (ane report --export, e.g. docs/results/sparsity): runs it holds "
-        "finished with the same config are kept, not trained again",
-    )
-    p.add_argument(
-        "--borrow",
-        action="append",
-        metavar="RESULTS_DIR",
-        help="another study's "
-        "results directory (repeatable; e.g. docs/results/sparsity): runs it holds "
-        "finished with a planned run's configuration, seed and steps are kept from "
-        "there, under this study's names, not trained again",
-    )
-    p.add_argument(
-        "--only",
-        action="append",
-        metavar="FIELD=VALUE[,VALUE]",
-        help="train only "
-        "the runs with these values (repeatable, all must hold; e.g. rung=full,r1): "
-        "the rest are left for another sitting",
-    )
-    p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     """Plan and run the sweep; exit 1 when a run did not finish."""
-    from curiosity.experiments.naming import parse_only
-    from curiosity.experiments.presets import resolve_study
-    from curiosity.experiments.sweep import parse_seeds, run_sweep
+    from curiosity.commands.config_args import config_kwargs
+    from curiosity.experiments.sweep import SweepOptions, run_sweep
 
-    study = resolve_study(args.study)
-    summary = run_sweep(
-        study,
-        parse_seeds(args.seeds),
-        args.out,
-        steps=args.steps,
-        obs=args.obs,
-        envs=args.envs,
-        vqa=args.vqa,
-        jobs=args.jobs,
-        ray=args.ray,
-        dry_run=args.dry_run,
-        progress=not args.no_progress,
-        results=args.results,
-        only=parse_only(args.only),
-        borrow=args.borrow,
-    )
-    if args.dry_run:
+    options = SweepOptions(**config_kwargs(SweepOptions, args))
+    summary = run_sweep(options)
+    if options.dry_run:
         width = max(len(a) for a in summary["plan"].values())
         for name, action in summary["plan"].items():
             print(f"{action:<{width}}  {name}")

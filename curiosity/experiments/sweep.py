@@ -35,8 +35,10 @@ process pool, one run per process) or as Ray tasks
 from __future__ import annotations
 
 import contextlib
+import functools
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -54,7 +56,13 @@ from curiosity.experiments.manifest import (
     read_manifest,
     runs_vqa,
 )
-from curiosity.experiments.naming import format_value, group_name, matches, parse_seeds
+from curiosity.experiments.naming import (
+    format_value,
+    group_name,
+    matches,
+    parse_only,
+    parse_seeds,
+)
 from curiosity.experiments.plan import (
     ACTIONS,
     ConfigMismatch,
@@ -65,9 +73,10 @@ from curiosity.experiments.plan import (
     inspect_run,
     kept_runs,
 )
-from curiosity.experiments.presets import Study
+from curiosity.experiments.presets import Study, resolve_study
 from curiosity.experiments.ray_backend import preflight, run_ray
 from curiosity.training import rundir
+from curiosity.training.config import Observation
 
 __all__ = [
     "ACTIONS",
@@ -80,6 +89,7 @@ __all__ = [
     "Decision",
     "OnResult",
     "RunSpec",
+    "SweepOptions",
     "borrowed_runs",
     "execute_run",
     "expand",
@@ -96,113 +106,167 @@ __all__ = [
 ]
 
 
-def _execute(
-    runs: list[RunSpec],
-    plan: dict[str, str],
-    manifest: dict[str, Any],
-    summary: dict[str, Any],
-    out: Path,
-    study: Study,
-    *,
-    jobs: int | None,
-    ray: str | None,
-    progress: bool,
-    log: Callable[[str], None],
-) -> None:
-    """Run the planned runs, keeping the manifest current after every result."""
-    from tqdm import tqdm
+@dataclass(frozen=True, kw_only=True)
+class SweepOptions:
+    """A sweep: its study and seeds, where its runs go and how they run (``ane sweep``'s flags,
+    :mod:`curiosity.commands.sweep`).
 
-    def save() -> None:
-        manifest["updated"] = now()
-        rundir.write_json(out / MANIFEST, manifest)
+    Attributes:
+        study: A preset (:data:`curiosity.experiments.presets.PRESETS`) or a grid file.
+        seeds: The seeds: a count (3: seeds 0-2), a list (0,1,2) or a range (0-4).
+        steps: Environment steps of every run (none: the grid's base, else ane train's 100000).
+        out: The sweep directory, e.g. data/sweeps/sparsity.
+        jobs: Runs in parallel (local: none is 1; with ``--ray local``: the local Ray's CPUs,
+            none is all).
+        ray: Run as Ray tasks: auto (this node's cluster), HOST:6379 / ray://HOST:10001, or
+            local (start one here); none: in local processes.
+        obs: Observations of every run (none: the study's base, else pixels).
+        envs: Parallel envs per run (none: the study's base, else 8).
+        vqa: VQA checkpoint for runs with learned answers.
+        results: A results directory of this study (ane report --export, e.g.
+            docs/results/sparsity): runs it holds finished with the same config are kept, not
+            trained again.
+        borrow: Other studies' results directories (repeatable; e.g. docs/results/sparsity):
+            runs they hold finished with a planned run's configuration, seed and steps are kept
+            from there, under this study's names, not trained again.
+        only: Train only the runs with these values (FIELD=VALUE[,VALUE], repeatable, all must
+            hold; e.g. rung=full,r1): the rest are left for another sitting.
+        dry_run: Print the plan, run nothing.
+        progress: Show a progress bar (--no-progress: no progress bar).
+    """
 
-    stop = out / STOP
-    stop.unlink(missing_ok=True)
-    done = ("skip", "kept", "left")
-    order = sorted(runs, key=lambda r: r.seed)  # seed by seed: a cut-off sitting is balanced
-    tasks = [
-        {"name": r.name, "run_dir": str(out / r.name), "config": r.config, "stop_file": str(stop)}
-        for r in order
-        if plan[r.name] not in done
-    ]
-    save()
-    planned = sum(1 for r in runs if plan[r.name] != "left")  # this sitting's share
-    bar = tqdm(
-        total=planned,
-        initial=planned - len(tasks),
-        unit="run",
-        disable=not progress,
-        dynamic_ncols=True,
-        desc=f"sweep {study.name}",
+    study: str
+    seeds: str | Sequence[int] = "3"
+    steps: int | None = None
+    out: str | Path
+    jobs: int | None = None
+    ray: str | None = None
+    obs: Observation | None = None
+    envs: int | None = None
+    vqa: str | Path | None = None
+    results: str | Path | None = None
+    borrow: tuple[str | Path, ...] = ()
+    only: tuple[str, ...] = ()
+    dry_run: bool = False
+    progress: bool = True
+
+
+@dataclass(frozen=True)
+class _Sweep:
+    """A sweep's inputs, resolved and checked: what it plans, before any run directory is read."""
+
+    study: Study
+    seeds: list[int]
+    out: Path
+    runs: list[RunSpec]
+    only: dict[str, set[str]]
+    kept: dict[str, Decision]
+    results: Path | None
+    previous: dict[str, Any]
+
+
+def _to_stderr(text: str) -> None:
+    print(text, file=sys.stderr)
+
+
+def _resolve(options: SweepOptions, log: Callable[[str], None]) -> _Sweep:
+    """The study, seeds and runs of the options, and the runs that results directories hold.
+
+    Raises:
+        CommandError: A bad study, seeds, ``only`` or results directory; an ``out`` that is not
+            this study's sweep directory.
+    """
+    study = resolve_study(options.study)
+    seeds = parse_seeds(options.seeds) if isinstance(options.seeds, str) else list(options.seeds)
+    only = parse_only(list(options.only))
+    out = Path(options.out).expanduser().resolve()
+    runs = expand(
+        study, seeds, steps=options.steps, obs=options.obs, envs=options.envs, vqa=options.vqa
+    )
+    given = options.results
+    results = Path(given).expanduser().resolve() if given is not None else None
+    kept = kept_runs(results, runs) if results is not None else {}
+    lent = borrowed_runs([Path(b).expanduser().resolve() for b in options.borrow], runs)
+    kept.update({n: d for n, d in lent.items() if n not in kept})
+    if only:
+        _check_only(only, runs, study)
+    previous = previous_manifest(out, study, log, {r.group for r in runs})
+    return _Sweep(study, seeds, out, runs, only, kept, results, previous)
+
+
+def _check_only(only: dict[str, set[str]], runs: list[RunSpec], study: Study) -> None:
+    """Refuse an ``only`` of a field no config has, or that selects no run."""
+    unknown = sorted(set(only) - set(runs[0].config))
+    if unknown:
+        raise CommandError(f"--only {unknown[0]}: not a field of ane train's configuration")
+    if not any(matches(r.config, only) for r in runs):
+        wanted = " ".join(f"{k}={','.join(sorted(v))}" for k, v in only.items())
+        raise CommandError(f"--only {wanted} selects no run of {study.name}")
+
+
+def _decide(sweep: _Sweep) -> dict[str, Decision]:
+    """What to do with each run: from its directory, the results that hold it, and ``only``."""
+    decisions = {r.name: inspect_run(sweep.out / r.name, r.config) for r in sweep.runs}
+    decisions.update({n: d for n, d in sweep.kept.items() if decisions[n].action == "new"})
+    if sweep.only:
+        decisions.update(
+            {
+                r.name: Decision("left", "not selected by --only")
+                for r in sweep.runs
+                if not matches(r.config, sweep.only)
+                and decisions[r.name].action not in ("skip", "kept")
+            }
+        )
+    return decisions
+
+
+def _log_plan(
+    sweep: _Sweep, decisions: dict[str, Decision], log: Callable[[str], None]
+) -> dict[str, str]:
+    """Log why runs are taken up again and how many runs get each action; the plan."""
+    plan = {name: d.action for name, d in decisions.items()}
+    for name, d in decisions.items():
+        if d.action in ("resume", "rerun", "extend") and d.reason:
+            log(f"{name}: {d.reason}; {d.action}")
+    counts = {a: sum(1 for v in plan.values() if v == a) for a in ACTIONS}
+    runs, seeds = len(sweep.runs), len(sweep.seeds)
+    log(
+        f"sweep {sweep.study.name}: {runs} runs ({runs // seeds} configurations x "
+        f"{seeds} seeds) into {sweep.out}: " + ", ".join(f"{n} {a}" for a, n in counts.items() if n)
+    )
+    return plan
+
+
+def _start_manifest(
+    sweep: _Sweep, options: SweepOptions, decisions: dict[str, Decision]
+) -> dict[str, Any]:
+    """The manifest of the sweep about to run."""
+    overrides = {
+        "steps": options.steps,
+        "obs": options.obs,
+        "envs": options.envs,
+        "vqa_checkpoint": runs_vqa(sweep.runs),
+    }
+    return new_manifest(
+        sweep.study,
+        sweep.seeds,
+        sweep.runs,
+        {name: d.action for name, d in decisions.items()},
+        sweep.previous,
+        sweep.out,
+        overrides=overrides,
+        backend=f"ray {options.ray}" if options.ray else f"local, {options.jobs or 1} jobs",
+        results=sweep.results,
+        sources={name: d.source for name, d in decisions.items() if d.source is not None},
     )
 
-    def on_result(result: dict[str, Any]) -> None:
-        if result.get("action") == "cancelled":
-            return
-        entry = manifest["runs"][result["name"]]
-        entry.update(
-            {k: result.get(k) for k in ("state", "action", "timesteps", "wall_s", "error", "host")},
-            updated=now(),
-        )
-        summary["results"][result["name"]] = result
-        save()
-        bar.update(1)
-        line = f"{result['state']}: {result['name']} ({result['action']}"
-        line += f", {result['timesteps']} steps, {result['wall_s']} s)"
-        if result.get("error"):
-            line += f": {result['error']}"
-        if progress:
-            tqdm.write(line, file=sys.stderr)
-        else:
-            log(line)
 
-    try:
-        if ray:
-            run_ray(tasks, ray, on_result, num_cpus=jobs)
-        else:
-            run_local(tasks, jobs or 1, on_result)
-    finally:
-        bar.close()
-        save()
-        stop.unlink(missing_ok=True)
-
-
-def run_sweep(
-    study: Study,
-    seeds: list[int],
-    out: str | Path,
-    *,
-    steps: int | None = None,
-    obs: str | None = None,
-    envs: int | None = None,
-    vqa: str | Path | None = None,
-    jobs: int | None = None,
-    ray: str | None = None,
-    dry_run: bool = False,
-    progress: bool = True,
-    log: Callable[[str], None] | None = None,
-    results: str | Path | None = None,
-    only: dict[str, set[str]] | None = None,
-    borrow: list[str | Path] | None = None,
-) -> dict[str, Any]:
-    """Plan, check and run a sweep into ``out``.
+def run_sweep(options: SweepOptions, *, log: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Plan, check and run a sweep into ``options.out``.
 
     Args:
-        study: A preset or custom grid (:mod:`curiosity.experiments.presets`).
-        seeds: The seeds of every configuration.
-        out: The sweep directory.
-        steps, obs, envs: Overrides of every run's config.
-        vqa: VQA checkpoint of runs with learned answers.
-        jobs: Local processes (default 1); with ``ray="local"`` the CPUs of the local Ray.
-        ray: None (local processes), ``local`` (start a Ray on this machine), ``auto`` or a
-            cluster address (``HOST:6379``, ``ray://HOST:10001``).
-        dry_run: Only plan and report what would be done.
-        progress: Show a progress bar over runs.
+        options: The study, its seeds, the sweep directory and how the runs run.
         log: Where one-line messages go (default: stderr).
-        results: A results directory whose finished runs are kept, not trained (see above).
-        only: Train only the runs with these values (``naming.parse_only``); others are left.
-        borrow: Other studies' results directories whose finished runs of a planned
-            configuration and seed are kept, not trained (see above).
 
     Returns:
         ``{"out", "plan": {name: action}, "results": {name: result}, "counts": {state: n}}``.
@@ -211,78 +275,108 @@ def run_sweep(
         CommandError: Bad inputs, a run of another configuration in ``out`` or ``results``, a
             busy ``out``.
     """
-    log = log or (lambda text: print(text, file=sys.stderr))
-    out = Path(out).expanduser().resolve()
-    runs = expand(study, seeds, steps=steps, obs=obs, envs=envs, vqa=vqa)
-    results_dir = Path(results).expanduser().resolve() if results is not None else None
-    kept = kept_runs(results_dir, runs) if results_dir is not None else {}
-    lent = borrowed_runs([Path(b).expanduser().resolve() for b in borrow or []], runs)
-    kept.update({n: d for n, d in lent.items() if n not in kept})
-    if only:
-        unknown = sorted(set(only) - set(runs[0].config))
-        if unknown:
-            raise CommandError(f"--only {unknown[0]}: not a field of ane train's configuration")
-        if not any(matches(r.config, only) for r in runs):
-            wanted = " ".join(f"{k}={','.join(sorted(v))}" for k, v in only.items())
-            raise CommandError(f"--only {wanted} selects no run of {study.name}")
-    previous = previous_manifest(out, study, log, {r.group for r in runs})
-    if ray and not dry_run:
-        preflight(ray)
+    log = log or _to_stderr
+    sweep = _resolve(options, log)
+    if options.ray and not options.dry_run:
+        preflight(options.ray)
     with contextlib.ExitStack() as stack:
-        if not dry_run:  # decide and run under the lock: no other sweep changes the runs
-            out.mkdir(parents=True, exist_ok=True)
-            stack.enter_context(locked(out))
-        decisions = {r.name: inspect_run(out / r.name, r.config) for r in runs}
-        decisions.update({n: d for n, d in kept.items() if decisions[n].action == "new"})
-        if only:
-            decisions.update(
-                {
-                    r.name: Decision("left", "not selected by --only")
-                    for r in runs
-                    if not matches(r.config, only)
-                    and decisions[r.name].action not in ("skip", "kept")
-                }
-            )
-        plan = {name: d.action for name, d in decisions.items()}
-        sources = {name: d.source for name, d in decisions.items() if d.source is not None}
-        for name, d in decisions.items():
-            if d.action in ("resume", "rerun", "extend") and d.reason:
-                log(f"{name}: {d.reason}; {d.action}")
-        counts = {a: sum(1 for v in plan.values() if v == a) for a in ACTIONS}
-        log(
-            f"sweep {study.name}: {len(runs)} runs ({len(runs) // len(seeds)} configurations x "
-            f"{len(seeds)} seeds) into {out}: "
-            + ", ".join(f"{n} {a}" for a, n in counts.items() if n)
-        )
-        summary: dict[str, Any] = {"out": str(out), "plan": plan, "results": {}, "counts": {}}
-        if dry_run:
+        if not options.dry_run:  # decide and run under the lock: no other sweep changes the runs
+            sweep.out.mkdir(parents=True, exist_ok=True)
+            stack.enter_context(locked(sweep.out))
+        decisions = _decide(sweep)
+        plan = _log_plan(sweep, decisions, log)
+        summary: dict[str, Any] = {"out": str(sweep.out), "plan": plan, "results": {}, "counts": {}}
+        if options.dry_run:
             return summary
-        overrides = {"steps": steps, "obs": obs, "envs": envs, "vqa_checkpoint": runs_vqa(runs)}
-        backend = f"ray {ray}" if ray else f"local, {jobs or 1} jobs"
-        manifest = new_manifest(
-            study,
-            seeds,
-            runs,
-            plan,
-            previous,
-            out,
-            overrides=overrides,
-            backend=backend,
-            results=results_dir,
-            sources=sources,
-        )
-        _execute(
-            runs,
-            plan,
-            manifest,
-            summary,
-            out,
-            study,
-            jobs=jobs,
-            ray=ray,
-            progress=progress,
-            log=log,
-        )
-    states = [manifest["runs"][r.name].get("state") for r in runs]
+        manifest = _start_manifest(sweep, options, decisions)
+        _execute(sweep, plan, manifest, summary, options, log)
+    states = [manifest["runs"][r.name].get("state") for r in sweep.runs]
     summary["counts"] = {s: states.count(s) for s in sorted(set(map(str, states)))}
     return summary
+
+
+def _execute(
+    sweep: _Sweep,
+    plan: dict[str, str],
+    manifest: dict[str, Any],
+    summary: dict[str, Any],
+    options: SweepOptions,
+    log: Callable[[str], None],
+) -> None:
+    """Run the planned runs, keeping the manifest current after every result."""
+    from tqdm import tqdm
+
+    save = functools.partial(_save, manifest, sweep.out)
+    stop = sweep.out / STOP
+    stop.unlink(missing_ok=True)
+    tasks = _tasks(sweep, plan, stop)
+    save()
+    planned = sum(1 for r in sweep.runs if plan[r.name] != "left")  # this sitting's share
+    bar = tqdm(
+        total=planned,
+        initial=planned - len(tasks),
+        unit="run",
+        disable=not options.progress,
+        dynamic_ncols=True,
+        desc=f"sweep {sweep.study.name}",
+    )
+
+    def on_result(result: dict[str, Any]) -> None:
+        if result.get("action") == "cancelled":
+            return
+        _record(manifest, summary, result)
+        save()
+        bar.update(1)
+        if options.progress:
+            tqdm.write(_result_line(result), file=sys.stderr)
+        else:
+            log(_result_line(result))
+
+    try:
+        if options.ray:
+            run_ray(tasks, options.ray, on_result, num_cpus=options.jobs)
+        else:
+            run_local(tasks, options.jobs or 1, on_result)
+    finally:
+        bar.close()
+        save()
+        stop.unlink(missing_ok=True)
+
+
+def _save(manifest: dict[str, Any], out: Path) -> None:
+    manifest["updated"] = now()
+    rundir.write_json(out / MANIFEST, manifest)
+
+
+def _tasks(sweep: _Sweep, plan: dict[str, str], stop: Path) -> list[dict[str, Any]]:
+    """The runs to train or continue, seed by seed (a sitting cut off is balanced)."""
+    done = ("skip", "kept", "left")
+    return [
+        {
+            "name": r.name,
+            "run_dir": str(sweep.out / r.name),
+            "config": r.config,
+            "stop_file": str(stop),
+        }
+        for r in sorted(sweep.runs, key=lambda r: r.seed)
+        if plan[r.name] not in done
+    ]
+
+
+def _record(manifest: dict[str, Any], summary: dict[str, Any], result: dict[str, Any]) -> None:
+    """A run's result into its manifest entry and the summary."""
+    entry = manifest["runs"][result["name"]]
+    entry.update(
+        {k: result.get(k) for k in ("state", "action", "timesteps", "wall_s", "error", "host")},
+        updated=now(),
+    )
+    summary["results"][result["name"]] = result
+
+
+def _result_line(result: dict[str, Any]) -> str:
+    """``finished: NAME (new, 64 steps, 3.1 s)``, and the error if any."""
+    line = f"{result['state']}: {result['name']} ({result['action']}"
+    line += f", {result['timesteps']} steps, {result['wall_s']} s)"
+    if result.get("error"):
+        line += f": {result['error']}"
+    return line

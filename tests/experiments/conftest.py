@@ -37,13 +37,15 @@ def write_grid(path: Path, grid: dict[str, list[Any]] | None = None, **base: Any
 def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Two methods x two seeds x 64 steps, trained once for the session (do not modify it:
     copy it)."""
-    from curiosity.experiments.presets import load_grid
-    from curiosity.experiments.sweep import run_sweep
+    from curiosity.experiments.sweep import SweepOptions, run_sweep
 
     root = tmp_path_factory.mktemp("tiny-sweep")
-    study = load_grid(write_grid(root / "grid.json"))
+    study = str(write_grid(root / "grid.json"))
     summary = run_sweep(
-        study, SEEDS, root / "out", steps=STEPS, jobs=2, progress=False, log=lambda _: None
+        SweepOptions(
+            study=study, seeds=SEEDS, out=root / "out", steps=STEPS, jobs=2, progress=False
+        ),
+        log=lambda _: None,
     )
     assert summary["counts"] == {"finished": 4}, summary
     return root / "out"

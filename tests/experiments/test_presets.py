@@ -221,14 +221,16 @@ RESULTS = Path(__file__).parents[2] / "docs" / "results"
 def test_the_confirmation_borrows_exactly_the_selection_seeds(tmp_path: Path) -> None:
     """The plan (docs/results/confirm/PLAN.md) trains seeds 5-14 of the four methods and 0-14 of
     n = 8, keeping sparsity-long's seeds 0-4, whose configurations must match to the field."""
-    from curiosity.experiments.sweep import run_sweep
+    from curiosity.experiments.sweep import SweepOptions, run_sweep
 
     summary = run_sweep(
-        PRESETS["confirm"],
-        parse_seeds("0-14"),
-        tmp_path / "c",
-        dry_run=True,
-        borrow=[str(RESULTS / "sparsity-long")],
+        SweepOptions(
+            study="confirm",
+            seeds="0-14",
+            out=tmp_path / "c",
+            dry_run=True,
+            borrow=(str(RESULTS / "sparsity-long"),),
+        )
     )
     plan = summary["plan"]
     kept = sorted(name for name, action in plan.items() if action == "kept")
@@ -242,11 +244,13 @@ def test_the_confirmation_borrows_exactly_the_selection_seeds(tmp_path: Path) ->
         ("ordering", "full", 1_000_000)
     }
     noise = run_sweep(
-        PRESETS["noise"],
-        parse_seeds("0-9"),
-        tmp_path / "n",
-        dry_run=True,
-        borrow=[str(RESULTS / "sparsity")],
+        SweepOptions(
+            study="noise",
+            seeds="0-9",
+            out=tmp_path / "n",
+            dry_run=True,
+            borrow=(str(RESULTS / "sparsity"),),
+        )
     )["plan"]
     assert sorted(n for n, a in noise.items() if a == "kept") == [
         f"answer_noise=none/seed={s}" for s in range(5)

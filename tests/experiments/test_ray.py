@@ -12,9 +12,8 @@ from pathlib import Path
 import pytest
 
 from curiosity.errors import CommandError
-from curiosity.experiments.presets import load_grid
 from curiosity.experiments.report import make_report
-from curiosity.experiments.sweep import run_sweep
+from curiosity.experiments.sweep import SweepOptions, run_sweep
 from tests.experiments.conftest import SEEDS, STEPS, write_grid
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -43,10 +42,13 @@ def test_ray_is_in_the_test_extra() -> None:
 def test_ray_sweep_end_to_end(tiny_sweep: Path, tmp_path: Path) -> None:
     _require_ray()
     out = tmp_path / "out"
-    study = load_grid(write_grid(tmp_path / "grid.json"))
+    study = str(write_grid(tmp_path / "grid.json"))
     # "local" starts ray.init(num_cpus=2, include_dashboard=False) here and shuts it down after
     summary = run_sweep(
-        study, SEEDS, out, steps=STEPS, ray="local", jobs=2, progress=False, log=lambda _: None
+        SweepOptions(
+            study=study, seeds=SEEDS, out=out, steps=STEPS, ray="local", jobs=2, progress=False
+        ),
+        log=lambda _: None,
     )
     assert summary["counts"] == {"finished": 4}, summary["results"]
     manifest = json.loads((out / "sweep.json").read_text())
@@ -58,7 +60,8 @@ def test_ray_sweep_end_to_end(tiny_sweep: Path, tmp_path: Path) -> None:
     assert [g["label"] for g in result["groups"]] == ["method=ppo", "method=ane"]
     assert (out / "report" / "curves_success_rate.png").is_file()
     again = run_sweep(
-        study, SEEDS, out, steps=STEPS, ray="local", progress=False, log=lambda _: None
+        SweepOptions(study=study, seeds=SEEDS, out=out, steps=STEPS, ray="local", progress=False),
+        log=lambda _: None,
     )
     assert set(again["plan"].values()) == {"skip"} and not again["results"]
 
@@ -80,11 +83,16 @@ def test_missing_ray_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_an_unreachable_cluster_fails_before_anything_is_written(tmp_path: Path) -> None:
     _require_ray()
-    study = load_grid(write_grid(tmp_path / "grid.json"))
+    study = str(write_grid(tmp_path / "grid.json"))
     for address, message in (
         ("127.0.0.1:1", "cannot reach the Ray cluster"),
         ("nonsense", "expected auto, local, HOST:PORT"),
     ):
         with pytest.raises(CommandError, match=message):
-            run_sweep(study, SEEDS, tmp_path / "out", steps=STEPS, ray=address, log=lambda _: None)
+            run_sweep(
+                SweepOptions(
+                    study=study, seeds=SEEDS, out=tmp_path / "out", steps=STEPS, ray=address
+                ),
+                log=lambda _: None,
+            )
     assert not (tmp_path / "out").exists()

@@ -10,9 +10,8 @@ from pathlib import Path
 import pytest
 
 from curiosity.errors import CommandError
-from curiosity.experiments.presets import load_grid
 from curiosity.experiments.report import make_report
-from curiosity.experiments.sweep import run_sweep
+from curiosity.experiments.sweep import SweepOptions, run_sweep
 from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
 from tests.experiments.conftest import SEEDS, STEPS, write_grid
@@ -39,9 +38,12 @@ def _mtimes(run: Path) -> list[int]:
 
 
 def sweep(root: Path, out: Path, **kwargs: object) -> dict:
-    study = load_grid(write_grid(root / "grid.json"))
+    study = str(write_grid(root / "grid.json"))
     return run_sweep(
-        study, SEEDS, out, steps=STEPS, jobs=2, progress=False, log=lambda _: None, **kwargs
+        SweepOptions(
+            study=study, seeds=SEEDS, out=out, steps=STEPS, jobs=2, progress=False, **kwargs
+        ),
+        log=lambda _: None,
     )
 
 
@@ -108,12 +110,14 @@ def test_rerun_skips_finished_runs_and_repairs_broken_ones(
         "method=ane/seed=1": "resume",
     }
     summary = run_sweep(
-        load_grid(tmp_path / "grid.json"),
-        SEEDS,
-        out,
-        steps=STEPS,
-        jobs=2,
-        progress=False,
+        SweepOptions(
+            study=str(tmp_path / "grid.json"),
+            seeds=SEEDS,
+            out=out,
+            steps=STEPS,
+            jobs=2,
+            progress=False,
+        ),
         log=messages.append,
     )
     assert any("method=ppo/seed=0: no status.json" in m for m in messages), messages
@@ -129,11 +133,9 @@ def test_rerun_skips_finished_runs_and_repairs_broken_ones(
     assert manifest["runs"]["method=ane/seed=1"]["action"] == "resume"
     # more steps continue the finished runs from their checkpoints; a new seed starts
     plan = run_sweep(
-        load_grid(tmp_path / "grid.json"),
-        [0, 1, 2],
-        out,
-        steps=96,
-        dry_run=True,
+        SweepOptions(
+            study=str(tmp_path / "grid.json"), seeds=[0, 1, 2], out=out, steps=96, dry_run=True
+        ),
         log=lambda _: None,
     )["plan"]
     assert plan["method=ane/seed=0"] == "extend" and plan["method=ane/seed=2"] == "new"
@@ -142,16 +144,21 @@ def test_rerun_skips_finished_runs_and_repairs_broken_ones(
 def test_a_run_of_another_configuration_is_refused(tiny_sweep: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
-    study = load_grid(write_grid(tmp_path / "grid.json", hidden=32))
+    study = str(write_grid(tmp_path / "grid.json", hidden=32))
     with pytest.raises(CommandError, match=r"another configuration \(hidden 16 -> 32\)"):
-        run_sweep(study, SEEDS, out, steps=STEPS, dry_run=True, log=lambda _: None)
+        run_sweep(
+            SweepOptions(study=study, seeds=SEEDS, out=out, steps=STEPS, dry_run=True),
+            log=lambda _: None,
+        )
     with pytest.raises(CommandError, match="another configuration"):  # fewer steps
         run_sweep(
-            load_grid(write_grid(tmp_path / "grid.json")),
-            SEEDS,
-            out,
-            steps=32,
-            dry_run=True,
+            SweepOptions(
+                study=str(write_grid(tmp_path / "grid.json")),
+                seeds=SEEDS,
+                out=out,
+                steps=32,
+                dry_run=True,
+            ),
             log=lambda _: None,
         )
     other = tmp_path / "other"
@@ -171,8 +178,10 @@ def test_run_directories_copied_from_another_sweep_are_extended(
     out.mkdir()
     shutil.copytree(tiny_sweep / "method=ane", out / "method=ane")
     messages: list[str] = []
-    study = load_grid(write_grid(tmp_path / "grid.json"))
-    plan = run_sweep(study, SEEDS, out, steps=96, dry_run=True, log=messages.append)["plan"]
+    study = str(write_grid(tmp_path / "grid.json"))
+    plan = run_sweep(
+        SweepOptions(study=study, seeds=SEEDS, out=out, steps=96, dry_run=True), log=messages.append
+    )["plan"]
     assert plan == {
         "method=ppo/seed=0": "new",
         "method=ppo/seed=1": "new",
@@ -184,7 +193,10 @@ def test_run_directories_copied_from_another_sweep_are_extended(
     ), messages
     (out / "method=icm").mkdir()  # not a configuration of this study
     with pytest.raises(CommandError, match="nor holds only run directories of"):
-        run_sweep(study, SEEDS, out, steps=96, dry_run=True, log=lambda _: None)
+        run_sweep(
+            SweepOptions(study=study, seeds=SEEDS, out=out, steps=96, dry_run=True),
+            log=lambda _: None,
+        )
 
 
 def test_a_failing_run_is_reported_not_fatal(tmp_path: Path) -> None:
@@ -192,12 +204,9 @@ def test_a_failing_run_is_reported_not_fatal(tmp_path: Path) -> None:
     bad.write_text("not a checkpoint")
     grid = write_grid(tmp_path / "grid.json", {"answers": ["vqa"]}, method="ane")
     summary = run_sweep(
-        load_grid(grid),
-        [0],
-        tmp_path / "out",
-        steps=32,
-        vqa=bad,
-        progress=False,
+        SweepOptions(
+            study=str(grid), seeds=[0], out=tmp_path / "out", steps=32, vqa=bad, progress=False
+        ),
         log=lambda _: None,
     )
     result = summary["results"]["answers=vqa/seed=0"]
@@ -210,10 +219,13 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
     """A sitting exports what finished; the next clone keeps those runs and trains the rest."""
     results_dir = tmp_path / "docs" / "results" / "tiny"
     make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=results_dir)
-    study = load_grid(write_grid(tmp_path / "grid.json"))
+    study = str(write_grid(tmp_path / "grid.json"))
     out = tmp_path / "next-clone"  # no run directories: only the committed results
     plan = run_sweep(
-        study, [0, 1, 2], out, steps=STEPS, dry_run=True, results=results_dir, log=lambda _: None
+        SweepOptions(
+            study=study, seeds=[0, 1, 2], out=out, steps=STEPS, dry_run=True, results=results_dir
+        ),
+        log=lambda _: None,
     )["plan"]
     assert plan == {
         **{n: "kept" for n in NAMES},
@@ -221,13 +233,15 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
         "method=ane/seed=2": "new",
     }
     summary = run_sweep(
-        study,
-        [0, 1, 2],
-        out,
-        steps=STEPS,
-        jobs=2,
-        progress=False,
-        results=results_dir,
+        SweepOptions(
+            study=study,
+            seeds=[0, 1, 2],
+            out=out,
+            steps=STEPS,
+            jobs=2,
+            progress=False,
+            results=results_dir,
+        ),
         log=lambda _: None,
     )
     assert sorted(summary["results"]) == ["method=ane/seed=2", "method=ppo/seed=2"]
@@ -247,44 +261,52 @@ def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: 
         )
     # the next sitting keeps all six; another configuration or more steps are refused
     plan = run_sweep(
-        study,
-        [0, 1, 2],
-        tmp_path / "third",
-        steps=STEPS,
-        dry_run=True,
-        results=results_dir,
-        log=lambda _: None,
-    )["plan"]
-    assert set(plan.values()) == {"kept"}
-    other = load_grid(write_grid(tmp_path / "other.json", hidden=32))
-    with pytest.raises(CommandError, match=r"another configuration \(hidden 16 -> 32\)"):
-        run_sweep(
-            other,
-            SEEDS,
-            tmp_path / "x",
+        SweepOptions(
+            study=study,
+            seeds=[0, 1, 2],
+            out=tmp_path / "third",
             steps=STEPS,
             dry_run=True,
             results=results_dir,
+        ),
+        log=lambda _: None,
+    )["plan"]
+    assert set(plan.values()) == {"kept"}
+    other = str(write_grid(tmp_path / "other.json", hidden=32))
+    with pytest.raises(CommandError, match=r"another configuration \(hidden 16 -> 32\)"):
+        run_sweep(
+            SweepOptions(
+                study=other,
+                seeds=SEEDS,
+                out=tmp_path / "x",
+                steps=STEPS,
+                dry_run=True,
+                results=results_dir,
+            ),
             log=lambda _: None,
         )
     with pytest.raises(CommandError, match="more than the 32 planned"):
         run_sweep(
-            study,
-            SEEDS,
-            tmp_path / "x",
-            steps=32,
-            dry_run=True,
-            results=results_dir,
+            SweepOptions(
+                study=study,
+                seeds=SEEDS,
+                out=tmp_path / "x",
+                steps=32,
+                dry_run=True,
+                results=results_dir,
+            ),
             log=lambda _: None,
         )
     with pytest.raises(CommandError, match="is not a results directory"):
         run_sweep(
-            study,
-            SEEDS,
-            tmp_path / "x",
-            steps=STEPS,
-            dry_run=True,
-            results=tmp_path / "nowhere",
+            SweepOptions(
+                study=study,
+                seeds=SEEDS,
+                out=tmp_path / "x",
+                steps=STEPS,
+                dry_run=True,
+                results=tmp_path / "nowhere",
+            ),
             log=lambda _: None,
         )
     # a kept run its results directory no longer holds is a problem listed, not a crash
@@ -298,10 +320,13 @@ def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path
     """One configuration is trained once: a study planning it under another name keeps it."""
     lender = tmp_path / "docs" / "results" / "tiny"
     first = make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=lender)
-    study = load_grid(write_grid(tmp_path / "hops.json", {"method": ["ane"], "hops": [1, 2]}))
+    study = str(write_grid(tmp_path / "hops.json", {"method": ["ane"], "hops": [1, 2]}))
     out = tmp_path / "hops"
     plan = run_sweep(
-        study, SEEDS, out, steps=STEPS, dry_run=True, borrow=[lender], log=lambda _: None
+        SweepOptions(
+            study=study, seeds=SEEDS, out=out, steps=STEPS, dry_run=True, borrow=(lender,)
+        ),
+        log=lambda _: None,
     )["plan"]
     # hops=1 is the default: the lender's method=ane runs are the same configuration and seed
     assert plan == {
@@ -309,17 +334,22 @@ def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path
     }
     # other steps are another run: nothing is borrowed
     longer = run_sweep(
-        study,
-        SEEDS,
-        tmp_path / "x",
-        steps=2 * STEPS,
-        dry_run=True,
-        borrow=[lender],
+        SweepOptions(
+            study=study,
+            seeds=SEEDS,
+            out=tmp_path / "x",
+            steps=2 * STEPS,
+            dry_run=True,
+            borrow=(lender,),
+        ),
         log=lambda _: None,
     )
     assert set(longer["plan"].values()) == {"new"}
     summary = run_sweep(
-        study, SEEDS, out, steps=STEPS, jobs=2, progress=False, borrow=[lender], log=lambda _: None
+        SweepOptions(
+            study=study, seeds=SEEDS, out=out, steps=STEPS, jobs=2, progress=False, borrow=(lender,)
+        ),
+        log=lambda _: None,
     )
     assert summary["counts"] == {"finished": 2, "kept": 2}
     assert not (out / "method=ane,hops=1").exists()
@@ -338,12 +368,14 @@ def test_a_study_borrows_the_runs_another_study_holds(tiny_sweep: Path, tmp_path
         assert sorted(r["run"] for r in csv.DictReader(f)) == sorted(plan)
     with pytest.raises(CommandError, match="--borrow .* is not a results directory"):
         run_sweep(
-            study,
-            SEEDS,
-            tmp_path / "x",
-            steps=STEPS,
-            dry_run=True,
-            borrow=[tmp_path / "nowhere"],
+            SweepOptions(
+                study=study,
+                seeds=SEEDS,
+                out=tmp_path / "x",
+                steps=STEPS,
+                dry_run=True,
+                borrow=(tmp_path / "nowhere",),
+            ),
             log=lambda _: None,
         )
     # a borrowed run its lender no longer holds is a problem listed, not a crash
@@ -357,11 +389,12 @@ def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path
     thresholds is refused by --results and not borrowed."""
     from curiosity.env.tasks import LADDER
 
-    study = load_grid(
-        write_grid(tmp_path / "r1.json", {"method": ["ppo"]}, task="ordering", rung="r1")
-    )
+    study = str(write_grid(tmp_path / "r1.json", {"method": ["ppo"]}, task="ordering", rung="r1"))
     out = tmp_path / "out"
-    summary = run_sweep(study, [0], out, steps=STEPS, jobs=1, progress=False, log=lambda _: None)
+    summary = run_sweep(
+        SweepOptions(study=study, seeds=[0], out=out, steps=STEPS, jobs=1, progress=False),
+        log=lambda _: None,
+    )
     assert summary["counts"] == {"finished": 1}
     exported = tmp_path / "results"
     make_report(out, resamples=50, export=exported)
@@ -369,7 +402,10 @@ def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path
         table = list(csv.DictReader(f))
     assert json.loads(table[0]["task_rule"]) == {"ordering_min_cosine": LADDER["r1"].min_cosine}
     plan = run_sweep(
-        study, [0], tmp_path / "a", steps=STEPS, dry_run=True, results=exported, log=lambda _: None
+        SweepOptions(
+            study=study, seeds=[0], out=tmp_path / "a", steps=STEPS, dry_run=True, results=exported
+        ),
+        log=lambda _: None,
     )["plan"]
     assert plan == {"method=ppo/seed=0": "kept"}
     table[0]["task_rule"] = json.dumps({"ordering_min_cosine": 0.35})  # r1 of an older version
@@ -379,16 +415,26 @@ def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path
         writer.writerows(table)
     with pytest.raises(CommandError, match="another task rule .*rung r1 was"):
         run_sweep(
-            study,
-            [0],
-            tmp_path / "b",
-            steps=STEPS,
-            dry_run=True,
-            results=exported,
+            SweepOptions(
+                study=study,
+                seeds=[0],
+                out=tmp_path / "b",
+                steps=STEPS,
+                dry_run=True,
+                results=exported,
+            ),
             log=lambda _: None,
         )
     plan = run_sweep(
-        study, [0], tmp_path / "c", steps=STEPS, dry_run=True, borrow=[exported], log=lambda _: None
+        SweepOptions(
+            study=study,
+            seeds=[0],
+            out=tmp_path / "c",
+            steps=STEPS,
+            dry_run=True,
+            borrow=(exported,),
+        ),
+        log=lambda _: None,
     )["plan"]
     assert plan == {"method=ppo/seed=0": "new"}
 
@@ -396,14 +442,11 @@ def test_results_of_another_versions_rung_are_neither_kept_nor_borrowed(tmp_path
 def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
-    study = load_grid(write_grid(tmp_path / "grid.json"))
+    study = str(write_grid(tmp_path / "grid.json"))
     plan = run_sweep(
-        study,
-        [0, 1, 2],
-        out,
-        steps=STEPS,
-        dry_run=True,
-        only={"method": {"ane"}},
+        SweepOptions(
+            study=study, seeds=[0, 1, 2], out=out, steps=STEPS, dry_run=True, only=("method=ane",)
+        ),
         log=lambda _: None,
     )["plan"]
     assert plan == {
@@ -415,13 +458,15 @@ def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path
         "method=ane/seed=2": "new",
     }
     summary = run_sweep(
-        study,
-        [0, 1, 2],
-        out,
-        steps=STEPS,
-        jobs=1,
-        progress=False,
-        only={"method": {"ane"}, "seed": {"2"}},
+        SweepOptions(
+            study=study,
+            seeds=[0, 1, 2],
+            out=out,
+            steps=STEPS,
+            jobs=1,
+            progress=False,
+            only=("method=ane", "seed=2"),
+        ),
         log=lambda _: None,
     )
     assert sorted(summary["results"]) == ["method=ane/seed=2"]
@@ -429,21 +474,15 @@ def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path
     assert not (out / "method=ppo/seed=2").exists()
     with pytest.raises(CommandError, match="selects no run"):
         run_sweep(
-            study,
-            SEEDS,
-            out,
-            steps=STEPS,
-            dry_run=True,
-            only={"method": {"icm"}},
+            SweepOptions(
+                study=study, seeds=SEEDS, out=out, steps=STEPS, dry_run=True, only=("method=icm",)
+            ),
             log=lambda _: None,
         )
     with pytest.raises(CommandError, match="not a field"):
         run_sweep(
-            study,
-            SEEDS,
-            out,
-            steps=STEPS,
-            dry_run=True,
-            only={"colour": {"red"}},
+            SweepOptions(
+                study=study, seeds=SEEDS, out=out, steps=STEPS, dry_run=True, only=("colour=red",)
+            ),
             log=lambda _: None,
         )
