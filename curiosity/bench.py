@@ -11,11 +11,12 @@ import logging
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any, cast
 
 import numpy as np
 
+from curiosity.errors import CommandError
 from curiosity.world import NUM_OBJECTS, OBJECT_Z
 
 log = logging.getLogger(__name__)
@@ -61,6 +62,71 @@ class BenchConfig:
     resolution: int = 64
     seed: int = 0
     stream_lines: int = 20_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchOptions:
+    """What ``ane bench`` runs (its flags, :mod:`curiosity.commands.bench`).
+
+    Attributes:
+        steps: Steps timed.
+        resets: Resets timed.
+        quick: A few seconds, rougher figures.
+        seed: Seed of env and scenes.
+        suite: What to measure: env (the world and question engine), a registered suite such
+            as dataset, or all.
+        frames: Frames per run of the dataset suite.
+        vqa: A VQA checkpoint, for suites that measure learned answers.
+        out: Also write the JSON to this file.
+    """
+
+    steps: int = 500
+    resets: int = 500
+    quick: bool = False
+    seed: int = 0
+    suite: str = "env"
+    frames: int | None = None
+    vqa: str | None = None
+    out: str | None = None
+
+
+QUICK = BenchConfig(steps=50, resets=50, answer_repeats=20)
+"""What ``--quick`` measures (the seed aside)."""
+
+
+def run_bench(options: BenchOptions) -> dict[str, Any]:
+    """The figures of the suites the options name (one suite's alone, several by name).
+
+    Raises:
+        CommandError: An unknown suite; a VQA checkpoint that is not there (checked before any
+            suite runs).
+    """
+    from pathlib import Path
+
+    available = suites()
+    names = ["env", *available] if options.suite == "all" else [options.suite]
+    unknown = [n for n in names if n != "env" and n not in available]
+    if unknown:
+        raise CommandError(
+            f"unknown suite {unknown[0]!r}; available: env, {', '.join(available)}, all"
+        )
+    if options.vqa and not Path(options.vqa).is_file():
+        raise CommandError(f"--vqa {options.vqa}: no such checkpoint")
+    if options.quick:
+        config = replace(QUICK, seed=options.seed)
+    else:
+        config = BenchConfig(steps=options.steps, resets=options.resets, seed=options.seed)
+    result = {}
+    for name in names:
+        if name == "env":
+            result["env"] = run_benchmarks(config)
+        else:
+            extra = {"vqa": options.vqa} if options.vqa else {}
+            result[name] = available[name](
+                quick=options.quick, frames=options.frames, seed=options.seed, **extra
+            )
+            result[name].setdefault("machine", machine())
+    return next(iter(result.values())) if len(result) == 1 else result
 
 
 def time_per_call(fn: Callable[[], Any], repeats: int) -> float:
@@ -167,7 +233,7 @@ def measure_answer_stream(config: BenchConfig) -> dict[str, float]:
     import os
     import tracemalloc
 
-    from curiosity.commands.answer import answer_stream
+    from curiosity.answering import answer_stream
 
     rng = np.random.default_rng(config.seed)
     questions = [

@@ -8,30 +8,47 @@ and after the push (flips in red).
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 
 from curiosity.commands.args import positive_int
 
 
+@dataclass(frozen=True, kw_only=True)
+class EvaluateOptions:
+    """What ``ane evaluate`` evaluates or records (its flags).
+
+    Attributes:
+        run_dir: A run directory written by ane train.
+        episodes: Episodes evaluated.
+        seed: Seed of the first episode (none: the run's seed + 10000).
+        deterministic: Argmax actions.
+        video: Record episodes as an animated GIF instead of evaluating.
+        video_episodes: Episodes in the video.
+        video_size: Display resolution of the scene in the video.
+    """
+
+    run_dir: str
+    episodes: int = 20
+    seed: int | None = None
+    deterministic: bool = False
+    video: str | None = None
+    video_episodes: int = 2
+    video_size: int = 256
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``ane evaluate``."""
+    """Register ``ane evaluate``: one flag per field of ``EvaluateOptions``."""
+    from curiosity.commands.config_args import add_config_arguments
+
     p = subparsers.add_parser("evaluate", help="evaluate a trained policy", description=__doc__)
-    p.add_argument("run_dir", help="a run directory written by ane train")
-    p.add_argument("--episodes", type=int, default=20, help="episodes (default 20)")
-    p.add_argument("--seed", type=int, help="seed (default: the run's seed + 10000)")
-    p.add_argument("--deterministic", action="store_true", help="argmax actions")
-    p.add_argument(
-        "--video",
-        metavar="FILE.gif",
-        help="record episodes as an animated GIF instead of evaluating",
-    )
-    p.add_argument(
-        "--video-episodes", type=positive_int, default=2, help="episodes in the video (2)"
-    )
-    p.add_argument(
-        "--video-size",
-        type=positive_int,
-        default=256,
-        help="display resolution of the scene in the video (256)",
+    add_config_arguments(
+        p,
+        EvaluateOptions,
+        types_={"video_episodes": positive_int, "video_size": positive_int},
+        metavars={"video": "FILE.gif"},
+        positional=("run_dir",),
+        switches=("deterministic",),
+        accept_none=False,
     )
     p.set_defaults(func=run)
     return p
@@ -41,24 +58,26 @@ def run(args: argparse.Namespace) -> int:
     """Evaluate, print JSON, write eval.json into the run directory."""
     import json
 
+    from curiosity.commands.config_args import config_kwargs
     from curiosity.errors import CommandError
     from curiosity.training.evaluate import evaluate
 
-    if args.video is not None:
+    options = EvaluateOptions(**config_kwargs(EvaluateOptions, args))
+    if options.video is not None:
         from curiosity.training.video import record_video
 
         result = record_video(
-            args.run_dir,
-            args.video,
-            episodes=args.video_episodes,
-            seed=args.seed,
-            deterministic=args.deterministic,
-            size=args.video_size,
+            options.run_dir,
+            options.video,
+            episodes=options.video_episodes,
+            seed=options.seed,
+            deterministic=options.deterministic,
+            size=options.video_size,
         )
         print(json.dumps(result, indent=2))
         return 0
-    if args.episodes <= 0:
-        raise CommandError(f"--episodes must be positive, got {args.episodes}")
-    result = evaluate(args.run_dir, args.episodes, args.seed, args.deterministic)
+    if options.episodes <= 0:
+        raise CommandError(f"--episodes must be positive, got {options.episodes}")
+    result = evaluate(options.run_dir, options.episodes, options.seed, options.deterministic)
     print(json.dumps(result, indent=2))
     return 0

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import Literal
 
 import pytest
 
 from curiosity.cli import build_parser
-from curiosity.commands.config_args import _plain, attribute_docs
+from curiosity.commands.config_args import _plain, attribute_docs, config_kwargs
 from curiosity.training.config import PAPER_GOAL, TrainConfig
 
 
@@ -150,3 +151,146 @@ def test_every_vqa_config_field_has_its_flag() -> None:
     )
     assert args.func is run and args.lr_schedule == "constant" and args.rnn_layers == 1
     assert args.fc_dims == (64, 32) and args.preload is False and not hasattr(args, "epochs")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _Options:
+    """A command's options.
+
+    Attributes:
+        source: Where from.
+        out: Where to.
+        count: How many.
+        label: A name.
+        tag: Tags.
+        dry_run: Plan only.
+        progress: Show progress.
+        mode: The mode.
+    """
+
+    source: str
+    out: str
+    count: int | None = None
+    label: str = "x"
+    tag: tuple[str, ...] = ()
+    dry_run: bool = False
+    progress: bool = True
+    mode: Literal["fast", "slow"] | None = None
+
+
+def _options(argv: list[str], *, accept_none: bool = False) -> _Options:
+    from curiosity.commands.config_args import add_config_arguments, config_kwargs
+
+    parser = argparse.ArgumentParser(prog="x")
+    add_config_arguments(
+        parser,
+        _Options,
+        metavars={"source": "SRC", "tag": "T"},
+        positional=("source",),
+        required=("out",),
+        repeatable=("tag",),
+        switches=("dry_run", "progress"),
+        accept_none=accept_none,
+    )
+    usage = " ".join(parser.format_usage().split())
+    assert usage == (
+        "usage: x [-h] --out OUT [--count COUNT] [--label LABEL] [--tag T] [--dry-run] "
+        "[--no-progress] [--mode {fast,slow}] SRC"
+    )
+    return _Options(**config_kwargs(_Options, parser.parse_args(argv)))
+
+
+def test_positional_required_repeatable_and_switch_fields() -> None:
+    assert _options(["a", "--out", "o"]) == _Options(source="a", out="o")
+    given = ["a", "--out", "o", "--tag", "t1", "--tag", "t2", "--dry-run", "--no-progress"]
+    options = _options([*given, "--count", "3", "--mode", "slow", "--label", "y"])
+    assert options == _Options(
+        source="a",
+        out="o",
+        count=3,
+        label="y",
+        tag=("t1", "t2"),
+        dry_run=True,
+        progress=False,
+        mode="slow",
+    )
+    assert _options(["a", "--out", "o", "--count", "none"], accept_none=True).count is None
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        ([], "the following arguments are required: SRC, --out"),
+        (["a"], "the following arguments are required: --out"),
+        (["a", "--out", "o", "--count", "none"], "invalid int value: 'none'"),
+        (["a", "--out", "o", "--mode", "none"], "invalid choice: 'none'"),
+        (["a", "--out", "o", "--progress"], "unrecognized arguments: --progress"),
+        (["a", "--out", "o", "--no-dry-run"], "unrecognized arguments: --no-dry-run"),
+    ],
+)
+def test_options_refused(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        _options(argv)
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
+
+
+def _option_classes() -> dict[str, type]:
+    from curiosity.bench import BenchOptions
+    from curiosity.commands.evaluate import EvaluateOptions
+    from curiosity.commands.reference import ReferenceOptions
+    from curiosity.experiments.sweep import SweepOptions
+
+    return {
+        "sweep": SweepOptions,
+        "bench": BenchOptions,
+        "evaluate": EvaluateOptions,
+        "reference": ReferenceOptions,
+    }
+
+
+@pytest.mark.parametrize("command", ["sweep", "bench", "evaluate", "reference"])
+def test_every_option_has_its_flag(command: str) -> None:
+    """Each command's options dataclass is its interface: a flag per field (named after it, or
+    the field's name for a positional), documented, and no flag besides."""
+    cls = _option_classes()[command]
+    parser = _subparser(command)
+    actions = _flags(parser)
+    docs = attribute_docs(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    assert set(actions) - {"help"} == names
+    for name in names:
+        assert docs.get(name), f"{cls.__name__}.{name} is not documented"
+        flag = name.replace("_", "-")
+        strings = actions[name].option_strings
+        assert not strings or {"--" + flag, "--no-" + flag} & set(strings), name
+    defaults = cls(
+        **{f.name: "x" for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING}
+    )
+    required = {"sweep": ["x", "--out", "x"], "evaluate": ["x"]}.get(command, [])
+    given = config_kwargs(cls, parser.parse_args(required))
+    assert cls(**given) == defaults  # the flags' defaults are the dataclass's
+
+
+def test_sweep_flags_make_its_options() -> None:
+    from curiosity.experiments.sweep import SweepOptions
+
+    argv = ["density", "--out", "X", "--seeds", "0-4", "--steps", "5", "--jobs", "2"]
+    argv += ["--ray", "auto", "--obs", "state", "--envs", "3", "--vqa", "c.pt", "--results", "R"]
+    argv += ["--borrow", "a", "--borrow", "b", "--only", "rung=full", "--only", "method=ane"]
+    args = _subparser("sweep").parse_args([*argv, "--dry-run", "--no-progress"])
+    assert SweepOptions(**config_kwargs(SweepOptions, args)) == SweepOptions(
+        study="density",
+        out="X",
+        seeds="0-4",
+        steps=5,
+        jobs=2,
+        ray="auto",
+        obs="state",
+        envs=3,
+        vqa="c.pt",
+        results="R",
+        borrow=("a", "b"),
+        only=("rung=full", "method=ane"),
+        dry_run=True,
+        progress=False,
+    )
