@@ -140,6 +140,21 @@ def test_curiosity_never_imports_vqa() -> None:
     assert upward == []
 
 
+def test_only_commands_import_commands() -> None:
+    """The commands sit on top: a library module (``curiosity.bench``, ...) imports none of them
+    (what a command shares with one lives below both, e.g. ``curiosity.answering``)."""
+    upward = [
+        f"{imp.module}:{imp.line} imports {imp.target}"
+        for package in ("curiosity", "vqa")
+        for module, path in _modules(package).items()
+        for imp in _imports(module, path, _modules(package))
+        if imp.target.startswith("curiosity.commands")
+        and module != "curiosity.cli"
+        and "commands" not in module.split(".")
+    ]
+    assert upward == []
+
+
 def test_no_import_cycle_between_the_modules_of_curiosity() -> None:
     assert _cycles(_graph("curiosity")) == []
 

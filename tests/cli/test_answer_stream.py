@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from curiosity.commands.answer import MAX_LINE_BYTES, answer_stream
+from curiosity.answering import MAX_LINE_BYTES, answer_stream
 from curiosity.lang import compile_questions, parse_question
 
 QUESTIONS = [
