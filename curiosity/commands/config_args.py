@@ -111,19 +111,15 @@ def add_config_arguments(
         parser: Where the flags go.
         cls: The configuration dataclass.
         aliases: Field -> other flag spellings (kept for older command lines).
-        types_: Field -> argparse ``type`` callable replacing the annotation's (e.g.
-            ``positive_int``).
+        types_: Field -> argparse ``type`` replacing the annotation's (e.g. ``positive_int``).
         help_: Field -> help text replacing the docstring's.
         skip: Fields without a flag.
         metavars: Field -> the name its value is shown as in the usage and help.
-        positional: Fields given by position (required), not by a flag.
-        required: Fields whose flag must be given.
-        repeatable: Fields (``tuple[X, ...]``) whose flag may be given several times, each
-            value added to the tuple.
+        positional, required: Fields given by position; fields whose flag must be given.
+        repeatable: Fields (``tuple[X, ...]``) whose flag may be repeated, each value kept.
         switches: Boolean fields whose one flag flips the default (``--x`` for a False
             default, ``--no-x`` for a True one), not the ``--x/--no-x`` pair.
-        accept_none: Whether the flag of an optional field (``X | None``) also takes ``none``,
-            which sets it to None (as a stored config read on resume needs).
+        accept_none: Whether an optional field's flag also takes ``none`` (to unset a value).
 
     Returns:
         The fields that got a flag.
@@ -132,7 +128,6 @@ def add_config_arguments(
     docs = attribute_docs(cls)
     aliases, types_, help_, metavars = aliases or {}, types_ or {}, help_ or {}, metavars or {}
     positional, required = set(positional), set(required)
-    repeatable, switches = set(repeatable), set(switches)
     added = []
     for f in dataclasses.fields(cls):
         if f.name in skip:
@@ -147,9 +142,7 @@ def add_config_arguments(
             required=f.name in required or f.name in positional,
             accept_none=accept_none,
         )
-        kwargs = flag.kwargs()
-        if f.name in metavars:
-            kwargs["metavar"] = metavars[f.name]
+        kwargs = flag.kwargs() | ({"metavar": metavars[f.name]} if f.name in metavars else {})
         if f.name in positional:
             del kwargs["dest"], kwargs["default"], kwargs["required"]
             parser.add_argument(f.name, **kwargs)

@@ -24,7 +24,8 @@ Every run is decided from its own directory, so a sweep can be rerun at any time
 * with ``borrow`` (other studies' results directories): a run with no directory that one of them
   holds finished with the same configuration, seed and steps, under any name, is ``kept`` too
   (borrowed): one configuration is trained once for every study that plans it;
-* with ``only`` (``{field: values}``): runs of other values are ``left`` for another sitting.
+* with ``only`` (``FIELD=VALUE[,VALUE]`` items): runs of other values are ``left`` for another
+  sitting.
 
 Runs execute seed by seed (every configuration's seed 0, then seed 1, ...: a sitting cut
 short leaves every configuration with the same seeds) in fresh processes (a spawn-context

@@ -16,6 +16,7 @@ batched one, beside the machine's physics floors, all measured in one run.
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -172,6 +173,10 @@ def measure_frames(repeats: int) -> dict[str, float]:
     return out
 
 
+ENVS = 8
+"""Environments of every configuration of the steps/s table."""
+
+
 def run(
     quick: bool = False, frames: int | None = None, seed: int = 0, vqa: str | None = None, **_: Any
 ) -> dict[str, Any]:
@@ -186,13 +191,11 @@ def run(
     """
     from curiosity.provenance import usable_cpus
 
-    cores = usable_cpus()
     rollouts = 3 if quick else 5
-    envs = 8
     methods: tuple[Method, ...] = ("ppo", "ane") if quick else METHODS
     out: dict[str, Any] = {
-        "cores": cores,
-        "envs": envs,
+        "cores": usable_cpus(),
+        "envs": ENVS,
         "n_steps": 128,
         "rollouts": rollouts,
         "frames": measure_frames(100 if quick else 400),
@@ -201,40 +204,54 @@ def run(
         "vs_floor": {},
         "startup_s": {},
     }
+    with tempfile.TemporaryDirectory(prefix="ane-bench-train-") as tmp:
+        for key, config in _configurations(methods, quick, rollouts, seed, vqa):
+            obs = config.obs
+            before = floors(seed)[obs]
+            rate, startup = _rate(config, Path(tmp) / key.replace("/", "_"))
+            floor = (before + floors(seed)[obs]) / 2
+            out["runs"][key] = round(rate, 1)
+            out["floor"][key] = round(floor, 1)
+            out["vs_floor"][key] = round(rate / floor, 3)
+            out["startup_s"][key] = round(startup, 2)
+    out["batched_vs_reference"], out["vs_ppo_same_path"] = _ratios(out["vs_floor"])
+    out["breakdown"] = breakdown(seed=seed, rollouts=rollouts, methods=methods)
+    return out
+
+
+def _configurations(
+    methods: tuple[Method, ...], quick: bool, rollouts: int, seed: int, vqa: str | None
+) -> Iterator[tuple[str, TrainConfig]]:
+    """``(name/obs/path, config)`` of every configuration measured, in order."""
     variants: list[tuple[Method, str]] = [(m, "oracle") for m in methods]
     if vqa is not None:  # learned answers: reference path for the state policy only
         variants += [("ane", "vqa"), ("ane", "vqa-positions")]
-    with tempfile.TemporaryDirectory(prefix="ane-bench-train-") as tmp:
-        for obs in ("state", "pixels"):
-            for method, answers in variants:
-                for vec in ("dummy", "batched"):
-                    if vec == "dummy" and (
-                        quick and method != "ppo" or answers != "oracle" and obs == "pixels"
-                    ):
-                        continue
-                    config = TrainConfig(
-                        method=method,
-                        obs=obs,
-                        envs=envs,
-                        answers=answers,
-                        vqa_checkpoint=vqa if answers != "oracle" else None,
-                        steps=rollouts * 128 * envs,
-                        seed=seed,
-                        vec_env=vec,
-                        checkpoint_every=1000,
-                    )
-                    name = method if answers == "oracle" else f"{method}-{answers}"
-                    key = f"{name}/{obs}/{'reference' if vec == 'dummy' else 'batched'}"
-                    before = floors(seed)[obs]
-                    rate, startup = _rate(config, Path(tmp) / key.replace("/", "_"))
-                    floor = (before + floors(seed)[obs]) / 2
-                    out["runs"][key] = round(rate, 1)
-                    out["floor"][key] = round(floor, 1)
-                    out["vs_floor"][key] = round(rate / floor, 3)
-                    out["startup_s"][key] = round(startup, 2)
-    # Ratios between configurations compare their rates relative to their own floors.
+    for obs in ("state", "pixels"):
+        for method, answers in variants:
+            for vec in ("dummy", "batched"):
+                if vec == "dummy" and (
+                    quick and method != "ppo" or answers != "oracle" and obs == "pixels"
+                ):
+                    continue
+                config = TrainConfig(
+                    method=method,
+                    obs=obs,
+                    envs=ENVS,
+                    answers=answers,
+                    vqa_checkpoint=vqa if answers != "oracle" else None,
+                    steps=rollouts * 128 * ENVS,
+                    seed=seed,
+                    vec_env=vec,
+                    checkpoint_every=1000,
+                )
+                name = method if answers == "oracle" else f"{method}-{answers}"
+                yield f"{name}/{obs}/{'reference' if vec == 'dummy' else 'batched'}", config
+
+
+def _ratios(relative: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
+    """The batched path's speed-up over the reference path, and each method's rate against
+    PPO's on the same path, from the rates relative to their own floors (``vs_floor``)."""
     speedup, vs_ppo = {}, {}
-    relative = out["vs_floor"]
     for key, rate in relative.items():
         name, obs, vec = key.split("/")
         reference = relative.get(f"{name}/{obs}/reference")
@@ -243,7 +260,4 @@ def run(
         ppo = relative.get(f"ppo/{obs}/{vec}")
         if ppo and name != "ppo":
             vs_ppo[key] = round(rate / ppo, 3)
-    out["batched_vs_reference"] = speedup
-    out["vs_ppo_same_path"] = vs_ppo
-    out["breakdown"] = breakdown(seed=seed, rollouts=rollouts, methods=methods)
-    return out
+    return speedup, vs_ppo
