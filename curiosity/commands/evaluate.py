@@ -20,7 +20,7 @@ class EvaluateOptions:
     Attributes:
         run_dir: A run directory written by ane train.
         episodes: Episodes evaluated.
-        seed: Seed of the first episode (none: the run's seed + 10000).
+        seed: Seed of the evaluation envs (none: the run's seed + 10000).
         deterministic: Argmax actions.
         video: Record episodes as an animated GIF instead of evaluating.
         video_episodes: Episodes in the video.
