@@ -15,7 +15,7 @@ from functools import lru_cache
 
 from curiosity.lang.question import Question, make_question
 from curiosity.lang.templates import SLOT_RE, Grammar, load_grammar
-from curiosity.lang.text import tidy
+from curiosity.lang.wording import tidy
 
 log = logging.getLogger(__name__)
 

@@ -9,7 +9,7 @@ from functools import lru_cache
 
 from curiosity.lang.program import Program
 from curiosity.lang.templates import Family, build_program, load_grammar
-from curiosity.lang.text import render_params
+from curiosity.lang.wording import render_params
 
 FAMILIES: tuple[str, ...] = ("zero_hop", "one_hop", "two_hop", "three_hop")
 """Family names, indexed by hop count."""

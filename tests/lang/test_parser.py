@@ -16,7 +16,7 @@ from curiosity.lang import (
     render_uniforms,
 )
 from curiosity.lang.templates import SLOT_RE, load_grammar
-from curiosity.lang.text import pattern_forms
+from curiosity.lang.wording import pattern_forms
 
 
 def _all_wordings(question) -> list[str]:

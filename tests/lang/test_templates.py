@@ -17,7 +17,7 @@ from curiosity.lang import (
     render_uniforms,
 )
 from curiosity.lang.templates import load_grammar
-from curiosity.lang.text import pattern_forms
+from curiosity.lang.wording import pattern_forms
 
 COUNTS = {
     "zero_hop": (10, 5),
