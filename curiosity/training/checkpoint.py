@@ -18,7 +18,7 @@ from curiosity.errors import InputError, NoSuchFileError
 from curiosity.training import rundir
 
 if TYPE_CHECKING:
-    from curiosity.training.run import Parts
+    from curiosity.training.parts import Parts
 
 
 def load_weights(model: Any, path: Path) -> None:

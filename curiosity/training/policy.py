@@ -66,7 +66,7 @@ class TrainedPolicy:
     def __init__(self, run_dir: str | Path, seed: int | None = None) -> None:
         from curiosity.training.checkpoint import load_weights
         from curiosity.training.envs import make_vec_env
-        from curiosity.training.run import build_model
+        from curiosity.training.parts import build_model
 
         self.run_dir = Path(run_dir)
         self.config = read_run_config(self.run_dir)

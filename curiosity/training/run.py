@@ -30,188 +30,17 @@ from curiosity.training.checkpoint import (
     save_checkpoint,
 )
 from curiosity.training.checkpoint import load_weights as load_weights
-from curiosity.training.config import (
-    CRITIC_SEED_OFFSET,
-    CURIOSITY_SEED_OFFSET,
-    TrainConfig,
-    json_config,
-)
+from curiosity.training.config import TrainConfig, json_config
+from curiosity.training.parts import Parts
+from curiosity.training.parts import resolve_device as resolve_device  # ane's --device check
 from curiosity.training.torch_scope import restored_globals
 
 if TYPE_CHECKING:
     from curiosity.stopping import StopRequest
     from curiosity.training.callbacks import RolloutMetrics
-    from curiosity.training.critic import IntrinsicCritic
     from curiosity.training.vec_env import ClevrVecEnv
 
 log = logging.getLogger(__name__)
-
-
-def resolve_device(name: str) -> str:
-    """``auto`` -> ``cuda`` where a GPU is visible, else ``cpu``; ``cuda`` needs a GPU.
-
-    Raises:
-        ValueError: ``cuda`` (or ``cuda:N``) without a usable GPU, or an unknown name.
-    """
-    if name == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cpu":
-        return name
-    if name == "cuda" or name.startswith("cuda:"):
-        if not torch.cuda.is_available():
-            raise InputError(
-                f"--device {name}: no CUDA GPU is visible here; use --device cpu or auto"
-            )
-        return name
-    raise InputError(f"unknown device {name!r}; expected cpu, cuda, cuda:N or auto")
-
-
-def build_model(config: TrainConfig, venv: Any, device: str) -> Any:
-    """The run's PPO (policy, optimiser, schedules) from its config, on ``venv``: SB3's PPO with
-    its update made cheaper (:class:`~curiosity.training.ppo.LeanPPO`, the same results)."""
-    from curiosity.training.ppo import LeanPPO
-
-    # a resolved() config: its None defaults are filled in
-    batch_size, n_epochs = cast(int, config.batch_size), cast(int, config.n_epochs)
-    return LeanPPO(
-        "CnnPolicy" if config.obs == "pixels" else "MlpPolicy",
-        venv,
-        n_steps=config.n_steps,
-        batch_size=batch_size,
-        n_epochs=n_epochs,
-        learning_rate=config.learning_rate,
-        gamma=config.gamma,
-        gae_lambda=config.gae_lambda,
-        clip_range=config.clip_range,
-        ent_coef=config.ent_coef,
-        vf_coef=config.vf_coef,
-        max_grad_norm=config.max_grad_norm,
-        policy_kwargs={
-            "net_arch": {"pi": [config.hidden], "vf": [config.hidden]},
-            "optimizer_kwargs": {"fused": True},
-        },  # fused Adam: much faster on CPU
-        seed=config.seed,
-        device=device,
-        verbose=0,
-    )
-
-
-class Parts:
-    """What a run is made of (built fresh, then possibly restored from a checkpoint)."""
-
-    def __init__(self, config: TrainConfig, run_dir: Path) -> None:
-        from stable_baselines3.common.logger import configure
-
-        from curiosity.lang import family_for_hops
-        from curiosity.lang.answerer import GroundTruthAnswerer
-        from curiosity.rewards.flips import AnswerFlipVecEnv
-        from curiosity.rewards.normalize import IntrinsicNormalizer
-        from curiosity.rewards.questions import QuestionSchedule, ScheduleConfig
-        from curiosity.training.answerers import make_answerer
-        from curiosity.training.envs import VecZeroReward, make_vec_env
-
-        self.config = config
-        self.device = resolve_device(config.device)
-        self.schedule = None
-        self.flip_env = None
-        answerer = None
-        if config.uses_questions:
-            family = family_for_hops(config.hops)
-            self.schedule = QuestionSchedule(
-                ScheduleConfig(
-                    family=family,
-                    questions_per_step=config.questions_per_step,
-                    rollout_length=config.n_steps,
-                    pool_size=config.pool_size,
-                    alpha=config.alpha,
-                    rate=config.retire_rate,
-                    dedup=config.pool_dedup,
-                ),
-                n_envs=config.envs,
-                seed=config.seed,
-            )
-            # A learned answerer keeps the image features of the last steps' frames: the state
-            # after step t is asked about again before step t + 1.
-            options = (
-                {}
-                if config.answers == "oracle"
-                else {"device": self.device, "frame_cache": 4 * config.envs}
-            )
-            answerer = make_answerer(
-                config.answers, config.vqa_checkpoint, cache_size=2 * config.n_steps, **options
-            )
-            if config.answer_noise != "none":  # errors added to the ground truth
-                from curiosity.rewards.noise import NoisyAnswerer
-
-                answerer = NoisyAnswerer(
-                    answerer,
-                    config.answer_noise,
-                    rate=config.noise_rate,
-                    band=config.noise_band,
-                    seed=config.seed,
-                )
-            check = getattr(answerer, "check_questions", None)
-            if check is not None:  # e.g. a VQA vocabulary that cannot encode a question
-                check(self.schedule.all_questions())
-        needs_frames = answerer is not None and "frames" in answerer.requires
-        venv = make_vec_env(config, frame_in_info=needs_frames and config.obs == "state")
-        if answerer is not None:
-            assert self.schedule is not None  # made with the answerer
-            exact = config.answers == "oracle" and config.answer_noise == "none"
-            reference = None if exact else GroundTruthAnswerer(cache_size=2 * config.n_steps)
-            venv = self.flip_env = AnswerFlipVecEnv(venv, self.schedule, answerer, reference)
-        if config.intrinsic_only:
-            venv = VecZeroReward(venv)
-        self.venv = venv
-        self.model = build_model(config, venv, self.device)
-        self.model.set_logger(configure(str(run_dir / rundir.TENSORBOARD), ["tensorboard"]))
-        self.module = _curiosity_module(config, self.model)
-        if self.module is not None:
-            self.module.to(self.device)
-        self.normalizer = (
-            IntrinsicNormalizer(config.envs, config.gamma) if config.normalize_intrinsic else None
-        )
-        self.critic = _intrinsic_critic(config, self.model, self.module is not None, self.device)
-
-
-def _has_intrinsic_reward(config: TrainConfig, module: bool) -> bool:
-    """Whether a run of the (resolved) config has an intrinsic reward: a curiosity module, or
-    a positive bonus per answer flip."""
-    return module or (config.uses_questions and (config.bonus or 0.0) > 0)
-
-
-def _intrinsic_critic(
-    config: TrainConfig, model: Any, module: bool, device: str
-) -> IntrinsicCritic | None:
-    """V_int of two-stream GAE, or None (another mode; or no intrinsic reward, where two-stream
-    is episodic GAE and no critic is built)."""
-    if config.gae != "two-stream" or not _has_intrinsic_reward(config, module):
-        return None
-    from curiosity.training.critic import IntrinsicCritic
-
-    return IntrinsicCritic(
-        model.observation_space,
-        config.hidden,
-        lr=config.learning_rate,
-        max_grad_norm=config.max_grad_norm,
-        device=device,
-        seed=config.seed + CRITIC_SEED_OFFSET,
-    )
-
-
-def _curiosity_module(config: TrainConfig, model: Any) -> Any:
-    shape = tuple(model.observation_space.shape)
-    if config.method in ("icm", "ane-icm"):
-        from curiosity.rewards.icm import ICM
-
-        torch.manual_seed(config.seed + CURIOSITY_SEED_OFFSET)
-        return ICM(shape, int(model.action_space.n))
-    if config.method == "rnd":
-        from curiosity.rewards.rnd import RND
-
-        torch.manual_seed(config.seed + CURIOSITY_SEED_OFFSET)
-        return RND(shape)
-    return None
 
 
 def _save_outputs(parts: Parts, run_dir: Path) -> None:
@@ -314,12 +143,10 @@ def _callbacks(
         stop: The run's stop request (a checkpoint and a stop at the next rollout's start).
     """
     from curiosity.training import callbacks as cb
-    from curiosity.training.envs import base_vec_env
 
     # resolved(): its None defaults are filled in
     assert config.bonus is not None and config.n_epochs is not None
     assert config.aux_batch_size is not None
-    episodic = config.gae in ("episodic", "two-stream")  # two-stream's extrinsic stream
     bonus = config.bonus if config.uses_questions else 0.0
     reward = cb.IntrinsicReward(
         parts.module, bonus, config.int_coef, parts.normalizer, add_to_buffer=parts.critic is None
@@ -327,17 +154,7 @@ def _callbacks(
     training = None
     if parts.module is not None:
         training = cb.TrainModule(parts.module, reward, config.n_epochs, config.aux_batch_size)
-    from curiosity.env.tasks import rung_rule
-
-    metrics = cb.RolloutMetrics(
-        write,
-        reward,
-        training,
-        flip_env=parts.flip_env,
-        min_cosine=rung_rule(config.rung)["ordering_min_cosine"],
-    )
-    if counters is not None:
-        metrics.load_state_dict(counters)
+    metrics = _rollout_metrics(config, parts, write, reward, training, counters)
     checkpoints = cb.PeriodicCheckpoint(
         config.checkpoint_every,
         save=lambda: save(metrics.state_dict()),
@@ -349,20 +166,62 @@ def _callbacks(
         from curiosity.training.stop import StopAtRolloutStart
 
         callbacks.insert(1, StopAtRolloutStart(stop, checkpoints, lambda: metrics.rollouts))
-    if parts.critic is not None:  # two-stream GAE with an intrinsic reward
-        callbacks.append(
-            cb.TwoStreamReturns(parts.critic, reward, config.n_epochs, config.aux_batch_size)
-        )
-    elif reward.adds_reward or not episodic:
-        callbacks.append(cb.RecomputeReturns(episodic))
+    returns = _returns_callback(config, parts, reward)
+    if returns is not None:
+        callbacks.append(returns)
     if training is not None:
         callbacks.append(training)
     callbacks += [metrics, cb.ProgressBar(bar, metrics)]
-    batched = config.vec_env == "batched"
-    if batched and cast("ClevrVecEnv", base_vec_env(parts.venv)).pool.shares[1:]:
+    if _collects_in_workers(config, parts):
         # first, so the curiosity updates at the rollout's end already get every thread
         callbacks.insert(0, cb.CollectionThreads(collect=1, update=threads))
     return callbacks, metrics
+
+
+def _rollout_metrics(
+    config: TrainConfig,
+    parts: Parts,
+    write: Callable[[dict[str, Any]], None],
+    reward: Any,
+    training: Any,
+    counters: dict[str, Any] | None,
+) -> RolloutMetrics:
+    """The metrics callback, with a resumed run's ``counters``."""
+    from curiosity.env.tasks import rung_rule
+    from curiosity.training.callbacks import RolloutMetrics
+
+    metrics = RolloutMetrics(
+        write,
+        reward,
+        training,
+        flip_env=parts.flip_env,
+        min_cosine=rung_rule(config.rung)["ordering_min_cosine"],
+    )
+    if counters is not None:
+        metrics.load_state_dict(counters)
+    return metrics
+
+
+def _returns_callback(config: TrainConfig, parts: Parts, reward: Any) -> Any:
+    """What recomputes the returns after a rollout (None: SB3's own GAE stands)."""
+    from curiosity.training import callbacks as cb
+
+    assert config.n_epochs is not None and config.aux_batch_size is not None  # resolved()
+    episodic = config.gae in ("episodic", "two-stream")  # two-stream's extrinsic stream
+    if parts.critic is not None:  # two-stream GAE with an intrinsic reward
+        return cb.TwoStreamReturns(parts.critic, reward, config.n_epochs, config.aux_batch_size)
+    if reward.adds_reward or not episodic:
+        return cb.RecomputeReturns(episodic)
+    return None
+
+
+def _collects_in_workers(config: TrainConfig, parts: Parts) -> bool:
+    """Whether worker processes step some of the run's worlds (the batched env's pool)."""
+    from curiosity.training.envs import base_vec_env
+
+    if config.vec_env != "batched":
+        return False
+    return bool(cast("ClevrVecEnv", base_vec_env(parts.venv)).pool.shares[1:])
 
 
 def _train(
@@ -374,12 +233,36 @@ def _train(
     called: float,
     stop: StopRequest | None = None,
 ) -> dict[str, Any]:
-    from stable_baselines3.common.callbacks import CallbackList
-    from tqdm import tqdm
+    config, threads = _prepare(config, run_dir, resume, force)
+    try:  # everything that can refuse the run (e.g. a VQA vocabulary) before anything is saved
+        parts = Parts(config, run_dir)
+    except BaseException:
+        if not resume:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+    # From here the run directory changes: status.json is rewritten however this ends.
+    status: dict[str, Any] = {"state": "running"}
+    run = _Progress(checkpoint_timesteps(run_dir) if resume else 0)
+    try:
+        _write_run_files(config, run_dir, resume)
+        _learn(config, parts, run, run_dir, resume, progress, threads, stop)
+        status = {"state": "finished"}
+    except KeyboardInterrupt:
+        status = {"state": "interrupted", "note": "resume with --resume from the last checkpoint"}
+        raise
+    except Exception as error:
+        status = {"state": "failed", "error": f"{type(error).__name__}: {error}"}
+        raise
+    finally:
+        run.finish(parts, run_dir, status, called)
+    return status
 
-    from curiosity.env.tasks import task_rule
-    from curiosity.provenance import provenance
 
+def _prepare(
+    config: TrainConfig, run_dir: Path, resume: bool, force: bool
+) -> tuple[TrainConfig, int]:
+    """Check the run before anything is changed, set up torch, and prepare the directory;
+    returns the resolved config and the number of torch threads."""
     if resume:
         rundir.prepare(run_dir, resume=resume, force=force)
     config = _resolve(config, run_dir, resume)
@@ -391,62 +274,69 @@ def _train(
     threads = _set_up_torch(config)  # e.g. refuses a seed numpy cannot take
     if not resume:  # once the config is known to be valid: a refused run leaves no directory
         rundir.prepare(run_dir, resume=resume, force=force)
-    try:  # everything that can refuse the run (e.g. a VQA vocabulary) before anything is saved
-        parts = Parts(config, run_dir)
-    except BaseException:
-        if not resume:
-            shutil.rmtree(run_dir, ignore_errors=True)
-        raise
-    # From here the run directory changes: status.json is rewritten however this ends.
-    status: dict[str, Any] = {"state": "running"}
-    run = _Progress(checkpoint_timesteps(run_dir) if resume else 0)
-    try:
-        rundir.write_json(run_dir / rundir.CONFIG, json_config(config))
-        if not resume:
-            rule = task_rule(config.task, config.rung)
-            meta = {**provenance(seed=config.seed), rundir.TASK_RULE: rule}
-            if config.vqa_checkpoint and config.answers != "oracle":
-                meta[rundir.VQA_SHA256] = rundir.file_sha256(config.vqa_checkpoint)
-            rundir.write_json(run_dir / rundir.METADATA, meta)
-        run.bar = tqdm(
-            total=config.steps,
-            unit="step",
-            disable=not progress,
-            dynamic_ncols=True,
-            desc=f"{config.method} {config.task}",
+    return config, threads
+
+
+def _write_run_files(config: TrainConfig, run_dir: Path, resume: bool) -> None:
+    """``config.json``, and a new run's ``metadata.json`` (provenance, the task's rule, the
+    digest of a learned answerer's checkpoint)."""
+    from curiosity.env.tasks import task_rule
+    from curiosity.provenance import provenance
+
+    rundir.write_json(run_dir / rundir.CONFIG, json_config(config))
+    if resume:
+        return
+    rule = task_rule(config.task, config.rung)
+    meta = {**provenance(seed=config.seed), rundir.TASK_RULE: rule}
+    if config.vqa_checkpoint and config.answers != "oracle":
+        meta[rundir.VQA_SHA256] = rundir.file_sha256(config.vqa_checkpoint)
+    rundir.write_json(run_dir / rundir.METADATA, meta)
+
+
+def _learn(
+    config: TrainConfig,
+    parts: Parts,
+    run: _Progress,
+    run_dir: Path,
+    resume: bool,
+    progress: bool,
+    threads: int,
+    stop: StopRequest | None,
+) -> None:
+    """Restore a resumed run's checkpoint, train up to ``config.steps`` and save the last
+    checkpoint (``run`` follows where it is)."""
+    from stable_baselines3.common.callbacks import CallbackList
+    from tqdm import tqdm
+
+    run.bar = tqdm(
+        total=config.steps,
+        unit="step",
+        disable=not progress,
+        dynamic_ncols=True,
+        desc=f"{config.method} {config.task}",
+    )
+    counters = restore_checkpoint(parts, run_dir) if resume else None
+    run.restored, run.saved = True, int(parts.model.num_timesteps)
+    run.bar.update(parts.model.num_timesteps)
+    log_file = rundir.metrics_log(run_dir, truncate_after=run.saved if resume else None)
+    callbacks, run.metrics = _callbacks(
+        config,
+        parts,
+        write=log_file.append,
+        save=lambda state: run.save(parts, state, run_dir),
+        bar=run.bar,
+        threads=threads,
+        counters=counters,
+        stop=stop,
+    )
+    remaining = config.steps - parts.model.num_timesteps
+    if remaining > 0:
+        parts.model.learn(
+            total_timesteps=remaining,
+            callback=CallbackList(callbacks),
+            reset_num_timesteps=not resume,
         )
-        counters = restore_checkpoint(parts, run_dir) if resume else None
-        run.restored, run.saved = True, int(parts.model.num_timesteps)
-        run.bar.update(parts.model.num_timesteps)
-        log_file = rundir.metrics_log(run_dir, truncate_after=run.saved if resume else None)
-        callbacks, run.metrics = _callbacks(
-            config,
-            parts,
-            write=log_file.append,
-            save=lambda state: run.save(parts, state, run_dir),
-            bar=run.bar,
-            threads=threads,
-            counters=counters,
-            stop=stop,
-        )
-        remaining = config.steps - parts.model.num_timesteps
-        if remaining > 0:
-            parts.model.learn(
-                total_timesteps=remaining,
-                callback=CallbackList(callbacks),
-                reset_num_timesteps=not resume,
-            )
-        run.save(parts, run.metrics.state_dict(), run_dir)
-        status = {"state": "finished"}
-    except KeyboardInterrupt:
-        status = {"state": "interrupted", "note": "resume with --resume from the last checkpoint"}
-        raise
-    except Exception as error:
-        status = {"state": "failed", "error": f"{type(error).__name__}: {error}"}
-        raise
-    finally:
-        run.finish(parts, run_dir, status, called)
-    return status
+    run.save(parts, run.metrics.state_dict(), run_dir)
 
 
 class _Progress:

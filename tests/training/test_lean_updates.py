@@ -112,7 +112,7 @@ def test_lean_updates_reproduce_the_reference_updates(
 def test_settings_outside_the_fast_path_use_sb3s_update() -> None:
     config = TrainConfig(method="ppo", obs="state", **TINY)
     from curiosity.training.envs import make_vec_env
-    from curiosity.training.run import build_model
+    from curiosity.training.parts import build_model
 
     model: Any = build_model(config.resolved(), make_vec_env(config.resolved()), "cpu")
     assert isinstance(model, LeanPPO) and model._lean()
