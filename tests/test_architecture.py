@@ -3,7 +3,10 @@ imports ``vqa``, the modules of ``curiosity`` import each other without a cycle,
 imports another's private names.
 
 Imports inside functions count (a function-local import can hide a cycle, it does not break
-one); imports under ``if TYPE_CHECKING:`` do not (they never run).
+one). Imports under ``if TYPE_CHECKING:`` never run, so they do not count as imports of
+``vqa`` or of private names; they do count for cycles (two modules that need each other's
+types are one concept split in two, and a type-only import is the first step of a run-time
+cycle).
 """
 
 from __future__ import annotations
@@ -46,23 +49,29 @@ def _is_type_checking(node: ast.If) -> bool:
     )
 
 
-def _import_nodes(tree: ast.AST) -> Iterator[ast.Import | ast.ImportFrom]:
-    """Every import statement that can run (any depth), less ``if TYPE_CHECKING:`` blocks."""
+def _import_nodes(
+    tree: ast.AST, type_checking: bool = False
+) -> Iterator[ast.Import | ast.ImportFrom]:
+    """Every import statement that can run (any depth), less ``if TYPE_CHECKING:`` blocks
+    (with ``type_checking``: every import statement)."""
     for node in ast.iter_child_nodes(tree):
-        if isinstance(node, ast.If) and _is_type_checking(node):
+        if isinstance(node, ast.If) and _is_type_checking(node) and not type_checking:
             yield from (n for child in node.orelse for n in _import_nodes(child))
             continue
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             yield node
-        yield from _import_nodes(node)
+        yield from _import_nodes(node, type_checking)
 
 
 def _package_of(module: str, path: Path) -> str:
     return module if path.name == "__init__.py" else module.rpartition(".")[0]
 
 
-def _imports(module: str, path: Path, known: dict[str, Path]) -> Iterator[Import]:
-    for node in _import_nodes(ast.parse(path.read_text(), filename=str(path))):
+def _imports(
+    module: str, path: Path, known: dict[str, Path], type_checking: bool = False
+) -> Iterator[Import]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in _import_nodes(tree, type_checking):
         if isinstance(node, ast.Import):
             for alias in node.names:
                 yield Import(module, alias.name, None, node.lineno)
@@ -79,13 +88,13 @@ def _imports(module: str, path: Path, known: dict[str, Path]) -> Iterator[Import
                 yield Import(module, base, alias.name, node.lineno)
 
 
-def _graph(package: str) -> dict[str, set[str]]:
+def _graph(package: str, type_checking: bool = False) -> dict[str, set[str]]:
     """Module -> the modules of ``package`` it imports (its own ancestors left out: they are
-    always imported before it)."""
+    always imported before it); with ``type_checking`` also those it imports for types only."""
     known = _modules(package)
     graph: dict[str, set[str]] = {m: set() for m in known}
     for module, path in known.items():
-        for imp in _imports(module, path, known):
+        for imp in _imports(module, path, known, type_checking):
             target = imp.target
             while target and target not in known:
                 target = target.rpartition(".")[0]
@@ -141,7 +150,8 @@ def test_curiosity_never_imports_vqa() -> None:
 
 
 def test_no_import_cycle_between_the_modules_of_curiosity() -> None:
-    assert _cycles(_graph("curiosity")) == []
+    """Not even through imports for type annotations only (``if TYPE_CHECKING:``)."""
+    assert _cycles(_graph("curiosity", type_checking=True)) == []
 
 
 def test_no_private_name_is_imported_from_another_module() -> None:
@@ -160,7 +170,8 @@ def test_no_private_name_is_imported_from_another_module() -> None:
 
 def test_the_checks_see_a_cycle_and_an_upward_import(tmp_path: Path) -> None:
     """The graph of a hand-made pair of modules importing each other (one of them inside a
-    function) has the cycle; a ``TYPE_CHECKING`` import makes none."""
+    function) has the cycle; a ``TYPE_CHECKING`` import is no run-time import, but it is one
+    of the graph the cycle check reads."""
     graph = {"a": {"b"}, "b": {"a"}, "c": {"a"}}
     assert _cycles(graph) == [["a", "b"]]
     source = (
@@ -171,3 +182,5 @@ def test_the_checks_see_a_cycle_and_an_upward_import(tmp_path: Path) -> None:
     (tmp_path / "m.py").write_text(source)
     targets = [i.target for i in _imports("m", tmp_path / "m.py", {})]
     assert targets == ["typing", "vqa"]
+    everything = [i.target for i in _imports("m", tmp_path / "m.py", {}, type_checking=True)]
+    assert everything == ["typing", "vqa.model", "vqa"]
