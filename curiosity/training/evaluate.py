@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,38 +40,18 @@ def evaluate(
 
     run_dir = Path(run_dir)
     trained = TrainedPolicy(run_dir, seed)
-    venv, model, seed = trained.venv, trained.model, trained.seed
-    returns: list[float] = []
-    lengths: list[int] = []
-    successes: list[float] = []
-    displacement: list[NDArray[np.float64]] = []  # per step: each sphere's distance moved
-    obs = venv.reset()
-    before = np.asarray(venv.reset_infos[0]["object_positions"], float)
-    ep_return, ep_length = 0.0, 0
-    while len(returns) < episodes:
-        action, _ = model.predict(obs, deterministic=deterministic)
-        obs, reward, done, info = venv.step(action)
-        after = np.asarray(info[0]["object_positions"], float)  # after the step, before a reset
-        displacement.append(np.linalg.norm((after - before)[:, :2], axis=1))
-        before = np.asarray(venv.reset_infos[0]["object_positions"], float) if done[0] else after
-        ep_return += float(reward[0])
-        ep_length += 1
-        if done[0]:
-            returns.append(ep_return)
-            lengths.append(ep_length)
-            successes.append(float(info[0].get("is_success", False)))
-            ep_return, ep_length = 0.0, 0
-    venv.close()
-    moved = np.stack(displacement)
+    played = play_episodes(trained.venv, trained.model, episodes, deterministic)
+    trained.venv.close()
+    moved = np.stack(played.displacement)
     result = {
         "run_dir": str(run_dir),
         "episodes": episodes,
-        "seed": seed,
+        "seed": trained.seed,
         "deterministic": deterministic,
-        "success_rate": float(np.mean(successes)),
-        "return_mean": float(np.mean(returns)),
-        "return_std": float(np.std(returns)),
-        "length_mean": float(np.mean(lengths)),
+        "success_rate": float(np.mean(played.successes)),
+        "return_mean": float(np.mean(played.returns)),
+        "return_std": float(np.std(played.returns)),
+        "length_mean": float(np.mean(played.lengths)),
         "sphere_displacement": dict(
             zip(OBJECT_COLORS, np.mean(moved, axis=0).round(5).tolist(), strict=True)
         ),
@@ -81,3 +62,37 @@ def evaluate(
     }
     rundir.write_json(run_dir / rundir.EVALUATION, result)
     return result
+
+
+@dataclass
+class Episodes:
+    """What :func:`play_episodes` saw: per episode its return, length and success (1.0 or
+    0.0); per step each sphere's distance moved in the table plane."""
+
+    returns: list[float] = field(default_factory=list)
+    lengths: list[int] = field(default_factory=list)
+    successes: list[float] = field(default_factory=list)
+    displacement: list[NDArray[np.float64]] = field(default_factory=list)
+
+
+def play_episodes(venv: Any, model: Any, episodes: int, deterministic: bool) -> Episodes:
+    """Play ``episodes`` episodes of ``model`` in the one env of ``venv`` (an SB3 ``VecEnv``
+    whose infos hold ``object_positions``)."""
+    played = Episodes()
+    obs = venv.reset()
+    before = np.asarray(venv.reset_infos[0]["object_positions"], float)
+    ep_return, ep_length = 0.0, 0
+    while len(played.returns) < episodes:
+        action, _ = model.predict(obs, deterministic=deterministic)
+        obs, reward, done, info = venv.step(action)
+        after = np.asarray(info[0]["object_positions"], float)  # after the step, before a reset
+        played.displacement.append(np.linalg.norm((after - before)[:, :2], axis=1))
+        before = np.asarray(venv.reset_infos[0]["object_positions"], float) if done[0] else after
+        ep_return += float(reward[0])
+        ep_length += 1
+        if done[0]:
+            played.returns.append(ep_return)
+            played.lengths.append(ep_length)
+            played.successes.append(float(info[0].get("is_success", False)))
+            ep_return, ep_length = 0.0, 0
+    return played
