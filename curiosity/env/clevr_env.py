@@ -28,6 +28,42 @@ OBS_TYPES: tuple[str, ...] = ("pixels", "state")
 MAX_START_ATTEMPTS = 10_000
 
 
+def _check_arguments(
+    obs_type: str, resolution: int, render_mode: str | None, render_quality: str
+) -> None:
+    """Refuse an unknown observation type, render mode or quality, or a resolution out of
+    range (``ValueError``)."""
+    if obs_type not in OBS_TYPES:
+        raise ValueError(f"unknown obs_type {obs_type!r}; expected one of {OBS_TYPES}")
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"unsupported render_mode {render_mode!r}; use None or 'rgb_array'")
+    if render_quality not in RENDER_QUALITIES:
+        raise ValueError(
+            f"unknown render_quality {render_quality!r}; expected one of {RENDER_QUALITIES}"
+        )
+    if int(resolution) < 8 or int(resolution) > 1024:
+        raise ValueError(f"resolution must be between 8 and 1024 pixels, got {resolution}")
+
+
+def observation_space(obs_type: str, resolution: int) -> spaces.Box:
+    """The env's observation space: RGB frames, or the objects' table positions inside the
+    walls."""
+    if obs_type == "pixels":
+        return spaces.Box(0, 255, (resolution, resolution, 3), dtype=np.uint8)
+    low = np.tile(np.array([-WALL_X, WALL_Y_NEAR], np.float32), NUM_OBJECTS)
+    high = np.tile(np.array([WALL_X, WALL_Y_FAR], np.float32), NUM_OBJECTS)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def scene_options(resolution: int, render_quality: str, multisamples: int) -> SceneOptions:
+    """The scene's rendering switches for a render quality (shadows, framebuffer size)."""
+    # "fast" renders straight at the observation size, so its framebuffer needs no more
+    # (the frames are the same as in a 300x300 framebuffer, tested; 7% faster).
+    offscreen = resolution if render_quality == "fast" else max(300, resolution)
+    shadows = render_quality == "original"
+    return SceneOptions(shadows=shadows, offscreen_size=offscreen, multisamples=multisamples)
+
+
 class ClevrRobotEnv(gym.Env):
     """Five coloured spheres on a table, pushed by a point mass (Jiang et al. 2019).
 
@@ -112,16 +148,7 @@ class ClevrRobotEnv(gym.Env):
         frame_in_info: bool = False,
     ) -> None:
         self._init_kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
-        if obs_type not in OBS_TYPES:
-            raise ValueError(f"unknown obs_type {obs_type!r}; expected one of {OBS_TYPES}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"unsupported render_mode {render_mode!r}; use None or 'rgb_array'")
-        if render_quality not in RENDER_QUALITIES:
-            raise ValueError(
-                f"unknown render_quality {render_quality!r}; expected one of {RENDER_QUALITIES}"
-            )
-        if int(resolution) < 8 or int(resolution) > 1024:
-            raise ValueError(f"resolution must be between 8 and 1024 pixels, got {resolution}")
+        _check_arguments(obs_type, resolution, render_mode, render_quality)
         self.obs_type = obs_type
         self.frame_in_info = bool(frame_in_info)
         self.resolution = int(resolution)
@@ -138,21 +165,8 @@ class ClevrRobotEnv(gym.Env):
             ordering_max_distance=ordering_max_distance,
             ordering_y_spread=ordering_y_spread,
         )
-        if obs_type == "pixels":
-            self.observation_space = spaces.Box(
-                0, 255, (self.resolution, self.resolution, 3), dtype=np.uint8
-            )
-        else:
-            low = np.tile(np.array([-WALL_X, WALL_Y_NEAR], np.float32), NUM_OBJECTS)
-            high = np.tile(np.array([WALL_X, WALL_Y_FAR], np.float32), NUM_OBJECTS)
-            self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        # "fast" renders straight at the observation size, so its framebuffer needs no more
-        # (the frames are the same as in a 300x300 framebuffer, tested; 7% faster).
-        offscreen = self.resolution if render_quality == "fast" else max(300, self.resolution)
-        shadows = render_quality == "original"
-        self.physics = ClevrPhysics(
-            SceneOptions(shadows=shadows, offscreen_size=offscreen, multisamples=multisamples)
-        )
+        self.observation_space = observation_space(obs_type, self.resolution)
+        self.physics = ClevrPhysics(scene_options(self.resolution, render_quality, multisamples))
         self._renderer = SceneRenderer(
             self.physics.model, self.resolution, render_quality, top_down=top_down
         )

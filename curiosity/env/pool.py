@@ -45,6 +45,41 @@ def default_workers(n_envs: int) -> int:
     return max(0, min(int(n_envs), usable_cpus()) - 1)
 
 
+ArraySpec = tuple[Any, tuple[int, ...], str]
+"""How a worker maps one shared array: its raw shared block, shape and dtype string."""
+
+
+def _allocate(
+    ctx: Any,
+    n: int,
+    observation_space: spaces.Box,
+    action_space: spaces.Space,
+    resolution: int | None,
+    *,
+    shared: bool,
+) -> tuple[StepArrays, dict[str, ArraySpec]]:
+    """The :class:`StepArrays` of ``n`` worlds (frames when ``resolution`` is given) and, when
+    ``shared``, in shared memory with the :data:`ArraySpec` of each (else none)."""
+    made: list[tuple[NDArray[Any], Any]] = []
+
+    def shared_array(shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
+        dtype = np.dtype(dtype)
+        raw = ctx.RawArray("b", max(1, int(np.prod(shape)) * dtype.itemsize))
+        array = np.frombuffer(raw, dtype=dtype, count=int(np.prod(shape))).reshape(shape)
+        made.append((array, raw))
+        return array
+
+    allocator = shared_array if shared else np.zeros
+    out = StepArrays.allocate(n, observation_space, action_space, resolution, allocator=allocator)
+    specs = {}
+    for field in fields(StepArrays):
+        array = getattr(out, field.name)
+        for candidate, raw in made:
+            if candidate is array:
+                specs[field.name] = (raw, array.shape, array.dtype.str)
+    return out, specs
+
+
 class WorldPool:
     """``n`` worlds of ``ClevrRobot-v0``: one share stepped in this process, one share in each of
     ``workers`` worker processes, all at the same time.
@@ -89,43 +124,15 @@ class WorldPool:
         self._workers: list[tuple[Any, Any]] = []
         self._owed: list[int] = []  # replies each worker still has to send
         ctx = mp.get_context("spawn")
-        made: list[tuple[NDArray[Any], Any]] = []
-
-        def shared(shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
-            dtype = np.dtype(dtype)
-            raw = ctx.RawArray("b", max(1, int(np.prod(shape)) * dtype.itemsize))
-            array = np.frombuffer(raw, dtype=dtype, count=int(np.prod(shape))).reshape(shape)
-            made.append((array, raw))
-            return array
-
-        allocator = shared if workers else np.zeros
         observation_space = cast("spaces.Box", probe.observation_space)  # always a Box
-        self.out = StepArrays.allocate(
-            self.n, observation_space, probe.action_space, resolution, allocator=allocator
+        self.out, specs = _allocate(
+            ctx, self.n, observation_space, probe.action_space, resolution, shared=workers > 0
         )
         bounds = np.linspace(0, self.n, workers + 2).round().astype(int)
         self.shares = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-        specs = {}
-        for field in fields(StepArrays):
-            array = getattr(self.out, field.name)
-            for candidate, raw in made:
-                if candidate is array:
-                    specs[field.name] = (raw, array.shape, array.dtype.str)
         try:
             for start, stop in self.shares[1:]:
-                parent, child = ctx.Pipe()
-                process = ctx.Process(
-                    target=_serve,
-                    daemon=True,
-                    name=f"clevr-worlds-{start}-{stop}",
-                    args=(child, specs, start, stop, env_kwargs, max_episode_steps, frames),
-                )
-                process.start()
-                child.close()
-                self._workers.append((parent, process))
-                # Its "built" reply is read by the first command, so the workers' start-up
-                # (imports, models) overlaps with whatever this process does meanwhile.
-                self._owed.append(1)
+                self._start_worker(ctx, specs, start, stop, env_kwargs, max_episode_steps, frames)
             start, stop = self.shares[0]
             self._batch: WorldBatch | None = WorldBatch(
                 stop - start, env_kwargs, max_episode_steps, self.out.rows(start, stop), frames
@@ -133,6 +140,31 @@ class WorldPool:
         except BaseException:
             self.close()
             raise
+
+    def _start_worker(
+        self,
+        ctx: Any,
+        specs: dict[str, ArraySpec],
+        start: int,
+        stop: int,
+        env_kwargs: dict[str, Any],
+        max_episode_steps: int,
+        frames: bool,
+    ) -> None:
+        """Start the worker process of worlds ``start:stop`` on the shared arrays ``specs``."""
+        parent, child = ctx.Pipe()
+        process = ctx.Process(
+            target=_serve,
+            daemon=True,
+            name=f"clevr-worlds-{start}-{stop}",
+            args=(child, specs, start, stop, env_kwargs, max_episode_steps, frames),
+        )
+        process.start()
+        child.close()
+        self._workers.append((parent, process))
+        # Its "built" reply is read by the first command, so the workers' start-up
+        # (imports, models) overlaps with whatever this process does meanwhile.
+        self._owed.append(1)
 
     # -- commands ---------------------------------------------------------------------------------
 
@@ -261,7 +293,7 @@ _COMMANDS: dict[str, Any] = {
 
 def _serve(
     conn: Any,
-    specs: dict[str, tuple[Any, tuple[int, ...], str]],
+    specs: dict[str, ArraySpec],
     start: int,
     stop: int,
     env_kwargs: dict[str, Any],
