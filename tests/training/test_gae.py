@@ -90,7 +90,7 @@ def test_non_episodic_runs_train_and_differ_from_episodic(method: str, tmp_path:
     }
     for gae in ("episodic", "non-episodic"):
         train(TrainConfig(gae=gae, **tiny), tmp_path / gae, progress=False)
-    from tests.training.test_train_runs import _params
+    from tests.training.helpers import policy_params
 
-    a, b = _params(tmp_path / "episodic"), _params(tmp_path / "non-episodic")
+    a, b = policy_params(tmp_path / "episodic"), policy_params(tmp_path / "non-episodic")
     assert not all(torch.equal(a[k], b[k]) for k in a)  # same seed: only the returns differ

@@ -5,40 +5,21 @@ from __future__ import annotations
 
 import json
 import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
-from tests.training.test_train_runs import _ane
-
-# One torch thread: with all cores' threads beside other jobs OpenMP oversubscribes the cores and
-# a run here went 8x slower (20 against 172 steps/s), past the resume's time limit.
-ARGS = [
-    "--method",
-    "ane",
-    "--obs",
-    "state",
-    "--envs",
-    "2",
-    "--n-steps",
-    "16",
-    "--threads",
-    "1",
-    "--no-progress",
-]
+from tests.training.helpers import TRAIN_ARGS, ane, start_ane, stop_process, wait_for_rows
 
 
 @pytest.mark.slow
 def test_resume_without_steps_keeps_the_runs_length(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    assert _ane("train", *ARGS, "--steps", "64", "--run-dir", str(run)).returncode == 0
-    again = _ane("train", "--resume", "--run-dir", str(run))
+    assert ane("train", *TRAIN_ARGS, "--steps", "64", "--run-dir", str(run)).returncode == 0
+    again = ane("train", "--resume", "--run-dir", str(run))
     assert again.returncode == 0, again.stderr
     assert json.loads((run / "status.json").read_text())["timesteps"] == 64
-    longer = _ane("train", "--resume", "--steps", "96", "--run-dir", str(run))
+    longer = ane("train", "--resume", "--steps", "96", "--run-dir", str(run))
     assert longer.returncode == 0, longer.stderr
     assert json.loads((run / "status.json").read_text())["timesteps"] == 96
 
@@ -46,43 +27,16 @@ def test_resume_without_steps_keeps_the_runs_length(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_ctrl_c_before_the_first_periodic_checkpoint_resumes(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "curiosity.cli",
-            "train",
-            *ARGS,
-            "--steps",
-            "8192",
-            "--checkpoint-every",
-            "1000",
-            "--run-dir",
-            str(run),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    process = start_ane(
+        "train", *TRAIN_ARGS, "--steps", "8192", "--checkpoint-every", "1000", "--run-dir", str(run)
     )
-    try:
-        deadline = time.monotonic() + 120
-        # wait for two rollouts of metrics (of 256: the run is long enough to be interrupted)
-        while time.monotonic() < deadline:
-            metrics = run / "metrics.csv"
-            if metrics.is_file() and len(metrics.read_text().splitlines()) >= 3:
-                break
-            time.sleep(0.2)
-        else:
-            pytest.fail("the run wrote no metrics in 120 s")
-        process.send_signal(signal.SIGINT)
-        _, stderr = process.communicate(timeout=60)
-    finally:
-        if process.poll() is None:
-            process.kill()
-    assert process.returncode != 0 and "Traceback" not in stderr
+    # wait for two rollouts of metrics (of 256: the run is long enough to be interrupted)
+    wait_for_rows([run], 2, process, timeout_s=120)
+    code, stderr, _ = stop_process(process, signal.SIGINT, "pid")
+    assert code != 0 and "Traceback" not in stderr
     status = json.loads((run / "status.json").read_text())
     assert status["state"] == "interrupted"
-    resumed = _ane("train", "--resume", "--run-dir", str(run))
+    resumed = ane("train", "--resume", "--run-dir", str(run))
     assert resumed.returncode == 0, resumed.stderr
     assert json.loads((run / "status.json").read_text())["state"] == "finished"
     assert json.loads((run / "status.json").read_text())["timesteps"] == 8192
@@ -97,14 +51,16 @@ def test_a_run_of_another_versions_rung_is_not_resumed(tmp_path: Path) -> None:
 
     run = tmp_path / "run"
     ordering = ["--task", "ordering", "--rung", "r1", "--max-episode-steps", "20"]
-    assert _ane("train", *ARGS, *ordering, "--steps", "64", "--run-dir", str(run)).returncode == 0
+    assert (
+        ane("train", *TRAIN_ARGS, *ordering, "--steps", "64", "--run-dir", str(run)).returncode == 0
+    )
     meta = json.loads((run / "metadata.json").read_text())
     assert meta["task_rule"] == {"ordering_min_cosine": LADDER["r1"].min_cosine}
     config = json.loads((run / "config.json").read_text())
     assert inspect_run(run, {**config, "steps": 96}).action == "extend"
     meta["task_rule"] = {"ordering_min_cosine": 0.35}  # r1 as an older version had it
     (run / "metadata.json").write_text(json.dumps(meta))
-    again = _ane("train", "--resume", "--steps", "96", "--run-dir", str(run))
+    again = ane("train", "--resume", "--steps", "96", "--run-dir", str(run))
     assert again.returncode != 0 and "Traceback" not in again.stderr
     assert "rung r1 was {'ordering_min_cosine': 0.35}" in again.stderr.strip().splitlines()[-1]
     assert json.loads((run / "status.json").read_text())["timesteps"] == 64

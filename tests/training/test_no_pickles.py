@@ -17,7 +17,7 @@ from curiosity.io.tree import load_tree, save_tree
 from curiosity.training.config import TrainConfig
 from curiosity.training.evaluate import evaluate
 from curiosity.training.run import train
-from tests.training.test_train_runs import TINY, _params, _rows
+from tests.training.helpers import TINY, metric_rows, policy_params
 
 
 class _Payload:
@@ -82,8 +82,8 @@ def test_resume_on_the_reference_vec_env(tmp_path: Path) -> None:
     train(long, tmp_path / "whole", progress=False)
     train(TrainConfig(method="ane-icm", obs="state", **config), tmp_path / "half", progress=False)
     train(long, tmp_path / "half", resume=True, progress=False)
-    assert _rows(tmp_path / "whole") == _rows(tmp_path / "half")
-    pa, pb = _params(tmp_path / "whole"), _params(tmp_path / "half")
+    assert metric_rows(tmp_path / "whole") == metric_rows(tmp_path / "half")
+    pa, pb = policy_params(tmp_path / "whole"), policy_params(tmp_path / "half")
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
 
 

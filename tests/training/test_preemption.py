@@ -11,14 +11,21 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import pytest
 
 from curiosity import stopping
 from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
-from tests.training.test_train_runs import TINY, _ane, _rows
+from tests.training.helpers import (
+    TINY,
+    TRAIN_ARGS,
+    ane,
+    metric_rows,
+    start_ane,
+    stop_process,
+    wait_for_rows,
+)
 
 LONG = {**TINY, "steps": 128, "checkpoint_every": 100}
 """Four rollouts; no periodic checkpoint after the first (the stop must write its own)."""
@@ -56,11 +63,11 @@ def test_a_stop_signal_checkpoints_and_the_resume_is_exact(
     status = json.loads((cut / "status.json").read_text())
     assert status["state"] == "interrupted"
     assert status["timesteps"] == status["checkpoint_timesteps"] == 2 * 32  # at rollout 2
-    assert (cut / "policy.zip").is_file() and len(_rows(cut)) == 2
+    assert (cut / "policy.zip").is_file() and len(metric_rows(cut)) == 2
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
     resumed = train(config, cut, resume=True, progress=False)
     assert resumed["state"] == "finished" and resumed["timesteps"] == 128
-    assert _rows(cut) == _rows(tmp_path / "whole")
+    assert metric_rows(cut) == metric_rows(tmp_path / "whole")
 
 
 def test_stop_requests_duplicates_a_second_signal_and_the_grace(
@@ -135,52 +142,7 @@ def test_sigterm_ends_any_command_cleanly() -> None:
 
 # -- from the command line, as a scheduler sends them ----------------------------------------
 
-ARGS = [
-    "--method",
-    "ane",
-    "--obs",
-    "state",
-    "--envs",
-    "2",
-    "--n-steps",
-    "16",
-    "--threads",
-    "1",
-    "--checkpoint-every",
-    "1000",
-    "--no-progress",
-]
-
-
-def _wait_for_rows(paths: list[Path], rows: int, process: subprocess.Popen[Any]) -> None:
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        if all(
-            (p / "metrics.csv").is_file()
-            and len((p / "metrics.csv").read_text().splitlines()) > rows
-            for p in paths
-        ):
-            return
-        if process.poll() is not None:
-            pytest.fail(f"the process ended first: {process.communicate()}")
-        time.sleep(0.2)
-    pytest.fail("no metrics in 180 s")
-
-
-def _stop(process: subprocess.Popen[Any], signum: int, target: str) -> tuple[int, str, list[int]]:
-    """Signal the process (``pid``) or its process group (``group``); returns its exit status,
-    stderr and the descendants it had."""
-    family = stopping.descendants(process.pid)
-    if target == "pid":
-        process.send_signal(signum)
-    else:
-        os.killpg(process.pid, signum)
-    try:
-        _, stderr = process.communicate(timeout=120)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-    return process.returncode, stderr, family
+ARGS = [*TRAIN_ARGS, "--checkpoint-every", "1000"]
 
 
 def _survivors(family: list[int]) -> list[int]:
@@ -196,33 +158,17 @@ def _survivors(family: list[int]) -> list[int]:
 @pytest.mark.parametrize(("signum", "target"), [(signal.SIGTERM, "pid"), (signal.SIGINT, "group")])
 def test_ane_train_stopped_by_a_scheduler(signum: int, target: str, tmp_path: Path) -> None:
     run = tmp_path / "run"
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "curiosity.cli",
-            "train",
-            *ARGS,
-            "--steps",
-            "8192",
-            "--run-dir",
-            str(run),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    _wait_for_rows([run], 3, process)
-    code, stderr, family = _stop(process, signum, target)
+    process = start_ane("train", *ARGS, "--steps", "8192", "--run-dir", str(run))
+    wait_for_rows([run], 3, process)
+    code, stderr, family = stop_process(process, signum, target)
     assert code == 128 + signum and "Traceback" not in stderr, stderr
     assert stderr.strip().splitlines()[-1].startswith("ane train: interrupted")
     status = json.loads((run / "status.json").read_text())
     assert status["state"] == "interrupted"
     assert status["timesteps"] == status["checkpoint_timesteps"]
-    assert len(_rows(run)) == status["timesteps"] // 32 and (run / "policy.zip").is_file()
+    assert len(metric_rows(run)) == status["timesteps"] // 32 and (run / "policy.zip").is_file()
     assert not _survivors(family)
-    evaluated = _ane("evaluate", str(run), "--episodes", "1")
+    evaluated = ane("evaluate", str(run), "--episodes", "1")
     assert evaluated.returncode == 0, evaluated.stderr
 
 
@@ -252,10 +198,7 @@ def test_a_sweep_stopped_by_its_pid_stops_its_runs(
     """The sweep forwards the signal: its runs checkpoint and stop, no process it started
     outlives it, and the same command resumes them exactly."""
     out = tmp_path / "out"
-    command = [
-        sys.executable,
-        "-m",
-        "curiosity.cli",
+    sweep = [
         "sweep",
         str(_grid(tmp_path / "g.json")),
         "--seeds",
@@ -268,12 +211,10 @@ def test_a_sweep_stopped_by_its_pid_stops_its_runs(
         str(out),
         "--no-progress",
     ]
-    process = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
+    process = start_ane(*sweep)
     runs = [out / "method=ppo" / f"seed={seed}" for seed in (0, 1)]
-    _wait_for_rows(runs, 3, process)
-    code, stderr, family = _stop(process, signum, target)
+    wait_for_rows(runs, 3, process)
+    code, stderr, family = stop_process(process, signum, target)
     assert code == 128 + signum and "Traceback" not in stderr, stderr
     assert len(family) >= 2 and not _survivors(family)
     for run in runs:
@@ -282,9 +223,10 @@ def test_a_sweep_stopped_by_its_pid_stops_its_runs(
         assert status["timesteps"] == status["checkpoint_timesteps"] < 640
     if (signum, target) != (signal.SIGTERM, "pid"):
         return
+    command = [sys.executable, "-m", "curiosity.cli", *sweep]
     again = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     whole = tmp_path / "whole"
     config = {**json.loads((runs[0] / "config.json").read_text()), "steps": 640}
     train(TrainConfig.from_dict(config), whole, progress=False)
-    assert _rows(runs[0]) == _rows(whole)
+    assert metric_rows(runs[0]) == metric_rows(whole)

@@ -14,7 +14,7 @@ import pytest
 
 from curiosity.training.config import TrainConfig
 from curiosity.training.run import train
-from tests.training.test_train_runs import TINY, _ane, _rows
+from tests.training.helpers import TINY, ane, metric_rows
 
 CONFIG = TrainConfig(method="ane", obs="state", **{**TINY, "steps": 128})
 
@@ -96,20 +96,20 @@ def test_a_torn_last_row_after_the_checkpoint_is_dropped(
 ) -> None:
     """A run killed while writing the row after its checkpoint: that row is dropped with a
     warning and written again by the resumed run."""
-    rows = _rows(run)
+    rows = metric_rows(run)
     with (run / "metrics.csv").open("a") as f:
         f.write("160,5,3,0.6")  # cut short: no line end
     with caplog.at_level(logging.WARNING):
         status = _resume(run)
     assert status["state"] == "finished" and status["timesteps"] == 160
     assert any("dropped its last row" in r.getMessage() for r in caplog.records)
-    again = _rows(run)
+    again = metric_rows(run)
     assert again[:4] == rows and len(again) == 5 and again[4]["timesteps"] == "160"
 
 
 @pytest.mark.slow
 def test_steps_below_the_runs_are_refused(run: Path) -> None:
-    done = _ane("train", "--resume", "--steps", "64", "--run-dir", str(run))
+    done = ane("train", "--resume", "--steps", "64", "--run-dir", str(run))
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "--steps 64 is below the 128 steps" in done.stderr.strip().splitlines()[-1]
 

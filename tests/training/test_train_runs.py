@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 import csv
-import io
 import json
-import subprocess
-import sys
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -17,37 +13,7 @@ import torch
 from curiosity.training.config import TrainConfig
 from curiosity.training.evaluate import evaluate
 from curiosity.training.run import train
-
-TINY = {
-    "envs": 2,
-    "n_steps": 16,
-    "steps": 64,
-    "max_episode_steps": 20,
-    "hidden": 16,
-    "checkpoint_every": 1,
-    "pool_size": 32,
-}
-CONTENT_FIELDS = (
-    "timesteps",
-    "episodes",
-    "ext_return_mean",
-    "success_rate",
-    "int_reward_raw_mean",
-    "int_reward_mean",
-    "flips_per_step",
-    "questions_retired",
-    "module_loss",
-)
-
-
-def _rows(run: Path) -> list[dict[str, str]]:
-    with (run / "metrics.csv").open() as f:
-        return [{k: r[k] for k in CONTENT_FIELDS} for r in csv.DictReader(f)]
-
-
-def _params(run: Path) -> dict[str, torch.Tensor]:
-    with zipfile.ZipFile(run / "policy.zip") as z:
-        return torch.load(io.BytesIO(z.read("policy.pth")), weights_only=True)
+from tests.training.helpers import TINY, ane, metric_rows, policy_params
 
 
 @pytest.mark.parametrize("obs", ["state", "pixels"])
@@ -60,7 +26,7 @@ def test_every_method_trains(method: str, obs: str, tmp_path: Path) -> None:
     config = json.loads((run / "config.json").read_text())
     assert config["method"] == method and config["n_epochs"] == (4 if method == "rnd" else 3)
     assert {"git_commit", "versions", "cpu"} <= set(json.loads((run / "metadata.json").read_text()))
-    rows = _rows(run)
+    rows = metric_rows(run)
     assert len(rows) == 2
     if method == "ppo":
         assert float(rows[-1]["int_reward_raw_mean"]) == 0.0
@@ -89,20 +55,20 @@ def test_pure_exploration_hides_extrinsic_reward(tmp_path: Path) -> None:
     run = tmp_path / "run"
     train(TrainConfig(method="ane", obs="state", intrinsic_only=True, **TINY), run, progress=False)
     assert json.loads((run / "config.json").read_text())["intrinsic_only"] is True
-    assert len(_rows(run)) == 2
+    assert len(metric_rows(run)) == 2
 
 
 def test_same_seed_same_run(tmp_path: Path) -> None:
     config = TrainConfig(method="ane-icm", obs="state", seed=5, **TINY)
     train(config, tmp_path / "a", progress=False)
     train(config, tmp_path / "b", progress=False)
-    assert _rows(tmp_path / "a") == _rows(tmp_path / "b")
-    pa, pb = _params(tmp_path / "a"), _params(tmp_path / "b")
+    assert metric_rows(tmp_path / "a") == metric_rows(tmp_path / "b")
+    pa, pb = policy_params(tmp_path / "a"), policy_params(tmp_path / "b")
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
     train(
         TrainConfig(method="ane-icm", obs="state", seed=6, **TINY), tmp_path / "c", progress=False
     )
-    pc = _params(tmp_path / "c")
+    pc = policy_params(tmp_path / "c")
     assert not all(torch.equal(pa[k], pc[k]) for k in pa)
 
 
@@ -131,8 +97,8 @@ def test_resume_continues_the_same_curve(method: str, gae: str, tmp_path: Path) 
         resume=True,
         progress=False,
     )
-    assert _rows(tmp_path / "whole") == _rows(tmp_path / "half")
-    pa, pb = _params(tmp_path / "whole"), _params(tmp_path / "half")
+    assert metric_rows(tmp_path / "whole") == metric_rows(tmp_path / "half")
+    pa, pb = policy_params(tmp_path / "whole"), policy_params(tmp_path / "half")
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
     if gae == "two-stream":  # and the intrinsic critic: weights and Adam state
         whole, half = (
@@ -171,7 +137,7 @@ def test_batched_and_reference_vec_envs_train_the_same_run(
             **{**TINY, "max_episode_steps": 6},
         )
         train(config, run, progress=False)
-        runs[run] = (_rows(run), _params(run))
+        runs[run] = (metric_rows(run), policy_params(run))
     (rows, params), *others = runs.values()
     assert float(rows[-1]["episodes"]) >= 10  # auto-resets happened
     for other_rows, other_params in others:
@@ -194,16 +160,10 @@ def test_run_dir_is_never_overwritten_without_force(tmp_path: Path) -> None:
         )
 
 
-def _ane(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "curiosity.cli", *args], capture_output=True, text=True, timeout=300
-    )
-
-
 @pytest.mark.slow
 def test_cli_train_and_evaluate(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    result = _ane(
+    result = ane(
         "train",
         "--method",
         "ane",
@@ -220,9 +180,9 @@ def test_cli_train_and_evaluate(tmp_path: Path) -> None:
         "--no-progress",
     )
     assert result.returncode == 0, result.stderr
-    again = _ane("train", "--steps", "64", "--run-dir", str(run))
+    again = ane("train", "--steps", "64", "--run-dir", str(run))
     assert again.returncode == 2 and "--force" in again.stderr and "Traceback" not in again.stderr
-    evaluated = _ane("evaluate", str(run), "--episodes", "2")
+    evaluated = ane("evaluate", str(run), "--episodes", "2")
     assert evaluated.returncode == 0, evaluated.stderr
     printed = json.loads(evaluated.stdout)
     assert printed["episodes"] == 2
@@ -231,7 +191,7 @@ def test_cli_train_and_evaluate(tmp_path: Path) -> None:
     assert list(moved) == ["red", "blue", "green", "purple", "cyan"]
     assert all(v >= 0 for v in moved.values()) and sum(moved.values()) > 0
     assert 0.5 < printed["moving_pushes"] <= 1
-    missing = _ane("evaluate", str(tmp_path / "nothing"))
+    missing = ane("evaluate", str(tmp_path / "nothing"))
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
 
 

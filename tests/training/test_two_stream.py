@@ -18,7 +18,7 @@ from curiosity.training.callbacks import two_stream_returns
 from curiosity.training.config import TrainConfig
 from curiosity.training.critic import IntrinsicCritic
 from curiosity.training.run import train
-from tests.training.test_train_runs import _params, _rows
+from tests.training.helpers import metric_rows, policy_params
 
 GAMMA, LAMBDA = 0.9, 0.8
 # two envs, five steps: env 0 reaches a true terminal after step 1; env 1 is truncated after
@@ -118,7 +118,7 @@ def test_two_stream_runs_train_the_intrinsic_critic(method: str, tmp_path: Path)
     )
     config = TrainConfig.from_dict(json.loads((run / "config.json").read_text()))
     assert config.gae == "two-stream"
-    rows = _rows(run)
+    rows = metric_rows(run)
     assert len(rows) == 2 and float(rows[-1]["int_reward_mean"]) > 0.0
     losses = _scalars(run)["train/int_value_loss"]
     assert len(losses) == 2 and all(np.isfinite(losses)) and min(losses) > 0.0
@@ -153,8 +153,8 @@ def test_ppo_two_stream_is_episodic_and_builds_no_critic(tmp_path: Path) -> None
     }
     for gae in ("episodic", "two-stream"):
         train(TrainConfig(gae=gae, **tiny), tmp_path / gae, progress=False)
-    assert _rows(tmp_path / "episodic") == _rows(tmp_path / "two-stream")
-    a, b = _params(tmp_path / "episodic"), _params(tmp_path / "two-stream")
+    assert metric_rows(tmp_path / "episodic") == metric_rows(tmp_path / "two-stream")
+    a, b = policy_params(tmp_path / "episodic"), policy_params(tmp_path / "two-stream")
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert "int_critic" not in load_tree(tmp_path / "two-stream" / "checkpoint" / "state")
     scalars = _scalars(tmp_path / "two-stream")
@@ -175,9 +175,11 @@ def test_two_stream_differs_from_episodic(tmp_path: Path) -> None:
     }
     for gae in ("episodic", "two-stream"):
         train(TrainConfig(gae=gae, **tiny), tmp_path / gae, progress=False)
-    a, b = _params(tmp_path / "episodic"), _params(tmp_path / "two-stream")
+    a, b = policy_params(tmp_path / "episodic"), policy_params(tmp_path / "two-stream")
     assert not all(torch.equal(a[k], b[k]) for k in a)
-    first = [_rows(tmp_path / gae)[0]["int_reward_raw_mean"] for gae in ("episodic", "two-stream")]
+    first = [
+        metric_rows(tmp_path / gae)[0]["int_reward_raw_mean"] for gae in ("episodic", "two-stream")
+    ]
     assert first[0] == first[1] and float(first[0]) > 0  # the same first rollout and reward
 
 
