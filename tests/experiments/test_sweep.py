@@ -6,6 +6,7 @@ import csv
 import json
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -206,30 +207,24 @@ def test_a_failing_run_is_reported_not_fatal(tmp_path: Path) -> None:
     assert manifest["runs"]["answers=vqa/seed=0"]["state"] == "failed"
 
 
+def _sweep_seeds_0_to_2(study: Any, out: Path, **options: Any) -> dict[str, Any]:
+    """``run_sweep`` of seeds 0, 1 and 2 at :data:`STEPS` steps into ``out``, without a log."""
+    return run_sweep(study, [0, 1, 2], out, steps=STEPS, log=lambda _: None, **options)
+
+
 def test_a_study_goes_on_from_its_committed_results(tiny_sweep: Path, tmp_path: Path) -> None:
     """A sitting exports what finished; the next clone keeps those runs and trains the rest."""
     results_dir = tmp_path / "docs" / "results" / "tiny"
     make_report(tiny_sweep, tmp_path / "first-report", resamples=100, export=results_dir)
     study = load_grid(write_grid(tmp_path / "grid.json"))
     out = tmp_path / "next-clone"  # no run directories: only the committed results
-    plan = run_sweep(
-        study, [0, 1, 2], out, steps=STEPS, dry_run=True, results=results_dir, log=lambda _: None
-    )["plan"]
+    plan = _sweep_seeds_0_to_2(study, out, dry_run=True, results=results_dir)["plan"]
     assert plan == {
         **{n: "kept" for n in NAMES},
         "method=ppo/seed=2": "new",
         "method=ane/seed=2": "new",
     }
-    summary = run_sweep(
-        study,
-        [0, 1, 2],
-        out,
-        steps=STEPS,
-        jobs=2,
-        progress=False,
-        results=results_dir,
-        log=lambda _: None,
-    )
+    summary = _sweep_seeds_0_to_2(study, out, jobs=2, progress=False, results=results_dir)
     assert sorted(summary["results"]) == ["method=ane/seed=2", "method=ppo/seed=2"]
     assert summary["counts"] == {"finished": 2, "kept": 4}
     assert not any((out / n).exists() for n in NAMES)  # kept runs were not trained again
@@ -397,15 +392,7 @@ def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path
     out = tmp_path / "out"
     shutil.copytree(tiny_sweep, out, ignore=shutil.ignore_patterns("report"))
     study = load_grid(write_grid(tmp_path / "grid.json"))
-    plan = run_sweep(
-        study,
-        [0, 1, 2],
-        out,
-        steps=STEPS,
-        dry_run=True,
-        only={"method": {"ane"}},
-        log=lambda _: None,
-    )["plan"]
+    plan = _sweep_seeds_0_to_2(study, out, dry_run=True, only={"method": {"ane"}})["plan"]
     assert plan == {
         "method=ppo/seed=0": "skip",
         "method=ppo/seed=1": "skip",
@@ -414,15 +401,8 @@ def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path
         "method=ane/seed=1": "skip",
         "method=ane/seed=2": "new",
     }
-    summary = run_sweep(
-        study,
-        [0, 1, 2],
-        out,
-        steps=STEPS,
-        jobs=1,
-        progress=False,
-        only={"method": {"ane"}, "seed": {"2"}},
-        log=lambda _: None,
+    summary = _sweep_seeds_0_to_2(
+        study, out, jobs=1, progress=False, only={"method": {"ane"}, "seed": {"2"}}
     )
     assert sorted(summary["results"]) == ["method=ane/seed=2"]
     assert summary["counts"] == {"finished": 5, "pending": 1}

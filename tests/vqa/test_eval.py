@@ -201,6 +201,25 @@ def test_command_line(
     assert "--force" in capsys.readouterr().err
 
 
+TINY_TRAIN_VQA = [
+    "--cnn-channels",
+    "8",
+    "--keypoints",
+    "4",
+    "--rnn-dim",
+    "16",
+    "--wordvec-dim",
+    "16",
+    "--fc-dims",
+    "16",
+    "--epochs",
+    "1",
+    "--threads",
+    "1",
+]
+"""``ane train-vqa`` flags of a tiny model trained for one epoch on one thread."""
+
+
 def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
     small_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -215,20 +234,7 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
         str(out),
         "--recipe",
         "keypoints",
-        "--cnn-channels",
-        "8",
-        "--keypoints",
-        "4",
-        "--rnn-dim",
-        "16",
-        "--wordvec-dim",
-        "16",
-        "--fc-dims",
-        "16",
-        "--epochs",
-        "1",
-        "--threads",
-        "1",
+        *TINY_TRAIN_VQA,
         "--workers",
         "0",
         "--no-progress",
@@ -254,20 +260,7 @@ def test_train_vqa_recipe_sets_defaults_and_explicit_options_win(
         "--no-position-detach",
         "--aux-hidden",
         "8",
-        "--cnn-channels",
-        "8",
-        "--keypoints",
-        "4",
-        "--rnn-dim",
-        "16",
-        "--wordvec-dim",
-        "16",
-        "--fc-dims",
-        "16",
-        "--epochs",
-        "1",
-        "--threads",
-        "1",
+        *TINY_TRAIN_VQA,
         "--no-progress",
     ]
     assert main(ablation) == 0
