@@ -34,6 +34,6 @@ def check_device(name: str | None) -> None:
         ValueError: ``cuda`` or ``cuda:N`` without a usable GPU (see ``resolve_device``).
     """
     if name is not None and name.startswith("cuda"):
-        from curiosity.training.run import resolve_device
+        from curiosity.training.parts import resolve_device
 
         resolve_device(name)
