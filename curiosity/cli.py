@@ -40,13 +40,9 @@ BUILTIN_COMMANDS: dict[str, str] = {
 }
 
 USER_ERRORS: tuple[type[Exception], ...] = (CommandError,)
-"""What a built-in command reports as the user's error (one line, exit status 2): the family of
-:mod:`curiosity.errors` (a held lock, :class:`curiosity.io.lock.LockedError`, among them)."""
-
-PLUGIN_USER_ERRORS: tuple[type[Exception], ...] = (CommandError, ValueError, OSError)
-"""The same for the commands of other packages (``ane.commands`` entry points), which also
-report ``ValueError`` and ``OSError`` as the user's error until they raise
-:class:`~curiosity.errors.CommandError` where their input is checked."""
+"""What every command, built in or registered by another package, reports as the user's error
+(one line, exit status 2): the family of :mod:`curiosity.errors` (a held lock,
+:class:`curiosity.io.lock.LockedError`, among them)."""
 
 
 def _command_modules() -> dict[str, str]:
@@ -97,7 +93,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    user_errors = USER_ERRORS if args.command in BUILTIN_COMMANDS else PLUGIN_USER_ERRORS
     try:
         with interrupts():  # SIGTERM (a scheduler's stop) is handled as Ctrl-C is
             return int(args.func(args) or 0)
@@ -106,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         name = "" if signum == signal.SIGINT else f" ({signal.Signals(signum).name})"
         print(f"ane {args.command}: interrupted{name}", file=sys.stderr)
         return 128 + signum
-    except user_errors as error:
+    except USER_ERRORS as error:
         if args.debug:
             raise
         print(f"ane {args.command}: error: {_one_line(error)}", file=sys.stderr)

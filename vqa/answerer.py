@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from curiosity.errors import InputError
 from curiosity.lang.answerer import CacheInfo, SceneBatch
 from curiosity.lang.question import Question
 from vqa.model import CnnLstm
@@ -45,8 +46,8 @@ class VQAAnswerer:
             :class:`~vqa.model.inference.InferenceModel`).
 
     Raises:
-        ValueError: A bad ``dtype``, ``cache_size`` or ``frame_cache``, or a vocabulary of
-            another size than the model's.
+        ValueError: A bad ``dtype``, ``cache_size`` or ``frame_cache``.
+        InputError: A vocabulary of another size than the model's.
     """
 
     requires: frozenset[str] = frozenset({"frames"})
@@ -63,7 +64,7 @@ class VQAAnswerer:
     ) -> None:
         vocab_size = model.config.question.vocab_size
         if len(vocab) != vocab_size:  # checked before the model is copied and folded
-            raise ValueError(
+            raise InputError(
                 f"the vocabulary has {len(vocab)} tokens; the model expects {vocab_size}"
             )
         self.device = torch.device(device)

@@ -115,6 +115,7 @@ def vqa_train_config(config: DemoConfig, data: Path, out: Path) -> VQATrainConfi
 
 def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
     """Run every stage; return the path of the report."""
+    from curiosity.errors import AlreadyExistsError
     from curiosity.training.config import TrainConfig
     from curiosity.training.evaluate import evaluate as evaluate_policy
     from curiosity.training.run import train as train_agent
@@ -128,7 +129,7 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
 
     out = Path(config.out)
     if out.exists() and any(out.iterdir()) and not force:
-        raise FileExistsError(f"{out} already exists; pass --force to replace it")
+        raise AlreadyExistsError(f"{out} already exists; pass --force to replace it")
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
 

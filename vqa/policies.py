@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from curiosity.env.actions import DIRECTIONS
+from curiosity.errors import InputError
 from curiosity.world import NUM_OBJECTS, WALL_X, WALL_Y_FAR, WALL_Y_NEAR
 
 Policy = Callable[[NDArray[np.float64], np.random.Generator], int]
@@ -73,12 +74,12 @@ def get_policy(name: str, digest: str = "") -> Policy:
     :class:`RunPolicy` of the run directory ``name``.
 
     Raises:
-        ValueError: An unknown name, or a run whose policy is not the one of ``digest``.
+        InputError: An unknown name, or a run whose policy is not the one of ``digest``.
     """
     if name in POLICIES:
         return POLICIES[name]
     if not digest:
-        raise ValueError(
+        raise InputError(
             f"unknown policy {name!r}; expected one of {tuple(POLICIES)} or a run directory"
         )
     return RunPolicy(name, digest)
@@ -93,7 +94,7 @@ def run_policy_digest(run_dir: str | Path, *, resolution: int, render_quality: s
 
     Raises:
         FileNotFoundError: Not a run directory, or no saved policy.
-        ValueError: A pixel run whose frames are not the generator's.
+        InputError: A pixel run whose frames are not the generator's.
     """
     from curiosity.training.policy import policy_digest, read_run_config
 
@@ -101,7 +102,7 @@ def run_policy_digest(run_dir: str | Path, *, resolution: int, render_quality: s
     if config.obs == "pixels" and (
         config.resolution != resolution or render_quality != "fast" or config.multisamples != 4
     ):
-        raise ValueError(
+        raise InputError(
             f"{run_dir} was trained on {config.resolution}x{config.resolution} frames "
             f"(fast rendering, MSAA {config.multisamples}); generate at --resolution "
             f"{config.resolution} --render-quality fast, or use a state-observation run"
@@ -114,13 +115,13 @@ def check_run_policy(run_dir: str | Path, digest: str) -> None:
 
     Raises:
         FileNotFoundError: Not a run directory, or no saved policy.
-        ValueError: Another policy (the run was retrained or resumed since).
+        InputError: Another policy (the run was retrained or resumed since).
     """
     from curiosity.training.policy import policy_digest
 
     found = policy_digest(run_dir)
     if found != digest:
-        raise ValueError(
+        raise InputError(
             f"the policy of {run_dir} changed since the dataset's config was made "
             f"(sha256 {found[:12]}, expected {digest[:12]})"
         )

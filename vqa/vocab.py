@@ -23,14 +23,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from curiosity.errors import InputError
+
 SPECIAL_TOKENS: tuple[str, ...] = ("<NULL>", "<START>", "<END>", "<UNK>")
 NULL, START, END, UNK = 0, 1, 2, 3
 ANSWER_TOKENS: tuple[str, ...] = SPECIAL_TOKENS + ("no", "yes")
 """clevr-iep's answer vocabulary for yes/no data: ``no`` = 4, ``yes`` = 5."""
 
 
-class VocabularyError(ValueError):
-    """A question contains words the vocabulary cannot encode."""
+class VocabularyError(InputError):
+    """A question contains words the vocabulary cannot encode, or a vocabulary is malformed (a
+    user error of :mod:`curiosity.errors`, and a ``ValueError``)."""
 
 
 def tokenize(text: str) -> list[str]:
@@ -61,9 +64,9 @@ class Vocabulary:
     def __post_init__(self) -> None:
         for i, token in enumerate(SPECIAL_TOKENS):
             if self.token_to_idx.get(token) != i:
-                raise ValueError(f"vocabulary must map {token} to {i}")
+                raise VocabularyError(f"vocabulary must map {token} to {i}")
         if sorted(self.token_to_idx.values()) != list(range(len(self.token_to_idx))):
-            raise ValueError("vocabulary indices must be 0..V-1 without gaps")
+            raise VocabularyError("vocabulary indices must be 0..V-1 without gaps")
 
     def __len__(self) -> int:
         return len(self.token_to_idx)
@@ -132,7 +135,7 @@ class Vocabulary:
                 },
             )
         except (KeyError, AttributeError, TypeError) as error:
-            raise ValueError(f"not a vocabulary: {error}") from None
+            raise VocabularyError(f"not a vocabulary: {error}") from None
 
 
 def build_vocabulary(words: Iterable[str]) -> Vocabulary:

@@ -57,3 +57,57 @@ def test_debug_raises_either(error: Exception, monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setattr(evaluate, "run", fail)
     with pytest.raises(type(error), match=str(error)):
         main(["--debug", "evaluate", "some-run"])
+
+
+# The commands of vqa (``ane.commands`` entry points) fail the same way as the built-in ones.
+
+
+def test_a_vqa_commands_bad_input_is_one_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    missing = tmp_path / "none.pt"
+    assert main(["eval-vqa", str(missing), "--data", str(tmp_path / "none.h5")]) == 2
+    assert _stderr_lines(capsys) == [f"ane eval-vqa: error: no such checkpoint: {missing}"]
+
+
+@pytest.mark.parametrize("bug", [ValueError("a bad index"), OSError("a file the code lost")])
+def test_a_bug_in_a_vqa_command_is_internal_and_exits_1(
+    bug: Exception,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """A ``ValueError`` or ``OSError`` from inside a vqa command is a bug, not bad input."""
+    from vqa.evaluation import evaluate as evaluation
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise bug
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(evaluation, "evaluate", broken)
+    assert main(["eval-vqa", "run/best.pt", "--data", "d.h5"]) == 1
+    (line,) = _stderr_lines(capsys)
+    found = re.fullmatch(
+        rf"ane eval-vqa: internal error: {type(bug).__name__}: {bug} "
+        r"\(traceback in (.+); --debug raises it\)",
+        line,
+    )
+    assert found, line
+    saved = Path(found[1])
+    assert saved.parent == tmp_path and saved.name.startswith("ane-eval-vqa-")
+    text = saved.read_text()
+    assert text.startswith("ane eval-vqa run/best.pt --data d.h5\n") and "in broken" in text
+
+
+@pytest.mark.parametrize("error", [ValueError("a bug"), CommandError("bad input")])
+def test_debug_raises_either_from_a_vqa_command(
+    error: Exception, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from vqa.commands import eval_vqa
+
+    def fail(args: argparse.Namespace) -> int:
+        raise error
+
+    monkeypatch.setattr(eval_vqa, "run", fail)
+    with pytest.raises(type(error), match=str(error)):
+        main(["--debug", "eval-vqa", "run/best.pt", "--data", "d.h5"])

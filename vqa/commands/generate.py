@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
             digest = run_policy_digest(
                 args.policy, resolution=args.resolution, render_quality=args.render_quality
             )
-        except (FileNotFoundError, ValueError) as error:
+        except CommandError as error:  # not a run, no policy, frames it was not trained on
             raise CommandError(f"--policy: {error}") from None
     config = GenerateConfig(
         frames=args.frames,

@@ -6,6 +6,8 @@ import json
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
+from curiosity.errors import InputError
+
 SPLITS: tuple[str, ...] = ("train", "val", "test")
 
 
@@ -14,9 +16,9 @@ def _check_policy(policy: str, digest: str) -> None:
     from vqa.policies import POLICIES
 
     if policy in POLICIES and digest:
-        raise ValueError(f"policy {policy!r} is a named policy; it takes no digest")
+        raise InputError(f"policy {policy!r} is a named policy; it takes no digest")
     if policy not in POLICIES and not digest:
-        raise ValueError(
+        raise InputError(
             f"unknown policy {policy!r}; expected one of {tuple(POLICIES)} or a run "
             "directory (with its policy's digest)"
         )
@@ -66,46 +68,46 @@ class GenerateConfig:
         from curiosity.lang import FAMILIES
 
         if self.frames < 1:
-            raise ValueError(f"frames must be at least 1, got {self.frames}")
+            raise InputError(f"frames must be at least 1, got {self.frames}")
         if self.questions_per_frame < 1:
-            raise ValueError(
+            raise InputError(
                 f"questions per frame must be at least 1, got {self.questions_per_frame}"
             )
         if not self.families:
-            raise ValueError("at least one question family is needed")
+            raise InputError("at least one question family is needed")
         for family in self.families:
             if family not in FAMILIES:
-                raise ValueError(f"unknown question family {family!r}; expected one of {FAMILIES}")
+                raise InputError(f"unknown question family {family!r}; expected one of {FAMILIES}")
         if len(set(self.families)) != len(self.families):
-            raise ValueError(f"families repeat: {self.families}")
+            raise InputError(f"families repeat: {self.families}")
         from curiosity.lang import enumerate_questions
 
         distinct = len({q.program.key for f in self.families for q in enumerate_questions(f)})
         if self.questions_per_frame > distinct:
-            raise ValueError(
+            raise InputError(
                 f"questions per frame must be at most {distinct}, the number of distinct "
                 f"questions of {', '.join(self.families)}; got {self.questions_per_frame}"
             )
         if not 8 <= self.resolution <= 512:
-            raise ValueError(f"resolution must be between 8 and 512, got {self.resolution}")
+            raise InputError(f"resolution must be between 8 and 512, got {self.resolution}")
         if not 0 <= self.min_pushes <= self.max_pushes:
-            raise ValueError(
+            raise InputError(
                 f"need 0 <= min_pushes <= max_pushes, got {self.min_pushes}, {self.max_pushes}"
             )
         _check_policy(self.policy, self.policy_digest)
         fractions = self.split_fractions
         if len(fractions) != 3 or min(fractions) < 0 or abs(sum(fractions) - 1.0) > 1e-6:
-            raise ValueError(
+            raise InputError(
                 f"split fractions must be 3 non-negative numbers summing to 1, got {fractions}"
             )
         if not 0.0 <= self.holdout_fraction < 1.0:
-            raise ValueError(f"holdout fraction must be in [0, 1), got {self.holdout_fraction}")
+            raise InputError(f"holdout fraction must be in [0, 1), got {self.holdout_fraction}")
         if self.render_quality not in ("fast", "original"):
-            raise ValueError(
+            raise InputError(
                 f"render quality must be 'fast' or 'original', got {self.render_quality!r}"
             )
         if not 1 <= self.compression_level <= 9:
-            raise ValueError(f"compression level must be 1..9, got {self.compression_level}")
+            raise InputError(f"compression level must be 1..9, got {self.compression_level}")
 
     def to_json(self) -> str:
         """The config as JSON (stored in every dataset file)."""
@@ -118,7 +120,7 @@ class GenerateConfig:
         names = {f.name for f in fields(cls)}
         unknown = set(data) - names
         if unknown:
-            raise ValueError(f"unknown generator config fields {sorted(unknown)}")
+            raise InputError(f"unknown generator config fields {sorted(unknown)}")
         for key in ("families", "split_fractions"):
             if key in data:
                 data[key] = tuple(data[key])

@@ -33,6 +33,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from curiosity.errors import InputError
+
 FORMAT_VERSION = 1
 TEXT_BYTES = 256
 KIND = "ask-and-explore/vqa-dataset"
@@ -54,8 +56,9 @@ CONTENT_ATTRS = (
 )
 
 
-class DatasetError(ValueError):
-    """A file is missing, not a dataset of this project, incomplete or corrupt."""
+class DatasetError(InputError):
+    """A file is missing, not a dataset of this project, incomplete or corrupt (a user error of
+    :mod:`curiosity.errors`, and a ``ValueError``)."""
 
 
 def open_dataset(path: str | Path, *, check_shard: bool = True) -> Any:

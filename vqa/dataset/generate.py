@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from curiosity.errors import InputError
 from vqa.dataset.config import GenerateConfig
 from vqa.dataset.plan import Plan, episode_rng, make_plan
 from vqa.dataset.writer import DatasetWriter, QARow
@@ -217,7 +218,7 @@ def generate(
     Raises:
         FileExistsError: ``out`` exists and ``overwrite`` is False.
         FileNotFoundError: ``config.policy`` is a run directory that is gone.
-        ValueError: Its policy is not the one of ``config.policy_digest``.
+        InputError: Bad ``workers``, or a policy not the one of ``config.policy_digest``.
         GenerationError: A worker failed or was killed.
     """
     from curiosity.io import atomic_output
@@ -225,7 +226,7 @@ def generate(
 
     out = Path(out)
     if workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}")
+        raise InputError(f"workers must be at least 1, got {workers}")
     if config.policy_digest:  # a trained agent drives: are its weights still the recorded ones?
         from vqa.policies import check_run_policy
 

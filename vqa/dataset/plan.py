@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from curiosity.errors import InputError
 from vqa.dataset.config import SPLITS, GenerateConfig
 
 _PLAN_STREAM = 0
@@ -42,7 +43,7 @@ class Plan:
     def shard(self, index: int, count: int) -> range:
         """The episodes of shard ``index`` of ``count`` (contiguous, balanced by frames)."""
         if not 0 <= index < count:
-            raise ValueError(f"shard index must be in 0..{count - 1}, got {index}")
+            raise InputError(f"shard index must be in 0..{count - 1}, got {index}")
         total = int(self.lengths.sum())
         ends = self.starts + self.lengths
         lo = int(np.searchsorted(ends, total * index / count, side="right"))

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from curiosity.errors import InputError
 from vqa.dataset.format import SPLIT_CODES, open_dataset, read_json_attr
 
 
@@ -46,7 +47,7 @@ class FrameQADataset(Dataset):
         preload: bool = False,
     ) -> None:
         if split != "all" and split not in SPLIT_CODES:
-            raise ValueError(f"unknown split {split!r}; expected one of {(*SPLIT_CODES, 'all')}")
+            raise InputError(f"unknown split {split!r}; expected one of {(*SPLIT_CODES, 'all')}")
         self.path = str(path)
         with open_dataset(path) as f:
             self.families = tuple(read_json_attr(f, "families"))
@@ -65,7 +66,7 @@ class FrameQADataset(Dataset):
         if families is not None:
             unknown = set(families) - set(self.families)
             if unknown:
-                raise ValueError(
+                raise InputError(
                     f"the file has no rows of {sorted(unknown)}; it has {self.families}"
                 )
             wanted = [self.families.index(x) for x in families]

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from curiosity.errors import InputError
 from vqa.dataset.torch_data import FrameQADataset
 from vqa.evaluation.boundary import row_boundary, triple_table
 from vqa.evaluation.predict import (
@@ -90,7 +91,7 @@ def _transitions(
         info["step"][nxt] == info["step"][row_frame[has_next]] + 1
     )
     if not ok.all():
-        raise ValueError(f"{data}: a row's next frame is not its episode's next step")
+        raise InputError(f"{data}: a row's next frame is not its episode's next step")
     return row_frame, has_next, nxt
 
 
@@ -101,7 +102,7 @@ def _load_model(checkpoint: str | Path, executor: str, device: str) -> tuple[dic
     ckpt = load_checkpoint(checkpoint)
     model = model_from_checkpoint(ckpt, device)
     if executor == "positions" and model.position_head is None:
-        raise ValueError(
+        raise InputError(
             f"{checkpoint} has no position head (trained without --aux-positions), "
             "so it cannot answer with --executor positions"
         )
@@ -114,12 +115,12 @@ def _load_split(
     """The split's rows and the file's arrays, checked against the model."""
     ds = FrameQADataset(data, split=split, families=families)
     if ds.resolution != model.image_size:
-        raise ValueError(
+        raise InputError(
             f"{data} has {ds.resolution}x{ds.resolution} frames; the model was "
             f"trained on {model.image_size}x{model.image_size}"
         )
     if not ds.num_rows:
-        raise ValueError(f"{data} has no {split} rows of {list(families or ds.families)}")
+        raise InputError(f"{data} has no {split} rows of {list(families or ds.families)}")
     return ds, _read_file(data)
 
 
@@ -259,15 +260,20 @@ def evaluate(
         CheckpointError: Bad checkpoint path or file.
         VocabularyError: The model's vocabulary cannot encode the file's questions (names the
             words).
-        ValueError: No rows of the split/families, frames of another size than the model's,
-            an unknown executor, or ``executor="positions"`` with a model without a position
-            head.
+        InputError: No rows of the split/families, frames of another size than the model's,
+            an unknown executor or device, threads below 1, or ``executor="positions"`` with a
+            model without a position head.
     """
     import h5py
 
+    from vqa.training.config import check_device_name
+
     if executor not in EXECUTORS:
-        raise ValueError(f"unknown executor {executor!r}; expected one of {EXECUTORS}")
+        raise InputError(f"unknown executor {executor!r}; expected one of {EXECUTORS}")
+    check_device_name(device)
     if threads is not None:
+        if threads < 1:
+            raise InputError(f"threads must be at least 1, got {threads}")
         torch.set_num_threads(threads)
     start = time.perf_counter()
     ckpt, model = _load_model(checkpoint, executor, device)
@@ -354,11 +360,11 @@ def _header(
 
 def write_report(report: dict[str, Any], prefix: str | Path) -> list[Path]:
     """``PREFIX.json``, ``PREFIX.txt`` (the table) and ``PREFIX.png``, written atomically."""
-    from curiosity.io.atomic import atomic_output
+    from curiosity.io.atomic import atomic_output, make_parent
     from vqa.evaluation.report import format_report, plot_report
 
     prefix = Path(prefix)
-    prefix.parent.mkdir(parents=True, exist_ok=True)
+    make_parent(prefix)
     paths = [prefix.with_name(prefix.name + ext) for ext in (".json", ".txt", ".png")]
     with atomic_output(paths[0]) as tmp:
         tmp.write_text(json.dumps(report, indent=2) + "\n")

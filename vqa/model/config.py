@@ -23,6 +23,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from curiosity.errors import InputError
+
 FUSIONS: tuple[str, ...] = ("concat", "film", "product", "relational")
 IMAGE_HEADS: tuple[str, ...] = ("flatten", "keypoints")
 QUESTION_POOLS: tuple[str, ...] = ("last", "max")
@@ -40,7 +42,7 @@ def _at_least_one(values: Mapping[str, Any]) -> None:
     """Raise for the first of ``values`` (flat name -> size) below 1."""
     for name, value in values.items():
         if int(value) < 1:
-            raise ValueError(f"{name} must be at least 1, got {value}")
+            raise InputError(f"{name} must be at least 1, got {value}")
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,7 @@ class QuestionConfig:
             }
         )
         if self.pool not in QUESTION_POOLS:
-            raise ValueError(
+            raise InputError(
                 f"unknown question pooling {self.pool!r}; expected one of {QUESTION_POOLS}"
             )
         for name in ("vocab_size", "wordvec_dim", "rnn_dim", "rnn_layers"):
@@ -104,12 +106,12 @@ class ImageConfig:
     def __post_init__(self) -> None:
         _at_least_one({"cnn_layers": self.layers, "cnn_channels": self.channels})
         if self.head not in IMAGE_HEADS:
-            raise ValueError(f"unknown image head {self.head!r}; expected one of {IMAGE_HEADS}")
+            raise InputError(f"unknown image head {self.head!r}; expected one of {IMAGE_HEADS}")
         size, layers = int(self.size), int(self.layers)
         if self.head == "flatten" and (size % (2**layers) or size < 2**layers):
-            raise ValueError(f"image size {self.size} is not divisible by 2**{self.layers}")
+            raise InputError(f"image size {self.size} is not divisible by 2**{self.layers}")
         if self.head == "keypoints" and (size % 2 or self.keypoints < 1):
-            raise ValueError(_KEYPOINT_HEAD_NEEDS)
+            raise InputError(_KEYPOINT_HEAD_NEEDS)
         for name in ("size", "layers", "channels", "proj_dim", "keypoints"):
             _set(self, name, int(getattr(self, name)))
         _set(self, "coords", bool(self.coords))
@@ -141,7 +143,7 @@ class FusionConfig:
 
     def __post_init__(self) -> None:
         if self.kind not in FUSIONS:
-            raise ValueError(f"unknown fusion {self.kind!r}; expected one of {FUSIONS}")
+            raise InputError(f"unknown fusion {self.kind!r}; expected one of {FUSIONS}")
         _set(self, "film_layers", int(self.film_layers))
         _set(self, "fc_dims", tuple(int(d) for d in self.fc_dims))
         _set(self, "dropout", float(self.dropout))
@@ -178,18 +180,18 @@ class PositionConfig:
     def __post_init__(self) -> None:
         for name, value in (("position_features", self.features), ("position_hidden", self.hidden)):
             if value and not self.outputs:
-                raise ValueError(f"{name} needs a position head (position_outputs > 0)")
+                raise InputError(f"{name} needs a position head (position_outputs > 0)")
         if any(int(d) < 1 for d in self.hidden):
-            raise ValueError(f"position_hidden sizes must be at least 1, got {list(self.hidden)}")
+            raise InputError(f"position_hidden sizes must be at least 1, got {list(self.hidden)}")
         if self.refine and not (self.features and self.outputs % 2 == 0):
-            raise ValueError(
+            raise InputError(
                 "position_refine refines the positions the classifier reads: it "
                 "needs position_features (and (x, y) outputs)"
             )
         if self.refine and (self.refine < 3 or self.refine % 2 == 0):
-            raise ValueError(f"position_refine must be odd and at least 3, got {self.refine}")
+            raise InputError(f"position_refine must be odd and at least 3, got {self.refine}")
         if self.refine and len(self.camera) != 9:
-            raise ValueError("position_refine needs the camera's homography (9 numbers)")
+            raise InputError("position_refine needs the camera's homography (9 numbers)")
         _set(self, "refine", int(self.refine))
         _set(self, "camera", tuple(float(c) for c in self.camera))
         _set(self, "outputs", int(self.outputs))
@@ -213,16 +215,16 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         if self.image.head == "keypoints" and self.fusion.kind == "film":
-            raise ValueError(_KEYPOINT_HEAD_NEEDS)
+            raise InputError(_KEYPOINT_HEAD_NEEDS)
         layers = self.image.layers
         if self.fusion.kind == "film" and not 1 <= self.fusion.film_layers <= layers:
-            raise ValueError(f"film_layers must be in 1..{layers}, got {self.fusion.film_layers}")
+            raise InputError(f"film_layers must be in 1..{layers}, got {self.fusion.film_layers}")
         if self.positions.outputs and self.fusion.kind == "film":
-            raise ValueError("the position head needs per-frame image features (not FiLM fusion)")
+            raise InputError("the position head needs per-frame image features (not FiLM fusion)")
         if self.fusion.kind == "relational" and not (
             self.positions.features and self.positions.outputs % 2 == 0
         ):
-            raise ValueError(
+            raise InputError(
                 "relational fusion answers from the predicted positions: it needs "
                 "position_features (and an even number of position outputs)"
             )
@@ -243,7 +245,7 @@ class ModelConfig:
 
         Raises:
             TypeError: An unknown argument, or no ``vocab_size``.
-            ValueError: An invalid combination (see the parts).
+            InputError: An invalid combination (see the parts).
         """
         unknown = [k for k in kwargs if k not in FLAT_NAMES]
         if unknown:

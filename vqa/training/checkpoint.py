@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from curiosity.errors import InputError
 from vqa.training.rundir import BEST
 from vqa.vocab import Vocabulary, VocabularyError
 
@@ -39,8 +40,9 @@ FORMAT = "ask-and-explore/vqa-checkpoint"
 FORMAT_VERSION = 1
 
 
-class CheckpointError(ValueError):
-    """A checkpoint path is missing, not a checkpoint of this project, or of another version."""
+class CheckpointError(InputError):
+    """A checkpoint path is missing, not a checkpoint of this project, or of another version (a
+    user error of :mod:`curiosity.errors`, and a ``ValueError``)."""
 
 
 def dataset_identity(path: str | Path) -> dict[str, Any]:

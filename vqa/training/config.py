@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any, Literal
 
+from curiosity.errors import InputError
 from vqa.model.config import CHOSEN_NAMES, ModelConfig, flat_defaults
 
 _KEYPOINTS: dict[str, Any] = {
@@ -84,6 +85,19 @@ the network itself answers one-, two- and three-hop questions at 99.6 %."""
 
 
 _HEAD_NEEDS_LOSS = " (a position head comes with the auxiliary position loss, aux_positions > 0)"
+
+
+def check_device_name(name: str) -> None:
+    """Refuse a device name torch does not take here (``cpu``, ``cuda`` or ``cuda:N``).
+
+    Raises:
+        InputError: Any other name.
+    """
+    kind, _, index = name.partition(":")
+    if kind == "cpu" and not index or kind == "cuda" and (not index or index.isdigit()):
+        return
+    raise InputError(f"unknown device {name!r}; expected cpu, cuda or cuda:N")
+
 
 _NOMINAL_CAMERA = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 """A stand-in for the camera's homography when a config is checked without a dataset."""
@@ -159,28 +173,29 @@ class TrainConfig:
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_frames", "log_every"):
             if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+                raise InputError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.aux_positions < 0:
-            raise ValueError(f"aux_positions must not be negative, got {self.aux_positions}")
+            raise InputError(f"aux_positions must not be negative, got {self.aux_positions}")
         if self.lr <= 0:
-            raise ValueError(f"lr must be positive, got {self.lr}")
+            raise InputError(f"lr must be positive, got {self.lr}")
         if self.lr_schedule not in ("constant", "cosine"):
-            raise ValueError(
+            raise InputError(
                 f"lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}"
             )
         if self.amp not in ("none", "bf16"):
-            raise ValueError(f"amp must be 'none' or 'bf16', got {self.amp!r}")
+            raise InputError(f"amp must be 'none' or 'bf16', got {self.amp!r}")
         if self.workers < 0 or self.patience < 0 or self.eval_every < 0:
-            raise ValueError("workers, patience and eval_every must not be negative")
+            raise InputError("workers, patience and eval_every must not be negative")
         if self.threads is not None and self.threads < 1:
-            raise ValueError(f"threads must be at least 1, got {self.threads}")
+            raise InputError(f"threads must be at least 1, got {self.threads}")
         if self.time_limit_s is not None and self.time_limit_s <= 0:
-            raise ValueError(f"time limit must be positive, got {self.time_limit_s}")
+            raise InputError(f"time limit must be positive, got {self.time_limit_s}")
+        check_device_name(self.device)
         if self.families is not None:
             object.__setattr__(self, "families", tuple(self.families))
         unknown = sorted(set(self.model) - set(CHOSEN_NAMES))
         if unknown:
-            raise ValueError(f"unknown model fields: {unknown} (expected some of {CHOSEN_NAMES})")
+            raise InputError(f"unknown model fields: {unknown} (expected some of {CHOSEN_NAMES})")
         object.__setattr__(self, "model", {**flat_defaults(), **self.model})
         nominal = self._checked_model()
         flat = nominal.to_kwargs()
@@ -188,7 +203,7 @@ class TrainConfig:
         for name in ("aux_parse", "aux_relations"):
             weight = getattr(self, name)
             if weight < 0 or (weight and nominal.fusion.kind != "relational"):
-                raise ValueError(
+                raise InputError(
                     f"{name} must be >= 0 and needs fusion relational, got {weight} with fusion "
                     f"{nominal.fusion.kind}"
                 )
@@ -202,7 +217,7 @@ class TrainConfig:
             return self.model_config(1, size, objects=1, camera=_NOMINAL_CAMERA)
         except (TypeError, ValueError) as error:
             hint = "" if self.aux_positions else _HEAD_NEEDS_LOSS
-            raise ValueError(f"{error}{hint}") from None
+            raise InputError(f"{error}{hint}") from None
 
     def to_dict(self) -> dict[str, Any]:
         """The flat form, in plain JSON-ready types (tuples become lists): the training fields,
@@ -217,7 +232,7 @@ class TrainConfig:
         which named ``position_hidden`` ``aux_hidden``, is read too.
 
         Raises:
-            ValueError: Unknown keys, or an invalid config.
+            InputError: Unknown keys, or an invalid config.
         """
         values = dict(data)
         if "aux_hidden" in values:  # the one name the flat form of older runs spelled otherwise
@@ -228,7 +243,7 @@ class TrainConfig:
         names = {f.name for f in fields(cls)} - {"model"}
         unknown = set(values) - names
         if unknown:
-            raise ValueError(f"unknown training config fields: {sorted(unknown)}")
+            raise InputError(f"unknown training config fields: {sorted(unknown)}")
         if values.get("families") is not None:
             values["families"] = tuple(values["families"])
         return cls(**values, model=model)
@@ -238,7 +253,7 @@ class TrainConfig:
         (as ``dataclasses.replace`` with the flat form).
 
         Raises:
-            ValueError: Unknown names, or a config the changes make invalid.
+            InputError: Unknown names, or a config the changes make invalid.
         """
         return TrainConfig.from_dict({**self.to_dict(), **changes})
 
@@ -246,10 +261,10 @@ class TrainConfig:
         """This config with the fields of recipe ``name`` (:data:`RECIPES`) replaced.
 
         Raises:
-            ValueError: An unknown recipe, or a config the recipe makes invalid.
+            InputError: An unknown recipe, or a config the recipe makes invalid.
         """
         if name not in RECIPES:
-            raise ValueError(f"unknown recipe {name!r}; expected one of {tuple(RECIPES)}")
+            raise InputError(f"unknown recipe {name!r}; expected one of {tuple(RECIPES)}")
         return self.replace(**RECIPES[name])
 
     def model_config(
@@ -266,7 +281,7 @@ class TrainConfig:
         renderer's plane homography).
 
         Raises:
-            ValueError: The model's parts reject the combination.
+            InputError: The model's parts reject the combination.
         """
         refine = bool(self.model["position_refine"])
         if refine and camera is None:

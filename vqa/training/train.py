@@ -31,6 +31,8 @@ from typing import Any
 import torch
 
 from curiosity import runs
+from curiosity.errors import InputError, NoSuchFileError
+from curiosity.io import make_parent
 from vqa.dataset.torch_data import FrameQADataset
 from vqa.model import CnnLstm, count_parameters
 from vqa.training.checkpoint import dataset_identity, load_checkpoint, model_from_checkpoint
@@ -60,7 +62,7 @@ RESUME_MAY_CHANGE = frozenset(
 
 def _check_resumable(out: Path) -> None:
     if not (out / LAST).exists():
-        raise FileNotFoundError(f"cannot resume: {out / LAST} does not exist")
+        raise NoSuchFileError(f"cannot resume: {out / LAST} does not exist")
 
 
 def _check_resume(config: TrainConfig, stored: dict[str, Any]) -> None:
@@ -71,7 +73,7 @@ def _check_resume(config: TrainConfig, stored: dict[str, Any]) -> None:
         if k not in RESUME_MAY_CHANGE and stored_config.get(k) != v
     ]
     if changed:
-        raise ValueError(
+        raise InputError(
             "cannot resume with a different "
             + ", ".join(f"{k} ({stored_config[k]!r} -> {config.to_dict()[k]!r})" for k in changed)
         )
@@ -97,10 +99,13 @@ def train(
 
     Raises:
         FileExistsError: ``out`` holds a run and neither ``resume`` nor ``force`` is set.
-        ValueError: Bad config, a dataset without the split or families, a resume mismatch.
+        CommandError: Bad config, a dataset without the split or families, a resume mismatch
+            (the :mod:`curiosity.errors` family; a ``ValueError`` or ``OSError`` as well).
     """
     out = Path(config.out)
     created = not out.exists()
+    if not resume:
+        make_parent(out)  # a file in the way: one line naming it
     runs.prepare(
         out,
         resume=resume,
@@ -123,7 +128,7 @@ def _datasets(config: TrainConfig) -> tuple[FrameQADataset, Any]:
     validation split, or all of it).
 
     Raises:
-        ValueError: A split has no frames with rows of the chosen families.
+        InputError: A split has no frames with rows of the chosen families.
     """
     train_set = FrameQADataset(
         config.data, split="train", families=config.families, preload=config.preload
@@ -133,7 +138,7 @@ def _datasets(config: TrainConfig) -> tuple[FrameQADataset, Any]:
     )
     for name, subset in (("train", train_set), ("validation", val_set)):
         if len(subset) == 0:
-            raise ValueError(
+            raise InputError(
                 f"{config.data} has no {name} frames with rows of {config.families or 'any family'}"
             )
     val_rows: Any = val_set
@@ -161,7 +166,7 @@ def _train(
     vocab = Vocabulary.from_json(train_set.vocab_json)
     identity = dataset_identity(config.data)
     if stored is not None and stored["dataset"]["config"] != identity["config"]:
-        raise ValueError(f"cannot resume: {config.data} is not the dataset the run was trained on")
+        raise InputError(f"cannot resume: {config.data} is not the dataset the run was trained on")
 
     trainee, kwargs = _trainee(config, stored, len(vocab), train_set, device)
     state = _state(stored, trainee.optimizer)
