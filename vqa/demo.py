@@ -25,6 +25,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
+from vqa.training.config import DEFAULT_RECIPE
+
 if TYPE_CHECKING:
     from vqa.training.config import TrainConfig as VQATrainConfig
 
@@ -44,8 +46,9 @@ class DemoConfig:
     Attributes:
         out: Output folder (everything the demo writes goes here).
         frames: Frames of the VQA dataset.
-        vqa_recipe: The VQA training recipe (:data:`vqa.training.config.RECIPES`): ``grounded``, the
-            default of ``ane train-vqa``, so the learned answers are the project's best.
+        vqa_recipe: The VQA training recipe (:data:`vqa.training.config.RECIPES`):
+            :data:`~vqa.training.config.DEFAULT_RECIPE`, the default of ``ane train-vqa``
+            (``grounded``), so the learned answers are the project's best.
         vqa_epochs: Epochs of VQA training (the cosine schedule's length; the run ends by
             them, so a demo run is reproducible: same seed, same model).
         vqa_time_limit_s: A guard on VQA training's wall time, well above what the epochs
@@ -61,7 +64,7 @@ class DemoConfig:
 
     out: str = "data/demo"
     frames: int = 12_000
-    vqa_recipe: str = "grounded"
+    vqa_recipe: str = DEFAULT_RECIPE
     vqa_epochs: int = 5
     vqa_time_limit_s: float = 600.0
     rl_steps: int = 12_288

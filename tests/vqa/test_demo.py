@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 
-from vqa.commands.train_vqa import DEFAULT_RECIPE
 from vqa.demo import (
     CLAIMS_HEADING,
     QUICK,
@@ -21,7 +20,7 @@ from vqa.demo import (
     studies_section,
     vqa_train_config,
 )
-from vqa.training.config import TrainConfig
+from vqa.training.config import DEFAULT_RECIPE, TrainConfig
 
 CLAIMS = f"""{CLAIMS_HEADING}
 

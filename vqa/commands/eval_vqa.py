@@ -16,8 +16,11 @@ from curiosity.commands.args import check_device, positive_int
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``ane eval-vqa``."""
+    """Register ``ane eval-vqa``: the checkpoint, the file and the output prefix, and one flag
+    per field of :class:`vqa.evaluation.config.EvaluationConfig`."""
+    from curiosity.commands.config_args import add_config_arguments
     from vqa.commands.generate import parse_families
+    from vqa.evaluation.config import EvaluationConfig
 
     p = subparsers.add_parser(
         "eval-vqa",
@@ -27,24 +30,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("checkpoint", help="best.pt (or its run folder)")
     p.add_argument("--data", required=True, help="the dataset file (.h5)")
-    p.add_argument(
-        "--split",
-        default="test",
-        choices=("train", "val", "test", "all"),
-        help="which split (default test)",
-    )
-    p.add_argument("--families", type=parse_families, help="only these families (e.g. 1,2)")
-    p.add_argument(
-        "--executor",
-        choices=("model", "positions"),
-        default="model",
-        help="model (default: the network answers) or positions (the exact question "
-        "executor on the positions the model's position head predicts)",
-    )
     p.add_argument("--out", metavar="PREFIX", help="output prefix (default: beside the checkpoint)")
-    p.add_argument("--batch-frames", type=positive_int, default=256, help="frames per batch (256)")
-    p.add_argument("--threads", type=int, help="torch threads (default: torch's own)")
-    p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
+    evaluation = p.add_argument_group("evaluation (vqa.evaluation.config.EvaluationConfig)")
+    add_config_arguments(
+        evaluation,
+        EvaluationConfig,
+        types_={"families": parse_families, "batch_frames": positive_int, "threads": positive_int},
+    )
     p.add_argument("--json", action="store_true", help="print the JSON report, not the table")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -57,7 +49,11 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    check_device(args.device)
+    from curiosity.commands.config_args import config_kwargs
+    from vqa.evaluation.config import EvaluationConfig
+
+    config = EvaluationConfig(**config_kwargs(EvaluationConfig, args))
+    check_device(config.device)
     from vqa.evaluation.evaluate import evaluate, write_report
     from vqa.evaluation.report import format_report
     from vqa.training.rundir import evaluation_prefix
@@ -65,18 +61,18 @@ def run(args: argparse.Namespace) -> int:
     report = evaluate(
         args.checkpoint,
         args.data,
-        split=args.split,
-        families=args.families,
-        batch_frames=args.batch_frames,
-        device=args.device,
-        threads=args.threads,
+        split=config.split,
+        families=config.families,
+        batch_frames=config.batch_frames,
+        device=config.device,
+        threads=config.threads,
         show_progress=not args.no_progress,
-        executor=args.executor,
+        executor=config.executor,
     )
     if args.out:
         prefix = Path(args.out)
     else:
-        prefix = evaluation_prefix(args.checkpoint, args.data, args.split, args.executor)
+        prefix = evaluation_prefix(args.checkpoint, args.data, config.split, config.executor)
     paths = write_report(report, prefix)
     print(json.dumps(report, indent=2) if args.json else format_report(report), end="")
     print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)

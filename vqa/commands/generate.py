@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import argparse
 import os
+from typing import TYPE_CHECKING, Any
 
 from curiosity.commands.args import positive_int
+
+if TYPE_CHECKING:
+    from vqa.dataset.config import GenerateConfig
 
 FAMILY_ALIASES = {"0": "zero_hop", "1": "one_hop", "2": "two_hop", "3": "three_hop"}
 
@@ -46,8 +50,34 @@ def _shard(text: str) -> tuple[int, int]:
     return index, count
 
 
+ALIASES = {
+    "split_fractions": ["--split"],
+    "holdout_fraction": ["--holdout"],
+    "compression_level": ["--compression"],
+}
+"""The flags' shorter spellings (the ones ``ane generate`` had before its flags were generated
+from :class:`~vqa.dataset.config.GenerateConfig`), kept working."""
+
+POSITIVE = ("frames", "questions_per_frame", "resolution")
+"""Fields whose flags take positive integers."""
+
+HELP = {
+    "families": "question families by hops (0-3) or name, comma-separated (e.g. 1 or 1,2,3)",
+    "policy": "behaviour policy: random, cluster, wall, mixed, or an ane train run directory "
+    "whose trained agent pushes (the states that agent visits)",
+    "split_fractions": "train,val,test fractions of episodes",
+}
+"""Help of the flags whose command-line form differs from the field's (the rest is the
+field's documentation)."""
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``ane generate``."""
+    """Register ``ane generate``: ``--out`` and the job's own options, and one flag per field
+    of :class:`~vqa.dataset.config.GenerateConfig` (but ``policy_digest``, which the command
+    reads from the ``--policy`` run)."""
+    from curiosity.commands.config_args import add_config_arguments
+    from vqa.dataset.config import GenerateConfig
+
     p = subparsers.add_parser(
         "generate",
         help="generate a VQA dataset (HDF5) from environment episodes",
@@ -55,49 +85,25 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--out", required=True, help="output file, e.g. data/datasets/NAME.h5")
-    p.add_argument("--frames", type=positive_int, default=1000, help="frames (default 1000)")
-    p.add_argument(
-        "--questions-per-frame",
-        type=positive_int,
-        default=10,
-        help="question/answer rows per frame (default 10)",
+    config = p.add_argument_group("the dataset (vqa.dataset.config.GenerateConfig)")
+    add_config_arguments(
+        config,
+        GenerateConfig,
+        aliases=ALIASES,
+        types_={
+            "families": parse_families,
+            "split_fractions": _fractions,
+            **{name: positive_int for name in POSITIVE},
+        },
+        help_=HELP,
+        skip=("policy_digest", "_version"),
     )
-    p.add_argument(
-        "--families",
-        type=parse_families,
-        default=("one_hop",),
-        help="question families by hops (0-3) or name, comma-separated (default 1)",
-    )
-    p.add_argument("--resolution", type=positive_int, default=64, help="frame size (default 64)")
-    p.add_argument("--seed", type=int, default=0, help="the one seed (default 0)")
     p.add_argument(
         "--workers",
         type=positive_int,
         help="worker processes (default: 2, or 1 on a single usable CPU); contents do not "
         "depend on it",
     )
-    p.add_argument("--min-pushes", type=int, default=4, help="fewest pushes per episode (4)")
-    p.add_argument("--max-pushes", type=int, default=16, help="most pushes per episode (16)")
-    p.add_argument(
-        "--policy",
-        default="mixed",
-        help="behaviour policy: random, cluster, wall, mixed (default), or an ane train run "
-        "directory whose trained agent pushes (the states that agent visits)",
-    )
-    p.add_argument(
-        "--split",
-        type=_fractions,
-        default=(0.8, 0.1, 0.1),
-        help="train,val,test fractions of episodes (default 0.8,0.1,0.1)",
-    )
-    p.add_argument(
-        "--holdout",
-        type=float,
-        default=0.0,
-        help="fraction of (colour, relation, colour) triples kept out of training",
-    )
-    p.add_argument("--render-quality", choices=("fast", "original"), default="fast")
-    p.add_argument("--compression", type=int, default=4, help="gzip level of images (1-9)")
     p.add_argument("--shard", type=_shard, help="write only shard i/n (combine with ane merge)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -105,41 +111,48 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return p
 
 
+def config_from_args(args: argparse.Namespace) -> GenerateConfig:
+    """The dataset config the arguments describe (the fields given over the defaults), with the
+    digest of the ``--policy`` run's policy where it names a run directory.
+
+    Raises:
+        CommandError: ``--policy`` is neither a named policy nor a run that can drive this
+            generator.
+    """
+    import dataclasses
+
+    from curiosity.commands.config_args import config_kwargs
+    from curiosity.errors import CommandError
+    from vqa.dataset.config import GenerateConfig
+    from vqa.policies import POLICIES, run_policy_digest
+
+    given = config_kwargs(GenerateConfig, args)
+    settings: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(GenerateConfig)}
+    settings.update(given)
+    digest = ""
+    if settings["policy"] not in POLICIES:
+        try:
+            digest = run_policy_digest(
+                settings["policy"],
+                resolution=settings["resolution"],
+                render_quality=settings["render_quality"],
+            )
+        except CommandError as error:  # not a run, no policy, frames it was not trained on
+            raise CommandError(f"--policy: {error}") from None
+    return GenerateConfig(**given, policy_digest=digest)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Generate the dataset and print where it is with a one-line summary."""
+    """Generate the dataset and log where it is with a one-line summary."""
     import logging
     import time
 
     from curiosity.errors import CommandError
     from curiosity.io import make_parent
     from curiosity.provenance import usable_cpus
-    from vqa.dataset.config import GenerateConfig
     from vqa.dataset.generate import GenerationError, generate
-    from vqa.policies import POLICIES, run_policy_digest
 
-    digest = ""
-    if args.policy not in POLICIES:
-        try:
-            digest = run_policy_digest(
-                args.policy, resolution=args.resolution, render_quality=args.render_quality
-            )
-        except CommandError as error:  # not a run, no policy, frames it was not trained on
-            raise CommandError(f"--policy: {error}") from None
-    config = GenerateConfig(
-        frames=args.frames,
-        questions_per_frame=args.questions_per_frame,
-        families=args.families,
-        resolution=args.resolution,
-        seed=args.seed,
-        min_pushes=args.min_pushes,
-        max_pushes=args.max_pushes,
-        policy=args.policy,
-        policy_digest=digest,
-        split_fractions=args.split,
-        holdout_fraction=args.holdout,
-        render_quality=args.render_quality,
-        compression_level=args.compression,
-    )
+    config = config_from_args(args)
     # The default is counted here, not in the parser: provenance asks git for the commit on
     # import, which every ``ane`` command would otherwise pay for.
     workers = args.workers if args.workers is not None else min(2, usable_cpus())

@@ -27,11 +27,6 @@ def _dims(text: str) -> tuple[int, ...]:
         ) from None
 
 
-DEFAULT_RECIPE = "grounded"
-"""The recipe of a new run without ``--recipe``: the one that learns best in this project's CPU
-budget (docs/vqa_model.md); ``--recipe baseline`` is clevr-iep's CNN+LSTM, the TrainConfig
-defaults."""
-
 POSITIVE = (
     "epochs",
     "batch_frames",
@@ -73,13 +68,25 @@ def model_flags() -> type:
     return flags
 
 
+RECIPE_HELP = (
+    "a named set of defaults, applied before the options given: grounded (default: "
+    "relational with a glimpse refiner and the relation module supervised by the rule, the "
+    "most accurate on every hop count), refined (positions plus a glimpse refiner of the "
+    "predicted positions), "
+    "positions (keypoints with an MLP position head whose detached output the classifier "
+    "also sees), relational (positions with a learned parser and pair-relation head), "
+    "keypoints (coordinates, keypoint head, product fusion, auxiliary position loss) or "
+    "baseline (the faithful clevr-iep CNN+LSTM, which does not learn in a CPU budget); "
+    "docs/vqa_model.md"
+)
+"""The help of ``--recipe`` (:data:`vqa.training.config.RECIPES`)."""
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``ane train-vqa``: one flag per key of ``vqa.training.config.TrainConfig``'s flat
     form (named after it, as in the run's ``config.json``: the training fields and the model's
     arguments, :func:`model_flags`), ``--recipe`` and the run's own options."""
-    from curiosity.commands.config_args import add_config_arguments
-    from vqa.commands.generate import parse_families
-    from vqa.training.config import RECIPES, TrainConfig
+    from vqa.training.config import RECIPES
 
     p = subparsers.add_parser(
         "train-vqa",
@@ -87,27 +94,29 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--recipe",
-        choices=tuple(RECIPES),
-        help="a named set of defaults, applied before the options given: grounded (default: "
-        "relational with a glimpse refiner and the relation module supervised by the rule, the "
-        "most accurate on every hop count), refined (positions plus a glimpse refiner of the "
-        "predicted positions), "
-        "positions (keypoints with an MLP position head whose detached output the classifier "
-        "also sees), relational (positions with a learned parser and pair-relation head), "
-        "keypoints (coordinates, keypoint head, product fusion, auxiliary position loss) or "
-        "baseline (the faithful clevr-iep CNN+LSTM, which does not learn in a CPU budget); "
-        "docs/vqa_model.md",
-    )
+    p.add_argument("--recipe", choices=tuple(RECIPES), help=RECIPE_HELP)
     p.add_argument(
         "--time-limit",
         type=positive_float,
         metavar="MINUTES",
         help="stop (evaluate, save) after this many minutes (--time-limit-s in seconds)",
     )
+    add_config_flags(p)
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--force", action="store_true", help="replace an existing run in --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def add_config_flags(parser: argparse.ArgumentParser) -> None:
+    """Add the flags of the training fields and of the model's arguments, each in its group."""
+    from curiosity.commands.config_args import add_config_arguments
+    from vqa.commands.generate import parse_families
+    from vqa.training.config import TrainConfig
+
     positive = {k: positive_int for k in POSITIVE}
-    config = p.add_argument_group(
+    config = parser.add_argument_group(
         "configuration (vqa.training.config.TrainConfig; the defaults "
         "shown are the baseline's, before the recipe)"
     )
@@ -121,7 +130,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
             "out": "the run folder, e.g. data/checkpoints/NAME (required)",
         },
     )
-    model = p.add_argument_group(
+    model = parser.add_argument_group(
         "the model (vqa.model.config.ModelConfig's parts; the defaults shown are the baseline's, "
         "before the recipe)"
     )
@@ -131,11 +140,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         aliases=MODEL_ALIASES,
         types_={"position_hidden": _dims, "fc_dims": _dims, **positive},
     )
-    p.add_argument("--resume", action="store_true", help="continue the run in --out")
-    p.add_argument("--force", action="store_true", help="replace an existing run in --out")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -146,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
 
     from curiosity.commands.config_args import config_kwargs
     from curiosity.errors import CommandError
-    from vqa.training.config import TrainConfig
+    from vqa.training.config import DEFAULT_RECIPE, TrainConfig
     from vqa.training.rundir import CONFIG
     from vqa.training.train import train
 

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from typing import Any, Literal, get_args
 
 from curiosity.errors import InputError
 
 SPLITS: tuple[str, ...] = ("train", "val", "test")
+
+RenderQuality = Literal["fast", "original"]
+"""How frames are rendered (``curiosity.env.render.RENDER_QUALITIES``, which imports mujoco)."""
 
 
 def _check_policy(policy: str, digest: str) -> None:
@@ -60,7 +63,7 @@ class GenerateConfig:
     policy_digest: str = ""
     split_fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)
     holdout_fraction: float = 0.0
-    render_quality: str = "fast"
+    render_quality: RenderQuality = "fast"
     compression_level: int = 4
     _version: int = field(default=1, repr=False)
 
@@ -102,7 +105,7 @@ class GenerateConfig:
             )
         if not 0.0 <= self.holdout_fraction < 1.0:
             raise InputError(f"holdout fraction must be in [0, 1), got {self.holdout_fraction}")
-        if self.render_quality not in ("fast", "original"):
+        if self.render_quality not in get_args(RenderQuality):
             raise InputError(
                 f"render quality must be 'fast' or 'original', got {self.render_quality!r}"
             )

@@ -27,8 +27,8 @@ import torch
 from curiosity.errors import InputError
 from vqa.dataset.torch_data import FrameQADataset
 from vqa.evaluation.boundary import row_boundary, triple_table
+from vqa.evaluation.config import EXECUTORS
 from vqa.evaluation.predict import (
-    EXECUTORS,
     position_errors,
     predict_pairs,
     predict_pairs_from_positions,
@@ -266,14 +266,8 @@ def evaluate(
     """
     import h5py
 
-    from vqa.training.config import check_device_name
-
-    if executor not in EXECUTORS:
-        raise InputError(f"unknown executor {executor!r}; expected one of {EXECUTORS}")
-    check_device_name(device)
+    _check_options(executor, device, threads)
     if threads is not None:
-        if threads < 1:
-            raise InputError(f"threads must be at least 1, got {threads}")
         torch.set_num_threads(threads)
     start = time.perf_counter()
     ckpt, model = _load_model(checkpoint, executor, device)
@@ -303,6 +297,17 @@ def evaluate(
     report = _header(checkpoint, data, split, executor, ds, info, ckpt, rows, majority)
     report.update(_scores(rows, located), timing=_timing(start, len(jobs[1])))
     return report
+
+
+def _check_options(executor: str, device: str, threads: int | None) -> None:
+    """Refuse an unknown executor or device, or fewer than one thread (before any work)."""
+    from vqa.training.config import check_device_name
+
+    if executor not in EXECUTORS:
+        raise InputError(f"unknown executor {executor!r}; expected one of {EXECUTORS}")
+    check_device_name(device)
+    if threads is not None and threads < 1:
+        raise InputError(f"threads must be at least 1, got {threads}")
 
 
 def _scores(rows: Rows, located: dict[str, Any] | None) -> dict[str, Any]:

@@ -114,12 +114,6 @@ def predict_pairs(
     return out
 
 
-EXECUTORS: tuple[str, ...] = ("model", "positions")
-"""How ``evaluate`` answers: ``model`` (the network's answer head) or ``positions`` (the exact
-question executor on the positions its position head predicts, as
-:class:`vqa.answerer.PositionAnswerer`)."""
-
-
 def predict_pairs_from_positions(
     model: Any,
     images: Any,

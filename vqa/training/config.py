@@ -83,6 +83,11 @@ classifier MLP replaced by a learned parser and pair-relation module on those po
 glimpse refiner, the relation module supervised by the rule (``aux_relations``) and 5 epochs:
 the network itself answers one-, two- and three-hop questions at 99.6 %."""
 
+DEFAULT_RECIPE = "grounded"
+"""The recipe of a new run without ``--recipe`` (``ane train-vqa``, ``ane demo``): the one that
+learns best in this project's CPU budget (docs/vqa_model.md); ``--recipe baseline`` is
+clevr-iep's CNN+LSTM, the TrainConfig defaults."""
+
 
 _HEAD_NEEDS_LOSS = " (a position head comes with the auxiliary position loss, aux_positions > 0)"
 
