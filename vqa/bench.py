@@ -197,35 +197,57 @@ def run(
         "latency_1_thread": {},
         "training": {},
     }
-    jobs = [
-        (f"{name} {dtype}", kwargs, dtype, "model")
-        for name, kwargs in ARCHITECTURES.items()
-        for dtype in ("float32", "bfloat16")
-    ]
-    jobs.append(("positions recipe, executor float32", POSITIONS, "float32", "positions"))
-    checkpoints: dict[str, str | None] = {}
-    if vqa is not None:
-        from vqa.training.checkpoint import load_checkpoint
-
-        data = load_checkpoint(vqa)  # a bad path fails here, in one line
-        jobs.append((f"checkpoint {vqa} float32", {}, "float32", "model"))
-        checkpoints[jobs[-1][0]] = vqa
-        if data["model_kwargs"].get("position_outputs"):
-            jobs.append((f"checkpoint {vqa}, executor float32", {}, "float32", "positions"))
-            checkpoints[jobs[-1][0]] = vqa
-    for key, kwargs, dtype, executor in jobs:
+    for key, kwargs, dtype, executor, checkpoint in latency_jobs(vqa):
         figures = latency(
             kwargs,
             repeats=repeats,
             dtype=dtype,
             seed=seed,
             executor=executor,
-            checkpoint=checkpoints.get(key),
+            checkpoint=checkpoint,
         )
         figures["meets_target_B1_n8"] = figures["B1_n8_ms"] <= TARGET_MS
         figures["meets_target_B8_n8_per_frame"] = figures["B8_n8_ms_per_frame"] <= TARGET_MS
         out["latency_1_thread"][key] = figures
     torch.set_num_threads(usable_cpus())
+    out["training"] = _training(steps=2 if quick else 8, seed=seed)
+    out["training"]["threads"] = torch.get_num_threads()
+    return out
+
+
+LatencyJob = tuple[str, dict[str, Any], str, str, str | None]
+"""One latency measurement: its key, model arguments, dtype, executor and checkpoint (None: a
+fresh model of those arguments)."""
+
+
+def latency_jobs(vqa: str | None = None) -> list[LatencyJob]:
+    """What :func:`run` times: every architecture in fp32 and bf16, the positions recipe's
+    executor and, with a checkpoint ``vqa``, its model (and executor, if it has a position
+    head).
+
+    Raises:
+        CheckpointError: ``vqa`` is not a readable checkpoint.
+    """
+    jobs: list[LatencyJob] = [
+        (f"{name} {dtype}", kwargs, dtype, "model", None)
+        for name, kwargs in ARCHITECTURES.items()
+        for dtype in ("float32", "bfloat16")
+    ]
+    jobs.append(("positions recipe, executor float32", POSITIONS, "float32", "positions", None))
+    if vqa is not None:
+        from vqa.training.checkpoint import load_checkpoint
+
+        data = load_checkpoint(vqa)  # a bad path fails here, in one line
+        jobs.append((f"checkpoint {vqa} float32", {}, "float32", "model", vqa))
+        if data["model_kwargs"].get("position_outputs"):
+            jobs.append((f"checkpoint {vqa}, executor float32", {}, "float32", "positions", vqa))
+    return jobs
+
+
+def _training(steps: int, seed: int) -> dict[str, Any]:
+    """Training throughput of the default and the recipes, without and with bf16 autocast (a
+    CPU without bf16 support is noted, not fatal)."""
+    out: dict[str, Any] = {}
     for amp in ("none", "bf16"):
         for name, kwargs in (
             ("default", {}),
@@ -233,12 +255,12 @@ def run(
             ("positions recipe", POSITIONS),
             ("relational recipe", RELATIONAL),
         ):
+            figures: dict[str, Any]
             try:
-                figures = training_throughput(kwargs, steps=2 if quick else 8, amp=amp, seed=seed)
+                figures = training_throughput(kwargs, steps=steps, amp=amp, seed=seed)
             except RuntimeError as error:  # e.g. oneDNN's bf16 LSTM on a CPU without bf16
                 if amp == "none":
                     raise
                 figures = {"unsupported": str(error).splitlines()[0][:200]}
-            out["training"][f"{name} amp={amp}"] = figures
-    out["training"]["threads"] = torch.get_num_threads()
+            out[f"{name} amp={amp}"] = figures
     return out

@@ -16,11 +16,13 @@ toy size in well under a minute (what CI runs).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
 import re
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -28,6 +30,7 @@ from typing import TYPE_CHECKING, Any, Literal
 from vqa.training.config import DEFAULT_RECIPE
 
 if TYPE_CHECKING:
+    from curiosity.training.config import TrainConfig as AgentConfig
     from vqa.training.config import TrainConfig as VQATrainConfig
 
 log = logging.getLogger("ane.demo")
@@ -117,31 +120,42 @@ def vqa_train_config(config: DemoConfig, data: Path, out: Path) -> VQATrainConfi
 
 
 def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
-    """Run every stage; return the path of the report."""
+    """Run every stage; return the path of the report.
+
+    Raises:
+        AlreadyExistsError: ``config.out`` holds files and ``force`` is not set.
+    """
     from curiosity.errors import AlreadyExistsError
-    from curiosity.training.config import TrainConfig
-    from curiosity.training.evaluate import evaluate as evaluate_policy
-    from curiosity.training.run import train as train_agent
-    from vqa.dataset.config import GenerateConfig
-    from vqa.dataset.generate import generate
-    from vqa.dataset.inspect import summarize
-    from vqa.evaluation.evaluate import evaluate as evaluate_vqa
-    from vqa.evaluation.evaluate import write_report
-    from vqa.training.rundir import BEST
-    from vqa.training.train import train as train_vqa
 
     out = Path(config.out)
     if out.exists() and any(out.iterdir()) and not force:
         raise AlreadyExistsError(f"{out} already exists; pass --force to replace it")
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
+    with _stage("dataset", timings):
+        data, dataset = _dataset_stage(config, out)
+    with _stage("vqa", timings):
+        checkpoint, vqa_report = _vqa_stage(config, data, out)
+    with _stage("agents", timings):
+        results = _agents_stage(config, out, checkpoint)
+    return _write_report(out, config, dataset, vqa_report, results, timings)
 
-    def stage(name: str) -> Any:
-        log.info("stage: %s", name)
-        timings[name] = time.perf_counter()
-        return name
 
-    stage("dataset")
+@contextlib.contextmanager
+def _stage(name: str, timings: dict[str, float]) -> Iterator[None]:
+    """Log the stage's start; record its wall time in ``timings[name]``."""
+    log.info("stage: %s", name)
+    start = time.perf_counter()
+    yield
+    timings[name] = time.perf_counter() - start
+
+
+def _dataset_stage(config: DemoConfig, out: Path) -> tuple[Path, dict[str, Any]]:
+    """Generate the one-hop dataset; its path and summary (``ane inspect``'s)."""
+    from vqa.dataset.config import GenerateConfig
+    from vqa.dataset.generate import generate
+    from vqa.dataset.inspect import summarize
+
     data = out / "dataset.h5"
     generate(
         GenerateConfig(
@@ -151,41 +165,54 @@ def run_demo(config: DemoConfig, *, force: bool = False) -> Path:
         workers=2,
         overwrite=True,
     )
-    dataset = summarize(data)
-    timings["dataset"] = time.perf_counter() - timings["dataset"]
+    return data, summarize(data)
 
-    stage("vqa")
+
+def _vqa_stage(config: DemoConfig, data: Path, out: Path) -> tuple[Path, dict[str, Any]]:
+    """Train the VQA model and evaluate it on the test split; its checkpoint and report."""
+    from vqa.evaluation.evaluate import evaluate, write_report
+    from vqa.training.rundir import BEST
+    from vqa.training.train import train
+
     vqa_dir = out / "vqa"
-    vqa_config = vqa_train_config(config, data, vqa_dir)
-    train_vqa(vqa_config, force=True)
-    vqa_report = evaluate_vqa(vqa_dir / BEST, data, split="test")
+    train(vqa_train_config(config, data, vqa_dir), force=True)
+    vqa_report = evaluate(vqa_dir / BEST, data, split="test")
     write_report(vqa_report, out / "vqa_eval")
-    timings["vqa"] = time.perf_counter() - timings["vqa"]
+    return vqa_dir / BEST, vqa_report
 
-    stage("agents")
+
+def agent_config(
+    config: DemoConfig, method: Literal["ane", "ppo"], answers: str, vqa_checkpoint: Path
+) -> AgentConfig:
+    """The training config of one of the demo's agents (:data:`RUNS`): pixels, the dense goal
+    task, the demo's budget and seed, the learned model's answers where ``answers`` is vqa."""
+    from curiosity.training.config import TrainConfig
+
+    return TrainConfig(
+        task="goal",
+        method=method,
+        answers=answers,
+        vqa_checkpoint=str(vqa_checkpoint) if answers == "vqa" else None,
+        obs="pixels",
+        steps=config.rl_steps,
+        envs=config.envs,
+        n_steps=config.n_steps,
+        seed=config.seed,
+        hidden=16 if config.tiny_models else 512,
+    )
+
+
+def _agents_stage(config: DemoConfig, out: Path, vqa_checkpoint: Path) -> dict[str, Any]:
+    """Train and evaluate the three agents; their evaluations by name."""
+    from curiosity.training.evaluate import evaluate
+    from curiosity.training.run import train
+
     results: dict[str, Any] = {}
     for name, method, answers in RUNS:
         run_dir = out / "runs" / name
-        train_agent(
-            TrainConfig(
-                task="goal",
-                method=method,
-                answers=answers,
-                vqa_checkpoint=str(vqa_dir / BEST) if answers == "vqa" else None,
-                obs="pixels",
-                steps=config.rl_steps,
-                envs=config.envs,
-                n_steps=config.n_steps,
-                seed=config.seed,
-                hidden=16 if config.tiny_models else 512,
-            ),
-            run_dir,
-            force=True,
-        )
-        results[name] = evaluate_policy(run_dir, episodes=config.eval_episodes)
-    timings["agents"] = time.perf_counter() - timings["agents"]
-
-    return _write_report(out, config, dataset, vqa_report, results, timings)
+        train(agent_config(config, method, answers, vqa_checkpoint), run_dir, force=True)
+        results[name] = evaluate(run_dir, episodes=config.eval_episodes)
+    return results
 
 
 def _can_and_cannot(config: DemoConfig) -> list[str]:
@@ -221,15 +248,42 @@ def _write_report(
     results: dict[str, Any],
     timings: dict[str, float],
 ) -> Path:
+    """Write the curves, ``report.md`` and ``summary.json`` into ``out``; the report's path."""
     from curiosity.io import atomic_output
     from curiosity.provenance import provenance
     from curiosity.training.rundir import read_metrics
 
     curves = {name: read_metrics(out / "runs" / name / "metrics.csv") for name, _, _ in RUNS}
     png = _plot(curves, out / "curves.png")
+    lines = [
+        *_header_lines(config, dataset, vqa_report, timings),
+        *_agent_lines(png.name, curves, results, timings),
+        "",
+        *_can_and_cannot(config),
+        "",
+        studies_section(out, checkout_results()),
+    ]
+    report = out / "report.md"
+    with atomic_output(report) as tmp:
+        tmp.write_text("\n".join(lines))
+    summary = {**_summary_json(config, dataset, vqa_report, results, timings)}
+    summary["provenance"] = provenance()
+    with atomic_output(out / "summary.json") as tmp:
+        tmp.write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    return report
+
+
+def _header_lines(
+    config: DemoConfig,
+    dataset: dict[str, Any],
+    vqa_report: dict[str, Any],
+    timings: dict[str, float],
+) -> list[str]:
+    """The report's title and its dataset and VQA model sections."""
     accuracy = vqa_report["accuracy"]
     flip = vqa_report["flip"]["overall"]
-    lines = [
+    one_hop = dataset["families"]["one_hop"]
+    return [
         "# Ask & Explore demo",
         "",
         f"Every stage ran for real (seed {config.seed}); sizes: {json.dumps(asdict(config))}.",
@@ -237,8 +291,8 @@ def _write_report(
         "## VQA dataset",
         "",
         f"{dataset['frames']} frames, {dataset['rows']} one-hop questions, true fraction "
-        f"{dataset['families']['one_hop']['true_fraction']}, flip rate "
-        f"{dataset['families']['one_hop']['flip_rate']} ({timings['dataset']:.0f} s).",
+        f"{one_hop['true_fraction']}, flip rate "
+        f"{one_hop['flip_rate']} ({timings['dataset']:.0f} s).",
         "",
         f"## VQA model (recipe `{config.vqa_recipe}`, test split)",
         "",
@@ -248,9 +302,20 @@ def _write_report(
         f"({timings['vqa']:.0f} s). Details: "
         "`vqa_eval.txt`, `vqa_eval.png`.",
         "",
+    ]
+
+
+def _agent_lines(
+    png: str,
+    curves: dict[str, list[dict[str, float]]],
+    results: dict[str, Any],
+    timings: dict[str, float],
+) -> list[str]:
+    """The agents' section: the learning curves (the image ``png``) and one table row each."""
+    lines = [
         "## Agents on the dense goal task",
         "",
-        f"![learning curves]({png.name})",
+        f"![learning curves]({png})",
         "",
         "| agent | train steps | eval success | eval return | learned-answer accuracy "
         "| flip precision | flip recall |",
@@ -265,34 +330,24 @@ def _write_report(
             f"| {name} | {results[name]['trained_steps']} | {results[name]['success_rate']:.2f} | "
             f"{results[name]['return_mean']:.2f} | {' | '.join(learned)} |"
         )
-    lines += [
-        "",
-        f"Agents: {timings['agents']:.0f} s.",
-        "",
-        *_can_and_cannot(config),
-        "",
-        studies_section(out, checkout_results()),
-    ]
-    report = out / "report.md"
-    with atomic_output(report) as tmp:
-        tmp.write_text("\n".join(lines))
-    with atomic_output(out / "summary.json") as tmp:
-        tmp.write_text(
-            json.dumps(
-                {
-                    "config": asdict(config),
-                    "timings_s": timings,
-                    "dataset": dataset,
-                    "vqa": {"accuracy": accuracy, "flip": flip},
-                    "agents": results,
-                    "provenance": provenance(),
-                },
-                indent=2,
-                default=str,
-            )
-            + "\n"
-        )
-    return report
+    return [*lines, "", f"Agents: {timings['agents']:.0f} s."]
+
+
+def _summary_json(
+    config: DemoConfig,
+    dataset: dict[str, Any],
+    vqa_report: dict[str, Any],
+    results: dict[str, Any],
+    timings: dict[str, float],
+) -> dict[str, Any]:
+    """``summary.json`` but its provenance: the sizes, timings and every stage's figures."""
+    return {
+        "config": asdict(config),
+        "timings_s": timings,
+        "dataset": dataset,
+        "vqa": {"accuracy": vqa_report["accuracy"], "flip": vqa_report["flip"]["overall"]},
+        "agents": results,
+    }
 
 
 def _plot(curves: dict[str, list[dict[str, float]]], path: Path) -> Path:

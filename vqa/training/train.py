@@ -183,7 +183,8 @@ def _train(
     # one row per evaluation, appended; a resumed run first drops the rows after its last.pt
     log_file = runs.CsvLog(out / METRICS, METRIC_FIELDS, step="step", truncate_after=resumed_at)
     output = RunOutput(out, board, log_file.append, common, show_progress, on_eval)
-    loop = TrainLoop(config, trainee, Frames(train_set, val_rows), state, output)
+    frames = Frames(train_set, val_rows)
+    loop = TrainLoop(config, trainee, frames, state, output)
     start = time.perf_counter()
     try:
         stop_reason = loop.run(start)
@@ -193,22 +194,37 @@ def _train(
         raise
     board.close()
     wall_time_s = round(time.perf_counter() - start, 2)
-    summary = {
+    summary = _summary(out, stop_reason, state, wall_time_s, frames, trainee.model, common)
+    summary["provenance"] = provenance()
+    runs.write_json(out / METADATA, summary, sort_keys=False)
+    return summary
+
+
+def _summary(
+    out: Path,
+    stop_reason: str,
+    state: RunState,
+    wall_time_s: float,
+    frames: Frames,
+    model: torch.nn.Module,
+    common: dict[str, Any],
+) -> dict[str, Any]:
+    """The run's summary (``metadata.json``) but its provenance: why and where it stopped, how
+    fast it trained, its frames and model, and the checkpoints' ``model_kwargs``,
+    ``train_config`` and ``dataset`` (of ``common``)."""
+    return {
         "run": str(out),
         "stop_reason": stop_reason,
         **_progress(state, wall_time_s),
-        "train_frames": len(train_set),
-        "train_rows": train_set.num_rows,
-        "val_frames": len(val_rows),
-        "parameters": count_parameters(trainee.model),
+        "train_frames": len(frames.train),
+        "train_rows": frames.train.num_rows,
+        "val_frames": len(frames.val),
+        "parameters": count_parameters(model),
         "threads": torch.get_num_threads(),
-        "model_kwargs": kwargs,
-        "train_config": config.to_dict(),
-        "dataset": identity,
-        "provenance": provenance(),
+        "model_kwargs": common["model_kwargs"],
+        "train_config": common["train_config"],
+        "dataset": common["dataset"],
     }
-    runs.write_json(out / METADATA, summary, sort_keys=False)
-    return summary
 
 
 def _trainee(
