@@ -31,6 +31,8 @@ from typing import Any
 import torch
 
 from curiosity import runs
+from curiosity.errors import InputError, NoSuchFileError
+from curiosity.io import make_parent
 from vqa.dataset.torch_data import FrameQADataset
 from vqa.model import CnnLstm, count_parameters
 from vqa.training.checkpoint import dataset_identity, load_checkpoint, model_from_checkpoint
@@ -60,7 +62,7 @@ RESUME_MAY_CHANGE = frozenset(
 
 def _check_resumable(out: Path) -> None:
     if not (out / LAST).exists():
-        raise FileNotFoundError(f"cannot resume: {out / LAST} does not exist")
+        raise NoSuchFileError(f"cannot resume: {out / LAST} does not exist")
 
 
 def _check_resume(config: TrainConfig, stored: dict[str, Any]) -> None:
@@ -71,7 +73,7 @@ def _check_resume(config: TrainConfig, stored: dict[str, Any]) -> None:
         if k not in RESUME_MAY_CHANGE and stored_config.get(k) != v
     ]
     if changed:
-        raise ValueError(
+        raise InputError(
             "cannot resume with a different "
             + ", ".join(f"{k} ({stored_config[k]!r} -> {config.to_dict()[k]!r})" for k in changed)
         )
@@ -97,10 +99,13 @@ def train(
 
     Raises:
         FileExistsError: ``out`` holds a run and neither ``resume`` nor ``force`` is set.
-        ValueError: Bad config, a dataset without the split or families, a resume mismatch.
+        CommandError: Bad config, a dataset without the split or families, a resume mismatch
+            (the :mod:`curiosity.errors` family; a ``ValueError`` or ``OSError`` as well).
     """
     out = Path(config.out)
     created = not out.exists()
+    if not resume:
+        make_parent(out)  # a file in the way: one line naming it
     runs.prepare(
         out,
         resume=resume,
@@ -123,7 +128,7 @@ def _datasets(config: TrainConfig) -> tuple[FrameQADataset, Any]:
     validation split, or all of it).
 
     Raises:
-        ValueError: A split has no frames with rows of the chosen families.
+        InputError: A split has no frames with rows of the chosen families.
     """
     train_set = FrameQADataset(
         config.data, split="train", families=config.families, preload=config.preload
@@ -133,7 +138,7 @@ def _datasets(config: TrainConfig) -> tuple[FrameQADataset, Any]:
     )
     for name, subset in (("train", train_set), ("validation", val_set)):
         if len(subset) == 0:
-            raise ValueError(
+            raise InputError(
                 f"{config.data} has no {name} frames with rows of {config.families or 'any family'}"
             )
     val_rows: Any = val_set
@@ -161,7 +166,7 @@ def _train(
     vocab = Vocabulary.from_json(train_set.vocab_json)
     identity = dataset_identity(config.data)
     if stored is not None and stored["dataset"]["config"] != identity["config"]:
-        raise ValueError(f"cannot resume: {config.data} is not the dataset the run was trained on")
+        raise InputError(f"cannot resume: {config.data} is not the dataset the run was trained on")
 
     trainee, kwargs = _trainee(config, stored, len(vocab), train_set, device)
     state = _state(stored, trainee.optimizer)
@@ -178,7 +183,8 @@ def _train(
     # one row per evaluation, appended; a resumed run first drops the rows after its last.pt
     log_file = runs.CsvLog(out / METRICS, METRIC_FIELDS, step="step", truncate_after=resumed_at)
     output = RunOutput(out, board, log_file.append, common, show_progress, on_eval)
-    loop = TrainLoop(config, trainee, Frames(train_set, val_rows), state, output)
+    frames = Frames(train_set, val_rows)
+    loop = TrainLoop(config, trainee, frames, state, output)
     start = time.perf_counter()
     try:
         stop_reason = loop.run(start)
@@ -188,22 +194,37 @@ def _train(
         raise
     board.close()
     wall_time_s = round(time.perf_counter() - start, 2)
-    summary = {
+    summary = _summary(out, stop_reason, state, wall_time_s, frames, trainee.model, common)
+    summary["provenance"] = provenance()
+    runs.write_json(out / METADATA, summary, sort_keys=False)
+    return summary
+
+
+def _summary(
+    out: Path,
+    stop_reason: str,
+    state: RunState,
+    wall_time_s: float,
+    frames: Frames,
+    model: torch.nn.Module,
+    common: dict[str, Any],
+) -> dict[str, Any]:
+    """The run's summary (``metadata.json``) but its provenance: why and where it stopped, how
+    fast it trained, its frames and model, and the checkpoints' ``model_kwargs``,
+    ``train_config`` and ``dataset`` (of ``common``)."""
+    return {
         "run": str(out),
         "stop_reason": stop_reason,
         **_progress(state, wall_time_s),
-        "train_frames": len(train_set),
-        "train_rows": train_set.num_rows,
-        "val_frames": len(val_rows),
-        "parameters": count_parameters(trainee.model),
+        "train_frames": len(frames.train),
+        "train_rows": frames.train.num_rows,
+        "val_frames": len(frames.val),
+        "parameters": count_parameters(model),
         "threads": torch.get_num_threads(),
-        "model_kwargs": kwargs,
-        "train_config": config.to_dict(),
-        "dataset": identity,
-        "provenance": provenance(),
+        "model_kwargs": common["model_kwargs"],
+        "train_config": common["train_config"],
+        "dataset": common["dataset"],
     }
-    runs.write_json(out / METADATA, summary, sort_keys=False)
-    return summary
 
 
 def _trainee(
