@@ -169,3 +169,16 @@ def test_the_ordering_ladder_loosens_only_the_direction() -> None:
     assert "ordering_min_cosine" not in env_kwargs(config.TrainConfig(task="ordering"), False)
     with pytest.raises(ValueError, match="unknown rung"):
         rung_rule("r9")
+
+
+def test_the_configs_choice_lists_match_the_parts_that_take_them() -> None:
+    """TrainConfig's copies of the env's observation kinds and the question pool's retirement
+    rates and dedup modes (kept there so that reading a config imports no world code) are the
+    lists those parts accept."""
+    from curiosity.env.clevr_env import OBS_TYPES
+    from curiosity.rewards.questions import DEDUPS, RATES
+    from curiosity.training import config
+
+    assert config.OBSERVATIONS == OBS_TYPES
+    assert config.RETIRE_RATES == RATES
+    assert config.POOL_DEDUPS == DEDUPS
