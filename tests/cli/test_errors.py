@@ -24,6 +24,23 @@ def _stderr_lines(capsys: pytest.CaptureFixture[str]) -> list[str]:
     return capsys.readouterr().err.strip().splitlines()
 
 
+def _traceback_text(
+    capsys: pytest.CaptureFixture[str], command: str, error: str, tmp_path: Path
+) -> str:
+    """The one stderr line of a bug in ``ane COMMAND`` (``error``: the regex of its
+    ``Type: message``); returns the text of the traceback file it names, checked to be a fresh
+    file of that command in ``tmp_path``."""
+    (line,) = _stderr_lines(capsys)
+    found = re.fullmatch(
+        rf"ane {command}: internal error: {error} \(traceback in (.+); --debug raises it\)",
+        line,
+    )
+    assert found, line
+    saved = Path(found[1])
+    assert saved.parent == tmp_path and saved.name.startswith(f"ane-{command}-")
+    return saved.read_text()
+
+
 def test_a_bad_input_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["evaluate", "no-such-run", "--episodes", "0"]) == 2
     assert _stderr_lines(capsys) == ["ane evaluate: error: --episodes must be positive, got 0"]
@@ -35,16 +52,8 @@ def test_a_bug_names_the_file_of_its_traceback_and_exits_1(
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     monkeypatch.setattr(evaluate, "run", _a_bug)
     assert main(["evaluate", "some-run"]) == 1
-    (line,) = _stderr_lines(capsys)
-    found = re.fullmatch(
-        r"ane evaluate: internal error: ValueError: an index past the end, deep inside "
-        r"\(traceback in (.+); --debug raises it\)",
-        line,
-    )
-    assert found, line
-    saved = Path(found[1])
-    assert saved.parent == tmp_path and saved.name.startswith("ane-evaluate-")
-    text = saved.read_text()
+    error = "ValueError: an index past the end, deep inside"
+    text = _traceback_text(capsys, "evaluate", error, tmp_path)
     assert text.startswith("ane evaluate some-run\n")
     assert "Traceback (most recent call last)" in text and "in _a_bug" in text
 
@@ -86,16 +95,7 @@ def test_a_bug_in_a_vqa_command_is_internal_and_exits_1(
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     monkeypatch.setattr(evaluation, "evaluate", broken)
     assert main(["eval-vqa", "run/best.pt", "--data", "d.h5"]) == 1
-    (line,) = _stderr_lines(capsys)
-    found = re.fullmatch(
-        rf"ane eval-vqa: internal error: {type(bug).__name__}: {bug} "
-        r"\(traceback in (.+); --debug raises it\)",
-        line,
-    )
-    assert found, line
-    saved = Path(found[1])
-    assert saved.parent == tmp_path and saved.name.startswith("ane-eval-vqa-")
-    text = saved.read_text()
+    text = _traceback_text(capsys, "eval-vqa", f"{type(bug).__name__}: {bug}", tmp_path)
     assert text.startswith("ane eval-vqa run/best.pt --data d.h5\n") and "in broken" in text
 
 
