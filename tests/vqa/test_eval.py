@@ -411,25 +411,7 @@ def test_train_vqa_without_recipe_trains_the_grounded_recipe(
     from curiosity.cli import main
     from vqa.training.config import RECIPES
 
-    tiny = [
-        "--cnn-channels",
-        "8",
-        "--keypoints",
-        "4",
-        "--rnn-dim",
-        "16",
-        "--wordvec-dim",
-        "16",
-        "--fc-dims",
-        "16",
-        "--aux-hidden",
-        "8",
-        "--epochs",
-        "1",
-        "--threads",
-        "1",
-        "--no-progress",
-    ]
+    tiny = [*TINY_TRAIN_VQA, "--aux-hidden", "8", "--no-progress"]
     assert (
         main(["train-vqa", "--data", str(small_dataset), "--out", str(tmp_path / "d"), *tiny]) == 0
     )
