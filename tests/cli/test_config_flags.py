@@ -9,23 +9,13 @@ from typing import Literal
 
 import pytest
 
-from curiosity.cli import build_parser
 from curiosity.commands.config_args import _plain, attribute_docs, config_kwargs
 from curiosity.training.config import PAPER_GOAL, TrainConfig
-
-
-def _subparser(name: str) -> argparse.ArgumentParser:
-    parser = build_parser()
-    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return action.choices[name]
-
-
-def _flags(parser: argparse.ArgumentParser) -> dict[str, argparse.Action]:
-    return {a.dest: a for a in parser._actions}
+from tests.cli.parsers import flags, subparser
 
 
 def test_every_train_config_field_has_its_flag() -> None:
-    actions = _flags(_subparser("train"))
+    actions = flags(subparser("train"))
     docs = attribute_docs(TrainConfig)
     for f in dataclasses.fields(TrainConfig):
         assert f.name in actions, f"TrainConfig.{f.name} has no flag"
@@ -43,7 +33,7 @@ def test_every_train_config_field_has_its_flag() -> None:
 def test_flags_set_every_field() -> None:
     from curiosity.commands.train import config_from_args
 
-    parser = _subparser("train")
+    parser = subparser("train")
     argv = [
         "--run-dir",
         "x",
@@ -111,7 +101,7 @@ def test_bad_flags_are_usage_errors(
     argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     with pytest.raises(SystemExit) as exit_:
-        _subparser("train").parse_args(["--run-dir", "x", *argv])
+        subparser("train").parse_args(["--run-dir", "x", *argv])
     assert exit_.value.code == 2 and message in capsys.readouterr().err
 
 
@@ -120,8 +110,8 @@ def test_every_vqa_config_field_has_its_flag() -> None:
     from vqa.training.train import RECIPES
     from vqa.training.train import TrainConfig as VQATrainConfig
 
-    parser = _subparser("train-vqa")
-    actions = _flags(parser)
+    parser = subparser("train-vqa")
+    actions = flags(parser)
     docs = {**attribute_docs(VQATrainConfig), **attribute_docs(model_flags())}
     for name in VQATrainConfig(data="d.h5", out="o").to_dict():  # the flat form, config.json
         assert name in actions, f"vqa TrainConfig's {name} has no flag"
@@ -191,8 +181,8 @@ def test_every_report_option_has_its_flag() -> None:
     from curiosity.commands.report import options_from_args, run
     from curiosity.experiments.report import ReportOptions
 
-    parser = _subparser("report")
-    actions = _flags(parser)
+    parser = subparser("report")
+    actions = flags(parser)
     docs = attribute_docs(ReportOptions)
     for f in dataclasses.fields(ReportOptions):
         assert "--" + f.name.replace("_", "-") in actions[f.name].option_strings
@@ -327,8 +317,8 @@ def test_every_option_has_its_flag(command: str) -> None:
     """Each command's options dataclass is its interface: a flag per field (named after it, or
     the field's name for a positional), documented, and no flag besides."""
     cls = _option_classes()[command]
-    parser = _subparser(command)
-    actions = _flags(parser)
+    parser = subparser(command)
+    actions = flags(parser)
     docs = attribute_docs(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     assert set(actions) - {"help"} == names
@@ -351,7 +341,7 @@ def test_sweep_flags_make_its_options() -> None:
     argv = ["density", "--out", "X", "--seeds", "0-4", "--steps", "5", "--jobs", "2"]
     argv += ["--ray", "auto", "--obs", "state", "--envs", "3", "--vqa", "c.pt", "--results", "R"]
     argv += ["--borrow", "a", "--borrow", "b", "--only", "rung=full", "--only", "method=ane"]
-    args = _subparser("sweep").parse_args([*argv, "--dry-run", "--no-progress"])
+    args = subparser("sweep").parse_args([*argv, "--dry-run", "--no-progress"])
     assert SweepOptions(**config_kwargs(SweepOptions, args)) == SweepOptions(
         study="density",
         out="X",

@@ -4,31 +4,20 @@ kept, and the defaults the dataclass's (and the library's)."""
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import inspect
 from typing import get_args
 
 import pytest
 
-from curiosity.cli import build_parser
 from curiosity.commands.config_args import config_kwargs
-
-
-def _subparser(name: str) -> argparse.ArgumentParser:
-    parser = build_parser()
-    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return action.choices[name]
-
-
-def _flags(parser: argparse.ArgumentParser) -> dict[str, argparse.Action]:
-    return {a.dest: a for a in parser._actions}
+from tests.cli.parsers import flags, subparser
 
 
 def test_every_generate_config_field_has_its_flag() -> None:
     from vqa.dataset.config import GenerateConfig
 
-    actions = _flags(_subparser("generate"))
+    actions = flags(subparser("generate"))
     for f in dataclasses.fields(GenerateConfig):
         if f.name in ("policy_digest", "_version"):  # read from the --policy run; internal
             assert f.name not in actions
@@ -46,7 +35,7 @@ def test_generate_defaults_are_the_configs_and_every_flag_sets_its_field() -> No
     from vqa.commands.generate import config_from_args
     from vqa.dataset.config import GenerateConfig
 
-    parser = _subparser("generate")
+    parser = subparser("generate")
     assert config_from_args(parser.parse_args(["--out", "x.h5"])) == GenerateConfig()
     args = parser.parse_args(
         "--out x.h5 --frames 7 --questions-per-frame 3 --families 1,zero_hop --resolution 32 "
@@ -78,7 +67,7 @@ def test_the_render_qualities_are_the_renderers() -> None:
     from vqa.dataset.config import RenderQuality
 
     assert get_args(RenderQuality) == RENDER_QUALITIES
-    assert _flags(_subparser("generate"))["render_quality"].choices == list(RENDER_QUALITIES)
+    assert flags(subparser("generate"))["render_quality"].choices == list(RENDER_QUALITIES)
 
 
 @pytest.mark.parametrize(
@@ -93,7 +82,7 @@ def test_bad_generate_flags_are_usage_errors(
     argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     with pytest.raises(SystemExit) as exit_:
-        _subparser("generate").parse_args(["--out", "x.h5", *argv])
+        subparser("generate").parse_args(["--out", "x.h5", *argv])
     assert exit_.value.code == 2 and message in capsys.readouterr().err
 
 
@@ -102,8 +91,8 @@ def test_eval_vqa_flags_are_the_evaluation_configs_with_evaluates_defaults() -> 
     from vqa.evaluation.config import EXECUTORS, EvaluationConfig, Split
     from vqa.evaluation.evaluate import evaluate
 
-    parser = _subparser("eval-vqa")
-    actions = _flags(parser)
+    parser = subparser("eval-vqa")
+    actions = flags(parser)
     keywords = inspect.signature(evaluate).parameters
     for f in dataclasses.fields(EvaluationConfig):
         assert "--" + f.name.replace("_", "-") in actions[f.name].option_strings, f.name
