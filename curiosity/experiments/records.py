@@ -4,12 +4,12 @@ or from a results directory (:mod:`curiosity.experiments.results`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
-from curiosity.training.config import OPERATIONAL
+from curiosity.training.config import OPERATIONAL, TrainConfig, json_config
 
 LAST = 10
 """Rollouts averaged into the final success rate and return."""
@@ -17,6 +17,28 @@ LAST = 10
 IGNORED = ("seed", *OPERATIONAL)
 """Config fields that do not tell one configuration from another (the seed, operational
 fields)."""
+
+
+def completed(config: dict[str, Any]) -> dict[str, Any]:
+    """A run's config with the training fields it does not record filled in as this version
+    resolves them.
+
+    A field added to the training config after a run was trained defaults to the value that
+    reproduces the code the run was trained with (``aux_batch_size``: PPO's minibatch;
+    ``answer_noise``: none), so an older run and a newer one of the same configuration group
+    as one. Fields the run records keep their stored values; a config this version cannot read
+    is returned as it is.
+    """
+    names = {f.name for f in fields(TrainConfig)}
+    missing = names - set(config)
+    if not missing:
+        return config
+    try:
+        known = TrainConfig.from_dict({k: v for k, v in config.items() if k in names})
+        resolved = json_config(known.resolved())
+    except (TypeError, ValueError):
+        return config
+    return {**config, **{k: resolved[k] for k in sorted(missing)}}
 
 
 def setting_of(config: dict[str, Any]) -> str:

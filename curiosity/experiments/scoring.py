@@ -13,7 +13,7 @@ import numpy as np
 
 from curiosity.experiments import stats
 from curiosity.experiments.naming import Comparison, as_comparison, format_value
-from curiosity.experiments.records import IGNORED, LAST, Group, Run, setting_of
+from curiosity.experiments.records import IGNORED, LAST, Group, Run, completed, setting_of
 from curiosity.experiments.results import downsample
 
 SCORES = {
@@ -176,9 +176,10 @@ def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> lis
     grid_order = list(grid)
     groups: dict[str, Group] = {}
     for run in runs:
-        key = _key(run.config)
+        config = completed(run.config)  # an older run's config reads as a newer one's
+        key = _key(config)
         groups.setdefault(
-            key, Group(key, {k: v for k, v in run.config.items() if k not in IGNORED}, [])
+            key, Group(key, {k: v for k, v in config.items() if k not in IGNORED}, [])
         )
         groups[key].runs.append(run)
     found = list(groups.values())

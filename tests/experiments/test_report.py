@@ -124,6 +124,35 @@ def test_a_sweep_without_usable_runs_or_manifest(tmp_path: Path) -> None:
         make_report(tmp_path)
 
 
+def test_an_older_run_groups_with_newer_runs_of_its_configuration(tmp_path: Path) -> None:
+    """A run trained before a config field existed (its config.json lacks ``aux_batch_size``
+    and ``answer_noise``) is one configuration with newer runs whose defaults resolve to the
+    same values, and still apart from a run that sets the new field otherwise."""
+    groups = {"method=ppo": {"method": "ppo"}, "method=ane": {"method": "ane"}}
+    curves = {"method=ppo": [[0, 0], [0, 0], [0, 0]], "method=ane": [[0, 1], [1, 1], [0, 1]]}
+    sweep = fake_sweep(tmp_path / "s", groups, curves, grid={"method": ["ppo", "ane"]})
+    older = sweep / "method=ane/seed=0/config.json"
+    config = json.loads(older.read_text())
+    for later in ("aux_batch_size", "answer_noise", "noise_rate", "noise_band"):
+        del config[later]
+    older.write_text(json.dumps(config))
+    result = make_report(sweep, options=ReportOptions(resamples=100))
+    assert [(g["label"], len(g["runs"])) for g in result["groups"]] == [
+        ("method=ppo", 3),
+        ("method=ane", 3),
+    ]
+    (row,) = result["improvement"]
+    assert row["baseline"] == "ppo" and row["scores"]["final_success"]["p"] == pytest.approx(1.0)
+    newer = sweep / "method=ane/seed=1/config.json"
+    newer.write_text(json.dumps({**json.loads(newer.read_text()), "aux_batch_size": 8}))
+    result = make_report(sweep, options=ReportOptions(resamples=100))
+    assert sorted((g["label"], len(g["runs"])) for g in result["groups"]) == [
+        ("method=ane,aux_batch_size=16", 2),  # the older run among them
+        ("method=ane,aux_batch_size=8", 1),
+        ("method=ppo,aux_batch_size=16", 3),
+    ]
+
+
 def test_learned_answers_are_compared_with_the_oracle(tmp_path: Path) -> None:
     learned = {"method": "ane", "answers": "vqa", "vqa_checkpoint": "/m/best.pt"}
     groups = {"answers=oracle": {"method": "ane"}, "answers=vqa": learned}
