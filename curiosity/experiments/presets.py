@@ -210,7 +210,7 @@ PRESETS: dict[str, Study] = {
                 {"answer_noise": ["symmetric"], "noise_rate": [0.01, 0.03, 0.1]},
                 {"answer_noise": ["band"], "noise_band": [NOISE_BAND]},
             ],
-            improvement="answer_noise=none",
+            improvement="answer_noise=none,noise_rate=0.0",  # every noise arm against exact
             blocks=100_000,
         ),
         Study(

@@ -263,3 +263,22 @@ def test_the_confirmation_borrows_exactly_the_selection_seeds(tmp_path: Path) ->
         ("symmetric", p, 0.02) for p in (0.01, 0.03, 0.1)
     }
     assert PRESETS["confirm-vqa"].needs_vqa
+
+
+def test_the_noise_study_compares_every_noise_arm_with_exact_answers() -> None:
+    """P(noise arm vs exact) needs each arm matched with the exact one on every field but the
+    compared ones: the symmetric arms differ in ``noise_rate`` too, so the comparison holds it."""
+    from curiosity.experiments.naming import as_comparison, parse_improvement
+
+    study = PRESETS["noise"]
+    assert study.improvement is not None
+    compared = [k for k, _ in as_comparison(parse_improvement(study.improvement))]
+    rest = {
+        json.dumps(
+            {k: v for k, v in r.config.items() if k not in compared}, sort_keys=True, default=str
+        )
+        for r in expand(study, [0])
+    }
+    assert len(rest) == 1  # five arms, one other-fields key: every arm meets the exact one
+    values = {tuple(format_value(r.config[k]) for k in compared) for r in expand(study, [0])}
+    assert len(values) == 5 and ("none", "0.0") in values
