@@ -408,12 +408,26 @@ def _aggregate_section(aggregate: list[dict[str, Any]]) -> list[str]:
     ]
 
 
+def _compared(improvement: list[dict[str, Any]]) -> str:
+    """The compared values of the probability of improvement (``method=ane``)."""
+    first = improvement[0]
+    return f"{first['field']}={first['value']}" if "," not in first["field"] else first["value"]
+
+
 def _improvement_section(improvement: list[dict[str, Any]]) -> list[str]:
     """The probability of improvement of the compared values (none without rows)."""
     if not improvement:
         return []
-    first = improvement[0]
-    compared = f"{first['field']}={first['value']}" if "," not in first["field"] else first["value"]
+    return [
+        "",
+        f"## Probability of improvement of {_compared(improvement)}",
+        *_improvement_table(improvement),
+    ]
+
+
+def _improvement_table(improvement: list[dict[str, Any]]) -> list[str]:
+    """What the probability of improvement means, and its table."""
+    compared = _compared(improvement)
     rows = [
         [
             i["setting"],
@@ -431,14 +445,31 @@ def _improvement_section(improvement: list[dict[str, Any]]) -> list[str]:
     header = ["setting", "other fields", "baseline", "seeds", *(SCORES[s] for s in AGGREGATED)]
     return [
         "",
-        f"## Probability of improvement of {compared}",
-        "",
         f"P(a random run with {compared} scores higher than a "
         "random run with the baseline value, every other field equal; ties count "
         "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
         "settings.",
         "",
         *_markdown_table(header, rows),
+    ]
+
+
+def _held_out_section(held_out: dict[str, Any] | None) -> list[str]:
+    """The main table and the probability of improvement on the held-out seeds alone (none
+    where no configuration pools them with selection seeds)."""
+    if not held_out:
+        return []
+    improvement = held_out["improvement"]
+    return [
+        "",
+        f"## Held-out seeds alone (from seed {stats.HELD_OUT_FROM})",
+        "",
+        "The tables above pool the selection seeds, which chose the project's defaults, with "
+        "the held-out ones; here is each configuration on its held-out seeds only (a "
+        "confirmation's primary analysis), and the probability of improvement on them.",
+        "",
+        *_groups_section(held_out["groups"]),
+        *(_improvement_table(improvement) if improvement else []),
     ]
 
 
@@ -525,6 +556,7 @@ def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
         *_groups_section(result["groups"]),
         *_aggregate_section(result["aggregate"]),
         *_improvement_section(result["improvement"]),
+        *_held_out_section(result.get("held_out")),
         *_blocks_section(result.get("blocks")),
         *_reference_section(result["reference"]),
         *_vqa_section(result["vqa"]),

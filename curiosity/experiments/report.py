@@ -63,6 +63,7 @@ from curiosity.experiments.scoring import (
     block_table,
     group_rows,
     group_runs,
+    held_out_groups,
     improvement_rows,
     run_scores,
     summarize,
@@ -330,6 +331,7 @@ def report_content(
     blocks (with ``blocks``), the reference policies and the runs left out."""
     manifest, runs, problems = loaded
     opts = options.bootstrap
+    compare = options.improvement or study_improvement(manifest)
     wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
     result = {
         "sweep": " + ".join(shown_path(p) for p in paths),  # as the report shows it
@@ -340,9 +342,7 @@ def report_content(
         "groups": group_rows(groups, opts),
         "aggregate": aggregate_rows(groups, opts),
         "vqa": vqa_rows(groups, opts),
-        "improvement": improvement_rows(
-            groups, opts, options.improvement or study_improvement(manifest)
-        ),
+        "improvement": improvement_rows(groups, opts, compare),
         "problems": problems,
         "runs_used": len(runs),
         "reference": [
@@ -350,6 +350,12 @@ def report_content(
         ],
         "wall_s": sum(wall) if wall else None,
     }
+    held_out = held_out_groups(groups)
+    if held_out is not None:  # pooled tables: the held-out seeds alone beside them
+        result["held_out"] = {
+            "groups": group_rows(held_out, opts),
+            "improvement": improvement_rows(held_out, opts, compare),
+        }
     if blocks is not None:
         result["blocks"] = block_table(groups, blocks)
     if manifest.get("shared_runs"):  # several studies holding the same runs: counted once

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -212,6 +213,24 @@ def group_runs(runs: list[Run], grid: dict[str, list[Any]] | None = None) -> lis
         return [first_seen[k].index(json.dumps(g.params[k], default=str)) for k in ordered]
 
     return sorted(found, key=sort_key)
+
+
+def held_out_groups(groups: list[Group]) -> list[Group] | None:
+    """The groups with only their held-out runs (seeds from
+    :data:`~curiosity.experiments.stats.HELD_OUT_FROM`), where some group holds both held-out
+    and selection seeds (a confirmation pooled with the seeds that chose the defaults); groups
+    without a held-out run are left out. None where no group mixes the two: the report's own
+    tables already hold one seed set.
+    """
+
+    def held_out(run: Run) -> bool:
+        return int(run.config.get("seed", 0)) >= stats.HELD_OUT_FROM
+
+    mixed = any(len({held_out(r) for r in g.runs}) == 2 for g in groups)
+    if not mixed:
+        return None
+    kept = [replace(g, runs=[r for r in g.runs if held_out(r)]) for g in groups]
+    return [g for g in kept if g.runs]
 
 
 def group_rows(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:

@@ -190,13 +190,21 @@ def test_sweep_help_lists_every_preset(capsys: pytest.CaptureFixture[str]) -> No
         assert f"  {name}: {study.description[:40]}" in out.replace("\n      ", " "), name
 
 
-def test_every_preset_compares_a_value_of_its_own_grid() -> None:
-    """The comparison a study's report gives by default names one of the values it varies."""
-    from curiosity.experiments.naming import format_value
+def test_every_preset_compares_a_value_of_its_own_grid(tmp_path: Path) -> None:
+    """The comparison a study's report gives by default names values its runs have, of a field
+    it varies (several fields: each a value of one run, the first a field of its grid)."""
+    from curiosity.experiments.naming import as_comparison, format_value, parse_improvement
 
+    checkpoint = tmp_path / "best.pt"
+    checkpoint.touch()  # expand() only checks that a learned-answer study's checkpoint exists
     for study in PRESETS.values():
-        name, _, value = study.improvement.partition("=")
-        assert value in [format_value(v) for g in study.grids for v in g.get(name, [])], study.name
+        compared = as_comparison(parse_improvement(study.improvement))
+        first, value = compared[0]
+        assert value in [format_value(v) for g in study.grids for v in g.get(first, [])], study.name
+        configs = [
+            r.config for r in expand(study, [0], vqa=checkpoint if study.needs_vqa else None)
+        ]
+        assert any(all(format_value(c[k]) == v for k, v in compared) for c in configs), study.name
     assert PRESETS["defaults"].improvement == "gae=non-episodic"
     assert PRESETS["vqa"].to_json()["improvement"] == "answers=oracle"
 

@@ -153,6 +153,36 @@ def test_an_older_run_groups_with_newer_runs_of_its_configuration(tmp_path: Path
     ]
 
 
+def test_pooled_seeds_get_the_held_out_seeds_alone_beside_them(tmp_path: Path) -> None:
+    """Seeds 0-4 chose the defaults: where a configuration pools them with held-out seeds (5 and
+    up), the report also gives every table on the held-out seeds only."""
+    groups = {"method=ppo": {"method": "ppo"}, "method=ane": {"method": "ane"}}
+    curves = {  # seeds 0-6; Ask & Explore wins on the held-out seeds 5 and 6 only
+        "method=ppo": [[0, 1]] * 5 + [[0, 0]] * 2,
+        "method=ane": [[0, 0]] * 5 + [[0, 1]] * 2,
+    }
+    sweep = fake_sweep(tmp_path / "s", groups, curves, grid={"method": ["ppo", "ane"]})
+    result = make_report(sweep, options=ReportOptions(last=1, resamples=100))
+    (pooled,) = result["improvement"]
+    assert pooled["seed_set"] == "pooled"
+    assert pooled["scores"]["final_success"]["p"] == pytest.approx((2 * 2 + 0.5 * 20) / 49)
+    held = result["held_out"]
+    assert [(g["label"], g["seeds"], g["seed_set"]) for g in held["groups"]] == [
+        ("method=ppo", [5, 6], "held-out"),
+        ("method=ane", [5, 6], "held-out"),
+    ]
+    assert held["groups"][1]["scores"]["final_success"]["values"] == [1.0, 1.0]
+    (alone,) = held["improvement"]
+    assert alone["seed_set"] == "held-out" and alone["baseline"] == "ppo"
+    assert alone["scores"]["final_success"]["p"] == pytest.approx(1.0)
+    md = (sweep / "report" / "summary.md").read_text()
+    assert "## Held-out seeds alone (from seed 5)" in md and "| 2 (held-out) |" in md
+    early = {g: c[:5] for g, c in curves.items()}  # seeds 0-4 only
+    selection = fake_sweep(tmp_path / "t", groups, early, grid={"method": ["ppo", "ane"]})
+    only = make_report(selection, options=ReportOptions(last=1, resamples=100))
+    assert "held_out" not in only and "Held-out" not in only["markdown"]
+
+
 def test_learned_answers_are_compared_with_the_oracle(tmp_path: Path) -> None:
     learned = {"method": "ane", "answers": "vqa", "vqa_checkpoint": "/m/best.pt"}
     groups = {"answers=oracle": {"method": "ane"}, "answers=vqa": learned}
