@@ -41,7 +41,8 @@ FLAGS: dict[str, dict[str, object]] = {
         "help": "probability of improvement of this value over the field's other values "
         "(default: the study's own comparison, method=ane for most; e.g. gae=non-episodic); "
         "several fields at once compare that combination with every other one, e.g. "
-        "method=ane,questions_per_step=8 over every other method and n",
+        "method=ane,questions_per_step=8 over every other method and n; several "
+        "comparisons separated by ';' get a table each",
     },
     "blocks": {
         "metavar": "STEPS",
@@ -104,15 +105,16 @@ def options_from_args(args: argparse.Namespace) -> ReportOptions:
     ``--improvement`` text parsed).
 
     Raises:
-        CommandError: An ``--improvement`` that is not ``FIELD=VALUE[,FIELD=VALUE...]``.
+        CommandError: An ``--improvement`` that is not ``FIELD=VALUE[,FIELD=VALUE...]`` (several
+            separated by ``;``).
     """
     from curiosity.commands.config_args import config_kwargs
-    from curiosity.experiments.naming import parse_improvement
+    from curiosity.experiments.naming import parse_improvements
     from curiosity.experiments.report import ReportOptions
 
     given = config_kwargs(ReportOptions, args)
     if "improvement" in given:
-        given["improvement"] = parse_improvement(given["improvement"])
+        given["improvement"] = parse_improvements(given["improvement"])
     return ReportOptions(**given)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+from collections.abc import Sequence
 from typing import Any
 
 from curiosity.errors import CommandError
@@ -80,6 +81,41 @@ def parse_improvement(text: str) -> Comparison:
     if len({k for k, _ in pairs}) != len(pairs):
         raise CommandError(f"--improvement names a field twice: {text!r}")
     return tuple(pairs)
+
+
+Comparisons = tuple[Comparison, ...]
+"""Several comparisons of one report, each with its own table (``method=ane;
+method=ane,questions_per_step=8``: Ask & Explore over each other method, and eight questions per
+step over every other configuration)."""
+
+
+def parse_improvements(text: str) -> Comparisons:
+    """``--improvement`` with one comparison or several separated by ``;``
+    (:func:`parse_improvement` each).
+
+    Raises:
+        CommandError: A comparison not of the form ``FIELD=VALUE[,FIELD=VALUE...]``, none, or the
+            same one twice.
+    """
+    parts = [part.strip() for part in text.split(";")]
+    if not all(parts):
+        raise CommandError(
+            "--improvement must be FIELD=VALUE[,FIELD=VALUE...], several separated by ';' "
+            f"(e.g. method=ane; method=ane,questions_per_step=8), got {text!r}"
+        )
+    comparisons = tuple(parse_improvement(part) for part in parts)
+    if len(set(comparisons)) != len(comparisons):
+        raise CommandError(f"--improvement gives a comparison twice: {text!r}")
+    return comparisons
+
+
+def as_comparisons(compare: tuple[str, str] | Comparison | Comparisons) -> Comparisons:
+    """Comparisons as ``(((field, value), ...), ...)``; one comparison (``((field, value),
+    ...)``) or one ``(field, value)`` pair is accepted."""
+    items: Sequence[Any] = compare
+    if isinstance(items[0], str) or isinstance(items[0][0], str):
+        return (as_comparison(tuple(items)),)
+    return tuple(as_comparison(tuple(c)) for c in items)
 
 
 def as_comparison(compare: tuple[str, str] | Comparison) -> Comparison:

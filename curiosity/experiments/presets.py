@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from curiosity.errors import CommandError
-from curiosity.experiments.naming import parse_improvement
+from curiosity.experiments.naming import parse_improvements
 
 TASKS = ["goal", "ordering"]
 """The dense (object alignment) and the sparse (object ordering) task of the paper."""
@@ -38,7 +38,9 @@ class Study:
         needs_vqa: Whether the study needs a VQA checkpoint (``--vqa``).
         improvement: ``FIELD=VALUE`` whose probability of improvement over the field's other
             values its report gives by default (``ane report --improvement``): the
-            comparison the study is about.
+            comparison the study is about. ``FIELD=VALUE,FIELD=VALUE`` compares that
+            combination with every other one of those fields; several comparisons are
+            separated by ``;``, each with its own table.
         blocks: Steps per block of the per-run success table its report gives by default
             (``ane report --blocks``), or None for none.
     """
@@ -185,6 +187,8 @@ PRESETS: dict[str, Study] = {
             "sparsity-long",
             dict(CONFIRM_BASE),
             [{"method": METHODS}, {"method": ["ane"], "questions_per_step": [8]}],
+            # H1-H3 (n = 1 over each baseline), then H4 and H5 (n = 8 over every other arm)
+            improvement="method=ane; method=ane,questions_per_step=8",
             blocks=100_000,
         ),
         Study(
@@ -283,7 +287,8 @@ def _read_grid_file(path: Path) -> dict[str, Any]:
 
 
 def _grid_options(path: Path, data: dict[str, Any]) -> tuple[str, int | None]:
-    """A grid file's ``improvement`` (default ``method=ane``) and ``blocks`` (default none).
+    """A grid file's ``improvement`` (default ``method=ane``; several comparisons separated by
+    ``;``) and ``blocks`` (default none).
 
     Raises:
         CommandError: An improvement that is not ``FIELD=VALUE``, or blocks that are not a
@@ -293,10 +298,10 @@ def _grid_options(path: Path, data: dict[str, Any]) -> tuple[str, int | None]:
     try:
         if not isinstance(improvement, str):
             raise CommandError("not a string")
-        parse_improvement(improvement)
+        parse_improvements(improvement)
     except CommandError:
         raise CommandError(
-            f'grid file {path}: "improvement" must be "FIELD=VALUE" '
+            f'grid file {path}: "improvement" must be "FIELD=VALUE", several separated by ";" '
             f"(e.g. method=ane), got {improvement!r}"
         ) from None
     blocks = data.get("blocks")

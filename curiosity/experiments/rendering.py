@@ -414,15 +414,25 @@ def _compared(improvement: list[dict[str, Any]]) -> str:
     return f"{first['field']}={first['value']}" if "," not in first["field"] else first["value"]
 
 
+def _by_comparison(improvement: list[dict[str, Any]]) -> list[list[dict[str, Any]]]:
+    """The rows of each comparison of a report (those with one ``field`` and ``value``), in
+    order."""
+    tables: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in improvement:
+        tables.setdefault((row["field"], row["value"]), []).append(row)
+    return list(tables.values())
+
+
 def _improvement_section(improvement: list[dict[str, Any]]) -> list[str]:
-    """The probability of improvement of the compared values (none without rows)."""
-    if not improvement:
-        return []
-    return [
-        "",
-        f"## Probability of improvement of {_compared(improvement)}",
-        *_improvement_table(improvement),
-    ]
+    """The probability of improvement of each comparison's values (none without rows)."""
+    lines = []
+    for rows in _by_comparison(improvement):
+        lines += [
+            "",
+            f"## Probability of improvement of {_compared(rows)}",
+            *_improvement_table(rows),
+        ]
+    return lines
 
 
 def _improvement_table(improvement: list[dict[str, Any]]) -> list[str]:
@@ -469,7 +479,15 @@ def _held_out_section(held_out: dict[str, Any] | None) -> list[str]:
         "confirmation's primary analysis), and the probability of improvement on them.",
         "",
         *_groups_section(held_out["groups"]),
-        *(_improvement_table(improvement) if improvement else []),
+        *(
+            line
+            for rows in _by_comparison(improvement)
+            for line in [
+                "",
+                f"### Probability of improvement of {_compared(rows)}",
+                *_improvement_table(rows),
+            ]
+        ),
     ]
 
 

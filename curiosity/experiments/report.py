@@ -43,7 +43,13 @@ from typing import Any
 from curiosity import provenance
 from curiosity.errors import CommandError
 from curiosity.experiments import results, stats
-from curiosity.experiments.naming import Comparison, as_comparison, parse_improvement
+from curiosity.experiments.naming import (
+    Comparison,
+    Comparisons,
+    as_comparisons,
+    parse_improvement,
+    parse_improvements,
+)
 from curiosity.experiments.paths import portable_path, shown_path
 from curiosity.experiments.plan import comparable
 from curiosity.experiments.presets import PRESETS, is_blocks, merged_grid
@@ -80,13 +86,14 @@ __all__ = [
     "group_runs",
     "make_report",
     "parse_improvement",
+    "parse_improvements",
     "read_reference",
     "report_content",
     "report_grid",
     "run_scores",
     "setting_of",
     "study_blocks",
-    "study_improvement",
+    "study_improvements",
     "summarize",
 ]
 
@@ -111,11 +118,12 @@ class ReportOptions:
             in or beside the directory, if there is one).
         improvement: ``(field, value)``: the probability of improvement of the groups with
             that value over each other value of the field (None: the comparison the study
-            names, :func:`study_improvement`; Ask & Explore over each other method for most).
+            names, :func:`study_improvements`; Ask & Explore over each other method for most).
             Or ``((field, value), ...)``: the groups with all those values over every other
             combination of those fields' values, e.g. ``method=ane,questions_per_step=8``
             against each other method and each other n (with several directories: an option
-            measured in one study against the baselines of another).
+            measured in one study against the baselines of another). Or a tuple of such
+            comparisons: a table for each, in order.
         blocks: Also give each run's success rate in each block of this many steps
             (``blocks.csv`` and a table in ``summary.md``; None: the study's own,
             :func:`study_blocks`: 10⁵ for ``sparsity`` and ``sparsity-long``, none for the
@@ -128,7 +136,7 @@ class ReportOptions:
     seed: int = 0
     export: str | Path | None = None
     reference: str | Path | None = None
-    improvement: tuple[str, str] | Comparison | None = None
+    improvement: tuple[str, str] | Comparison | Comparisons | None = None
     blocks: int | None = None
     include_unfinished: bool = False
 
@@ -205,14 +213,14 @@ def _combine(paths: list[Path], loaded: list[Loaded]) -> Loaded:
     return manifest, runs, problems
 
 
-def study_improvement(manifest: dict[str, Any]) -> Comparison:
-    """The comparison a study's report gives by default: the one its manifest or results
-    record (``study.improvement``), else its preset's (results exported before studies
-    recorded one), else Ask & Explore over each other method."""
+def study_improvements(manifest: dict[str, Any]) -> Comparisons:
+    """The comparisons a study's report gives by default: those its manifest or results
+    record (``study.improvement``, several separated by ``;``), else its preset's (results
+    exported before studies recorded one), else Ask & Explore over each other method."""
     text = (manifest.get("study") or {}).get("improvement")
     if text is None and manifest.get("preset") in PRESETS:
         text = PRESETS[str(manifest["preset"])].improvement
-    return parse_improvement(text) if isinstance(text, str) else as_comparison(IMPROVEMENT)
+    return parse_improvements(text) if isinstance(text, str) else as_comparisons(IMPROVEMENT)
 
 
 def study_blocks(manifest: dict[str, Any]) -> int | None:
@@ -331,7 +339,7 @@ def report_content(
     blocks (with ``blocks``), the reference policies and the runs left out."""
     manifest, runs, problems = loaded
     opts = options.bootstrap
-    compare = options.improvement or study_improvement(manifest)
+    compare = as_comparisons(options.improvement or study_improvements(manifest))
     wall = [float(r.metrics["wall_s"][-1]) for r in runs if len(r.metrics.get("wall_s", []))]
     result = {
         "sweep": " + ".join(shown_path(p) for p in paths),  # as the report shows it
@@ -342,7 +350,7 @@ def report_content(
         "groups": group_rows(groups, opts),
         "aggregate": aggregate_rows(groups, opts),
         "vqa": vqa_rows(groups, opts),
-        "improvement": improvement_rows(groups, opts, compare),
+        "improvement": [row for c in compare for row in improvement_rows(groups, opts, c)],
         "problems": problems,
         "runs_used": len(runs),
         "reference": [
@@ -354,7 +362,7 @@ def report_content(
     if held_out is not None:  # pooled tables: the held-out seeds alone beside them
         result["held_out"] = {
             "groups": group_rows(held_out, opts),
-            "improvement": improvement_rows(held_out, opts, compare),
+            "improvement": [row for c in compare for row in improvement_rows(held_out, opts, c)],
         }
     if blocks is not None:
         result["blocks"] = block_table(groups, blocks)

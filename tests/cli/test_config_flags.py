@@ -211,7 +211,7 @@ def test_every_report_option_has_its_flag() -> None:
         seed=2,
         export="x",
         reference="r.csv",
-        improvement=(("gae", "episodic"),),
+        improvement=((("gae", "episodic"),),),  # one comparison of one field
         blocks=64,
         include_unfinished=True,
     )

@@ -75,7 +75,7 @@ def fake_sweep(
     groups: dict[str, dict[str, Any]],
     curves: dict[str, list[list[float]]],
     *,
-    grid: dict[str, list[Any]],
+    grid: dict[str, list[Any]] | list[dict[str, list[Any]]],
     extra: dict[str, dict[str, float]] | None = None,
     preset: str = "fake",
 ) -> Path:

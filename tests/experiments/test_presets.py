@@ -193,18 +193,21 @@ def test_sweep_help_lists_every_preset(capsys: pytest.CaptureFixture[str]) -> No
 def test_every_preset_compares_a_value_of_its_own_grid(tmp_path: Path) -> None:
     """The comparison a study's report gives by default names values its runs have, of a field
     it varies (several fields: each a value of one run, the first a field of its grid)."""
-    from curiosity.experiments.naming import as_comparison, format_value, parse_improvement
+    from curiosity.experiments.naming import format_value, parse_improvements
 
     checkpoint = tmp_path / "best.pt"
     checkpoint.touch()  # expand() only checks that a learned-answer study's checkpoint exists
     for study in PRESETS.values():
-        compared = as_comparison(parse_improvement(study.improvement))
-        first, value = compared[0]
-        assert value in [format_value(v) for g in study.grids for v in g.get(first, [])], study.name
         configs = [
             r.config for r in expand(study, [0], vqa=checkpoint if study.needs_vqa else None)
         ]
-        assert any(all(format_value(c[k]) == v for k, v in compared) for c in configs), study.name
+        for compared in parse_improvements(study.improvement):
+            first, value = compared[0]
+            values = [format_value(v) for g in study.grids for v in g.get(first, [])]
+            assert value in values, study.name
+            assert any(all(format_value(c[k]) == v for k, v in compared) for c in configs), (
+                study.name
+            )
     assert PRESETS["defaults"].improvement == "gae=non-episodic"
     assert PRESETS["vqa"].to_json()["improvement"] == "answers=oracle"
 
@@ -276,11 +279,11 @@ def test_the_confirmation_borrows_exactly_the_selection_seeds(tmp_path: Path) ->
 def test_the_noise_study_compares_every_noise_arm_with_exact_answers() -> None:
     """P(noise arm vs exact) needs each arm matched with the exact one on every field but the
     compared ones: the symmetric arms differ in ``noise_rate`` too, so the comparison holds it."""
-    from curiosity.experiments.naming import as_comparison, parse_improvement
+    from curiosity.experiments.naming import parse_improvements
 
     study = PRESETS["noise"]
-    assert study.improvement is not None
-    compared = [k for k, _ in as_comparison(parse_improvement(study.improvement))]
+    (comparison,) = parse_improvements(study.improvement)
+    compared = [k for k, _ in comparison]
     rest = {
         json.dumps(
             {k: v for k, v in r.config.items() if k not in compared}, sort_keys=True, default=str

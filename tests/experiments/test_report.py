@@ -229,3 +229,51 @@ def test_many_configurations_put_the_legend_below_the_curves(tmp_path: Path) -> 
     # room below the panel for five lines and the two reference rows: 0.16 in each + 0.3 in,
     # at 110 dpi
     assert many - few == pytest.approx((0.16 * 7 + 0.3) * 110, abs=2)
+
+
+def test_a_study_with_two_comparisons_gets_a_table_for_each(tmp_path: Path) -> None:
+    """The confirmation tests Ask & Explore (n = 1) over each baseline and n = 8 over every other
+    arm: a study record ``method=ane; method=ane,questions_per_step=8`` gives both, pooled and on
+    the held-out seeds, in order, each with its own heading; ``--improvement`` takes the same."""
+    arms = {"method=ppo": ("ppo", 1), "method=ane": ("ane", 1), "n=8": ("ane", 8)}
+    groups = {g: {"method": m, "questions_per_step": n} for g, (m, n) in arms.items()}
+    curves = {  # seeds 0-5: n = 8 solves every seed, n = 1 every other one, PPO none
+        "method=ppo": [[0, 0]] * 6,
+        "method=ane": [[0, 1], [0, 0]] * 3,
+        "n=8": [[0, 1]] * 6,
+    }
+    grid = [{"method": ["ppo", "ane"]}, {"method": ["ane"], "questions_per_step": [8]}]
+    sweep = fake_sweep(tmp_path / "s", groups, curves, grid=grid)
+    manifest = json.loads((sweep / "sweep.json").read_text())
+    manifest["study"]["improvement"] = "method=ane; method=ane,questions_per_step=8"
+    (sweep / "sweep.json").write_text(json.dumps(manifest))
+    result = make_report(sweep, options=ReportOptions(last=1, resamples=100))
+    rows = [(r["value"], r["baseline"], r["seed_set"]) for r in result["improvement"]]
+    assert rows == [
+        ("ane", "ppo", "pooled"),
+        ("method=ane,questions_per_step=8", "method=ppo,questions_per_step=1", "pooled"),
+        ("method=ane,questions_per_step=8", "method=ane,questions_per_step=1", "pooled"),
+    ]
+    p = {
+        (r["value"], r["baseline"]): r["scores"]["final_success"]["p"]
+        for r in result["improvement"]
+    }
+    assert p[("ane", "ppo")] == pytest.approx(0.75)  # half the seeds win, the rest tie
+    assert p[
+        ("method=ane,questions_per_step=8", "method=ane,questions_per_step=1")
+    ] == pytest.approx(0.75)
+    held = [(r["value"], r["baseline"], r["seed_set"]) for r in result["held_out"]["improvement"]]
+    assert held == [(v, b, "held-out") for v, b, _ in rows]
+    md = result["markdown"]
+    assert md.count("\n## Probability of improvement of method=ane\n") == 1
+    assert md.count("\n## Probability of improvement of method=ane,questions_per_step=8\n") == 1
+    assert md.count("### Probability of improvement of method=ane") == 2  # the held-out ones
+    from curiosity.experiments.naming import parse_improvements
+
+    assert parse_improvements("method=ane;method=ane,questions_per_step=8") == (
+        (("method", "ane"),),
+        (("method", "ane"), ("questions_per_step", "8")),
+    )
+    for bad in ("method=ane;", "method=ane; method=ane", "method=ane; ane"):
+        with pytest.raises(CommandError, match="--improvement"):
+            parse_improvements(bad)
