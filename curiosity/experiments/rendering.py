@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from curiosity.experiments import stats
+from curiosity.experiments.mechanism import mechanism_section
 from curiosity.experiments.records import Group, setting_of
 from curiosity.experiments.scoring import (
     AGGREGATED,
@@ -576,6 +577,7 @@ def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
         *_improvement_section(result["improvement"]),
         *_held_out_section(result.get("held_out")),
         *_blocks_section(result.get("blocks")),
+        *mechanism_section(result.get("mechanism")),
         *_reference_section(result["reference"]),
         *_vqa_section(result["vqa"]),
         *_problems_section(result["problems"]),

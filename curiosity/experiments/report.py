@@ -21,12 +21,16 @@ ones: threads, device, vec_env, checkpoint_every) and each group gets:
 * every table says which seeds it holds: selection (0-4), held-out (5 and up) or pooled
   (:func:`~curiosity.experiments.stats.seed_set`);
 * with ``blocks``, each run's success rate in each block of that many steps (how fast, seed by
-  seed: :func:`~curiosity.experiments.scoring.block_success`).
+  seed: :func:`~curiosity.experiments.scoring.block_success`);
+* for runs that log answer flips and the spheres' geometry, solving against failing runs of each
+  configuration over their last 10⁵ steps, a table and a figure
+  (:mod:`~curiosity.experiments.mechanism`).
 
 Files (``--out``, default ``SWEEP/report``): ``summary.md``, ``summary.csv``, ``aggregate.csv``
 (several tasks), ``vqa.csv`` (learned answers), ``blocks.csv`` (with ``blocks``),
-``curves_success_rate.png``, ``curves_ext_return.png``, ``profiles_final_success.png`` and
-``report.json`` (all of it, with the per-seed values).
+``curves_success_rate.png``, ``curves_ext_return.png``, ``profiles_final_success.png``,
+``mechanism.png`` (runs with the mechanism curves) and ``report.json`` (all of it, with the
+per-seed values).
 
 The work is split by stage: :mod:`~curiosity.experiments.reading` (runs and reference rows),
 :mod:`~curiosity.experiments.scoring` (scores, groups, statistics) and
@@ -43,6 +47,7 @@ from typing import Any
 from curiosity import provenance
 from curiosity.errors import CommandError
 from curiosity.experiments import results, stats
+from curiosity.experiments.mechanism import mechanism_table, plot_mechanism
 from curiosity.experiments.naming import (
     Comparison,
     Comparisons,
@@ -366,6 +371,9 @@ def report_content(
         }
     if blocks is not None:
         result["blocks"] = block_table(groups, blocks)
+    mechanism = mechanism_table(groups)
+    if mechanism is not None:  # runs that log answer flips: solving against failing ones
+        result["mechanism"] = mechanism
     if manifest.get("shared_runs"):  # several studies holding the same runs: counted once
         result["shared_runs"] = manifest["shared_runs"]
     return result
@@ -384,6 +392,10 @@ def _write_figures_and_tables(
     files += write_tables(out, result["groups"], result["aggregate"], result["vqa"])
     if "blocks" in result:
         files.append(write_blocks(out, result["blocks"]))
+    if "mechanism" in result:
+        window = result["mechanism"]["window"]
+        mechanism = out / "mechanism.png"
+        files.append(plot_mechanism(groups, mechanism, title=result["preset"], window=window))
     return files
 
 
