@@ -21,6 +21,8 @@ Reports:
 * :mod:`curiosity.experiments.reading` -- a sweep's manifest, runs and the reference rows;
 * :mod:`curiosity.experiments.scoring` -- per-run scores, groups, aggregates, improvement;
 * :mod:`curiosity.experiments.stats` -- IQM, stratified bootstrap intervals, profiles;
+* :mod:`curiosity.experiments.mechanism` -- solving against failing runs: answer flips and the
+  spheres' geometry over the last steps, a table and a figure;
 * :mod:`curiosity.experiments.rendering` -- the figures and the CSV and Markdown tables;
 * :mod:`curiosity.experiments.report` -- ``ane report``: puts them together;
 * :mod:`curiosity.experiments.headline` -- the headline figure of the committed results.
