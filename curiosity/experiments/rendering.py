@@ -450,16 +450,19 @@ def _improvement_table(improvement: list[dict[str, Any]]) -> list[str]:
                 f"{i['scores'][s]['ci'][1]:.2f}]"
                 for s in AGGREGATED
             ),
+            " / ".join(stats.verdict(i["scores"][s]["ci"]) for s in AGGREGATED),
         ]
         for i in improvement
     ]
     header = ["setting", "other fields", "baseline", "seeds", *(SCORES[s] for s in AGGREGATED)]
+    header.append("verdict (" + " / ".join(SCORES[s] for s in AGGREGATED) + ")")
     return [
         "",
         f"P(a random run with {compared} scores higher than a "
         "random run with the baseline value, every other field equal; ties count "
         "half) [bootstrap 95% CI]; 0.5 is no difference. 'all' averages the "
-        "settings.",
+        f"settings. Verdict: {compared} is 'higher' where the interval lies above 0.5, "
+        "'lower' where it lies below, else 'inconclusive'.",
         "",
         *_markdown_table(header, rows),
     ]

@@ -87,6 +87,21 @@ def seed_set(seeds: Sequence[int | None]) -> str:
     return "pooled" if held_out == {True, False} else "selection"
 
 
+def verdict(ci: Sequence[float]) -> str:
+    """The test of a probability of improvement P(X > Y) (docs/results/confirm/PLAN.md):
+    ``higher`` where its 95% interval lies above 0.5, ``lower`` where it lies below, else
+    ``inconclusive`` (an interval that touches 0.5 decides nothing).
+
+    Example:
+        >>> verdict([0.52, 0.9]), verdict([0.0, 0.48]), verdict([0.5, 0.9])
+        ('higher', 'lower', 'inconclusive')
+    """
+    low, high = float(ci[0]), float(ci[1])
+    if low > 0.5:
+        return "higher"
+    return "lower" if high < 0.5 else "inconclusive"
+
+
 def mean(scores: ArrayLike, axis: int = -1) -> NDArray[np.float64] | float:
     """Plain mean (same signature as :func:`iqm`)."""
     value = np.asarray(scores, dtype=float).mean(axis=axis)

@@ -99,3 +99,12 @@ def test_curve_band_brackets_the_mean() -> None:
     assert np.all(low <= centre) and np.all(centre <= high)
     same = stats.curve_band(np.ones((3, 4)))
     assert all(np.allclose(a, 1.0) for a in same)
+
+
+def test_the_verdict_of_a_probability_of_improvement() -> None:
+    """The plan's test: an interval above 0.5 is 'higher', below it 'lower'; one that touches
+    or holds 0.5 decides nothing."""
+    assert stats.verdict([0.51, 1.0]) == "higher"
+    assert stats.verdict((0.0, 0.49)) == "lower"
+    for undecided in ([0.5, 0.9], [0.1, 0.5], [0.2, 0.8], [0.5, 0.5]):
+        assert stats.verdict(undecided) == "inconclusive", undecided
