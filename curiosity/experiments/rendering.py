@@ -535,7 +535,8 @@ def _reference_section(reference: list[dict[str, Any]]) -> list[str]:
 
 
 def _vqa_section(vqa: list[dict[str, Any]]) -> list[str]:
-    """The learned answers' quality and intrinsic reward against the oracle's (none without)."""
+    """Learned or noisy answers: their quality and intrinsic reward against exact answers' (none
+    without)."""
     if not vqa:
         return []
     rows = []
@@ -549,14 +550,15 @@ def _vqa_section(vqa: list[dict[str, Any]]) -> list[str]:
             [f"`{v['label']}`", seeds, *(_cell(v["scores"][s], s) for s in VQA_SCORES), *reward]
         )
     header = ["configuration", "seeds", *VQA_SCORES.values()]
-    header += ["flips/step learned / oracle", "raw int. reward learned / oracle"]
+    header += ["flips/step these / exact", "raw int. reward these / exact"]
     return [
         "",
-        "## Learned answers",
+        "## Learned or noisy answers",
         "",
-        "Answer quality against the ground truth (IQM over seeds [95% CI]) and the "
-        "intrinsic reward against the same configuration with oracle answers (means "
-        "over rollouts and seeds; ratio = learned / oracle).",
+        "Answer quality against the ground truth (IQM over seeds [95% CI]) of the "
+        "configurations whose answers are learned or made noisy, and their intrinsic reward "
+        "against the same configuration with exact ground-truth answers (means over "
+        "rollouts and seeds; ratio = these / exact).",
         "",
         *_markdown_table(header, rows),
     ]

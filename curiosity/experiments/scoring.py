@@ -412,12 +412,17 @@ def aggregate_rows(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, 
 
 
 def vqa_rows(groups: list[Group], opts: dict[str, Any]) -> list[dict[str, Any]]:
-    """Learned-answer groups: answer quality, and their intrinsic reward against the oracle's."""
+    """Groups whose answers are not the exact ground truth (learned answers, or ground truth with
+    answer noise): answer quality against the truth, and their intrinsic reward against the same
+    configuration with exact oracle answers."""
     rows = []
     for g in groups:
-        if g.config.get("answers", "oracle") == "oracle":
+        noisy = g.config.get("answer_noise", "none") != "none"
+        if g.config.get("answers", "oracle") == "oracle" and not noisy:
             continue
         twin_config = {**g.config, "answers": "oracle", "vqa_checkpoint": None}
+        if noisy:
+            twin_config.update(answer_noise="none", noise_rate=0.0)
         twin = next((o for o in groups if o.config == twin_config), None)
         seeds = [r.config.get("seed") for r in g.runs]
         row: dict[str, Any] = {

@@ -210,7 +210,31 @@ def test_learned_answers_are_compared_with_the_oracle(tmp_path: Path) -> None:
     with (sweep / "report" / "vqa.csv").open() as f:
         (row,) = list(csv.DictReader(f))
     assert float(row["flip_precision_iqm"]) == pytest.approx(0.5)
-    assert "## Learned answers" in (sweep / "report" / "summary.md").read_text()
+    assert "## Learned or noisy answers" in (sweep / "report" / "summary.md").read_text()
+
+
+def test_noisy_answers_are_compared_with_exact_ones(tmp_path: Path) -> None:
+    """Ground truth made wrong (answer noise) is reported as learned answers are: its realised
+    accuracy, flip precision and recall, and its flips against the exact arm's."""
+    noisy = {"method": "ane", "answer_noise": "symmetric", "noise_rate": 0.1}
+    groups = {"answer_noise=none": {"method": "ane"}, "answer_noise=symmetric": noisy}
+    curves = {g: [[0, 0.5], [0, 1]] for g in groups}
+    extra = {
+        "answer_noise=none": {"flips_per_step": 0.2, "answer_accuracy": 1.0},
+        "answer_noise=symmetric": {
+            "flips_per_step": 0.5,
+            "answer_accuracy": 0.9,
+            "flip_precision": 0.4,
+            "flip_recall": 0.95,
+        },
+    }
+    grid = {"answer_noise": ["none", "symmetric"]}
+    sweep = fake_sweep(tmp_path / "s", groups, curves, grid=grid, extra=extra)
+    result = make_report(sweep, options=ReportOptions(resamples=100))
+    (row,) = result["vqa"]
+    assert row["oracle"] == "answer_noise=none"
+    assert row["scores"]["answer_accuracy"]["iqm"] == pytest.approx(0.9)
+    assert row["flips_per_step"]["ratio"] == pytest.approx(2.5)
 
 
 def test_many_configurations_put_the_legend_below_the_curves(tmp_path: Path) -> None:
