@@ -14,7 +14,7 @@ ones: threads, device, vec_env, checkpoint_every) and each group gets:
   the table says how many succeeded) and the final extrinsic return;
 * with several tasks, the success scores of each method/setting across tasks: IQM over all runs
   with a bootstrap stratified by task (rliable's aggregate);
-* for runs with learned answers: answer accuracy, flip precision and recall, and their flips
+* for runs with learned or noisy answers: answer accuracy, flip precision and recall, and their flips
   per step and raw intrinsic reward against the matching oracle-answer configuration;
 * performance profiles of the final success (``profiles_final_success.png``): per task, the
   fraction of each configuration's runs whose final success exceeds τ, with a bootstrap band;
@@ -27,7 +27,7 @@ ones: threads, device, vec_env, checkpoint_every) and each group gets:
   (:mod:`~curiosity.experiments.mechanism`).
 
 Files (``--out``, default ``SWEEP/report``): ``summary.md``, ``summary.csv``, ``aggregate.csv``
-(several tasks), ``vqa.csv`` (learned answers), ``blocks.csv`` (with ``blocks``),
+(several tasks), ``vqa.csv`` (learned or noisy answers), ``blocks.csv`` (with ``blocks``),
 ``curves_success_rate.png``, ``curves_ext_return.png``, ``profiles_final_success.png``,
 ``mechanism.png`` (runs with the mechanism curves) and ``report.json`` (all of it, with the
 per-seed values).
