@@ -14,8 +14,8 @@ ones: threads, device, vec_env, checkpoint_every) and each group gets:
   the table says how many succeeded) and the final extrinsic return;
 * with several tasks, the success scores of each method/setting across tasks: IQM over all runs
   with a bootstrap stratified by task (rliable's aggregate);
-* for runs with learned or noisy answers: answer accuracy, flip precision and recall, and their flips
-  per step and raw intrinsic reward against the matching oracle-answer configuration;
+* for runs with learned or noisy answers: answer accuracy, flip precision and recall, and their
+  flips per step and raw intrinsic reward against the matching exact-answer configuration;
 * performance profiles of the final success (``profiles_final_success.png``): per task, the
   fraction of each configuration's runs whose final success exceeds τ, with a bootstrap band;
 * every table says which seeds it holds: selection (0-4), held-out (5 and up) or pooled
