@@ -123,52 +123,6 @@ def mechanism_table(groups: list[Group], window: int = WINDOW) -> dict[str, Any]
     return {"window": window, "rows": rows, "left_out": left_out} if rows else None
 
 
-def mechanism_section(table: dict[str, Any] | None) -> list[str]:
-    """The table of :func:`mechanism_table` in Markdown (none without it)."""
-    if not table:
-        return []
-    window = table["window"]
-
-    def cell(m: dict[str, float]) -> str:
-        if math.isnan(m["mean"]):
-            return "-"
-        return f"{m['mean']:.3f} [{m['low']:.3f}, {m['high']:.3f}]"
-
-    header = ["configuration", "outcome", "seeds", *METRICS.values()]
-    body = [
-        [
-            f"`{r['configuration']}`",
-            r["outcome"],
-            f"{len(r['seeds'])} ({r['seed_set']}): {', '.join(str(s) for s in r['seeds'])}",
-            *(cell(r["metrics"][k]) for k in METRICS),
-        ]
-        for r in table["rows"]
-    ]
-    lines = [
-        "",
-        f"## Mechanism: solving against failing runs (last {window:,} steps)",
-        "",
-        f"Runs that log answer flips, split by final success (solving: at least {SOLVED}); each "
-        f"cell is the mean over the runs of their mean over the last {window:,} steps of the "
-        "curves, [smallest run, largest run]. Described, not tested.",
-        "",
-        "| " + " | ".join(header) + " |",
-        "|" + "---|" * len(header),
-        *("| " + " | ".join(row) + " |" for row in body),
-    ]
-    if table["left_out"]:
-        lines += [
-            "",
-            "Left out (trained before these curves were logged): "
-            + "; ".join(
-                f"`{x['configuration']}` {x['runs']} run{'s' if x['runs'] > 1 else ''}"
-                for x in table["left_out"]
-            )
-            + ".",
-        ]
-    return lines
-
-
 def plot_mechanism(groups: list[Group], path: Path, *, title: str, window: int = WINDOW) -> Path:
     """One column per configuration that logs answer flips, one row per curve of
     :data:`FIGURE_METRICS`: every run's curve, coloured by outcome, its last ``window`` steps
@@ -192,14 +146,15 @@ def plot_mechanism(groups: list[Group], path: Path, *, title: str, window: int =
     )
     for col, (group, runs) in enumerate(columns):
         counts = {name: sum(outcome(r) == name for r in runs) for name in OUTCOMES}
+        drawn = [  # solving runs last, on top
+            (outcome(r), downsample(r.metrics))
+            for r in sorted(runs, key=lambda r: outcome(r) == "solving")
+        ]
+        end = max(float(curve["timesteps"][-1]) for _, curve in drawn)
         for row, key in enumerate(FIGURE_METRICS):
             ax = axes[row][col]
-            end = 0.0
-            for run in sorted(runs, key=lambda r: outcome(r) == "solving"):  # solving on top
-                curve = downsample(run.metrics)
-                name = outcome(run)
+            for name, curve in drawn:
                 ax.plot(curve["timesteps"], curve[key], color=OUTCOMES[name], lw=0.8, alpha=0.8)
-                end = max(end, float(curve["timesteps"][-1]))
             ax.axvspan(max(0.0, end - window), end, color="0.85", lw=0, zorder=0)
             ax.grid(alpha=0.3)
             ax.tick_params(labelsize=7)

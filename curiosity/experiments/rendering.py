@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 
 from curiosity.experiments import stats
-from curiosity.experiments.mechanism import mechanism_section
+from curiosity.experiments.mechanism import METRICS as MECHANISM_METRICS
+from curiosity.experiments.mechanism import SOLVED
 from curiosity.experiments.records import Group, setting_of
 from curiosity.experiments.scoring import (
     AGGREGATED,
@@ -564,6 +565,51 @@ def _vqa_section(vqa: list[dict[str, Any]]) -> list[str]:
     ]
 
 
+def _mechanism_section(table: dict[str, Any] | None) -> list[str]:
+    """Solving against failing runs (:func:`~curiosity.experiments.mechanism.mechanism_table`;
+    none without it)."""
+    if not table:
+        return []
+    window = table["window"]
+
+    def cell(m: dict[str, float]) -> str:
+        if math.isnan(m["mean"]):
+            return "-"
+        return f"{m['mean']:.3f} [{m['low']:.3f}, {m['high']:.3f}]"
+
+    header = ["configuration", "outcome", "seeds", *MECHANISM_METRICS.values()]
+    rows = [
+        [
+            f"`{r['configuration']}`",
+            r["outcome"],
+            f"{len(r['seeds'])} ({r['seed_set']}): {', '.join(str(s) for s in r['seeds'])}",
+            *(cell(r["metrics"][k]) for k in MECHANISM_METRICS),
+        ]
+        for r in table["rows"]
+    ]
+    lines = [
+        "",
+        f"## Mechanism: solving against failing runs (last {window:,} steps)",
+        "",
+        f"Runs that log answer flips, split by final success (solving: at least {SOLVED}); each "
+        f"cell is the mean over the runs of their mean over the last {window:,} steps of the "
+        "curves, [smallest run, largest run]. Described, not tested.",
+        "",
+        *_markdown_table(header, rows),
+    ]
+    if table["left_out"]:
+        lines += [
+            "",
+            "Left out (trained before these curves were logged): "
+            + "; ".join(
+                f"`{x['configuration']}` {x['runs']} run{'s' if x['runs'] > 1 else ''}"
+                for x in table["left_out"]
+            )
+            + ".",
+        ]
+    return lines
+
+
 def _problems_section(problems: list[dict[str, str]]) -> list[str]:
     """The runs left out or incomplete, and what is wrong with each (none without)."""
     if not problems:
@@ -582,7 +628,7 @@ def summary_markdown(result: dict[str, Any], files: list[str]) -> str:
         *_improvement_section(result["improvement"]),
         *_held_out_section(result.get("held_out")),
         *_blocks_section(result.get("blocks")),
-        *mechanism_section(result.get("mechanism")),
+        *_mechanism_section(result.get("mechanism")),
         *_reference_section(result["reference"]),
         *_vqa_section(result["vqa"]),
         *_problems_section(result["problems"]),
