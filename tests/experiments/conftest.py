@@ -97,6 +97,18 @@ def fake_sweep(
             name = f"{group}/seed={seed}"
             fake_run(root / name, rows, seed=seed, **config)
             runs[name] = {"group": group, "seed": seed, "state": "finished"}
+    return write_manifest(root, runs, grid=grid, preset=preset)
+
+
+def write_manifest(
+    root: Path,
+    runs: dict[str, dict[str, Any]],
+    *,
+    grid: dict[str, list[Any]] | list[dict[str, list[Any]]],
+    preset: str = "fake",
+) -> Path:
+    """``sweep.json`` of a hand-made sweep: its preset, study grid and runs (name -> group,
+    seed, state); returns the sweep directory."""
     manifest = {
         "kind": "ane-sweep",
         "version": 1,

@@ -3,7 +3,6 @@ from a sweep and from its exported results, older runs without the curves left o
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -13,7 +12,7 @@ import pytest
 from curiosity.experiments.mechanism import late_means, mechanism_table
 from curiosity.experiments.records import Run
 from curiosity.experiments.report import ReportOptions, make_report
-from tests.experiments.conftest import fake_run
+from tests.experiments.conftest import fake_run, write_manifest
 
 
 def _rows(solves: bool, flips: float, distance: float) -> list[dict[str, float]]:
@@ -55,15 +54,7 @@ def _sweep(root: Path) -> Path:
     for seed in (0, 1):  # trained before the mechanism curves were logged
         fake_run(root / f"method=ppo/seed={seed}", older, seed=seed, method="ppo")
         runs[f"method=ppo/seed={seed}"] = {"group": "method=ppo", "seed": seed, "state": "finished"}
-    manifest = {
-        "kind": "ane-sweep",
-        "version": 1,
-        "preset": "fake",
-        "study": {"name": "fake", "base": {}, "grid": {"method": ["ppo", "ane"]}},
-        "runs": runs,
-    }
-    (root / "sweep.json").write_text(json.dumps(manifest))
-    return root
+    return write_manifest(root, runs, grid={"method": ["ppo", "ane"]})
 
 
 def test_solving_and_failing_runs_are_told_apart_over_their_last_steps(tmp_path: Path) -> None:
