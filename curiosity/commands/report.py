@@ -9,7 +9,8 @@ with a stratified bootstrap 95% interval, with the per-seed values and which see
 success. Sweeps with learned answers also get answer accuracy, flip precision/recall and their
 intrinsic reward against oracle answers. Missing, unfinished or corrupt runs are listed and left
 out. With ``--headline PNG``, a folder of results directories (docs/results) also gets the
-headline figure (final success per seed on the full rule and r1 at 10^6 steps).
+headline figure (final success per seed on the full rule, the confirm study's 15 seeds, and
+on r1, sparsity-long's 5, at 10^6 steps).
 """
 
 from __future__ import annotations
@@ -91,9 +92,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--headline",
         metavar="PNG",
         help="with a folder of results directories (docs/results): also draw the headline "
-        "figure, the final success of every method on the full ordering rule and on r1 at "
-        "10^6 steps (sparsity-long), one dot per seed, with the random policy and the greedy "
-        "planner, to PNG (docs/figures/headline.png), and print its numbers",
+        "figure, the final success of every method on the full ordering rule (confirm, 15 "
+        "seeds) and on r1 (sparsity-long, 5 seeds) at 10^6 steps, one dot per seed, with the "
+        "random policy and the greedy planner, to PNG (docs/figures/headline.png), and print "
+        "its numbers",
     )
     add_options(first)  # --include-unfinished after --headline, as before
     p.set_defaults(func=run)

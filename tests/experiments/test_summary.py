@@ -15,8 +15,9 @@ import pytest
 from curiosity.cli import main
 from curiosity.errors import CommandError
 from curiosity.experiments import results
-from curiosity.experiments.headline import STUDY, headline_data, headline_markdown
+from curiosity.experiments.headline import PANELS, headline_data, headline_markdown
 from curiosity.experiments.naming import parse_improvement
+from curiosity.experiments.records import completed, setting_of
 from curiosity.experiments.report import ReportOptions, make_report
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -102,7 +103,7 @@ def test_every_number_of_the_summary_is_a_fresh_reports(fresh: dict[str, str]) -
             cited = re.findall(r"\]\(#study-([\w-]+)\)", line)
             sources = [fresh[s] for s in cited] + [fresh[f"{s}-cross"] for s in cited if s in CROSS]
         else:  # the headline's caption
-            sources = [fresh["headline"], fresh[STUDY]]
+            sources = [fresh["headline"], *(fresh[p.study] for p in PANELS)]
         reported = set().union(*(numbers(s) for s in sources))
         assert written <= reported, f"not in the reports: {sorted(written - reported)}: {line}"
 
@@ -119,36 +120,63 @@ def test_the_committed_reports_are_what_the_committed_files_give(fresh: dict[str
 
 def test_the_headline_has_the_studys_numbers() -> None:
     data = headline_data(RESULTS)
-    report = results.read_results(RESULTS / STUDY)[0]
-    assert data["steps"] == report["steps"]
-    groups = json.loads((RESULTS / STUDY / "report" / "report.json").read_text())["groups"]
-    by_label = {(g["params"].get("rung"), g["params"].get("method")): g for g in groups}
-    for panel in data["panels"]:
-        rung = "full" if panel["setting"] == "ordering" else panel["setting"].split("/")[1]
+    assert [(p["study"], p["setting"]) for p in data["panels"]] == [
+        ("confirm", "ordering"),
+        ("sparsity-long", "ordering/r1"),
+    ]
+    for panel, spec in zip(data["panels"], PANELS, strict=True):
+        study = results.read_results(RESULTS / panel["study"])[0]
+        assert panel["steps"] == study["steps"] == 1_000_000
         assert set(panel["reference"]) == {"random", "greedy"}
-        for m in panel["methods"]:
-            final = by_label[(rung, m["method"])]["scores"]["final_success"]
-            assert m["values"] == final["values"]
+        report = RESULTS / panel["study"] / "report" / "report.json"
+        groups = json.loads(report.read_text())["groups"]
+        for m, method in zip(panel["methods"], spec.methods, strict=True):
+            (group,) = (
+                g
+                for g in groups
+                if setting_of(g["config"]) == panel["setting"]
+                and all(completed(g["config"]).get(k) == v for k, v in method.fields)
+            )
+            final = group["scores"]["final_success"]
+            assert m["values"] == final["values"] and m["seeds"] == group["seeds"]
             assert m["iqm"] == pytest.approx(final["iqm"]) and m["ci"] == final["ci"]
-            assert m["seed_set"] == "selection"
-    full = {m["method"]: m["solved"] for m in data["panels"][0]["methods"]}
-    assert full == {"ppo": 1, "icm": 0, "rnd": 0, "ane": 2}
+            assert m["seed_set"] == group["seed_set"]
+            assert m["solved"] == sum(v > 0.5 for v in final["values"])
+            assert m["n_held_out"] == sum(s >= 5 for s in group["seeds"])
+    confirm, r1 = data["panels"]
+    assert [m["name"] for m in confirm["methods"]][-1] == "AnE, n = 8"
+    assert {m["method"]: m["solved"] for m in r1["methods"]} == {
+        "ppo": 5,
+        "icm": 5,
+        "rnd": 5,
+        "ane": 3,
+    }
+    ane = {m["method"]: m for m in confirm["methods"]}["ane"]
+    assert (ane["solved"], ane["solved_held_out"], ane["n_held_out"]) == (3, 1, 10)
 
 
 def test_the_headline_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     root = tmp_path / "results"
-    shutil.copytree(RESULTS / STUDY, root / STUDY, ignore=shutil.ignore_patterns("report"))
+    for panel in PANELS:
+        shutil.copytree(
+            RESULTS / panel.study, root / panel.study, ignore=shutil.ignore_patterns("report")
+        )
     shutil.copy(RESULTS / "reference.csv", root / "reference.csv")
     png = tmp_path / "figures" / "headline.png"
     assert main(["report", str(root), "--headline", str(png), "--resamples", "200"]) == 0
     assert png.stat().st_size > 10_000
-    assert "# Headline: final success (sparsity-long)" in capsys.readouterr().out
-    assert main(["report", str(root / STUDY), "--headline", str(png)]) == 2  # one study: refused
-    shutil.rmtree(root / STUDY)
+    out = capsys.readouterr().out
+    assert "# Headline: final success" in out and "| confirm | ordering | AnE, n = 8 |" in out
+    assert main(["report", str(root / "confirm"), "--headline", str(png)]) == 2  # one: refused
+    shutil.rmtree(root / "confirm")
+    shutil.copytree(root / "sparsity-long", root / "confirm")  # a study without n = 8
+    with pytest.raises(CommandError, match="has no AnE, n = 8 run on ordering"):
+        headline_data(root)
+    shutil.rmtree(root / "confirm")
     (root / "other").mkdir()
     shutil.copy(RESULTS / "pixels" / "runs.csv", root / "other" / "runs.csv")
     shutil.copy(RESULTS / "pixels" / "curves.csv", root / "other" / "curves.csv")
-    with pytest.raises(CommandError, match="needs the sparsity-long results"):
+    with pytest.raises(CommandError, match="needs the confirm results"):
         headline_data(root)
 
 
