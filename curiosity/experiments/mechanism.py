@@ -96,10 +96,13 @@ def mechanism_table(groups: list[Group], window: int = WINDOW) -> dict[str, Any]
         runs, in the groups' order, solving first: ``{"configuration", "outcome", "seeds",
         "seed_set", "metrics": {name: {"mean", "low", "high"}}}`` (``low`` and ``high``: the
         smallest and largest run's value); ``left_out``: ``{"configuration", "runs"}`` of the
-        configurations with runs trained before these curves were logged.
+        Ask & Explore configurations with runs trained before these curves were logged (the
+        other methods ask no questions: they are not in the table).
     """
     rows, left_out = [], []
     for group in groups:
+        if group.config.get("method") != "ane":
+            continue
         logged = [r for r in group.runs if has_mechanism(r)]
         if len(logged) < len(group.runs):
             left_out.append({"configuration": group.label, "runs": len(group.runs) - len(logged)})

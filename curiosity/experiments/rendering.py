@@ -600,7 +600,7 @@ def _mechanism_section(table: dict[str, Any] | None) -> list[str]:
     if table["left_out"]:
         lines += [
             "",
-            "Left out (trained before these curves were logged): "
+            "Left out (Ask & Explore runs trained before these curves were logged): "
             + "; ".join(
                 f"`{x['configuration']}` {x['runs']} run{'s' if x['runs'] > 1 else ''}"
                 for x in table["left_out"]

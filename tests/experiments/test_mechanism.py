@@ -51,10 +51,14 @@ def _sweep(root: Path) -> Path:
         }
         for r in _rows(True, 0, 0)
     ]
-    for seed in (0, 1):  # trained before the mechanism curves were logged
+    for seed in (0, 1):  # a method without questions: not Ask & Explore, not in the table
         fake_run(root / f"method=ppo/seed={seed}", older, seed=seed, method="ppo")
         runs[f"method=ppo/seed={seed}"] = {"group": "method=ppo", "seed": seed, "state": "finished"}
-    return write_manifest(root, runs, grid={"method": ["ppo", "ane"]})
+    name = "hops=2,method=ane"  # trained before the mechanism curves were logged
+    fake_run(root / f"{name}/seed=0", older, seed=0, method="ane", hops=2)
+    runs[f"{name}/seed=0"] = {"group": name, "seed": 0, "state": "finished"}
+    grid = [{"method": ["ppo", "ane"]}, {"method": ["ane"], "hops": [2]}]
+    return write_manifest(root, runs, grid=grid)
 
 
 def test_solving_and_failing_runs_are_told_apart_over_their_last_steps(tmp_path: Path) -> None:
@@ -75,11 +79,12 @@ def test_solving_and_failing_runs_are_told_apart_over_their_last_steps(tmp_path:
     }
     assert failing["metrics"]["pair_distance"]["high"] == pytest.approx(0.295)
     assert failing["metrics"]["ordered_pairs"]["mean"] == pytest.approx(1.0)
-    assert table["left_out"] == [{"configuration": "method=ppo", "runs": 2}]
+    assert table["left_out"] == [{"configuration": "method=ane,hops=2", "runs": 1}]
     md = result["markdown"]
     assert "## Mechanism: solving against failing runs (last 100,000 steps)" in md
     assert "| `method=ane` | failing | 2 (selection): 1, 2 | 0.045 [0.040, 0.050] |" in md
-    assert "`method=ppo` 2 runs" in md
+    assert "Left out (Ask & Explore runs trained before these curves were logged): " in md
+    assert "`method=ane,hops=2` 1 run." in md and "`method=ppo`" not in md.split("## Mechanism")[1]
     assert (sweep / "report" / "mechanism.png").stat().st_size > 10_000
     again = make_report(
         tmp_path / "results", tmp_path / "again", ReportOptions(last=2, resamples=50)
