@@ -204,6 +204,15 @@ def _tick(method: dict[str, Any]) -> str:
     return f"{method['name']}\n{solved}"
 
 
+def _seeds(panel: dict[str, Any]) -> str:
+    """How many seeds a panel's methods have (``15 pooled seeds per method``; a range where
+    they differ: ``5-15 seeds per method``)."""
+    counts = sorted({len(m["values"]) for m in panel["methods"]})
+    if len(counts) == 1:
+        return f"{counts[0]} {panel['methods'][0]['seed_set']} seeds per method"
+    return f"{counts[0]}-{counts[-1]} seeds per method"
+
+
 def _draw_panel(ax: Axes, panel: dict[str, Any]) -> None:
     """One setting: its methods, the reference policies as lines, the title and axes."""
     for x, m in enumerate(panel["methods"]):
@@ -220,14 +229,9 @@ def _draw_panel(ax: Axes, panel: dict[str, Any]) -> None:
                 color="0.25",
                 va="bottom",
             )
-    first = panel["methods"][0]
     steps = panel["steps"]
     budget = f", {steps:,} steps" if isinstance(steps, int) else ""
-    ax.set_title(
-        f"{panel['title']}{budget}\n{panel['study']}: {len(first['values'])} "
-        f"{first['seed_set']} seeds per method",
-        fontsize=9,
-    )
+    ax.set_title(f"{panel['title']}{budget}\n{panel['study']}: {_seeds(panel)}", fontsize=9)
     ax.set_xticks(range(len(panel["methods"])), [_tick(m) for m in panel["methods"]], fontsize=7.5)
     ax.set_xlim(-0.5, len(panel["methods"]) - 0.3)
     ax.set_ylim(-0.05, 1.05)

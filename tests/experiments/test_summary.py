@@ -15,7 +15,7 @@ import pytest
 from curiosity.cli import main
 from curiosity.errors import CommandError
 from curiosity.experiments import results
-from curiosity.experiments.headline import PANELS, headline_data, headline_markdown
+from curiosity.experiments.headline import PANELS, _seeds, headline_data, headline_markdown
 from curiosity.experiments.naming import parse_improvement
 from curiosity.experiments.records import completed, setting_of
 from curiosity.experiments.report import ReportOptions, make_report
@@ -153,6 +153,12 @@ def test_the_headline_has_the_studys_numbers() -> None:
     }
     ane = {m["method"]: m for m in confirm["methods"]}["ane"]
     assert (ane["solved"], ane["solved_held_out"], ane["n_held_out"]) == (3, 1, 10)
+
+
+def test_a_panel_title_says_how_many_seeds_its_methods_have() -> None:
+    five, fifteen = ({"values": [0.0] * n, "seed_set": "pooled"} for n in (5, 15))
+    assert _seeds({"methods": [fifteen, fifteen]}) == "15 pooled seeds per method"
+    assert _seeds({"methods": [fifteen, five]}) == "5-15 seeds per method"
 
 
 def test_the_headline_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
