@@ -261,8 +261,8 @@ def plot_headline(data: dict[str, Any], path: str | Path) -> Path:
         _draw_panel(ax, panel)
     axes[0][0].set_ylabel("final success rate")
     fig.suptitle(
-        "Final success per seed (filled: held-out seeds 5-14; hollow: selection seeds 0-4); "
-        "bar: IQM and bootstrap 95% CI",
+        f"Final success per seed (filled: held-out seeds, {stats.HELD_OUT_FROM} and up; hollow: "
+        f"selection seeds 0-{stats.HELD_OUT_FROM - 1}); bar: IQM and bootstrap 95% CI",
         fontsize=9.5,
     )
     fig.tight_layout()
