@@ -14,6 +14,10 @@ what finished (ane report OUT --export docs/results/STUDY), commit it, and in th
 run the same sweep with --results docs/results/STUDY: runs held there are kept, the rest are
 trained, and the next export holds them all.
 
+Runs train seed by seed, so a sitting cut short leaves every configuration with the same
+seeds; --order config trains every seed of one configuration before the next, so whole
+configurations (and the comparisons that need them) finish first.
+
 Studies share configurations (Ask & Explore with one-hop questions, one per step and
 ground-truth answers is a run of the sparsity, complexity, density and vqa studies): with
 --borrow docs/results/sparsity, a run that another study's results hold finished with the same

@@ -27,8 +27,11 @@ Every run is decided from its own directory, so a sweep can be rerun at any time
 * with ``only`` (``FIELD=VALUE[,VALUE]`` items): runs of other values are ``left`` for another
   sitting.
 
-Runs execute seed by seed (every configuration's seed 0, then seed 1, ...: a sitting cut
-short leaves every configuration with the same seeds) in fresh processes (a spawn-context
+Runs execute seed by seed (``order="seed"``, the default: every configuration's seed 0, then
+seed 1, ...: a sitting cut short leaves every configuration with the same seeds) or
+configuration by configuration (``order="config"``: every seed of the first configuration,
+then of the next: a sitting cut short leaves whole configurations finished, and their
+comparisons decided, before the next starts), in fresh processes (a spawn-context
 process pool, one run per process) or as Ray tasks
 (:mod:`curiosity.experiments.ray_backend`); both call :func:`execute_run`.
 """
@@ -41,7 +44,7 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from curiosity.errors import CommandError
 from curiosity.experiments.local import TRACEBACK, OnResult, execute_run, failed_result, run_local
@@ -107,6 +110,10 @@ __all__ = [
 ]
 
 
+SweepOrder = Literal["seed", "config"]
+"""The order a sweep trains its runs in: seed by seed, or configuration by configuration."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class SweepOptions:
     """A sweep: its study and seeds, where its runs go and how they run (``ane sweep``'s flags,
@@ -132,6 +139,9 @@ class SweepOptions:
             from there, under this study's names, not trained again.
         only: Train only the runs with these values (FIELD=VALUE[,VALUE], repeatable, all must
             hold; e.g. rung=full,r1): the rest are left for another sitting.
+        order: The order runs train in: seed (every configuration's seed 0, then seed 1, ...:
+            a sitting cut short is balanced) or config (every seed of one configuration, then of
+            the next: whole configurations finish first).
         dry_run: Print the plan, run nothing.
         progress: Show a progress bar (--no-progress: no progress bar).
     """
@@ -148,6 +158,7 @@ class SweepOptions:
     results: str | Path | None = None
     borrow: tuple[str | Path, ...] = ()
     only: tuple[str, ...] = ()
+    order: SweepOrder = "seed"
     dry_run: bool = False
     progress: bool = True
 
@@ -164,6 +175,14 @@ class _Sweep:
     kept: dict[str, Decision]
     results: Path | None
     previous: dict[str, Any]
+    order: SweepOrder = "seed"
+
+    def ordered(self) -> list[RunSpec]:
+        """The runs in the order they train (:attr:`SweepOptions.order`)."""
+        if self.order == "seed":
+            return sorted(self.runs, key=lambda r: r.seed)
+        groups = list(dict.fromkeys(r.group for r in self.runs))
+        return sorted(self.runs, key=lambda r: (groups.index(r.group), r.seed))
 
 
 def _to_stderr(text: str) -> None:
@@ -192,7 +211,7 @@ def _resolve(options: SweepOptions, log: Callable[[str], None]) -> _Sweep:
     if only:
         _check_only(only, runs, study)
     previous = previous_manifest(out, study, log, {r.group for r in runs})
-    return _Sweep(study, seeds, out, runs, only, kept, results, previous)
+    return _Sweep(study, seeds, out, runs, only, kept, results, previous, options.order)
 
 
 def _check_only(only: dict[str, set[str]], runs: list[RunSpec], study: Study) -> None:
@@ -224,8 +243,9 @@ def _decide(sweep: _Sweep) -> dict[str, Decision]:
 def _log_plan(
     sweep: _Sweep, decisions: dict[str, Decision], log: Callable[[str], None]
 ) -> dict[str, str]:
-    """Log why runs are taken up again and how many runs get each action; the plan."""
-    plan = {name: d.action for name, d in decisions.items()}
+    """Log why runs are taken up again and how many runs get each action; the plan, in the
+    order the runs train."""
+    plan = {r.name: decisions[r.name].action for r in sweep.ordered()}
     for name, d in decisions.items():
         if d.action in ("resume", "rerun", "extend") and d.reason:
             log(f"{name}: {d.reason}; {d.action}")
@@ -350,7 +370,7 @@ def _save(manifest: dict[str, Any], out: Path) -> None:
 
 
 def _tasks(sweep: _Sweep, plan: dict[str, str], stop: Path) -> list[dict[str, Any]]:
-    """The runs to train or continue, seed by seed (a sitting cut off is balanced)."""
+    """The runs to train or continue, in the sweep's order."""
     done = ("skip", "kept", "left")
     return [
         {
@@ -359,7 +379,7 @@ def _tasks(sweep: _Sweep, plan: dict[str, str], stop: Path) -> list[dict[str, An
             "config": r.config,
             "stop_file": str(stop),
         }
-        for r in sorted(sweep.runs, key=lambda r: r.seed)
+        for r in sweep.ordered()
         if plan[r.name] not in done
     ]
 

@@ -40,8 +40,16 @@ def test_dry_run_of_a_preset(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == (1 + 4) * 4 * 3  # (dense + 4 rungs) x methods x the default 3 seeds
     assert lines[0].split() == ["new", "task=goal,method=ppo/seed=0"]
-    assert lines[12].split() == ["new", "task=ordering,rung=r10,method=ppo/seed=0"]
+    # in training order: every configuration's seed 0, then seed 1, ...
+    assert lines[4].split() == ["new", "task=ordering,rung=r10,method=ppo/seed=0"]
+    assert lines[20].split() == ["new", "task=goal,method=ppo/seed=1"]
     assert not out.exists()  # a dry run writes nothing
+    args = ["sweep", "sparsity", "--out", str(out), "--obs", "state", "--dry-run"]
+    assert main([*args, "--order", "config"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[1] for line in lines[:4]] == [
+        f"task=goal,method=ppo/seed={s}" for s in (0, 1, 2)
+    ] + ["task=goal,method=icm/seed=0"]
 
 
 @pytest.mark.parametrize(

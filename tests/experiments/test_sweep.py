@@ -467,3 +467,37 @@ def test_only_trains_a_part_and_leaves_the_rest(tiny_sweep: Path, tmp_path: Path
             ),
             log=lambda _: None,
         )
+
+
+def test_order_config_trains_one_configuration_after_another(tmp_path: Path) -> None:
+    study = str(write_grid(tmp_path / "grid.json"))
+
+    def plan(**kwargs: Any) -> list[str]:
+        options = SweepOptions(
+            study=study, seeds=SEEDS, out=tmp_path / "out", steps=STEPS, dry_run=True, **kwargs
+        )
+        return list(run_sweep(options, log=lambda _: None)["plan"])
+
+    assert plan() == [
+        "method=ppo/seed=0",
+        "method=ane/seed=0",
+        "method=ppo/seed=1",
+        "method=ane/seed=1",
+    ]
+    assert plan(order="config") == NAMES
+    lines: list[str] = []
+    options = SweepOptions(
+        study=study,
+        seeds=SEEDS,
+        out=tmp_path / "out",
+        steps=STEPS,
+        jobs=1,
+        progress=False,
+        order="config",
+        only=("seed=1",),
+    )
+    summary = run_sweep(options, log=lines.append)
+    assert list(summary["results"]) == ["method=ppo/seed=1", "method=ane/seed=1"]
+    assert [line.split()[1] for line in lines if line.startswith("finished")] == list(
+        summary["results"]
+    )
