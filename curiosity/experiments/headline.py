@@ -220,15 +220,11 @@ def _draw_panel(ax: Axes, panel: dict[str, Any]) -> None:
     for policy, (label, style) in REFERENCE.items():
         rate = panel["reference"].get(policy)
         if rate is not None:
-            ax.axhline(rate, color="0.35", ls=style, lw=1)
-            ax.text(
-                -0.45,
-                rate + 0.015,
-                f"{label}: {100 * rate:.2g}% per episode",
-                fontsize=7,
-                color="0.25",
-                va="bottom",
+            ax.axhline(
+                rate, color="0.35", ls=style, lw=1, label=f"{label}: {100 * rate:.2g}% per episode"
             )
+    if panel["reference"]:  # a legend: labels on the lines hid the dots beside them
+        ax.legend(loc="center left", fontsize=7, framealpha=0.9, handlelength=2.5)
     steps = panel["steps"]
     budget = f", {steps:,} steps" if isinstance(steps, int) else ""
     ax.set_title(f"{panel['title']}{budget}\n{panel['study']}: {_seeds(panel)}", fontsize=9)
