@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +22,9 @@ from curiosity.experiments.scoring import (
     label_without,
 )
 from curiosity.io import atomic_output
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 CURVES = {"success_rate": "success rate", "ext_return_mean": "extrinsic return"}
 
@@ -84,7 +87,9 @@ def plot_curves(
     # More lines than fit beside the curves: each panel's legend goes below it.
     below = most > LEGEND_INSIDE_MAX
     height = 3.8 + (0.16 * (most + 2) + 0.3 if below else 0.0)
-    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), height), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(settings), figsize=(PANEL_WIDTH * len(settings), height), squeeze=False
+    )
     for ax, (setting, members) in zip(axes[0], panels.items(), strict=True):
         for i, g in enumerate(members):
             curve = group_curve(g, metric, resamples=resamples, seed=seed)
@@ -107,12 +112,25 @@ def plot_curves(
             ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
         else:
             ax.legend(fontsize=7, loc="best")
-    fig.suptitle(f"{title}: {CURVES[metric]} (mean, bootstrap 95% band over seeds)", fontsize=10)
+    _suptitle(
+        fig, f"{title}: {CURVES[metric]} (mean, bootstrap 95% band over seeds)", len(settings)
+    )
     fig.tight_layout()
     with atomic_output(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
     return path
+
+
+PANEL_WIDTH = 5.2
+"""Width of one panel of the curves and profiles figures, inches."""
+
+
+def _suptitle(fig: Figure, text: str, panels: int) -> None:
+    """The figure's title, wrapped to its width (one panel is narrower than most titles)."""
+    import textwrap
+
+    fig.suptitle(textwrap.fill(text, width=int(PANEL_WIDTH * panels * 12)), fontsize=10)
 
 
 PROFILE_THRESHOLDS = np.linspace(0.0, 1.0, 101)
@@ -141,7 +159,9 @@ def plot_profiles(
     most = max(len(members) for members in panels.values())
     below = most > LEGEND_INSIDE_MAX
     height = 3.8 + (0.16 * (most + 2) + 0.3 if below else 0.0)
-    fig, axes = plt.subplots(1, len(settings), figsize=(5.2 * len(settings), height), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(settings), figsize=(PANEL_WIDTH * len(settings), height), squeeze=False
+    )
     for ax, (setting, members) in zip(axes[0], panels.items(), strict=True):
         for i, g in enumerate(members):
             values = [r.scores[score] for r in g.runs]
@@ -167,9 +187,10 @@ def plot_profiles(
             ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
         else:
             ax.legend(fontsize=7, loc="best")
-    fig.suptitle(
+    _suptitle(
+        fig,
         f"{title}: performance profiles of the {SCORES[score]} (bootstrap 95% band over runs)",
-        fontsize=10,
+        len(settings),
     )
     fig.tight_layout()
     with atomic_output(path) as tmp:
