@@ -494,10 +494,9 @@ def test_order_config_trains_one_configuration_after_another(tmp_path: Path) -> 
         jobs=1,
         progress=False,
         order="config",
-        only=("seed=1",),
     )
-    summary = run_sweep(options, log=lines.append)
-    assert list(summary["results"]) == ["method=ppo/seed=1", "method=ane/seed=1"]
+    summary = run_sweep(options, log=lines.append)  # one job: the runs finish in training order
+    assert list(summary["results"]) == NAMES
     assert [line.split()[1] for line in lines if line.startswith("finished")] == list(
         summary["results"]
     )
