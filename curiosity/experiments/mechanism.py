@@ -31,6 +31,7 @@ from curiosity.experiments import stats
 from curiosity.experiments.records import Group, Run
 from curiosity.experiments.results import downsample
 from curiosity.io import atomic_output
+from curiosity.training.config import QUESTION_METHODS
 
 SOLVED = 0.5
 """A run solves its task when its final success is at least this (the plan's criterion)."""
@@ -96,12 +97,12 @@ def mechanism_table(groups: list[Group], window: int = WINDOW) -> dict[str, Any]
         runs, in the groups' order, solving first: ``{"configuration", "outcome", "seeds",
         "seed_set", "metrics": {name: {"mean", "low", "high"}}}`` (``low`` and ``high``: the
         smallest and largest run's value); ``left_out``: ``{"configuration", "runs"}`` of the
-        Ask & Explore configurations with runs trained before these curves were logged (the
-        other methods ask no questions: they are not in the table).
+        Ask & Explore configurations (``QUESTION_METHODS``) with runs trained before these curves
+        were logged (the other methods ask no questions: they are not in the table).
     """
     rows, left_out = [], []
     for group in groups:
-        if group.config.get("method") != "ane":
+        if group.config.get("method") not in QUESTION_METHODS:
             continue
         logged = [r for r in group.runs if has_mechanism(r)]
         if len(logged) < len(group.runs):
