@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,6 +28,14 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 CURVES = {"success_rate": "success rate", "ext_return_mean": "extrinsic return"}
+
+PANEL_WIDTH = 5.2
+"""Width of one panel of the curves and profiles figures, inches."""
+
+
+def _suptitle(fig: Figure, text: str, panels: int) -> None:
+    """The figure's title, wrapped to its width (one panel is narrower than most titles)."""
+    fig.suptitle(textwrap.fill(text, width=int(PANEL_WIDTH * panels * 12)), fontsize=10)
 
 
 TASK_TITLES = {
@@ -120,17 +129,6 @@ def plot_curves(
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
     return path
-
-
-PANEL_WIDTH = 5.2
-"""Width of one panel of the curves and profiles figures, inches."""
-
-
-def _suptitle(fig: Figure, text: str, panels: int) -> None:
-    """The figure's title, wrapped to its width (one panel is narrower than most titles)."""
-    import textwrap
-
-    fig.suptitle(textwrap.fill(text, width=int(PANEL_WIDTH * panels * 12)), fontsize=10)
 
 
 PROFILE_THRESHOLDS = np.linspace(0.0, 1.0, 101)
