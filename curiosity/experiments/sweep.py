@@ -175,7 +175,7 @@ class _Sweep:
     kept: dict[str, Decision]
     results: Path | None
     previous: dict[str, Any]
-    order: SweepOrder = "seed"
+    order: SweepOrder
 
     def ordered(self) -> list[RunSpec]:
         """The runs in the order they train (:attr:`SweepOptions.order`)."""
